@@ -1,0 +1,43 @@
+//! sitetwin's Zenoh layer.
+//!
+//! - [`ZenohConfig`]: the `[zenoh]` table every service's TOML config shares (mode, endpoints, an optional
+//!   full zenohd-style JSON5 file), turned into a `zenoh::Config` with multicast scouting off by default.
+//! - [`Qos`]: what a topic needs from the network; [`Bus`] publishes contract messages with it and counts
+//!   bytes on the wire.
+//!
+//! Key strings come from `sitetwin_proto::keys`; this crate never builds one.
+
+mod config;
+mod publish;
+
+pub use config::{Mode, ZenohConfig};
+pub use publish::{Bus, Qos, TypedPublisher};
+
+/// What can go wrong talking to Zenoh.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// The Zenoh configuration is invalid.
+    #[error("invalid zenoh configuration ({what}): {reason}")]
+    Config {
+        /// Which setting.
+        what: String,
+        /// What Zenoh said.
+        reason: String,
+    },
+    /// Opening the session failed (e.g. no router reachable in client mode).
+    #[error("cannot open zenoh session: {0}")]
+    Open(String),
+    /// Declaring or using a publisher/subscriber failed.
+    #[error("zenoh {op} on `{key}` failed: {reason}")]
+    Io {
+        /// Operation.
+        op: &'static str,
+        /// Key expression.
+        key: String,
+        /// What Zenoh said.
+        reason: String,
+    },
+    /// A key could not be built.
+    #[error(transparent)]
+    Key(#[from] sitetwin_proto::keys::KeyError),
+}

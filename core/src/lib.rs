@@ -1,0 +1,26 @@
+//! Pure geometry and algorithms of sitetwin, on plain data.
+//!
+//! Concepts:
+//! - [`PointCloud`]: points in one frame, struct-of-arrays, `f32` metres.
+//! - Transforms are [`Iso3`] (`nalgebra::Isometry3<f64>`), named by their frames, target first:
+//!   `site_from_sensor = site_from_machine * machine_from_sensor`.
+//! - [`grid::ElevationMap`]: a sparse tiled 2.5D grid in the site frame.
+//!
+//! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
+//!
+//! ```
+//! use sitetwin_core::{Iso3, PointCloud, transform_cloud};
+//! let cloud = PointCloud::from_xyz(vec![[1.0, 0.0, 0.0]]);
+//! let site_from_sensor = Iso3::translation(10.0, 0.0, 2.0);
+//! let in_site = transform_cloud(&site_from_sensor, &cloud);
+//! assert_eq!(in_site.xyz[0], [11.0, 0.0, 2.0]);
+//! ```
+
+pub mod cloud;
+pub mod grid;
+pub mod stats;
+
+pub use cloud::{transform_cloud, PointCloud};
+
+/// A rigid transform in 3D, double precision.
+pub type Iso3 = nalgebra::Isometry3<f64>;

@@ -1,0 +1,237 @@
+//! Every Zenoh key expression of sitetwin. A key string anywhere else in the code base is a bug.
+//!
+//! Layout: `sitetwin/v1/<site>/<service>/...`; see `proto/README.md` for rates and message types.
+
+use sitetwin_core::grid::TileKey;
+
+/// First two chunks of every key.
+pub const ROOT: &str = "sitetwin/v1";
+
+/// Topics an edge agent publishes under `sitetwin/v1/<site>/edge/<source>/<topic>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum EdgeTopic {
+    /// `CloudFrame`.
+    Cloud,
+    /// `MachinePose`.
+    Pose,
+    /// `JointState`.
+    Joints,
+    /// `SensorCalibration` the edge uses.
+    Calibration,
+    /// `Health`.
+    Health,
+}
+
+impl EdgeTopic {
+    /// The last chunk of the key.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EdgeTopic::Cloud => "cloud",
+            EdgeTopic::Pose => "pose",
+            EdgeTopic::Joints => "joints",
+            EdgeTopic::Calibration => "calibration",
+            EdgeTopic::Health => "health",
+        }
+    }
+
+    fn parse(s: &str) -> Option<Self> {
+        [
+            Self::Cloud,
+            Self::Pose,
+            Self::Joints,
+            Self::Calibration,
+            Self::Health,
+        ]
+        .into_iter()
+        .find(|t| t.as_str() == s)
+    }
+}
+
+/// A name used as one key chunk (site, source, layer) is not acceptable.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum KeyError {
+    /// The name is empty, too long, or has characters other than `A-Z a-z 0-9 _ - .`.
+    #[error("invalid {what} name {name:?}: use 1–64 characters of A-Z a-z 0-9 _ - .")]
+    BadName {
+        /// Which chunk ("site", "source", "layer", ...).
+        what: &'static str,
+        /// The offending name.
+        name: String,
+    },
+    /// The key is not one sitetwin publishes.
+    #[error("not a sitetwin v1 key: {0:?}")]
+    Unknown(String),
+}
+
+/// Checks that `name` can be one key chunk.
+pub fn check_name(what: &'static str, name: &str) -> Result<(), KeyError> {
+    let ok = (1..=64).contains(&name.len())
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(KeyError::BadName {
+            what,
+            name: name.to_string(),
+        })
+    }
+}
+
+/// `sitetwin/v1/<site>/edge/<source>/<topic>`.
+pub fn edge(site: &str, source: &str, topic: EdgeTopic) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("source", source)?;
+    Ok(format!("{ROOT}/{site}/edge/{source}/{}", topic.as_str()))
+}
+
+/// `sitetwin/v1/<site>/edge/*/<topic>`: one topic of every edge of a site.
+pub fn edge_all(site: &str, topic: EdgeTopic) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/edge/*/{}", topic.as_str()))
+}
+
+/// `sitetwin/v1/<site>/hub/map/<layer>/<ix>_<iy>`.
+pub fn hub_map_tile(site: &str, layer: &str, tile: TileKey) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("layer", layer)?;
+    Ok(format!(
+        "{ROOT}/{site}/hub/map/{layer}/{}_{}",
+        tile.ix, tile.iy
+    ))
+}
+
+/// `sitetwin/v1/<site>/hub/map/*/*`: every tile of every layer.
+pub fn hub_map_all(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/hub/map/*/*"))
+}
+
+/// `sitetwin/v1/<site>/<service>/health` for the site services (`hub`, `analytics`).
+pub fn service_health(site: &str, service: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("service", service)?;
+    Ok(format!("{ROOT}/{site}/{service}/health"))
+}
+
+/// `sitetwin/v1/<site>/**/health`: health of every service and edge of a site.
+pub fn health_all(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/**/health"))
+}
+
+/// `sitetwin/v1/<site>/analytics/<kind>/<subject>`.
+pub fn analytics(site: &str, kind: &str, subject: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("kind", kind)?;
+    check_name("subject", subject)?;
+    Ok(format!("{ROOT}/{site}/analytics/{kind}/{subject}"))
+}
+
+/// What a received key names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ParsedKey {
+    /// An edge topic.
+    Edge {
+        /// Site name.
+        site: String,
+        /// Source name.
+        source: String,
+        /// Topic.
+        topic: EdgeTopic,
+    },
+    /// A map tile.
+    MapTile {
+        /// Site name.
+        site: String,
+        /// Layer group.
+        layer: String,
+        /// Tile index.
+        tile: TileKey,
+    },
+    /// A site service's health.
+    ServiceHealth {
+        /// Site name.
+        site: String,
+        /// Service name.
+        service: String,
+    },
+}
+
+/// Parses a concrete key (no wildcards) published by sitetwin.
+pub fn parse(key: &str) -> Result<ParsedKey, KeyError> {
+    let unknown = || KeyError::Unknown(key.to_string());
+    let rest = key
+        .strip_prefix(ROOT)
+        .and_then(|r| r.strip_prefix('/'))
+        .ok_or_else(unknown)?;
+    let chunks: Vec<&str> = rest.split('/').collect();
+    let parsed = match chunks.as_slice() {
+        [site, "edge", source, topic] => ParsedKey::Edge {
+            site: site.to_string(),
+            source: source.to_string(),
+            topic: EdgeTopic::parse(topic).ok_or_else(unknown)?,
+        },
+        [site, "hub", "map", layer, tile] => {
+            let (ix, iy) = tile.split_once('_').ok_or_else(unknown)?;
+            ParsedKey::MapTile {
+                site: site.to_string(),
+                layer: layer.to_string(),
+                tile: TileKey {
+                    ix: ix.parse().map_err(|_| unknown())?,
+                    iy: iy.parse().map_err(|_| unknown())?,
+                },
+            }
+        }
+        [site, service, "health"] => ParsedKey::ServiceHealth {
+            site: site.to_string(),
+            service: service.to_string(),
+        },
+        _ => return Err(unknown()),
+    };
+    Ok(parsed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_round_trip_through_parse() {
+        let k = edge("site-a", "ex_1", EdgeTopic::Cloud).unwrap_or_default();
+        assert_eq!(k, "sitetwin/v1/site-a/edge/ex_1/cloud");
+        assert_eq!(
+            parse(&k),
+            Ok(ParsedKey::Edge {
+                site: "site-a".into(),
+                source: "ex_1".into(),
+                topic: EdgeTopic::Cloud
+            })
+        );
+        let t = hub_map_tile("s", "elevation", TileKey { ix: -3, iy: 12 }).unwrap_or_default();
+        assert_eq!(t, "sitetwin/v1/s/hub/map/elevation/-3_12");
+        assert!(matches!(
+            parse(&t),
+            Ok(ParsedKey::MapTile {
+                tile: TileKey { ix: -3, iy: 12 },
+                ..
+            })
+        ));
+        assert!(matches!(
+            parse("sitetwin/v1/s/hub/health"),
+            Ok(ParsedKey::ServiceHealth { .. })
+        ));
+    }
+
+    #[test]
+    fn names_that_would_change_the_key_shape_are_rejected() {
+        for bad in ["", "a/b", "*", "**", "a$b", "x?", &"n".repeat(65)] {
+            assert!(edge(bad, "src", EdgeTopic::Pose).is_err(), "{bad:?}");
+            assert!(edge("site", bad, EdgeTopic::Pose).is_err(), "{bad:?}");
+        }
+        assert!(parse("other/v1/s/edge/x/cloud").is_err());
+        assert!(parse("sitetwin/v1/s/edge/x/sound").is_err());
+        assert!(parse("sitetwin/v1/s/hub/map/e/1-2").is_err());
+    }
+}

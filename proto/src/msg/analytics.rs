@@ -1,0 +1,430 @@
+//! Messages published by analytics, and the `Health` every service publishes.
+
+use crate::convert::{vec3_from_pb, vec3_to_pb, wire_enum, wire_message};
+use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
+use std::collections::BTreeMap;
+
+/// Grading progress against one design surface.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GradingSample {
+    /// Site name.
+    pub site: String,
+    /// Design surface id.
+    pub design_id: String,
+    /// Time of the sample, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Area within tolerance of the design, m².
+    pub graded_area_m2: f64,
+    /// Area of the design, m².
+    pub design_area_m2: f64,
+    /// Tolerance used, m.
+    pub tolerance_m: f64,
+    /// Change of graded area per second over the last interval, m²/s.
+    pub productivity_m2_s: f64,
+    /// Machine credited with the work (may be empty).
+    pub machine: String,
+}
+
+impl From<&GradingSample> for pb::GradingSample {
+    fn from(g: &GradingSample) -> Self {
+        pb::GradingSample {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: g.site.clone(),
+            design_id: g.design_id.clone(),
+            stamp_ns: g.stamp_ns,
+            graded_area_m2: g.graded_area_m2,
+            design_area_m2: g.design_area_m2,
+            tolerance_m: g.tolerance_m,
+            productivity_m2_s: g.productivity_m2_s,
+            machine: g.machine.clone(),
+        }
+    }
+}
+
+impl TryFrom<pb::GradingSample> for GradingSample {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::GradingSample) -> Result<Self, ProtoError> {
+        Ok(Self {
+            site: m.site,
+            design_id: m.design_id,
+            stamp_ns: m.stamp_ns,
+            graded_area_m2: m.graded_area_m2,
+            design_area_m2: m.design_area_m2,
+            tolerance_m: m.tolerance_m,
+            productivity_m2_s: m.productivity_m2_s,
+            machine: m.machine,
+        })
+    }
+}
+wire_message!(GradingSample, pb::GradingSample, "GradingSample");
+
+/// What kind of loading event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadingEventKind {
+    /// A truck arrived at the stand.
+    TruckArrived,
+    /// A bucket was dumped into the truck.
+    BucketDumped,
+    /// The truck reached its target load.
+    TruckCompleted,
+    /// The truck left the stand.
+    TruckLeft,
+}
+
+/// A truck-loading event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadingEvent {
+    /// Site name.
+    pub site: String,
+    /// Truck id.
+    pub truck_id: String,
+    /// Loading machine.
+    pub machine: String,
+    /// Event kind.
+    pub kind: LoadingEventKind,
+    /// Time of the event, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Where the bucket dug, site frame, m.
+    pub excavation_point_m: Option<[f64; 3]>,
+    /// Where the bucket dumped, site frame, m.
+    pub loading_point_m: Option<[f64; 3]>,
+    /// Volume in the vessel after the event, m³.
+    pub loaded_volume_m3: f64,
+    /// Loaded share of the vessel's rated volume.
+    pub completion: f64,
+}
+
+impl From<&LoadingEvent> for pb::LoadingEvent {
+    fn from(e: &LoadingEvent) -> Self {
+        pb::LoadingEvent {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: e.site.clone(),
+            truck_id: e.truck_id.clone(),
+            machine: e.machine.clone(),
+            kind: match e.kind {
+                LoadingEventKind::TruckArrived => pb::LoadingEventKind::TruckArrived,
+                LoadingEventKind::BucketDumped => pb::LoadingEventKind::BucketDumped,
+                LoadingEventKind::TruckCompleted => pb::LoadingEventKind::TruckCompleted,
+                LoadingEventKind::TruckLeft => pb::LoadingEventKind::TruckLeft,
+            } as i32,
+            stamp_ns: e.stamp_ns,
+            excavation_point_m: e.excavation_point_m.map(vec3_to_pb),
+            loading_point_m: e.loading_point_m.map(vec3_to_pb),
+            loaded_volume_m3: e.loaded_volume_m3,
+            completion: e.completion,
+        }
+    }
+}
+
+impl TryFrom<pb::LoadingEvent> for LoadingEvent {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::LoadingEvent) -> Result<Self, ProtoError> {
+        let kind = match wire_enum!(pb::LoadingEventKind, m.kind, "LoadingEvent", "kind")? {
+            pb::LoadingEventKind::TruckArrived => LoadingEventKind::TruckArrived,
+            pb::LoadingEventKind::BucketDumped => LoadingEventKind::BucketDumped,
+            pb::LoadingEventKind::TruckCompleted => LoadingEventKind::TruckCompleted,
+            pb::LoadingEventKind::TruckLeft => LoadingEventKind::TruckLeft,
+            pb::LoadingEventKind::Unspecified => {
+                return Err(ProtoError::MissingField {
+                    message: "LoadingEvent",
+                    field: "kind",
+                })
+            }
+        };
+        Ok(Self {
+            kind,
+            site: m.site,
+            truck_id: m.truck_id,
+            machine: m.machine,
+            stamp_ns: m.stamp_ns,
+            excavation_point_m: vec3_from_pb(m.excavation_point_m),
+            loading_point_m: vec3_from_pb(m.loading_point_m),
+            loaded_volume_m3: m.loaded_volume_m3,
+            completion: m.completion,
+        })
+    }
+}
+wire_message!(LoadingEvent, pb::LoadingEvent, "LoadingEvent");
+
+/// Progress of one column against the model and schedule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnProgress {
+    /// Site name.
+    pub site: String,
+    /// Column id (IFC GlobalId or tag).
+    pub column_id: String,
+    /// Time of the measurement, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Measured height, m.
+    pub height_m: f64,
+    /// Design height, m.
+    pub design_height_m: f64,
+    /// Height the schedule expects now, m.
+    pub planned_height_m: f64,
+    /// `height_m / design_height_m`.
+    pub completion: f64,
+    /// Delay against plan, days (positive = behind).
+    pub delay_days: f64,
+}
+
+impl From<&ColumnProgress> for pb::ColumnProgress {
+    fn from(c: &ColumnProgress) -> Self {
+        pb::ColumnProgress {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: c.site.clone(),
+            column_id: c.column_id.clone(),
+            stamp_ns: c.stamp_ns,
+            height_m: c.height_m,
+            design_height_m: c.design_height_m,
+            planned_height_m: c.planned_height_m,
+            completion: c.completion,
+            delay_days: c.delay_days,
+        }
+    }
+}
+
+impl TryFrom<pb::ColumnProgress> for ColumnProgress {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::ColumnProgress) -> Result<Self, ProtoError> {
+        Ok(Self {
+            site: m.site,
+            column_id: m.column_id,
+            stamp_ns: m.stamp_ns,
+            height_m: m.height_m,
+            design_height_m: m.design_height_m,
+            planned_height_m: m.planned_height_m,
+            completion: m.completion,
+            delay_days: m.delay_days,
+        })
+    }
+}
+wire_message!(ColumnProgress, pb::ColumnProgress, "ColumnProgress");
+
+/// How urgent a notification is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Severity {
+    /// For information.
+    Info,
+    /// Needs attention.
+    Warning,
+    /// Needs action now.
+    Critical,
+}
+
+/// A message for people.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Notification {
+    /// Site name.
+    pub site: String,
+    /// Time, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Severity.
+    pub severity: Severity,
+    /// Machine-readable kind.
+    pub kind: String,
+    /// What it is about.
+    pub subject: String,
+    /// Text for people.
+    pub message: String,
+}
+
+impl From<&Notification> for pb::Notification {
+    fn from(n: &Notification) -> Self {
+        pb::Notification {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: n.site.clone(),
+            stamp_ns: n.stamp_ns,
+            severity: match n.severity {
+                Severity::Info => pb::Severity::Info,
+                Severity::Warning => pb::Severity::Warning,
+                Severity::Critical => pb::Severity::Critical,
+            } as i32,
+            kind: n.kind.clone(),
+            subject: n.subject.clone(),
+            message: n.message.clone(),
+        }
+    }
+}
+
+impl TryFrom<pb::Notification> for Notification {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::Notification) -> Result<Self, ProtoError> {
+        let severity = match wire_enum!(pb::Severity, m.severity, "Notification", "severity")? {
+            pb::Severity::Info => Severity::Info,
+            pb::Severity::Warning => Severity::Warning,
+            pb::Severity::Critical => Severity::Critical,
+            pb::Severity::Unspecified => {
+                return Err(ProtoError::MissingField {
+                    message: "Notification",
+                    field: "severity",
+                })
+            }
+        };
+        Ok(Self {
+            severity,
+            site: m.site,
+            stamp_ns: m.stamp_ns,
+            kind: m.kind,
+            subject: m.subject,
+            message: m.message,
+        })
+    }
+}
+wire_message!(Notification, pb::Notification, "Notification");
+
+/// Lifecycle state of a service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ServiceState {
+    /// Starting up.
+    Starting,
+    /// Working normally.
+    Running,
+    /// Working with reduced function (a source lost, a queue full).
+    Degraded,
+    /// Last message before a clean stop; counters are final.
+    Stopped,
+}
+
+/// Counters of one pipeline stage for one source.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SourceStats {
+    /// Source name.
+    pub source: String,
+    /// Stage ("edge", "hub", "analytics").
+    pub stage: String,
+    /// Frames handled.
+    pub frames: u64,
+    /// Points handled.
+    pub points: u64,
+    /// Bytes handled (encoded message sizes).
+    pub bytes: u64,
+    /// Messages that failed to decode.
+    pub decode_errors: u64,
+    /// Frames missing by sequence number.
+    pub gaps: u64,
+    /// Highest sequence number seen.
+    pub last_seq: u64,
+    /// Median latency, ms.
+    pub latency_p50_ms: f64,
+    /// 95th percentile latency, ms.
+    pub latency_p95_ms: f64,
+    /// Largest latency, ms.
+    pub latency_max_ms: f64,
+}
+
+/// Periodic health of a service.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Health {
+    /// Site name.
+    pub site: String,
+    /// Service ("edge", "hub", "analytics").
+    pub service: String,
+    /// Instance name.
+    pub instance: String,
+    /// Wall clock, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Lifecycle state.
+    pub state: ServiceState,
+    /// Per-source counters.
+    pub sources: Vec<SourceStats>,
+    /// Newest capture time handled, ns since the Unix epoch.
+    pub data_stamp_ns: i64,
+    /// Free-form gauges.
+    pub gauges: BTreeMap<String, f64>,
+}
+
+impl From<&SourceStats> for pb::SourceStats {
+    fn from(s: &SourceStats) -> Self {
+        pb::SourceStats {
+            source: s.source.clone(),
+            stage: s.stage.clone(),
+            frames: s.frames,
+            points: s.points,
+            bytes: s.bytes,
+            decode_errors: s.decode_errors,
+            gaps: s.gaps,
+            last_seq: s.last_seq,
+            latency_p50_ms: s.latency_p50_ms,
+            latency_p95_ms: s.latency_p95_ms,
+            latency_max_ms: s.latency_max_ms,
+        }
+    }
+}
+
+impl From<pb::SourceStats> for SourceStats {
+    fn from(s: pb::SourceStats) -> Self {
+        Self {
+            source: s.source,
+            stage: s.stage,
+            frames: s.frames,
+            points: s.points,
+            bytes: s.bytes,
+            decode_errors: s.decode_errors,
+            gaps: s.gaps,
+            last_seq: s.last_seq,
+            latency_p50_ms: s.latency_p50_ms,
+            latency_p95_ms: s.latency_p95_ms,
+            latency_max_ms: s.latency_max_ms,
+        }
+    }
+}
+
+impl From<&Health> for pb::Health {
+    fn from(h: &Health) -> Self {
+        pb::Health {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: h.site.clone(),
+            service: h.service.clone(),
+            instance: h.instance.clone(),
+            stamp_ns: h.stamp_ns,
+            state: match h.state {
+                ServiceState::Starting => pb::ServiceState::Starting,
+                ServiceState::Running => pb::ServiceState::Running,
+                ServiceState::Degraded => pb::ServiceState::Degraded,
+                ServiceState::Stopped => pb::ServiceState::Stopped,
+            } as i32,
+            sources: h.sources.iter().map(pb::SourceStats::from).collect(),
+            data_stamp_ns: h.data_stamp_ns,
+            gauges: h.gauges.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+        }
+    }
+}
+
+impl TryFrom<pb::Health> for Health {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::Health) -> Result<Self, ProtoError> {
+        let state = match wire_enum!(pb::ServiceState, m.state, "Health", "state")? {
+            pb::ServiceState::Starting => ServiceState::Starting,
+            pb::ServiceState::Running => ServiceState::Running,
+            pb::ServiceState::Degraded => ServiceState::Degraded,
+            pb::ServiceState::Stopped => ServiceState::Stopped,
+            pb::ServiceState::Unspecified => {
+                return Err(ProtoError::MissingField {
+                    message: "Health",
+                    field: "state",
+                })
+            }
+        };
+        Ok(Self {
+            state,
+            site: m.site,
+            service: m.service,
+            instance: m.instance,
+            stamp_ns: m.stamp_ns,
+            sources: m.sources.into_iter().map(SourceStats::from).collect(),
+            data_stamp_ns: m.data_stamp_ns,
+            gauges: m.gauges.into_iter().collect(),
+        })
+    }
+}
+wire_message!(Health, pb::Health, "Health");

@@ -1,0 +1,18 @@
+//! The messages of the contract as plain Rust types.
+//!
+//! Each type implements [`crate::WireMessage`]. Geometry uses core types ([`sitetwin_core::Iso3`],
+//! [`sitetwin_core::PointCloud`]); times are ns since the Unix epoch in fields named `*_ns`.
+
+mod analytics;
+mod edge;
+mod hub;
+
+pub use analytics::{
+    ColumnProgress, GradingSample, Health, LoadingEvent, LoadingEventKind, Notification,
+    ServiceState, Severity, SourceStats,
+};
+pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};
+pub use hub::{LayerData, MapTile, TileLayer};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,181 @@
+//! Round trips of every message, and the version rule.
+#![allow(clippy::unwrap_used)]
+
+use super::*;
+use crate::codec::CodecSpec;
+use crate::{ProtoError, WireMessage};
+use nalgebra::{Translation3, UnitQuaternion};
+use sitetwin_core::grid::{GridSpec, Tile, TileKey};
+use sitetwin_core::{Iso3, PointCloud};
+
+fn pose() -> Iso3 {
+    Iso3::from_parts(
+        Translation3::new(1.0, -2.0, 3.5),
+        UnitQuaternion::from_euler_angles(0.1, 0.2, -0.3),
+    )
+}
+
+fn round_trip<M: WireMessage>(m: &M) {
+    let bytes = m.encode();
+    // Compared as bytes: NaN cells (unobserved map cells) are not equal to themselves.
+    assert_eq!(M::decode(&bytes).unwrap().encode(), bytes, "{}", M::NAME);
+    // A later field 1 overrides the first: the same message claiming major version 2 must be rejected.
+    let mut future = bytes.clone();
+    future.extend([0x08, 0x02]);
+    assert!(matches!(
+        M::decode(&future),
+        Err(ProtoError::UnsupportedVersion {
+            found: 2,
+            supported: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        M::decode(&[]),
+        Err(ProtoError::UnsupportedVersion { found: 0, .. })
+    ));
+}
+
+#[test]
+fn every_message_round_trips_and_rejects_unknown_major_versions() {
+    let cloud = PointCloud {
+        xyz: vec![[1.0, 2.0, 3.0], [f32::NAN, 0.0, 0.0]],
+        intensity: Some(vec![10.0, 20.0]),
+    };
+    let frame = CloudFrame::with_cloud(
+        "s",
+        "ex1",
+        "lidar",
+        7,
+        1_000,
+        &cloud,
+        CodecSpec::default(),
+        Some(pose()),
+    )
+    .unwrap();
+    let decoded = CloudFrame::decode(&frame.encode()).unwrap();
+    assert_eq!(decoded.points().unwrap().len(), 2);
+    round_trip(&frame);
+    round_trip(&MachinePose {
+        site: "s".into(),
+        source: "ex1".into(),
+        stamp_ns: 5,
+        site_from_machine: pose(),
+        covariance: Some([0.5; 36]),
+    });
+    round_trip(&JointState {
+        site: "s".into(),
+        source: "ex1".into(),
+        stamp_ns: 5,
+        names: vec!["swing".into(), "boom".into()],
+        positions_rad: vec![0.1, -0.4],
+        velocities_rad_s: vec![],
+    });
+    round_trip(&SensorCalibration {
+        site: "s".into(),
+        source: "mast1".into(),
+        sensor_frame_id: "lidar".into(),
+        stamp_ns: 9,
+        parent: CalibrationParent::Site,
+        parent_from_sensor: pose(),
+        covariance: None,
+        method: "spheres".into(),
+        residual_m: 0.004,
+    });
+    let mut tile = Tile::empty(16);
+    tile.height_m[3] = 1.25;
+    tile.count[3] = 4;
+    tile.last_update_ns[3] = 77;
+    let spec = GridSpec {
+        cell_size_m: 0.1,
+        tile_cells: 4,
+    };
+    let map_tile = MapTile::from_tile("s", "elevation", TileKey { ix: -1, iy: 2 }, spec, &tile, 3);
+    assert_eq!(map_tile.stamp_ns, 77);
+    round_trip(&map_tile);
+    round_trip(&GradingSample {
+        site: "s".into(),
+        design_id: "pad".into(),
+        stamp_ns: 1,
+        graded_area_m2: 2.0,
+        design_area_m2: 8.0,
+        tolerance_m: 0.1,
+        productivity_m2_s: 0.02,
+        machine: "ex1".into(),
+    });
+    round_trip(&LoadingEvent {
+        site: "s".into(),
+        truck_id: "t1".into(),
+        machine: "ex1".into(),
+        kind: LoadingEventKind::BucketDumped,
+        stamp_ns: 1,
+        excavation_point_m: Some([1.0, 2.0, 3.0]),
+        loading_point_m: None,
+        loaded_volume_m3: 1.2,
+        completion: 0.2,
+    });
+    round_trip(&ColumnProgress {
+        site: "s".into(),
+        column_id: "C1".into(),
+        stamp_ns: 1,
+        height_m: 2.0,
+        design_height_m: 4.0,
+        planned_height_m: 3.0,
+        completion: 0.5,
+        delay_days: 1.5,
+    });
+    round_trip(&Notification {
+        site: "s".into(),
+        stamp_ns: 1,
+        severity: Severity::Warning,
+        kind: "column_behind_schedule".into(),
+        subject: "C1".into(),
+        message: "C1 is 1.5 days behind".into(),
+    });
+    round_trip(&Health {
+        site: "s".into(),
+        service: "hub".into(),
+        instance: "hub".into(),
+        stamp_ns: 1,
+        state: ServiceState::Running,
+        sources: vec![SourceStats {
+            source: "ex1".into(),
+            stage: "hub".into(),
+            frames: 3,
+            ..Default::default()
+        }],
+        data_stamp_ns: 2,
+        gauges: [("cells".to_string(), 12.0)].into_iter().collect(),
+    });
+}
+
+#[test]
+fn malformed_fields_are_typed_errors() {
+    let bad_pose = MachinePose {
+        site: "s".into(),
+        source: "x".into(),
+        stamp_ns: 0,
+        site_from_machine: pose(),
+        covariance: None,
+    };
+    let mut bytes = bad_pose.encode();
+    // Append a covariance of 2 values (field 7, packed doubles): must be rejected, not truncated.
+    bytes.extend([0x3a, 16]);
+    bytes.extend(1.0f64.to_le_bytes());
+    bytes.extend(2.0f64.to_le_bytes());
+    assert!(matches!(
+        MachinePose::decode(&bytes),
+        Err(ProtoError::InvalidField {
+            field: "covariance",
+            ..
+        })
+    ));
+    assert!(matches!(
+        CloudFrame::decode(&[0x08, 0x01]),
+        Err(ProtoError::MissingField { field: "codec", .. })
+    ));
+    assert!(matches!(
+        Health::decode(&[0xff, 0xff, 0xff]),
+        Err(ProtoError::Decode { .. })
+    ));
+}

@@ -1,0 +1,21 @@
+//! Deterministic construction-site simulator with ground truth.
+//!
+//! This first version models what the foundation's data path needs: a smooth random [`Terrain`], one
+//! excavator driving a slow loop with moving joints, and a Livox Horizon-class LiDAR on its cab, raycast
+//! against the terrain with range noise. Everything is a pure function of the seed: the same seed gives the
+//! same frames, bit for bit.
+//!
+//! ```
+//! use sitetwin_sim::{Scenario, ScenarioConfig};
+//! let mut sim = Scenario::new(ScenarioConfig { duration_s: 0.2, points_per_frame: 500, ..Default::default() });
+//! let frame = sim.next_frame().expect("a frame");
+//! assert_eq!(frame.cloud.len(), 500);
+//! ```
+
+mod lidar;
+mod scenario;
+mod terrain;
+
+pub use lidar::{LidarModel, LIDAR_FRAME_ID};
+pub use scenario::{Scenario, ScenarioConfig, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
+pub use terrain::{Terrain, TerrainConfig};

@@ -1,0 +1,219 @@
+//! The foundation scenario: one excavator with a cab LiDAR driving a slow loop over random terrain.
+
+use crate::lidar::LidarModel;
+use crate::terrain::{Terrain, TerrainConfig};
+use nalgebra::{Translation3, UnitQuaternion};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use sitetwin_core::{Iso3, PointCloud};
+
+/// Simulated time zero: 2026-01-01T00:00:00Z, ns since the Unix epoch.
+pub const SIM_EPOCH_NS: i64 = 1_767_225_600_000_000_000;
+
+/// Joint names of an excavator, as OPERA's ZX200 publishes them.
+pub const JOINT_NAMES: [&str; 4] = ["swing", "boom", "arm", "bucket"];
+
+/// What to simulate. Defaults: 60 s, 10 Hz frames of 24 000 rays (a Horizon's 240 000 points/s).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScenarioConfig {
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// LiDAR frame rate, Hz.
+    pub frame_hz: f64,
+    /// Rays per LiDAR frame.
+    pub points_per_frame: usize,
+    /// Radius of the excavator's loop, m.
+    pub loop_radius_m: f64,
+    /// Travel speed along the loop, m/s.
+    pub speed_m_s: f64,
+    /// Terrain relief.
+    pub terrain: TerrainConfig,
+    /// Cab LiDAR model.
+    pub lidar: LidarModel,
+}
+
+impl Default for ScenarioConfig {
+    fn default() -> Self {
+        Self {
+            seed: 42,
+            duration_s: 60.0,
+            frame_hz: 10.0,
+            points_per_frame: 24_000,
+            loop_radius_m: 10.0,
+            speed_m_s: 0.5,
+            terrain: TerrainConfig::default(),
+            lidar: LidarModel::default(),
+        }
+    }
+}
+
+/// One simulated LiDAR frame with the machine state at its capture time (all ground truth).
+#[derive(Debug, Clone)]
+pub struct SimFrame {
+    /// Frame index from 0.
+    pub index: u64,
+    /// Capture time, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// True machine pose.
+    pub site_from_machine: Iso3,
+    /// True LiDAR extrinsic.
+    pub machine_from_sensor: Iso3,
+    /// True joint angles in [`JOINT_NAMES`] order, rad.
+    pub joints_rad: [f64; 4],
+    /// Returns in the sensor frame.
+    pub cloud: PointCloud,
+}
+
+/// A running simulation; [`Scenario::next_frame`] advances it.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    config: ScenarioConfig,
+    terrain: Terrain,
+    rng: ChaCha8Rng,
+    index: u64,
+}
+
+impl Scenario {
+    /// Starts a simulation.
+    pub fn new(config: ScenarioConfig) -> Self {
+        Self {
+            terrain: Terrain::new(&config.terrain, config.seed),
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            config,
+            index: 0,
+        }
+    }
+
+    /// The true terrain.
+    pub fn terrain(&self) -> &Terrain {
+        &self.terrain
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ScenarioConfig {
+        &self.config
+    }
+
+    /// Number of frames the scenario produces.
+    pub fn frame_count(&self) -> u64 {
+        (self.config.duration_s * self.config.frame_hz)
+            .floor()
+            .max(0.0) as u64
+    }
+
+    /// The LiDAR mount on the cab: 2.8 m up, pitched 15° down.
+    pub fn machine_from_sensor() -> Iso3 {
+        Iso3::from_parts(
+            Translation3::new(1.2, 0.4, 2.8),
+            UnitQuaternion::from_euler_angles(0.0, 15f64.to_radians(), 0.0),
+        )
+    }
+
+    /// True machine pose at `t_s` seconds: on the loop, heading along it, pitched and rolled with the ground.
+    pub fn site_from_machine(&self, t_s: f64) -> Iso3 {
+        let r = self.config.loop_radius_m;
+        let angle = self.config.speed_m_s * t_s / r;
+        let (x, y) = (r * angle.cos(), r * angle.sin());
+        let yaw = angle + std::f64::consts::FRAC_PI_2;
+        let h = |dx: f64, dy: f64| self.terrain.height_at(x + dx, y + dy);
+        let (fx, fy) = (yaw.cos(), yaw.sin());
+        let pitch = -((h(fx, fy) - h(-fx, -fy)) / 2.0).atan();
+        let roll = ((h(-fy, fx) - h(fy, -fx)) / 2.0).atan();
+        Iso3::from_parts(
+            Translation3::new(x, y, h(0.0, 0.0)),
+            UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        )
+    }
+
+    /// True joint angles at `t_s`: a slow dig-and-swing rhythm.
+    pub fn joints_rad(t_s: f64) -> [f64; 4] {
+        [
+            0.6 * (0.15 * t_s).sin(),
+            -0.3 + 0.25 * (0.4 * t_s).sin(),
+            1.2 + 0.3 * (0.4 * t_s + 1.0).sin(),
+            0.8 + 0.4 * (0.4 * t_s + 2.0).sin(),
+        ]
+    }
+
+    /// The next frame, or `None` when the scenario is over.
+    pub fn next_frame(&mut self) -> Option<SimFrame> {
+        if self.index >= self.frame_count() {
+            return None;
+        }
+        let t_s = self.index as f64 / self.config.frame_hz;
+        let site_from_machine = self.site_from_machine(t_s);
+        let machine_from_sensor = Self::machine_from_sensor();
+        let n = self.config.points_per_frame;
+        let cloud = self.config.lidar.scan(
+            &self.terrain,
+            &(site_from_machine * machine_from_sensor),
+            self.index * n as u64,
+            n,
+            &mut self.rng,
+        );
+        let frame = SimFrame {
+            index: self.index,
+            stamp_ns: SIM_EPOCH_NS + (t_s * 1e9).round() as i64,
+            site_from_machine,
+            machine_from_sensor,
+            joints_rad: Self::joints_rad(t_s),
+            cloud,
+        };
+        self.index += 1;
+        Some(frame)
+    }
+}
+
+impl Iterator for Scenario {
+    type Item = SimFrame;
+
+    fn next(&mut self) -> Option<SimFrame> {
+        self.next_frame()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> ScenarioConfig {
+        ScenarioConfig {
+            duration_s: 0.5,
+            points_per_frame: 2_000,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn same_seed_gives_identical_frames() {
+        let a: Vec<_> = Scenario::new(small()).map(|f| f.cloud).collect();
+        let b: Vec<_> = Scenario::new(small()).map(|f| f.cloud).collect();
+        assert_eq!(a.len(), 5);
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn returns_lie_on_the_true_terrain_within_noise() {
+        let mut sim = Scenario::new(small());
+        let frame = sim.next_frame().expect("first frame");
+        assert!(
+            frame.cloud.len() > 1_800,
+            "most rays hit: {}",
+            frame.cloud.len()
+        );
+        let site_from_sensor = frame.site_from_machine * frame.machine_from_sensor;
+        let site = sitetwin_core::transform_cloud(&site_from_sensor, &frame.cloud);
+        let worst = site
+            .xyz
+            .iter()
+            .map(|p| {
+                (f64::from(p[2]) - sim.terrain().height_at(f64::from(p[0]), f64::from(p[1]))).abs()
+            })
+            .fold(0.0, f64::max);
+        // σ = 2 cm along steeply inclined rays: 6σ in range is < 12 cm in height.
+        assert!(worst < 0.12, "worst height error {worst} m");
+    }
+}

@@ -1,0 +1,172 @@
+//! A smooth random heightfield with a known slope bound, and exact raycasting against it.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sitetwin_core::Iso3;
+
+/// Parameters of the random relief.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TerrainConfig {
+    /// Number of cosine waves summed.
+    pub waves: u32,
+    /// Largest amplitude of one wave, m.
+    pub amplitude_m: f64,
+    /// Shortest wavelength, m.
+    pub min_wavelength_m: f64,
+    /// Longest wavelength, m.
+    pub max_wavelength_m: f64,
+    /// Mean ground height, m.
+    pub base_height_m: f64,
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        Self {
+            waves: 12,
+            amplitude_m: 0.4,
+            min_wavelength_m: 8.0,
+            max_wavelength_m: 60.0,
+            base_height_m: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Wave {
+    kx: f64,
+    ky: f64,
+    phase: f64,
+    amplitude_m: f64,
+}
+
+/// Terrain `h(x, y) = base + Σ a_i cos(k_i · (x, y) + φ_i)`, smooth and with slope at most
+/// [`Terrain::max_slope`] everywhere.
+#[derive(Debug, Clone)]
+pub struct Terrain {
+    base_height_m: f64,
+    waves: Vec<Wave>,
+    max_slope: f64,
+}
+
+impl Terrain {
+    /// Draws a terrain from `seed`.
+    pub fn new(config: &TerrainConfig, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7e44_a1d0);
+        let waves: Vec<Wave> = (0..config.waves)
+            .map(|_| {
+                let wavelength =
+                    rng.random_range(config.min_wavelength_m..=config.max_wavelength_m);
+                let dir = rng.random_range(0.0..std::f64::consts::TAU);
+                let k = std::f64::consts::TAU / wavelength;
+                Wave {
+                    kx: k * dir.cos(),
+                    ky: k * dir.sin(),
+                    phase: rng.random_range(0.0..std::f64::consts::TAU),
+                    amplitude_m: config.amplitude_m * rng.random_range(0.2..1.0)
+                        / f64::from(config.waves).sqrt(),
+                }
+            })
+            .collect();
+        // |∇h| ≤ Σ a_i |k_i|: a true Lipschitz bound used for safe ray marching.
+        let max_slope = waves.iter().map(|w| w.amplitude_m * w.kx.hypot(w.ky)).sum();
+        Self {
+            base_height_m: config.base_height_m,
+            waves,
+            max_slope,
+        }
+    }
+
+    /// Ground height at site position `(x_m, y_m)`, m. This is the ground truth.
+    pub fn height_at(&self, x_m: f64, y_m: f64) -> f64 {
+        self.base_height_m
+            + self
+                .waves
+                .iter()
+                .map(|w| w.amplitude_m * (w.kx * x_m + w.ky * y_m + w.phase).cos())
+                .sum::<f64>()
+    }
+
+    /// Upper bound of the slope `|∇h|` over the whole plane.
+    pub fn max_slope(&self) -> f64 {
+        self.max_slope
+    }
+
+    /// Distance along the unit ray `origin + t·dir` to the ground, if it hits within `max_range_m`.
+    ///
+    /// Lipschitz marching: along the ray the gap `g = z − h(x, y)` shrinks by at most
+    /// `L·|dir_xy| − dir_z` per metre (`L` = [`Terrain::max_slope`]), so stepping `t += g / (L·|dir_xy| − dir_z)`
+    /// never passes the first hit; the march converges geometrically and stops at a 0.1 mm gap.
+    pub fn raycast(&self, origin: [f64; 3], dir: [f64; 3], max_range_m: f64) -> Option<f64> {
+        let horizontal = dir[0].hypot(dir[1]);
+        let closing_rate = self.max_slope * horizontal - dir[2];
+        if closing_rate <= 0.0 {
+            return None; // the ray rises faster than any slope: it never reaches the ground
+        }
+        let mut t = 0.0;
+        for _ in 0..256 {
+            let p = [
+                origin[0] + t * dir[0],
+                origin[1] + t * dir[1],
+                origin[2] + t * dir[2],
+            ];
+            let gap = p[2] - self.height_at(p[0], p[1]);
+            if gap < 1e-4 {
+                return (gap > -1e-2).then_some(t);
+            }
+            t += gap / closing_rate;
+            if t > max_range_m {
+                return None;
+            }
+        }
+        None
+    }
+
+    /// Raycast from a sensor pose: `dir_sensor` is a unit vector in the sensor frame.
+    pub fn raycast_from(
+        &self,
+        site_from_sensor: &Iso3,
+        dir_sensor: [f64; 3],
+        max_range_m: f64,
+    ) -> Option<f64> {
+        let o = site_from_sensor.translation.vector;
+        let d = site_from_sensor.rotation * nalgebra::Vector3::from(dir_sensor);
+        self.raycast([o.x, o.y, o.z], [d.x, d.y, d.z], max_range_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_seed_same_terrain_other_seed_other_terrain() {
+        let cfg = TerrainConfig::default();
+        let (a, b, c) = (
+            Terrain::new(&cfg, 1),
+            Terrain::new(&cfg, 1),
+            Terrain::new(&cfg, 2),
+        );
+        assert_eq!(a.height_at(3.0, 4.0), b.height_at(3.0, 4.0));
+        assert_ne!(a.height_at(3.0, 4.0), c.height_at(3.0, 4.0));
+    }
+
+    #[test]
+    fn raycast_hits_the_surface_it_reports() {
+        let terrain = Terrain::new(&TerrainConfig::default(), 7);
+        let origin = [0.0, 0.0, 3.0];
+        for i in 0..200 {
+            let az = f64::from(i) * 0.031;
+            let el = -0.05 - f64::from(i % 20) * 0.02;
+            let dir = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+            if let Some(t) = terrain.raycast(origin, dir, 200.0) {
+                let p = [t * dir[0], t * dir[1], 3.0 + t * dir[2]];
+                let gap = p[2] - terrain.height_at(p[0], p[1]);
+                assert!(gap.abs() < 1e-3, "ray {i}: gap {gap} at t {t}");
+            } else {
+                panic!("descending ray {i} from 3 m must hit within 200 m");
+            }
+        }
+        assert_eq!(terrain.raycast(origin, [0.0, 0.0, 1.0], 100.0), None);
+    }
+}
