@@ -170,6 +170,11 @@ impl ElevationMap {
         self.tiles.get(&key)
     }
 
+    /// Every allocated tile, in no particular order.
+    pub fn tiles(&self) -> impl Iterator<Item = (TileKey, &Tile)> {
+        self.tiles.iter().map(|(k, t)| (*k, t))
+    }
+
     /// Number of allocated tiles.
     pub fn tile_count(&self) -> usize {
         self.tiles.len()

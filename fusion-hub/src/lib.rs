@@ -1,1 +1,25 @@
-//! placeholder
+//! The sitetwin fusion hub: receives every edge's frames, brings them into the site frame, keeps the
+//! site's elevation map and publishes its changed tiles.
+//!
+//! Data path: `sitetwin/v1/<site>/edge/*/cloud` → decode → `site_from_sensor` → fuse into
+//! [`sitetwin_core::grid::ElevationMap`] → every `publish_interval_ms`, changed tiles to
+//! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`.
+//!
+//! ```no_run
+//! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {
+//! use sitetwin_fusion_hub::{FusionHub, HubConfig};
+//! let config = HubConfig::default();
+//! let bus = sitetwin_bus::Bus::open(&config.zenoh).await?;
+//! let (_stop, stop_rx) = tokio::sync::watch::channel(false);
+//! let report = FusionHub::new(config, bus).run(stop_rx).await?;
+//! println!("{} cells observed", report.observed_cells);
+//! # Ok(()) }
+//! ```
+
+mod config;
+mod hub;
+mod stats;
+
+pub use config::HubConfig;
+pub use hub::{FusionHub, HubError, HubReport};
+pub use stats::{HubMetrics, SourceCounters};

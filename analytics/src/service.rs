@@ -1,0 +1,303 @@
+//! The analytics service loop: subscribe, summarise, archive.
+
+use crate::archive::{write_parquet_atomic, ArchiveError};
+use crate::config::AnalyticsConfig;
+use crate::coverage::{Coverage, CoverageTracker};
+use crate::tables::{coverage_batch, pipeline_batch, CoverageRow, PipelineRow};
+use sitetwin_bus::{Bus, BusError, Qos, TypedPublisher};
+use sitetwin_proto::keys::{self, KeyError};
+use sitetwin_proto::msg::{Health, MapTile, ServiceState, SourceStats};
+use sitetwin_proto::WireMessage;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use tokio::sync::watch;
+use zenoh::sample::Sample;
+
+/// Why analytics stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalyticsError {
+    /// Zenoh failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The site name cannot be used in a key.
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    /// Writing the archive failed.
+    #[error(transparent)]
+    Archive(#[from] ArchiveError),
+    /// A table could not be assembled.
+    #[error("building table {table}: {reason}")]
+    Table {
+        /// Table name.
+        table: &'static str,
+        /// What Arrow said.
+        reason: String,
+    },
+}
+
+/// Live counters, readable while analytics runs.
+#[derive(Debug, Default)]
+pub struct AnalyticsMetrics {
+    /// Tile messages received.
+    pub tiles_received: AtomicU64,
+    /// Messages that failed to decode.
+    pub decode_errors: AtomicU64,
+    /// Rows written to Parquet.
+    pub rows_written: AtomicU64,
+    /// The hub's final (`Stopped`) health has arrived: everything it published is in.
+    pub hub_stopped: AtomicBool,
+}
+
+/// What a finished run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnalyticsReport {
+    /// Rows written to Parquet, all tables.
+    pub rows_written: u64,
+    /// Parquet files written.
+    pub files: Vec<PathBuf>,
+    /// Tile messages received.
+    pub tiles_received: u64,
+    /// Messages that failed to decode.
+    pub decode_errors: u64,
+    /// Final map coverage.
+    pub coverage: Coverage,
+}
+
+type PipelineKey = (String, String, String, String);
+
+/// The analytics service bound to a Zenoh session.
+pub struct Analytics {
+    config: AnalyticsConfig,
+    bus: Bus,
+    metrics: Arc<AnalyticsMetrics>,
+    tracker: CoverageTracker,
+    next_row_ns: Option<i64>,
+    coverage_rows: Vec<CoverageRow>,
+    pipeline: BTreeMap<PipelineKey, PipelineRow>,
+    pipeline_dirty: bool,
+    files: Vec<PathBuf>,
+}
+
+fn unix_now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+impl Analytics {
+    /// Analytics for `config` on `bus`.
+    pub fn new(config: AnalyticsConfig, bus: Bus) -> Self {
+        Self {
+            config,
+            bus,
+            metrics: Arc::default(),
+            tracker: CoverageTracker::default(),
+            next_row_ns: None,
+            coverage_rows: Vec::new(),
+            pipeline: BTreeMap::new(),
+            pipeline_dirty: false,
+            files: Vec::new(),
+        }
+    }
+
+    /// Shared live counters.
+    pub fn metrics(&self) -> Arc<AnalyticsMetrics> {
+        Arc::clone(&self.metrics)
+    }
+
+    /// Runs until `stop` turns true; then drains, writes the last rows and returns.
+    pub async fn run(
+        mut self,
+        mut stop: watch::Receiver<bool>,
+    ) -> Result<AnalyticsReport, AnalyticsError> {
+        let site = self.config.site.clone();
+        let tiles = self.bus.subscribe(&keys::hub_map_all(&site)?).await?;
+        let health = self.bus.subscribe(&keys::health_all(&site)?).await?;
+        let own_health = self
+            .bus
+            .publisher::<Health>(keys::service_health(&site, "analytics")?, Qos::HEALTH)
+            .await?;
+        let mut flush = tokio::time::interval(Duration::from_secs_f64(
+            self.config.flush_interval_s.max(0.05),
+        ));
+        flush.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        flush.tick().await;
+        loop {
+            tokio::select! {
+                s = tiles.recv_async() => match s { Ok(s) => self.handle_tile(&s), Err(_) => break },
+                s = health.recv_async() => match s { Ok(s) => self.handle_health(&s), Err(_) => break },
+                _ = flush.tick() => {
+                    self.flush()?;
+                    self.publish_health(&own_health, ServiceState::Running).await?;
+                }
+                _ = stop.changed() => break,
+            }
+        }
+        while let Ok(Some(s)) = tiles.try_recv() {
+            self.handle_tile(&s);
+        }
+        while let Ok(Some(s)) = health.try_recv() {
+            self.handle_health(&s);
+        }
+        self.push_coverage_row();
+        self.record_own_stats(ServiceState::Stopped);
+        self.flush()?;
+        self.publish_health(&own_health, ServiceState::Stopped)
+            .await?;
+        let m = &self.metrics;
+        Ok(AnalyticsReport {
+            rows_written: m.rows_written.load(Ordering::Relaxed),
+            files: self.files,
+            tiles_received: m.tiles_received.load(Ordering::Relaxed),
+            decode_errors: m.decode_errors.load(Ordering::Relaxed),
+            coverage: self.tracker.coverage(),
+        })
+    }
+
+    fn handle_tile(&mut self, sample: &Sample) {
+        let tile = match MapTile::decode(&sample.payload().to_bytes()) {
+            Ok(t) => t,
+            Err(e) => {
+                self.metrics.decode_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(key = %sample.key_expr(), "cannot decode map tile: {e}");
+                return;
+            }
+        };
+        self.metrics.tiles_received.fetch_add(1, Ordering::Relaxed);
+        self.tracker.apply(&tile);
+        let interval_ns = (self.config.coverage_interval_s.max(1e-3) * 1e9) as i64;
+        let newest = self.tracker.newest_stamp_ns();
+        let next = *self.next_row_ns.get_or_insert(newest + interval_ns);
+        if newest >= next {
+            self.push_coverage_row();
+            self.next_row_ns = Some(newest - newest.rem_euclid(interval_ns) + interval_ns);
+        }
+    }
+
+    fn push_coverage_row(&mut self) {
+        let coverage = self.tracker.coverage();
+        if coverage.tile_updates == 0
+            || self
+                .coverage_rows
+                .last()
+                .is_some_and(|r| r.coverage == coverage)
+        {
+            return;
+        }
+        self.coverage_rows.push(CoverageRow {
+            site: self.config.site.clone(),
+            layer: "elevation".into(),
+            coverage,
+        });
+    }
+
+    fn handle_health(&mut self, sample: &Sample) {
+        let h = match Health::decode(&sample.payload().to_bytes()) {
+            Ok(h) => h,
+            Err(e) => {
+                self.metrics.decode_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(key = %sample.key_expr(), "cannot decode health: {e}");
+                return;
+            }
+        };
+        if h.service == "analytics" {
+            return; // our own, already recorded locally
+        }
+        if h.service == "hub" && h.state == ServiceState::Stopped {
+            self.metrics.hub_stopped.store(true, Ordering::Release);
+        }
+        self.upsert_pipeline(PipelineRow::from_health(&h));
+    }
+
+    fn upsert_pipeline(&mut self, rows: Vec<PipelineRow>) {
+        for row in rows {
+            let key = (
+                row.service.clone(),
+                row.instance.clone(),
+                row.stats.stage.clone(),
+                row.stats.source.clone(),
+            );
+            self.pipeline.insert(key, row);
+            self.pipeline_dirty = true;
+        }
+    }
+
+    fn own_health(&self, state: ServiceState) -> Health {
+        let m = &self.metrics;
+        Health {
+            site: self.config.site.clone(),
+            service: "analytics".into(),
+            instance: "analytics".into(),
+            stamp_ns: unix_now_ns(),
+            state,
+            sources: vec![SourceStats {
+                source: "hub".into(),
+                stage: "analytics".into(),
+                frames: m.tiles_received.load(Ordering::Relaxed),
+                decode_errors: m.decode_errors.load(Ordering::Relaxed),
+                ..Default::default()
+            }],
+            data_stamp_ns: self.tracker.newest_stamp_ns(),
+            gauges: BTreeMap::from([(
+                "rows_written".to_string(),
+                m.rows_written.load(Ordering::Relaxed) as f64,
+            )]),
+        }
+    }
+
+    fn record_own_stats(&mut self, state: ServiceState) {
+        let rows = PipelineRow::from_health(&self.own_health(state));
+        self.upsert_pipeline(rows);
+    }
+
+    async fn publish_health(
+        &self,
+        publisher: &TypedPublisher<Health>,
+        state: ServiceState,
+    ) -> Result<(), AnalyticsError> {
+        publisher.put(&self.own_health(state)).await?;
+        Ok(())
+    }
+
+    /// Writes buffered coverage rows as a new part file and rewrites the pipeline snapshot.
+    fn flush(&mut self) -> Result<(), AnalyticsError> {
+        let site_dir = self.config.out_dir.join(&self.config.site);
+        if !self.coverage_rows.is_empty() {
+            let batch = coverage_batch(&self.coverage_rows).map_err(|e| AnalyticsError::Table {
+                table: "map_coverage",
+                reason: e.to_string(),
+            })?;
+            let path = site_dir
+                .join("map_coverage")
+                .join(format!("part-{}.parquet", unix_now_ns()));
+            write_parquet_atomic(&path, &batch)?;
+            self.metrics
+                .rows_written
+                .fetch_add(self.coverage_rows.len() as u64, Ordering::Relaxed);
+            tracing::debug!(rows = self.coverage_rows.len(), path = %path.display(), "map_coverage written");
+            self.coverage_rows.clear();
+            self.files.push(path);
+        }
+        if self.pipeline_dirty {
+            self.record_own_stats(ServiceState::Running);
+            let rows: Vec<PipelineRow> = self.pipeline.values().cloned().collect();
+            let batch = pipeline_batch(&rows).map_err(|e| AnalyticsError::Table {
+                table: "pipeline_stats",
+                reason: e.to_string(),
+            })?;
+            let path = site_dir.join("pipeline_stats").join("latest.parquet");
+            write_parquet_atomic(&path, &batch)?;
+            self.metrics
+                .rows_written
+                .fetch_add(rows.len() as u64, Ordering::Relaxed);
+            self.pipeline_dirty = false;
+            if !self.files.contains(&path) {
+                self.files.push(path);
+            }
+        }
+        Ok(())
+    }
+}

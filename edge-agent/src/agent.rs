@@ -1,0 +1,322 @@
+//! The edge agent's publishing loop.
+
+use crate::config::EdgeConfig;
+use crate::source::{range_filter, SimSource, Source, SourceFrame};
+use sitetwin_bus::{Bus, BusError, Qos, TypedPublisher};
+use sitetwin_core::stats::LogHistogram;
+use sitetwin_proto::codec::CodecError;
+use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
+use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceState, SourceStats};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::{mpsc, watch};
+
+/// Why the edge agent stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum EdgeError {
+    /// Zenoh failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The site or source name cannot be used in a key.
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    /// The codec settings are invalid.
+    #[error("codec: {0}")]
+    Codec(#[from] CodecError),
+}
+
+/// Live counters, readable while the agent runs.
+#[derive(Debug, Default)]
+pub struct EdgeMetrics {
+    /// Frames published.
+    pub frames: AtomicU64,
+    /// Points published.
+    pub points: AtomicU64,
+    /// Encoded cloud bytes published.
+    pub cloud_bytes: AtomicU64,
+    /// Frames the source produced that failed to encode (counted, skipped).
+    pub encode_errors: AtomicU64,
+    encode_ms: Mutex<LogHistogram>,
+}
+
+/// What a finished run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgeReport {
+    /// Frames published.
+    pub frames: u64,
+    /// Points published.
+    pub points: u64,
+    /// All bytes this agent put on the wire (clouds, poses, joints, health).
+    pub bytes_on_wire: u64,
+    /// Encoded cloud bytes.
+    pub cloud_bytes: u64,
+    /// Frames that failed to encode.
+    pub encode_errors: u64,
+    /// Wall time of the run.
+    pub wall_s: f64,
+}
+
+struct Publishers {
+    cloud: TypedPublisher<CloudFrame>,
+    pose: TypedPublisher<MachinePose>,
+    joints: TypedPublisher<JointState>,
+    health: TypedPublisher<Health>,
+}
+
+/// An edge agent bound to a Zenoh session.
+pub struct EdgeAgent {
+    config: EdgeConfig,
+    bus: Bus,
+    metrics: Arc<EdgeMetrics>,
+}
+
+fn unix_now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+impl EdgeAgent {
+    /// An agent for `config` on `bus`.
+    pub fn new(config: EdgeConfig, bus: Bus) -> Self {
+        Self {
+            config,
+            bus,
+            metrics: Arc::default(),
+        }
+    }
+
+    /// Shared live counters.
+    pub fn metrics(&self) -> Arc<EdgeMetrics> {
+        Arc::clone(&self.metrics)
+    }
+
+    /// Runs the configured simulator source to its end (or until `stop` turns true).
+    pub async fn run(self, stop: watch::Receiver<bool>) -> Result<EdgeReport, EdgeError> {
+        let source = SimSource::new(self.config.sim.clone());
+        self.run_source(source, stop).await
+    }
+
+    /// Runs any source to its end (or until `stop` turns true).
+    pub async fn run_source<S: Source>(
+        self,
+        source: S,
+        mut stop: watch::Receiver<bool>,
+    ) -> Result<EdgeReport, EdgeError> {
+        let started = Instant::now();
+        let cfg = &self.config;
+        let publishers = Publishers {
+            cloud: self
+                .bus
+                .publisher(
+                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Cloud)?,
+                    Qos::BULK,
+                )
+                .await?,
+            pose: self
+                .bus
+                .publisher(
+                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Pose)?,
+                    Qos::STATE,
+                )
+                .await?,
+            joints: self
+                .bus
+                .publisher(
+                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Joints)?,
+                    Qos::STATE,
+                )
+                .await?,
+            health: self
+                .bus
+                .publisher(
+                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Health)?,
+                    Qos::HEALTH,
+                )
+                .await?,
+        };
+        let wait = Duration::from_secs_f64(cfg.wait_for_subscribers_s.max(0.0));
+        if !publishers.cloud.wait_for_subscribers(wait).await {
+            tracing::warn!(source = %cfg.source, "no subscriber for clouds after {wait:?}; publishing anyway");
+        }
+
+        // The source runs on its own thread; a small queue bounds memory when the link is slower.
+        let (tx, mut rx) = mpsc::channel::<SourceFrame>(4);
+        let producer = std::thread::Builder::new()
+            .name(format!("source-{}", cfg.source))
+            .spawn(move || {
+                let mut source = source;
+                while let Some(frame) = source.next_frame() {
+                    if tx.blocking_send(frame).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| BusError::Open(format!("cannot start source thread: {e}")))?;
+
+        let mut seq = 0u64;
+        let mut first_stamp: Option<(i64, Instant)> = None;
+        let mut next_health_ns = i64::MIN;
+        let mut last_stamp_ns = 0;
+        loop {
+            let frame = tokio::select! {
+                frame = rx.recv() => match frame { Some(f) => f, None => break },
+                _ = stop.changed() => break,
+            };
+            self.pace(&mut first_stamp, frame.stamp_ns).await;
+            self.publish_frame(&publishers, &frame, seq).await?;
+            seq += 1;
+            last_stamp_ns = frame.stamp_ns;
+            if frame.stamp_ns >= next_health_ns {
+                self.publish_health(
+                    &publishers.health,
+                    ServiceState::Running,
+                    frame.stamp_ns,
+                    seq,
+                )
+                .await?;
+                next_health_ns = frame.stamp_ns + (cfg.health_interval_s * 1e9) as i64;
+            }
+        }
+        drop(rx);
+        let _ = producer.join();
+        self.publish_health(
+            &publishers.health,
+            ServiceState::Stopped,
+            last_stamp_ns,
+            seq,
+        )
+        .await?;
+
+        let m = &self.metrics;
+        Ok(EdgeReport {
+            frames: m.frames.load(Ordering::Relaxed),
+            points: m.points.load(Ordering::Relaxed),
+            bytes_on_wire: self.bus.bytes_out(),
+            cloud_bytes: m.cloud_bytes.load(Ordering::Relaxed),
+            encode_errors: m.encode_errors.load(Ordering::Relaxed),
+            wall_s: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Sleeps so capture time advances at `speed_factor` × real time (no-op at 0).
+    async fn pace(&self, first: &mut Option<(i64, Instant)>, stamp_ns: i64) {
+        if self.config.speed_factor <= 0.0 {
+            return;
+        }
+        let (t0, wall0) = *first.get_or_insert((stamp_ns, Instant::now()));
+        let due =
+            Duration::from_secs_f64((stamp_ns - t0).max(0) as f64 / 1e9 / self.config.speed_factor);
+        tokio::time::sleep_until((wall0 + due).into()).await;
+    }
+
+    async fn publish_frame(
+        &self,
+        p: &Publishers,
+        frame: &SourceFrame,
+        seq: u64,
+    ) -> Result<(), EdgeError> {
+        let cfg = &self.config;
+        if let Some(site_from_machine) = frame.site_from_machine {
+            p.pose
+                .put(&MachinePose {
+                    site: cfg.site.clone(),
+                    source: cfg.source.clone(),
+                    stamp_ns: frame.stamp_ns,
+                    site_from_machine,
+                    covariance: None,
+                })
+                .await?;
+        }
+        if !frame.joints.is_empty() {
+            p.joints
+                .put(&JointState {
+                    site: cfg.site.clone(),
+                    source: cfg.source.clone(),
+                    stamp_ns: frame.stamp_ns,
+                    names: frame.joints.iter().map(|(n, _)| n.clone()).collect(),
+                    positions_rad: frame.joints.iter().map(|(_, a)| *a).collect(),
+                    velocities_rad_s: Vec::new(),
+                })
+                .await?;
+        }
+
+        let cloud = range_filter(&frame.cloud, cfg.filter.min_range_m, cfg.filter.max_range_m);
+        let encode_started = Instant::now();
+        let site_from_sensor = frame
+            .site_from_machine
+            .map(|m| m * frame.machine_from_sensor);
+        let encoded = CloudFrame::with_cloud(
+            &cfg.site,
+            &cfg.source,
+            &frame.frame_id,
+            seq,
+            frame.stamp_ns,
+            &cloud,
+            cfg.codec.spec(),
+            site_from_sensor,
+        );
+        let mut cloud_frame = match encoded {
+            Ok(f) => f,
+            Err(e) => {
+                self.metrics.encode_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(source = %cfg.source, seq, "frame not encoded: {e}");
+                return Ok(());
+            }
+        };
+        if let Ok(mut h) = self.metrics.encode_ms.lock() {
+            h.record(encode_started.elapsed().as_secs_f64() * 1e3);
+        }
+        cloud_frame.sent_unix_ns = unix_now_ns();
+        let bytes = p.cloud.put(&cloud_frame).await?;
+        let m = &self.metrics;
+        m.frames.fetch_add(1, Ordering::Relaxed);
+        m.points.fetch_add(cloud.len() as u64, Ordering::Relaxed);
+        m.cloud_bytes.fetch_add(bytes as u64, Ordering::Relaxed);
+        tracing::trace!(seq, points = cloud.len(), bytes, "frame published");
+        Ok(())
+    }
+
+    async fn publish_health(
+        &self,
+        publisher: &TypedPublisher<Health>,
+        state: ServiceState,
+        data_stamp_ns: i64,
+        next_seq: u64,
+    ) -> Result<(), EdgeError> {
+        let m = &self.metrics;
+        let encode_p50 = m
+            .encode_ms
+            .lock()
+            .ok()
+            .and_then(|h| h.quantile(0.5))
+            .unwrap_or(0.0);
+        let health = Health {
+            site: self.config.site.clone(),
+            service: "edge".into(),
+            instance: self.config.source.clone(),
+            stamp_ns: unix_now_ns(),
+            state,
+            sources: vec![SourceStats {
+                source: self.config.source.clone(),
+                stage: "edge".into(),
+                frames: m.frames.load(Ordering::Relaxed),
+                points: m.points.load(Ordering::Relaxed),
+                bytes: m.cloud_bytes.load(Ordering::Relaxed),
+                decode_errors: m.encode_errors.load(Ordering::Relaxed),
+                gaps: 0,
+                last_seq: next_seq.saturating_sub(1),
+                ..Default::default()
+            }],
+            data_stamp_ns,
+            gauges: BTreeMap::from([
+                ("encode_ms_p50".to_string(), encode_p50),
+                ("bytes_on_wire".to_string(), self.bus.bytes_out() as f64),
+            ]),
+        };
+        publisher.put(&health).await?;
+        Ok(())
+    }
+}

@@ -1,0 +1,95 @@
+//! Edge agent configuration (`sitetwin edge --config edge.toml`); see `deploy/edge.toml`.
+
+use sitetwin_bus::ZenohConfig;
+use sitetwin_proto::codec::{CodecId, CodecSpec};
+use sitetwin_sim::ScenarioConfig;
+
+/// Everything an edge agent needs. Every field has a documented default; no file means defaults.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EdgeConfig {
+    /// Site name (one key chunk: `A-Z a-z 0-9 _ - .`).
+    pub site: String,
+    /// This agent's source name, unique on the site.
+    pub source: String,
+    /// Simulation speed relative to real time; 0 runs as fast as the link and CPU allow.
+    pub speed_factor: f64,
+    /// How long to wait at start for a subscriber (the hub) before publishing anyway, s.
+    pub wait_for_subscribers_s: f64,
+    /// Health period in capture time, s.
+    pub health_interval_s: f64,
+    /// Point filtering before encoding.
+    pub filter: FilterConfig,
+    /// Payload codec.
+    pub codec: CodecConfig,
+    /// Zenoh connection.
+    pub zenoh: ZenohConfig,
+    /// The simulated source (the embedded default until recorded/live sources are configured).
+    pub sim: ScenarioConfig,
+}
+
+impl Default for EdgeConfig {
+    fn default() -> Self {
+        Self {
+            site: "demo".into(),
+            source: "excavator1".into(),
+            speed_factor: 0.0,
+            wait_for_subscribers_s: 30.0,
+            health_interval_s: 1.0,
+            filter: FilterConfig::default(),
+            codec: CodecConfig::default(),
+            zenoh: ZenohConfig::default(),
+            sim: ScenarioConfig::default(),
+        }
+    }
+}
+
+/// Range filtering.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterConfig {
+    /// Points closer than this to the sensor are dropped, m.
+    pub min_range_m: f64,
+    /// Points farther than this are dropped, m.
+    pub max_range_m: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        Self {
+            min_range_m: 0.5,
+            max_range_m: 120.0,
+        }
+    }
+}
+
+/// Codec settings.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CodecConfig {
+    /// Quantisation step, m (max XYZ error is half of it).
+    pub resolution_m: f64,
+    /// Intensity bits: 0 or 8.
+    pub intensity_bits: u8,
+}
+
+impl Default for CodecConfig {
+    fn default() -> Self {
+        let spec = CodecSpec::default();
+        Self {
+            resolution_m: spec.resolution_m,
+            intensity_bits: spec.intensity_bits,
+        }
+    }
+}
+
+impl CodecConfig {
+    /// The codec spec on the wire.
+    pub fn spec(&self) -> CodecSpec {
+        CodecSpec {
+            id: CodecId::QuantDeltaZstd,
+            resolution_m: self.resolution_m,
+            intensity_bits: self.intensity_bits,
+        }
+    }
+}

@@ -1,0 +1,182 @@
+//! Readers and simple writers for real point-cloud files: PCD, PLY, LAS and LAZ.
+//!
+//! Concepts:
+//! - [`read_cloud`] opens a file and picks the reader by extension (`.pcd`, `.ply`, `.las`,
+//!   `.laz`, any case); [`read_cloud_bytes`] parses bytes already in memory.
+//! - Every reader returns a [`LoadedCloud`]: the points as a [`PointCloud`] (`f32` xyz plus
+//!   optional intensity), the detected [`Format`], the point count the file declared, and for
+//!   geo-referenced formats the CRS text, linear units and an `origin`.
+//! - `origin` keeps `f32` precise: LAS world coordinates (often millions of units) are stored as
+//!   `xyz = world - origin`, with `origin` the header's minimum bounds floored to whole units.
+//!   PCD and PLY have no CRS and a zero origin.
+//! - Intensity comes from a field named `intensity` (PCD also `reflectivity`, `i`; PLY also
+//!   `scalar_intensity`), or the LAS intensity, converted to `f32` unscaled.
+//! - Bad input is a [`FormatError`] naming what and where (line, field, byte counts), never a
+//!   panic. Header counts are checked against the data before anything large is allocated.
+//! - Writers ([`write_pcd_binary`], [`write_pcd_binary_compressed`], [`write_ply_binary`]) emit
+//!   `x y z [intensity]` as little-endian `f32`, for tests and interchange.
+//!
+//! ```
+//! use sitetwin_core::PointCloud;
+//! use sitetwin_formats::{read_cloud_bytes, write_pcd_binary_compressed, Format};
+//!
+//! let cloud = PointCloud {
+//!     xyz: vec![[1.0, 2.0, 3.0], [4.5, -1.0, 0.25]],
+//!     intensity: Some(vec![10.0, 200.0]),
+//! };
+//! let bytes = write_pcd_binary_compressed(&cloud);
+//! let loaded = read_cloud_bytes(&bytes, Format::Pcd)?;
+//! assert_eq!(loaded.cloud, cloud);
+//! assert_eq!(loaded.source_point_count, 2);
+//! assert_eq!(loaded.origin, [0.0; 3]);
+//! # Ok::<(), sitetwin_formats::FormatError>(())
+//! ```
+
+mod error;
+pub mod las;
+mod lzf;
+pub mod pcd;
+pub mod ply;
+mod scalar;
+mod write;
+
+pub use error::FormatError;
+use sitetwin_core::PointCloud;
+use std::path::Path;
+pub use write::{write_pcd_binary, write_pcd_binary_compressed, write_ply_binary};
+
+/// A point-cloud file format this crate reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Format {
+    /// Point Cloud Library PCD v0.7 (ascii, binary, binary_compressed).
+    Pcd,
+    /// Stanford PLY (ascii, binary little and big endian).
+    Ply,
+    /// ASPRS LAS, uncompressed.
+    Las,
+    /// LAZ, LASzip-compressed LAS.
+    Laz,
+}
+
+impl Format {
+    /// The format named by `path`'s extension (case-insensitive), if it is one of ours.
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "pcd" => Some(Format::Pcd),
+            "ply" => Some(Format::Ply),
+            "las" => Some(Format::Las),
+            "laz" => Some(Format::Laz),
+            _ => None,
+        }
+    }
+}
+
+/// A cloud read from a file, with what the file said about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedCloud {
+    /// The points, `xyz` relative to [`LoadedCloud::origin`], in the file's linear units.
+    pub cloud: PointCloud,
+    /// The format the data was actually in (a `.las` path holding LAZ data reports `Laz`).
+    pub format: Format,
+    /// The coordinate reference system as the file names it: WKT text for LAS/LAZ with a WKT
+    /// VLR, a short GeoTIFF-key summary when only GeoTIFF keys exist; `None` for PCD/PLY.
+    pub crs: Option<String>,
+    /// The number of points the file's header declares.
+    pub source_point_count: usize,
+    /// World position of the cloud's local zero: `world = origin + xyz`. Zero for PCD/PLY.
+    pub origin: [f64; 3],
+    /// Linear units of the coordinates, best-effort from the CRS (e.g. `"international feet"`,
+    /// `"US survey feet"`, `"metres"`); `None` when not stated or not recognised.
+    pub units: Option<String>,
+}
+
+impl LoadedCloud {
+    /// A cloud without CRS, origin or units (PCD, PLY).
+    fn plain(values: (Vec<[f32; 3]>, Option<Vec<f32>>), format: Format, declared: usize) -> Self {
+        let (xyz, intensity) = values;
+        LoadedCloud {
+            cloud: PointCloud { xyz, intensity },
+            format,
+            crs: None,
+            source_point_count: declared,
+            origin: [0.0; 3],
+            units: None,
+        }
+    }
+}
+
+/// Reads the point-cloud file at `path`, choosing the reader by its extension (case-insensitive).
+///
+/// # Errors
+/// [`FormatError::UnknownExtension`] for other extensions, [`FormatError::Io`] when the file
+/// cannot be read, and the reader's error for malformed content.
+pub fn read_cloud(path: &Path) -> Result<LoadedCloud, FormatError> {
+    let format = Format::from_path(path).ok_or_else(|| FormatError::UnknownExtension {
+        path: path.to_path_buf(),
+    })?;
+    let io = |source| FormatError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    match format {
+        Format::Pcd | Format::Ply => read_cloud_bytes(&std::fs::read(path).map_err(io)?, format),
+        Format::Las | Format::Laz => {
+            let file = std::fs::File::open(path).map_err(io)?;
+            las::read_las(std::io::BufReader::new(file))
+        }
+    }
+}
+
+/// Parses a point-cloud file held in memory.
+///
+/// Meant for PCD and PLY; LAS/LAZ bytes are accepted too (they are copied once).
+///
+/// # Errors
+/// The reader's [`FormatError`] for malformed content.
+pub fn read_cloud_bytes(bytes: &[u8], format: Format) -> Result<LoadedCloud, FormatError> {
+    match format {
+        Format::Pcd => pcd::read_pcd(bytes),
+        Format::Ply => ply::read_ply(bytes),
+        Format::Las | Format::Laz => las::read_las(std::io::Cursor::new(bytes.to_vec())),
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn extension_dispatch_is_case_insensitive() {
+        let dir = tempfile::tempdir().unwrap();
+        let cloud = PointCloud::from_xyz(vec![[1.0, 2.0, 3.0]]);
+        let pcd = dir.path().join("scan.PCD");
+        std::fs::write(&pcd, write_pcd_binary(&cloud)).unwrap();
+        let ply = dir.path().join("scan.Ply");
+        std::fs::write(&ply, write_ply_binary(&cloud)).unwrap();
+        assert_eq!(read_cloud(&pcd).unwrap().format, Format::Pcd);
+        assert_eq!(read_cloud(&ply).unwrap().cloud, cloud);
+        assert_eq!(Format::from_path(Path::new("a/b.LaZ")), Some(Format::Laz));
+        assert_eq!(Format::from_path(Path::new("a/b.las")), Some(Format::Las));
+        assert_eq!(Format::from_path(Path::new("noext")), None);
+    }
+
+    #[test]
+    fn unknown_extensions_and_missing_files_are_errors() {
+        let e = read_cloud(Path::new("cloud.xyz")).unwrap_err();
+        assert!(
+            matches!(e, FormatError::UnknownExtension { path } if path == Path::new("cloud.xyz"))
+        );
+        let missing = Path::new("/nonexistent/dir/cloud.laz");
+        let e = read_cloud(missing).unwrap_err();
+        assert!(matches!(&e, FormatError::Io { path, .. } if path == missing));
+        assert!(e.to_string().contains("/nonexistent/dir/cloud.laz"));
+        // A PLY body handed to the PCD reader is a header error, not a panic.
+        let ply = write_ply_binary(&PointCloud::from_xyz(vec![[0.0; 3]]));
+        assert!(matches!(
+            read_cloud_bytes(&ply, Format::Pcd),
+            Err(FormatError::BadHeader { line: 1, .. })
+        ));
+    }
+}

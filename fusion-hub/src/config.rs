@@ -1,0 +1,32 @@
+//! Hub configuration (`sitetwin hub --config hub.toml`); see `deploy/hub.toml`.
+
+use sitetwin_bus::ZenohConfig;
+use sitetwin_core::grid::GridSpec;
+
+/// Everything the hub needs. Every field has a documented default; no file means defaults.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HubConfig {
+    /// Site name.
+    pub site: String,
+    /// Elevation grid geometry (default 5 cm cells, 64 × 64-cell tiles).
+    pub grid: GridSpec,
+    /// Changed tiles and health are published at most this often, ms.
+    pub publish_interval_ms: u64,
+    /// How long to wait at start for a subscriber of the hub's output before subscribing to edges, s.
+    pub wait_for_subscribers_s: f64,
+    /// Zenoh connection.
+    pub zenoh: ZenohConfig,
+}
+
+impl Default for HubConfig {
+    fn default() -> Self {
+        Self {
+            site: "demo".into(),
+            grid: GridSpec::default(),
+            publish_interval_ms: 500,
+            wait_for_subscribers_s: 5.0,
+            zenoh: ZenohConfig::default(),
+        }
+    }
+}

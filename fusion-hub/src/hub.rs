@@ -1,0 +1,244 @@
+//! The hub's receive–fuse–publish loop.
+
+use crate::config::HubConfig;
+use crate::stats::HubMetrics;
+use sitetwin_bus::{Bus, BusError, Qos, TypedPublisher};
+use sitetwin_core::grid::ElevationMap;
+use sitetwin_core::transform_cloud;
+use sitetwin_proto::keys::{self, EdgeTopic, KeyError, ParsedKey};
+use sitetwin_proto::msg::{CloudFrame, Health, MapTile, ServiceState};
+use sitetwin_proto::WireMessage;
+use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::watch;
+use zenoh::sample::Sample;
+
+/// Name of the elevation layer group on the wire.
+pub const ELEVATION_LAYER: &str = "elevation";
+
+/// Why the hub stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum HubError {
+    /// Zenoh failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The site name cannot be used in a key.
+    #[error(transparent)]
+    Key(#[from] KeyError),
+}
+
+/// What a finished run did, with the final map.
+#[derive(Debug, Clone)]
+pub struct HubReport {
+    /// Frames fused, all sources.
+    pub frames: u64,
+    /// Points fused, all sources.
+    pub points: u64,
+    /// Messages that failed to decode.
+    pub decode_errors: u64,
+    /// Cells observed at least once.
+    pub observed_cells: usize,
+    /// Tiles allocated.
+    pub tiles: usize,
+    /// Tile messages published.
+    pub tiles_published: u64,
+    /// Bytes the hub put on the wire.
+    pub bytes_on_wire: u64,
+    /// The map as fused at the end of the run.
+    pub map: ElevationMap,
+}
+
+/// The fusion hub bound to a Zenoh session.
+pub struct FusionHub {
+    config: HubConfig,
+    bus: Bus,
+    metrics: Arc<HubMetrics>,
+    map: ElevationMap,
+    revisions: HashMap<sitetwin_core::grid::TileKey, u64>,
+    tiles_published: u64,
+    newest_stamp_ns: i64,
+}
+
+fn unix_now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+impl FusionHub {
+    /// A hub for `config` on `bus`.
+    pub fn new(config: HubConfig, bus: Bus) -> Self {
+        Self {
+            map: ElevationMap::new(config.grid),
+            config,
+            bus,
+            metrics: Arc::default(),
+            revisions: HashMap::new(),
+            tiles_published: 0,
+            newest_stamp_ns: 0,
+        }
+    }
+
+    /// Shared live counters.
+    pub fn metrics(&self) -> Arc<HubMetrics> {
+        Arc::clone(&self.metrics)
+    }
+
+    /// Runs until `stop` turns true, then drains what arrived, publishes the remaining changed tiles and a
+    /// final `Health` with state `Stopped`, and returns the map with the report.
+    pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> Result<HubReport, HubError> {
+        let site = self.config.site.clone();
+        let health = self
+            .bus
+            .publisher::<Health>(keys::service_health(&site, "hub")?, Qos::HEALTH)
+            .await?;
+        let wait = Duration::from_secs_f64(self.config.wait_for_subscribers_s.max(0.0));
+        if !health.wait_for_subscribers(wait).await {
+            tracing::info!("no subscriber of hub output after {wait:?}; starting anyway");
+        }
+        let clouds = self
+            .bus
+            .subscribe(&keys::edge_all(&site, EdgeTopic::Cloud)?)
+            .await?;
+        self.publish_health(&health, ServiceState::Running).await?;
+
+        let period = Duration::from_millis(self.config.publish_interval_ms.max(10));
+        let mut tick = tokio::time::interval(period);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        loop {
+            tokio::select! {
+                sample = clouds.recv_async() => match sample {
+                    Ok(sample) => self.handle_cloud(&sample),
+                    Err(_) => break,
+                },
+                _ = tick.tick() => {
+                    self.publish_dirty_tiles().await?;
+                    self.publish_health(&health, ServiceState::Running).await?;
+                }
+                _ = stop.changed() => break,
+            }
+        }
+        while let Ok(Some(sample)) = clouds.try_recv() {
+            self.handle_cloud(&sample);
+        }
+        self.publish_dirty_tiles().await?;
+        self.publish_health(&health, ServiceState::Stopped).await?;
+
+        let snapshot = self.metrics.snapshot();
+        Ok(HubReport {
+            frames: snapshot.values().map(|c| c.frames).sum(),
+            points: snapshot.values().map(|c| c.points).sum(),
+            decode_errors: snapshot.values().map(|c| c.decode_errors).sum(),
+            observed_cells: self.map.observed_cells(),
+            tiles: self.map.tile_count(),
+            tiles_published: self.tiles_published,
+            bytes_on_wire: self.bus.bytes_out(),
+            map: self.map,
+        })
+    }
+
+    /// Decodes one cloud sample and fuses it. Bad input is counted and logged; it never stops the hub.
+    fn handle_cloud(&mut self, sample: &Sample) {
+        let key = sample.key_expr().as_str();
+        let source = match keys::parse(key) {
+            Ok(ParsedKey::Edge { source, .. }) => source,
+            _ => {
+                tracing::warn!(key, "cloud on an unexpected key; ignored");
+                return;
+            }
+        };
+        let bytes = sample.payload().to_bytes();
+        let started = Instant::now();
+        let decoded = CloudFrame::decode(&bytes)
+            .map_err(|e| e.to_string())
+            .and_then(|frame| {
+                let points = frame.points().map_err(|e| e.to_string())?;
+                Ok((frame, points))
+            });
+        let (frame, points) = match decoded {
+            Ok(ok) => ok,
+            Err(reason) => {
+                self.metrics.update(&source, |c| c.decode_errors += 1);
+                tracing::warn!(%source, key, "cannot decode cloud frame: {reason}");
+                return;
+            }
+        };
+        let Some(site_from_sensor) = frame.site_from_sensor else {
+            self.metrics.update(&source, |c| c.unregistered += 1);
+            tracing::debug!(%source, seq = frame.seq, "frame without site pose; not fused");
+            return;
+        };
+        let site_points = transform_cloud(&site_from_sensor, &points);
+        let fused = self.map.insert_points(&site_points.xyz, frame.stamp_ns);
+        self.newest_stamp_ns = self.newest_stamp_ns.max(frame.stamp_ns);
+        let latency_ms = (unix_now_ns() - frame.sent_unix_ns) as f64 / 1e6;
+        self.metrics.update(&source, |c| {
+            c.observe_seq(frame.seq);
+            c.frames += 1;
+            c.points += fused as u64;
+            c.bytes += bytes.len() as u64;
+            c.latency_ms.record(latency_ms);
+        });
+        tracing::trace!(%source, seq = frame.seq, fused, us = started.elapsed().as_micros() as u64, "fused");
+    }
+
+    async fn publish_dirty_tiles(&mut self) -> Result<(), HubError> {
+        let site = self.config.site.clone();
+        for key in self.map.take_dirty() {
+            let Some(tile) = self.map.tile(key) else {
+                continue;
+            };
+            let revision = self.revisions.entry(key).or_insert(0);
+            *revision += 1;
+            let msg = MapTile::from_tile(
+                &site,
+                ELEVATION_LAYER,
+                key,
+                self.map.spec(),
+                tile,
+                *revision,
+            );
+            self.bus
+                .put(
+                    &keys::hub_map_tile(&site, ELEVATION_LAYER, key)?,
+                    &msg,
+                    Qos::BULK,
+                )
+                .await?;
+            self.tiles_published += 1;
+        }
+        Ok(())
+    }
+
+    async fn publish_health(
+        &self,
+        publisher: &TypedPublisher<Health>,
+        state: ServiceState,
+    ) -> Result<(), HubError> {
+        let snapshot = self.metrics.snapshot();
+        let health = Health {
+            site: self.config.site.clone(),
+            service: "hub".into(),
+            instance: "hub".into(),
+            stamp_ns: unix_now_ns(),
+            state,
+            sources: snapshot.iter().map(|(s, c)| c.to_stats(s)).collect(),
+            data_stamp_ns: self.newest_stamp_ns,
+            gauges: BTreeMap::from([
+                (
+                    "observed_cells".to_string(),
+                    self.map.observed_cells() as f64,
+                ),
+                ("tiles".to_string(), self.map.tile_count() as f64),
+                ("tiles_published".to_string(), self.tiles_published as f64),
+                (
+                    "unregistered_frames".to_string(),
+                    snapshot.values().map(|c| c.unregistered).sum::<u64>() as f64,
+                ),
+            ]),
+        };
+        publisher.put(&health).await?;
+        Ok(())
+    }
+}

@@ -1,0 +1,106 @@
+//! Per-source counters of the hub, shared with whoever wants to watch it run.
+
+use sitetwin_core::stats::LogHistogram;
+use sitetwin_proto::msg::SourceStats;
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
+/// Counters for one source.
+#[derive(Debug, Clone, Default)]
+pub struct SourceCounters {
+    /// Frames fused.
+    pub frames: u64,
+    /// Points fused.
+    pub points: u64,
+    /// Encoded bytes received.
+    pub bytes: u64,
+    /// Messages that failed to decode.
+    pub decode_errors: u64,
+    /// Frames without a site pose (not fused until registered).
+    pub unregistered: u64,
+    /// Frames missing by sequence number.
+    pub gaps: u64,
+    /// Highest sequence number seen.
+    pub last_seq: Option<u64>,
+    /// Publish-to-fuse latency, ms.
+    pub latency_ms: LogHistogram,
+}
+
+impl SourceCounters {
+    /// Notes sequence number `seq`, counting any gap since the highest seen.
+    pub fn observe_seq(&mut self, seq: u64) {
+        match self.last_seq {
+            Some(last) if seq > last => {
+                self.gaps += seq - last - 1;
+                self.last_seq = Some(seq);
+            }
+            Some(_) => {} // late or duplicate: not a gap
+            None => {
+                self.gaps += seq;
+                self.last_seq = Some(seq);
+            }
+        }
+    }
+
+    /// The wire form.
+    pub fn to_stats(&self, source: &str) -> SourceStats {
+        SourceStats {
+            source: source.to_string(),
+            stage: "hub".into(),
+            frames: self.frames,
+            points: self.points,
+            bytes: self.bytes,
+            decode_errors: self.decode_errors,
+            gaps: self.gaps,
+            last_seq: self.last_seq.unwrap_or(0),
+            latency_p50_ms: self.latency_ms.quantile(0.5).unwrap_or(0.0),
+            latency_p95_ms: self.latency_ms.quantile(0.95).unwrap_or(0.0),
+            latency_max_ms: self.latency_ms.max(),
+        }
+    }
+}
+
+/// All sources' counters; cheap to read from another task.
+#[derive(Debug, Default)]
+pub struct HubMetrics {
+    sources: Mutex<BTreeMap<String, SourceCounters>>,
+}
+
+impl HubMetrics {
+    /// Applies `f` to the counters of `source`.
+    pub fn update<R>(&self, source: &str, f: impl FnOnce(&mut SourceCounters) -> R) -> R {
+        let mut map = self.sources.lock().unwrap_or_else(|p| p.into_inner());
+        f(map.entry(source.to_string()).or_default())
+    }
+
+    /// A copy of every source's counters.
+    pub fn snapshot(&self) -> BTreeMap<String, SourceCounters> {
+        self.sources
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+
+    /// Frames fused from `source` so far.
+    pub fn frames(&self, source: &str) -> u64 {
+        self.snapshot().get(source).map_or(0, |c| c.frames)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaps_count_missing_sequence_numbers_only() {
+        let mut c = SourceCounters::default();
+        for seq in [0, 1, 2, 5, 4, 6, 6] {
+            c.observe_seq(seq);
+        }
+        assert_eq!(
+            c.gaps, 2,
+            "3 and 4 were missing when 5 arrived; late 4 is not a new gap"
+        );
+        assert_eq!(c.last_seq, Some(6));
+    }
+}

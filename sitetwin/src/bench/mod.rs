@@ -1,0 +1,18 @@
+//! `sitetwin bench …`: speed and size on your own hardware. Each prints a table, or with `--json` one
+//! JSON object as its last line.
+
+mod codec;
+
+/// The benchmarks.
+#[derive(Debug, clap::Subcommand)]
+pub enum BenchCommand {
+    /// Point-cloud codec: size, error and speed on a real file.
+    Codec(codec::CodecArgs),
+}
+
+/// Runs one benchmark.
+pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
+    match cmd {
+        BenchCommand::Codec(args) => codec::run(&args),
+    }
+}

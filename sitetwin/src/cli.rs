@@ -1,0 +1,45 @@
+//! Command-line arguments and dispatch.
+
+use crate::{bench, demo, services};
+use clap::{Parser, Subcommand};
+
+/// sitetwin — a live, measured twin of a construction site.
+#[derive(Debug, Parser)]
+#[command(name = "sitetwin", version, about)]
+pub struct Cli {
+    /// More log output (-v info, -vv debug, -vvv trace). RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run edge, hub and analytics in one process over an embedded Zenoh network on loopback.
+    Demo(demo::DemoArgs),
+    /// Run an edge agent.
+    Edge(services::ServiceArgs),
+    /// Run the fusion hub until SIGINT/SIGTERM.
+    Hub(services::ServiceArgs),
+    /// Run the analytics service until SIGINT/SIGTERM.
+    Analytics(services::AnalyticsArgs),
+    /// Run a Zenoh router for a site.
+    Router(services::RouterArgs),
+    /// Measure speed and size on your hardware.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+/// Runs one command.
+pub async fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Demo(args) => demo::run(args).await,
+        Command::Edge(args) => services::edge(args).await,
+        Command::Hub(args) => services::hub(args).await,
+        Command::Analytics(args) => services::analytics(args).await,
+        Command::Router(args) => services::router(args).await,
+        Command::Bench(cmd) => bench::run(cmd),
+    }
+}

@@ -1,0 +1,176 @@
+//! The demo's closing summary, for people and as JSON.
+
+use super::DemoArgs;
+use sitetwin_analytics::AnalyticsReport;
+use sitetwin_core::grid::ElevationMap;
+use sitetwin_edge_agent::EdgeReport;
+use sitetwin_fusion_hub::HubReport;
+use sitetwin_sim::Terrain;
+use std::fmt;
+
+/// Error of the fused map against the simulator's true terrain, over observed cells.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MapError {
+    /// Cells compared.
+    pub cells: usize,
+    /// Root-mean-square height error, m.
+    pub rms_m: f64,
+    /// 95th percentile of the absolute height error, m.
+    pub p95_m: f64,
+}
+
+/// Compares each observed cell's fused height with the true terrain at the cell centre.
+pub fn map_error(map: &ElevationMap, terrain: &Terrain) -> MapError {
+    let spec = map.spec();
+    let mut errors: Vec<f64> = map
+        .tiles()
+        .flat_map(|(key, tile)| {
+            (0..tile.count.len())
+                .filter(|&c| tile.count[c] > 0)
+                .map(move |c| (key, c, f64::from(tile.height_m[c])))
+        })
+        .map(|(key, c, h)| {
+            let (x, y) = spec.cell_center_m(key, c);
+            (h - terrain.height_at(x, y)).abs()
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let n = errors.len();
+    MapError {
+        cells: n,
+        rms_m: if n > 0 {
+            (errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt()
+        } else {
+            f64::NAN
+        },
+        p95_m: if n > 0 {
+            errors[((n as f64 * 0.95) as usize).min(n - 1)]
+        } else {
+            f64::NAN
+        },
+    }
+}
+
+/// Everything the demo prints at the end.
+pub struct Summary {
+    duration_s: f64,
+    wall_s: f64,
+    out: String,
+    edge: EdgeReport,
+    hub_frames: u64,
+    hub_points: u64,
+    hub_decode_errors: u64,
+    observed_cells: usize,
+    observed_area_m2: f64,
+    tiles: usize,
+    tiles_published: u64,
+    rows_written: u64,
+    files: usize,
+    bytes_on_wire: u64,
+    map_error: MapError,
+}
+
+impl Summary {
+    /// Gathers the reports.
+    pub fn new(
+        args: &DemoArgs,
+        wall_s: f64,
+        edge: &EdgeReport,
+        hub: &HubReport,
+        analytics: &AnalyticsReport,
+        bytes_on_wire: u64,
+        terrain: &Terrain,
+    ) -> Self {
+        let cell = hub.map.spec().cell_size_m;
+        Self {
+            duration_s: args.duration_s,
+            wall_s,
+            out: args.out.display().to_string(),
+            edge: edge.clone(),
+            hub_frames: hub.frames,
+            hub_points: hub.points,
+            hub_decode_errors: hub.decode_errors,
+            observed_cells: hub.observed_cells,
+            observed_area_m2: hub.observed_cells as f64 * cell * cell,
+            tiles: hub.tiles,
+            tiles_published: hub.tiles_published,
+            rows_written: analytics.rows_written,
+            files: analytics.files.len(),
+            bytes_on_wire,
+            map_error: map_error(&hub.map, terrain),
+        }
+    }
+
+    /// One JSON object with every figure.
+    pub fn to_json(&self) -> String {
+        serde_json::json!({
+            "duration_s": self.duration_s,
+            "wall_s": self.wall_s,
+            "frames": self.edge.frames,
+            "points": self.edge.points,
+            "cloud_bytes": self.edge.cloud_bytes,
+            "bytes_per_point": self.bytes_per_point(),
+            "hub_frames": self.hub_frames,
+            "hub_points": self.hub_points,
+            "decode_errors": self.hub_decode_errors,
+            "map_cells": self.observed_cells,
+            "map_area_m2": self.observed_area_m2,
+            "tiles": self.tiles,
+            "tiles_published": self.tiles_published,
+            "rows_written": self.rows_written,
+            "files_written": self.files,
+            "bytes_on_wire": self.bytes_on_wire,
+            "map_rms_error_m": self.map_error.rms_m,
+            "map_p95_error_m": self.map_error.p95_m,
+            "out": self.out,
+        })
+        .to_string()
+    }
+
+    fn bytes_per_point(&self) -> f64 {
+        self.edge.cloud_bytes as f64 / self.edge.points.max(1) as f64
+    }
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mb = |b: u64| b as f64 / 1e6;
+        writeln!(
+            f,
+            "sitetwin demo: {:.0} s of site simulated in {:.1} s ({:.1}× real time)",
+            self.duration_s,
+            self.wall_s,
+            self.duration_s / self.wall_s.max(1e-9)
+        )?;
+        writeln!(
+            f,
+            "  edge       {} frames, {:.2} M points, {:.1} MB of clouds ({:.2} B/point)",
+            self.edge.frames,
+            self.edge.points as f64 / 1e6,
+            mb(self.edge.cloud_bytes),
+            self.bytes_per_point()
+        )?;
+        writeln!(
+            f,
+            "  hub        {} frames fused ({} decode errors), {} map cells = {:.0} m² in {} tiles, {} tile updates",
+            self.hub_frames, self.hub_decode_errors, self.observed_cells, self.observed_area_m2, self.tiles, self.tiles_published
+        )?;
+        writeln!(
+            f,
+            "  map        height error vs ground truth: RMS {:.1} mm, p95 {:.1} mm over {} cells",
+            self.map_error.rms_m * 1e3,
+            self.map_error.p95_m * 1e3,
+            self.map_error.cells
+        )?;
+        writeln!(
+            f,
+            "  analytics  {} rows written to {} Parquet files under {}",
+            self.rows_written, self.files, self.out
+        )?;
+        writeln!(
+            f,
+            "  wire       {:.1} MB put on Zenoh in total",
+            mb(self.bytes_on_wire)
+        )
+    }
+}

@@ -1,0 +1,165 @@
+//! `sitetwin edge | hub | analytics | router`: each service as its own process.
+
+use crate::config;
+use anyhow::Context;
+use sitetwin_analytics::{Analytics, AnalyticsConfig};
+use sitetwin_bus::{Bus, Mode, ZenohConfig};
+use sitetwin_edge_agent::{EdgeAgent, EdgeConfig};
+use sitetwin_fusion_hub::{FusionHub, HubConfig};
+use std::path::PathBuf;
+use tokio::sync::watch;
+
+/// Arguments shared by the services.
+#[derive(Debug, clap::Args)]
+pub struct ServiceArgs {
+    /// TOML config file (see deploy/); defaults apply without one.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Zenoh endpoint to connect to, replacing the config's list (repeatable), e.g. tcp/127.0.0.1:7447.
+    #[arg(long)]
+    pub connect: Vec<String>,
+}
+
+impl ServiceArgs {
+    fn apply(&self, zenoh: &mut ZenohConfig) {
+        if !self.connect.is_empty() {
+            zenoh.connect.clone_from(&self.connect);
+        }
+    }
+}
+
+/// Arguments of `sitetwin analytics`.
+#[derive(Debug, clap::Args)]
+pub struct AnalyticsArgs {
+    #[command(flatten)]
+    pub common: ServiceArgs,
+    /// Archive directory, replacing the config's `out_dir`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Arguments of `sitetwin router`.
+#[derive(Debug, clap::Args)]
+pub struct RouterArgs {
+    /// Endpoint to listen on (repeatable).
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    pub listen: Vec<String>,
+    /// A zenohd-style JSON5 config (TLS, ACLs); --listen overrides its endpoints.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// A watch channel that turns true on SIGINT or SIGTERM.
+fn stop_on_signal() -> watch::Receiver<bool> {
+    let (tx, rx) = watch::channel(false);
+    tokio::spawn(async move {
+        wait_for_signal().await;
+        tracing::info!("stop signal received; finishing");
+        let _ = tx.send(true);
+    });
+    rx
+}
+
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// `sitetwin edge`.
+pub async fn edge(args: ServiceArgs) -> anyhow::Result<()> {
+    let mut cfg: EdgeConfig = config::load(args.config.as_deref())?;
+    args.apply(&mut cfg.zenoh);
+    let bus = Bus::open(&cfg.zenoh).await?;
+    let source = cfg.source.clone();
+    let report = EdgeAgent::new(cfg, bus.clone())
+        .run(stop_on_signal())
+        .await?;
+    bus.close().await?;
+    println!(
+        "edge {source}: {} frames, {} points, {} bytes on the wire in {:.1} s",
+        report.frames, report.points, report.bytes_on_wire, report.wall_s
+    );
+    Ok(())
+}
+
+/// `sitetwin hub`.
+pub async fn hub(args: ServiceArgs) -> anyhow::Result<()> {
+    let mut cfg: HubConfig = config::load(args.config.as_deref())?;
+    args.apply(&mut cfg.zenoh);
+    let bus = Bus::open(&cfg.zenoh).await?;
+    let report = FusionHub::new(cfg, bus.clone())
+        .run(stop_on_signal())
+        .await?;
+    bus.close().await?;
+    println!(
+        "hub: {} frames, {} points fused, {} decode errors, {} cells observed, {} tiles published",
+        report.frames,
+        report.points,
+        report.decode_errors,
+        report.observed_cells,
+        report.tiles_published
+    );
+    Ok(())
+}
+
+/// `sitetwin analytics`.
+pub async fn analytics(args: AnalyticsArgs) -> anyhow::Result<()> {
+    let mut cfg: AnalyticsConfig = config::load(args.common.config.as_deref())?;
+    args.common.apply(&mut cfg.zenoh);
+    if let Some(out) = args.out {
+        cfg.out_dir = out;
+    }
+    let bus = Bus::open(&cfg.zenoh).await?;
+    let out = cfg.out_dir.clone();
+    let report = Analytics::new(cfg, bus.clone())
+        .run(stop_on_signal())
+        .await?;
+    bus.close().await?;
+    println!(
+        "analytics: {} tiles received, {} rows written under {}",
+        report.tiles_received,
+        report.rows_written,
+        out.display()
+    );
+    Ok(())
+}
+
+/// `sitetwin router`.
+pub async fn router(args: RouterArgs) -> anyhow::Result<()> {
+    let cfg = ZenohConfig {
+        mode: Mode::Router,
+        connect: Vec::new(),
+        listen: args.listen.clone(),
+        multicast_scouting: false,
+        config_file: args.config,
+    };
+    let session = cfg.open().await.context("starting the router")?;
+    println!(
+        "router {} listening on {}",
+        session.zid(),
+        args.listen.join(", ")
+    );
+    wait_for_signal().await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing router: {e}"))?;
+    Ok(())
+}

@@ -1,0 +1,3 @@
+//! Workspace integration tests, compiled into one binary (as ripgrep does).
+
+mod multiprocess;

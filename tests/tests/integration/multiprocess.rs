@@ -1,0 +1,175 @@
+//! Router, analytics, hub and edge as four OS processes over TCP loopback; the Parquet archive they leave
+//! is checked with arrow-rs against what the edge says it sent.
+
+use arrow_array::{Float64Array, StringArray, TimestampNanosecondArray, UInt64Array};
+use sitetwin_tests::{column, free_port, read_parquet, read_parquet_dir, wait_for, Service};
+use std::path::Path;
+use std::time::Duration;
+
+const SITE: &str = "mp";
+const SOURCE: &str = "ex1";
+/// 3 s of simulation at 10 frames/s.
+const FRAMES: u64 = 30;
+
+#[derive(Debug, Clone, PartialEq)]
+struct StatRow {
+    service: String,
+    state: String,
+    source: String,
+    frames: u64,
+    points: u64,
+    decode_errors: u64,
+    gaps: u64,
+}
+
+fn pipeline_rows(path: &Path) -> anyhow::Result<Vec<StatRow>> {
+    let mut rows = Vec::new();
+    for b in read_parquet(path)? {
+        let service = column::<StringArray>(&b, "service")?;
+        let state = column::<StringArray>(&b, "state")?;
+        let source = column::<StringArray>(&b, "source")?;
+        let frames = column::<UInt64Array>(&b, "frames")?;
+        let points = column::<UInt64Array>(&b, "points")?;
+        let errors = column::<UInt64Array>(&b, "decode_errors")?;
+        let gaps = column::<UInt64Array>(&b, "gaps")?;
+        for i in 0..b.num_rows() {
+            rows.push(StatRow {
+                service: service.value(i).to_string(),
+                state: state.value(i).to_string(),
+                source: source.value(i).to_string(),
+                frames: frames.value(i),
+                points: points.value(i),
+                decode_errors: errors.value(i),
+                gaps: gaps.value(i),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+fn find<'a>(rows: &'a [StatRow], service: &str, source: &str) -> Option<&'a StatRow> {
+    rows.iter()
+        .find(|r| r.service == service && r.source == source)
+}
+
+#[test]
+fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let d = dir.path();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+    let out = d.join("archive");
+    let zenoh = format!("[zenoh]\nconnect = [\"{endpoint}\"]\n");
+    std::fs::write(
+        d.join("analytics.toml"),
+        format!(
+            "site = \"{SITE}\"\nout_dir = \"{}\"\nflush_interval_s = 0.3\n{zenoh}",
+            out.display()
+        ),
+    )?;
+    std::fs::write(
+        d.join("hub.toml"),
+        format!(
+            "site = \"{SITE}\"\npublish_interval_ms = 200\nwait_for_subscribers_s = 30.0\n{zenoh}"
+        ),
+    )?;
+    std::fs::write(
+        d.join("edge.toml"),
+        format!(
+            "site = \"{SITE}\"\nsource = \"{SOURCE}\"\nwait_for_subscribers_s = 60.0\n{zenoh}\
+             [sim]\nduration_s = 3.0\npoints_per_frame = 4000\n"
+        ),
+    )?;
+    let cfg = |name: &str| d.join(name).display().to_string();
+
+    let _router = Service::start("router", d, &["router", "--listen", &endpoint])?;
+    let mut analytics = Service::start(
+        "analytics",
+        d,
+        &["analytics", "--config", &cfg("analytics.toml")],
+    )?;
+    let mut hub = Service::start("hub", d, &["hub", "--config", &cfg("hub.toml")])?;
+    let mut edge = Service::start("edge", d, &["edge", "--config", &cfg("edge.toml")])?;
+
+    edge.wait_success(Duration::from_secs(180))?;
+    let stats = out.join(SITE).join("pipeline_stats/latest.parquet");
+    // The hub's health reaches the archive once it has fused everything the edge reported as sent.
+    wait_for(
+        "the hub to report every frame",
+        Duration::from_secs(60),
+        || {
+            let rows = pipeline_rows(&stats).ok()?;
+            let sent = find(&rows, "edge", SOURCE)
+                .filter(|r| r.state == "stopped")?
+                .frames;
+            (find(&rows, "hub", SOURCE)?.frames == sent).then_some(())
+        },
+    )?;
+    hub.terminate()?;
+    hub.wait_success(Duration::from_secs(30))?;
+    wait_for(
+        "analytics to archive the hub's final state",
+        Duration::from_secs(30),
+        || {
+            let rows = pipeline_rows(&stats).ok()?;
+            (find(&rows, "hub", SOURCE)?.state == "stopped").then_some(())
+        },
+    )?;
+    analytics.terminate()?;
+    analytics.wait_success(Duration::from_secs(30))?;
+
+    let rows = pipeline_rows(&stats)?;
+    let sent = find(&rows, "edge", SOURCE)
+        .cloned()
+        .ok_or_else(|| anyhow::anyhow!("no edge row: {rows:?}"))?;
+    let fused = find(&rows, "hub", SOURCE)
+        .cloned()
+        .ok_or_else(|| anyhow::anyhow!("no hub row: {rows:?}"))?;
+    assert_eq!(
+        sent.frames, FRAMES,
+        "the edge publishes every simulated frame"
+    );
+    assert_eq!(
+        fused.frames, sent.frames,
+        "no frame is lost between processes"
+    );
+    assert_eq!(fused.points, sent.points, "every point is fused");
+    assert_eq!((fused.decode_errors, fused.gaps), (0, 0));
+    assert!(
+        sent.points > FRAMES * 3_500,
+        "most rays return: {}",
+        sent.points
+    );
+
+    let coverage = read_parquet_dir(&out.join(SITE).join("map_coverage"))?;
+    let mut times = Vec::new();
+    let mut cells = Vec::new();
+    let mut area = 0.0;
+    for b in &coverage {
+        let t = column::<TimestampNanosecondArray>(b, "time")?;
+        let c = column::<UInt64Array>(b, "observed_cells")?;
+        let a = column::<Float64Array>(b, "observed_area_m2")?;
+        assert!(column::<StringArray>(b, "site")?
+            .iter()
+            .all(|s| s == Some(SITE)));
+        for i in 0..b.num_rows() {
+            times.push(t.value(i));
+            cells.push(c.value(i));
+            area = a.value(i);
+        }
+    }
+    assert!(
+        times.len() >= 2,
+        "a coverage row per simulated second: {times:?}"
+    );
+    assert!(
+        times.windows(2).all(|w| w[0] <= w[1]),
+        "time is monotone: {times:?}"
+    );
+    assert!(
+        cells.windows(2).all(|w| w[0] <= w[1]),
+        "observed cells never shrink: {cells:?}"
+    );
+    // 5 cm cells: 30 frames of a Horizon-class scan cover well over 20 m² of ground.
+    assert!(area > 20.0, "observed area {area} m²");
+    Ok(())
+}
