@@ -13,3 +13,55 @@ pub fn load<T: DeserializeOwned + Default>(path: Option<&Path>) -> anyhow::Resul
         .with_context(|| format!("reading config {}", path.display()))?;
     toml::from_str(&text).with_context(|| format!("parsing config {}", path.display()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sitetwin_analytics::AnalyticsConfig;
+    use sitetwin_edge_agent::EdgeConfig;
+    use sitetwin_fusion_hub::HubConfig;
+
+    fn deploy(name: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../deploy")
+            .join(name)
+    }
+
+    #[test]
+    fn deploy_examples_parse_and_state_the_defaults() -> anyhow::Result<()> {
+        assert_eq!(
+            load::<EdgeConfig>(Some(&deploy("edge.toml")))?,
+            EdgeConfig::default()
+        );
+        assert_eq!(
+            load::<HubConfig>(Some(&deploy("hub.toml")))?,
+            HubConfig::default()
+        );
+        assert_eq!(
+            load::<AnalyticsConfig>(Some(&deploy("analytics.toml")))?,
+            AnalyticsConfig::default()
+        );
+        assert_eq!(load::<EdgeConfig>(None)?, EdgeConfig::default());
+        Ok(())
+    }
+
+    #[test]
+    fn router_json5_is_a_valid_zenoh_config() {
+        let cfg = zenoh::Config::from_file(deploy("router.json5"));
+        assert!(cfg.is_ok(), "{:?}", cfg.err());
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_with_the_file_name() -> anyhow::Result<()> {
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("typo.toml");
+        std::fs::write(&path, "site = \"a\"\nsorce = \"b\"\n")?;
+        let err = load::<EdgeConfig>(Some(&path)).expect_err("typo must be rejected");
+        let text = format!("{err:#}");
+        assert!(
+            text.contains("typo.toml") && text.contains("sorce"),
+            "{text}"
+        );
+        Ok(())
+    }
+}

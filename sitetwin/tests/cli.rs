@@ -1,0 +1,151 @@
+//! The CLI as users run it: exit codes, JSON output contracts, and errors on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sitetwin(args: &[&str]) -> Output {
+    match Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .args(args)
+        .output()
+    {
+        Ok(out) => out,
+        Err(e) => panic!("cannot run sitetwin: {e}"),
+    }
+}
+
+fn real(file: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/real")
+        .join(file)
+}
+
+fn last_json_line(out: &Output) -> serde_json::Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last = stdout.lines().last().unwrap_or_default();
+    serde_json::from_str(last).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {stdout}"))
+}
+
+#[test]
+fn bench_codec_json_on_the_real_livox_frame_keeps_the_error_bound() {
+    let input = real("livox_frame.pcd");
+    let out = sitetwin(&[
+        "bench",
+        "codec",
+        "--input",
+        &input.display().to_string(),
+        "--resolution-m",
+        "0.01",
+        "--intensity-bits",
+        "8",
+        "--repeat",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = last_json_line(&out);
+    for key in [
+        "points",
+        "bytes",
+        "bytes_per_point",
+        "max_error_m",
+        "encode_mpts_s",
+        "decode_mpts_s",
+    ] {
+        assert!(
+            v.get(key).is_some_and(|x| x.is_number()),
+            "missing {key}: {v}"
+        );
+    }
+    assert_eq!(v["points"], 115_385);
+    let max_error = v["max_error_m"].as_f64().unwrap_or(f64::NAN);
+    // Half the resolution plus float32 rounding at ≈144 m (ulp 15 µm).
+    assert!(max_error <= 0.005 + 1e-5, "max error {max_error}");
+    let bpp = v["bytes_per_point"].as_f64().unwrap_or(f64::NAN);
+    assert!(bpp > 0.5 && bpp < 6.0, "bytes per point {bpp}");
+}
+
+#[test]
+fn bench_codec_reads_laz_and_ply() {
+    for file in ["autzen_trim.laz", "small_gicp_source.ply", "simple.las"] {
+        let out = sitetwin(&[
+            "bench",
+            "codec",
+            "--input",
+            &real(file).display().to_string(),
+            "--repeat",
+            "1",
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{file}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            last_json_line(&out)["points"].as_u64().unwrap_or(0) > 1000,
+            "{file}"
+        );
+    }
+}
+
+#[test]
+fn a_missing_or_garbage_input_is_a_clear_error_not_a_crash() -> std::io::Result<()> {
+    let out = sitetwin(&[
+        "bench",
+        "codec",
+        "--input",
+        "/nonexistent/cloud.pcd",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/cloud.pcd"), "{err}");
+
+    let dir = tempfile::tempdir()?;
+    let garbage = dir.path().join("garbage.pcd");
+    std::fs::write(&garbage, b"VERSION .7\nFIELDS x y\nnot a header\n")?;
+    let out = sitetwin(&["bench", "codec", "--input", &garbage.display().to_string()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+    Ok(())
+}
+
+#[test]
+fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let out_dir = dir.path().join("data");
+    let out = sitetwin(&[
+        "demo",
+        "--duration-s",
+        "2",
+        "--points-per-frame",
+        "6000",
+        "--out",
+        &out_dir.display().to_string(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = last_json_line(&out);
+    assert_eq!(v["frames"], 20);
+    assert_eq!(
+        v["hub_frames"], 20,
+        "every frame crosses Zenoh and is fused: {v}"
+    );
+    assert_eq!(v["decode_errors"], 0);
+    assert_eq!(v["points"], v["hub_points"]);
+    // The mean of noisy returns (σ = 2 cm) per 5 cm cell on the true terrain.
+    let rms = v["map_rms_error_m"].as_f64().unwrap_or(f64::NAN);
+    assert!(rms < 0.02, "map RMS error vs truth {rms} m");
+    assert!(v["rows_written"].as_u64().unwrap_or(0) >= 3, "{v}");
+    assert!(out_dir.join("demo/pipeline_stats/latest.parquet").exists());
+    assert!(std::fs::read_dir(out_dir.join("demo/map_coverage"))?.count() >= 1);
+    Ok(())
+}
