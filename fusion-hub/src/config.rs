@@ -24,7 +24,7 @@ impl Default for HubConfig {
         Self {
             site: "demo".into(),
             grid: GridSpec::default(),
-            publish_interval_ms: 500,
+            publish_interval_ms: 1000,
             wait_for_subscribers_s: 5.0,
             zenoh: ZenohConfig::default(),
         }

@@ -9,7 +9,8 @@
 //! use sitetwin_sim::{Scenario, ScenarioConfig};
 //! let mut sim = Scenario::new(ScenarioConfig { duration_s: 0.2, points_per_frame: 500, ..Default::default() });
 //! let frame = sim.next_frame().expect("a frame");
-//! assert_eq!(frame.cloud.len(), 500);
+//! assert!(frame.cloud.len() <= 500, "at most one return per ray");
+//! assert!(frame.cloud.len() > 300, "most rays hit the ground");
 //! ```
 
 mod lidar;

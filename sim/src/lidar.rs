@@ -39,15 +39,16 @@ impl Default for LidarModel {
     }
 }
 
-/// R2 low-discrepancy sequence constants (1/φ₂, 1/φ₂²): successive frames fill the field of view
-/// without repeating, as a Livox rosette does.
-const R2: [f64; 2] = [0.754_877_666_246_692_8, 0.569_840_290_998_053_3];
+/// Phase advance per ray of the two scan axes, rad. Their ratio is the golden ratio, so the Lissajous
+/// curve never closes: like a Livox rosette, the pattern is continuous (neighbouring rays are neighbours in
+/// space) and successive frames fill the field of view without repeating.
+const SCAN_RATE_RAD: [f64; 2] = [0.010, 0.010 * 1.618_033_988_749_895];
 
 impl LidarModel {
     /// Unit direction in the sensor frame (x forward, y left, z up) of the `n`-th ray since power-on.
     pub fn ray_direction(&self, n: u64) -> [f64; 3] {
-        let u = (0.5 + R2[0] * n as f64).fract() - 0.5;
-        let v = (0.5 + R2[1] * n as f64).fract() - 0.5;
+        let u = 0.5 * (SCAN_RATE_RAD[0] * n as f64).sin();
+        let v = 0.5 * (SCAN_RATE_RAD[1] * n as f64 + 0.5).sin();
         let az = u * self.h_fov_deg.to_radians();
         let el = v * self.v_fov_deg.to_radians();
         [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()]

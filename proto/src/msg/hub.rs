@@ -4,7 +4,7 @@ use crate::convert::{wire_enum, wire_message};
 use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
 use sitetwin_core::grid::{GridSpec, Tile, TileKey};
 
-const ZSTD_LEVEL: i32 = 3;
+const ZSTD_LEVEL: i32 = 1;
 
 /// The values of one per-cell layer, row-major, `tile_cells²` long.
 #[derive(Debug, Clone, PartialEq)]
