@@ -4,6 +4,39 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sitetwin_core::Iso3;
 
+/// Smallest march step of [`Terrain::raycast`], m.
+pub const MIN_STEP_M: f64 = 0.2;
+
+/// Root of `gap` in a bracket `(ta, ga > 0)`, `(tb, gb < 0)` by the Illinois variant of regula falsi.
+fn regula_falsi(
+    gap: &impl Fn(f64) -> f64,
+    (mut ta, mut ga): (f64, f64),
+    (mut tb, mut gb): (f64, f64),
+) -> f64 {
+    let mut side = 0;
+    for _ in 0..40 {
+        let t = (ta * gb - tb * ga) / (gb - ga);
+        let g = gap(t);
+        if g.abs() < 1e-4 || (tb - ta).abs() < 1e-6 {
+            return t;
+        }
+        if g > 0.0 {
+            (ta, ga) = (t, g);
+            if side == 1 {
+                gb *= 0.5;
+            }
+            side = 1;
+        } else {
+            (tb, gb) = (t, g);
+            if side == -1 {
+                ga *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    (ta + tb) * 0.5
+}
+
 /// Parameters of the random relief.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -95,29 +128,37 @@ impl Terrain {
     /// Distance along the unit ray `origin + t·dir` to the ground, if it hits within `max_range_m`.
     ///
     /// Lipschitz marching: along the ray the gap `g = z − h(x, y)` shrinks by at most
-    /// `L·|dir_xy| − dir_z` per metre (`L` = [`Terrain::max_slope`]), so stepping `t += g / (L·|dir_xy| − dir_z)`
-    /// never passes the first hit; the march converges geometrically and stops at a 0.1 mm gap.
+    /// `L·|dir_xy| − dir_z` per metre (`L` = [`Terrain::max_slope`]), so a step of `g / (L·|dir_xy| − dir_z)`
+    /// never passes the first hit. Steps are at least [`MIN_STEP_M`] so grazing rays do not crawl; once a
+    /// step lands below the ground, regula falsi on the bracket finds the hit to 0.1 mm. The minimum step
+    /// can skip a crest thinner than itself, far below the terrain's shortest wavelength.
     pub fn raycast(&self, origin: [f64; 3], dir: [f64; 3], max_range_m: f64) -> Option<f64> {
         let horizontal = dir[0].hypot(dir[1]);
         let closing_rate = self.max_slope * horizontal - dir[2];
         if closing_rate <= 0.0 {
             return None; // the ray rises faster than any slope: it never reaches the ground
         }
-        let mut t = 0.0;
-        for _ in 0..256 {
-            let p = [
-                origin[0] + t * dir[0],
-                origin[1] + t * dir[1],
-                origin[2] + t * dir[2],
-            ];
-            let gap = p[2] - self.height_at(p[0], p[1]);
-            if gap < 1e-4 {
-                return (gap > -1e-2).then_some(t);
+        let gap_at = |t: f64| {
+            let (x, y) = (origin[0] + t * dir[0], origin[1] + t * dir[1]);
+            origin[2] + t * dir[2] - self.height_at(x, y)
+        };
+        let (mut t0, mut g0) = (0.0, gap_at(0.0));
+        if g0 < 0.0 {
+            return None; // starts below the ground
+        }
+        for _ in 0..512 {
+            if g0 < 1e-4 {
+                return Some(t0);
             }
-            t += gap / closing_rate;
-            if t > max_range_m {
+            let t1 = t0 + (g0 / closing_rate).max(MIN_STEP_M);
+            if t1 > max_range_m {
                 return None;
             }
+            let g1 = gap_at(t1);
+            if g1 < 0.0 {
+                return Some(regula_falsi(&gap_at, (t0, g0), (t1, g1)));
+            }
+            (t0, g0) = (t1, g1);
         }
         None
     }
