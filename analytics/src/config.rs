@@ -30,3 +30,21 @@ impl Default for AnalyticsConfig {
         }
     }
 }
+
+impl AnalyticsConfig {
+    /// Checks the site name and the intervals.
+    pub fn validate(&self) -> Result<(), crate::AnalyticsError> {
+        sitetwin_proto::keys::check_name("site", &self.site)?;
+        for (name, v) in [
+            ("coverage_interval_s", self.coverage_interval_s),
+            ("flush_interval_s", self.flush_interval_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(crate::AnalyticsError::Config(format!(
+                    "{name} must be positive, got {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}

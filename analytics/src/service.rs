@@ -28,6 +28,9 @@ pub enum AnalyticsError {
     /// Writing the archive failed.
     #[error(transparent)]
     Archive(#[from] ArchiveError),
+    /// A setting is out of range.
+    #[error("invalid analytics config: {0}")]
+    Config(String),
     /// A table could not be assembled.
     #[error("building table {table}: {reason}")]
     Table {
@@ -113,6 +116,7 @@ impl Analytics {
         mut self,
         mut stop: watch::Receiver<bool>,
     ) -> Result<AnalyticsReport, AnalyticsError> {
+        self.config.validate()?;
         let site = self.config.site.clone();
         let tiles = self.bus.subscribe(&keys::hub_map_all(&site)?).await?;
         let health = self.bus.subscribe(&keys::health_all(&site)?).await?;

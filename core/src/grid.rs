@@ -11,6 +11,7 @@ use std::collections::{BTreeSet, HashMap};
 
 /// Geometry of the grid: cell size and tile size.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GridSpec {
     /// Edge length of one square cell, metres.
     pub cell_size_m: f64,

@@ -25,6 +25,17 @@ pub enum EdgeError {
     /// The codec settings are invalid.
     #[error("codec: {0}")]
     Codec(#[from] CodecError),
+    /// A setting is out of range.
+    #[error("invalid edge config: {0}")]
+    Config(String),
+    /// The source could not be started.
+    #[error("source {source_name}: {reason}")]
+    Source {
+        /// Source name.
+        source_name: String,
+        /// What failed.
+        reason: String,
+    },
 }
 
 /// Live counters, readable while the agent runs.
@@ -107,6 +118,7 @@ impl EdgeAgent {
     ) -> Result<EdgeReport, EdgeError> {
         let started = Instant::now();
         let cfg = &self.config;
+        cfg.validate()?;
         let publishers = Publishers {
             cloud: self
                 .bus
@@ -154,7 +166,10 @@ impl EdgeAgent {
                     }
                 }
             })
-            .map_err(|e| BusError::Open(format!("cannot start source thread: {e}")))?;
+            .map_err(|e| EdgeError::Source {
+                source_name: cfg.source.clone(),
+                reason: format!("cannot start its thread: {e}"),
+            })?;
 
         let mut seq = 0u64;
         let mut first_stamp: Option<(i64, Instant)> = None;

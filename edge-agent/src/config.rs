@@ -44,6 +44,22 @@ impl Default for EdgeConfig {
     }
 }
 
+impl EdgeConfig {
+    /// Checks what would otherwise fail later: names usable in keys, codec parameters, ranges.
+    pub fn validate(&self) -> Result<(), crate::EdgeError> {
+        sitetwin_proto::keys::check_name("site", &self.site)?;
+        sitetwin_proto::keys::check_name("source", &self.source)?;
+        self.codec.spec().validate()?;
+        if !(self.filter.min_range_m >= 0.0 && self.filter.max_range_m > self.filter.min_range_m) {
+            return Err(crate::EdgeError::Config(format!(
+                "filter range [{}, {}] m is empty",
+                self.filter.min_range_m, self.filter.max_range_m
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Range filtering.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -26,6 +26,9 @@ pub enum HubError {
     /// The site name cannot be used in a key.
     #[error(transparent)]
     Key(#[from] KeyError),
+    /// A setting is out of range.
+    #[error("invalid hub config: {0}")]
+    Config(String),
 }
 
 /// What a finished run did, with the final map.
@@ -88,6 +91,7 @@ impl FusionHub {
     /// Runs until `stop` turns true, then drains what arrived, publishes the remaining changed tiles and a
     /// final `Health` with state `Stopped`, and returns the map with the report.
     pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> Result<HubReport, HubError> {
+        self.config.validate()?;
         let site = self.config.site.clone();
         let health = self
             .bus

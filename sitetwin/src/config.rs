@@ -46,6 +46,24 @@ mod tests {
     }
 
     #[test]
+    fn a_partial_table_keeps_the_other_defaults() -> anyhow::Result<()> {
+        // Regression: `[grid]` with only cell_size_m was rejected for the missing tile_cells.
+        let hub: HubConfig = toml::from_str("[grid]\ncell_size_m = 0.1\n")?;
+        assert_eq!(
+            (hub.grid.cell_size_m, hub.grid.tile_cells),
+            (0.1, HubConfig::default().grid.tile_cells)
+        );
+        let edge: EdgeConfig =
+            toml::from_str("[sim.lidar]\nrange_noise_m = 0.01\n[zenoh]\nmode = \"peer\"\n")?;
+        assert_eq!(
+            edge.sim.lidar.h_fov_deg,
+            EdgeConfig::default().sim.lidar.h_fov_deg
+        );
+        assert_eq!(edge.zenoh.connect, EdgeConfig::default().zenoh.connect);
+        Ok(())
+    }
+
+    #[test]
     fn router_json5_is_a_valid_zenoh_config() {
         let cfg = zenoh::Config::from_file(deploy("router.json5"));
         assert!(cfg.is_ok(), "{:?}", cfg.err());

@@ -86,6 +86,7 @@ async fn wait_for_signal() {
 pub async fn edge(args: ServiceArgs) -> anyhow::Result<()> {
     let mut cfg: EdgeConfig = config::load(args.config.as_deref())?;
     args.apply(&mut cfg.zenoh);
+    cfg.validate()?;
     let bus = Bus::open(&cfg.zenoh).await?;
     let source = cfg.source.clone();
     let report = EdgeAgent::new(cfg, bus.clone())
@@ -103,6 +104,7 @@ pub async fn edge(args: ServiceArgs) -> anyhow::Result<()> {
 pub async fn hub(args: ServiceArgs) -> anyhow::Result<()> {
     let mut cfg: HubConfig = config::load(args.config.as_deref())?;
     args.apply(&mut cfg.zenoh);
+    cfg.validate()?;
     let bus = Bus::open(&cfg.zenoh).await?;
     let report = FusionHub::new(cfg, bus.clone())
         .run(stop_on_signal())
@@ -126,6 +128,7 @@ pub async fn analytics(args: AnalyticsArgs) -> anyhow::Result<()> {
     if let Some(out) = args.out {
         cfg.out_dir = out;
     }
+    cfg.validate()?;
     let bus = Bus::open(&cfg.zenoh).await?;
     let out = cfg.out_dir.clone();
     let report = Analytics::new(cfg, bus.clone())

@@ -149,3 +149,23 @@ fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()
     assert!(std::fs::read_dir(out_dir.join("demo/map_coverage"))?.count() >= 1);
     Ok(())
 }
+
+#[test]
+fn invalid_service_configs_fail_fast_with_the_reason() -> std::io::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let cases = [
+        ("edge", "[codec]\nresolution_m = 0.0\n", "resolution"),
+        ("edge", "site = \"a/b\"\n", "site"),
+        ("hub", "[grid]\ncell_size_m = -1.0\n", "cell_size_m"),
+        ("analytics", "flush_interval_s = 0.0\n", "flush_interval_s"),
+    ];
+    for (service, toml, needle) in cases {
+        let path = dir.path().join(format!("{service}.toml"));
+        std::fs::write(&path, toml)?;
+        let out = sitetwin(&[service, "--config", &path.display().to_string()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{service} {toml:?}: {err}");
+        assert!(err.contains(needle), "{service}: {err}");
+    }
+    Ok(())
+}

@@ -27,6 +27,13 @@ pub struct CodecSpec {
     pub intensity_bits: u8,
 }
 
+impl CodecSpec {
+    /// Checks the parameters: a positive finite resolution and 0 or 8 intensity bits.
+    pub fn validate(&self) -> Result<(), CodecError> {
+        validate(self)
+    }
+}
+
 impl Default for CodecSpec {
     fn default() -> Self {
         Self {
