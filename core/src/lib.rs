@@ -5,6 +5,7 @@
 //! - Transforms are [`Iso3`] (`nalgebra::Isometry3<f64>`), named by their frames, target first:
 //!   `site_from_sensor = site_from_machine * machine_from_sensor`.
 //! - [`grid::ElevationMap`]: a sparse tiled 2.5D grid in the site frame.
+//! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (seed 000 eqs 6–7).
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
 //!
@@ -18,6 +19,7 @@
 
 pub mod cloud;
 pub mod grid;
+pub mod kinematics;
 pub mod stats;
 
 pub use cloud::{transform_cloud, PointCloud};

@@ -36,9 +36,9 @@ impl HubConfig {
     pub fn validate(&self) -> Result<(), crate::HubError> {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         let g = self.grid;
-        if !(g.cell_size_m.is_finite() && g.cell_size_m > 0.0)
-            || !(1..=1024).contains(&g.tile_cells)
-        {
+        let valid =
+            g.cell_size_m.is_finite() && g.cell_size_m > 0.0 && (1..=1024).contains(&g.tile_cells);
+        if !valid {
             return Err(crate::HubError::Config(format!(
                 "grid needs cell_size_m > 0 and tile_cells in 1..=1024, got {} m and {}",
                 g.cell_size_m, g.tile_cells

@@ -14,9 +14,11 @@
 //! ```
 
 mod lidar;
+mod machine;
 mod scenario;
 mod terrain;
 
 pub use lidar::{LidarModel, LIDAR_FRAME_ID};
+pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
 pub use terrain::{Terrain, TerrainConfig};

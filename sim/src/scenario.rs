@@ -1,6 +1,7 @@
 //! The foundation scenario: one excavator with a cab LiDAR driving a slow loop over random terrain.
 
 use crate::lidar::LidarModel;
+use crate::machine::ExcavatorModel;
 use crate::terrain::{Terrain, TerrainConfig};
 use nalgebra::{Translation3, UnitQuaternion};
 use rand::SeedableRng;
@@ -33,6 +34,8 @@ pub struct ScenarioConfig {
     pub terrain: TerrainConfig,
     /// Cab LiDAR model.
     pub lidar: LidarModel,
+    /// The excavator's kinematic chain.
+    pub machine: ExcavatorModel,
 }
 
 impl Default for ScenarioConfig {
@@ -46,6 +49,7 @@ impl Default for ScenarioConfig {
             speed_m_s: 0.5,
             terrain: TerrainConfig::default(),
             lidar: LidarModel::default(),
+            machine: ExcavatorModel::default(),
         }
     }
 }
@@ -128,14 +132,15 @@ impl Scenario {
         )
     }
 
-    /// True joint angles at `t_s`: a slow dig-and-swing rhythm.
-    pub fn joints_rad(t_s: f64) -> [f64; 4] {
-        [
+    /// True joint angles at `t_s` (seed 000 Table 1 convention): a slow dig-and-swing rhythm within the
+    /// machine's limits.
+    pub fn joints_rad(&self, t_s: f64) -> [f64; 4] {
+        self.config.machine.clamp([
             0.6 * (0.15 * t_s).sin(),
-            -0.3 + 0.25 * (0.4 * t_s).sin(),
-            1.2 + 0.3 * (0.4 * t_s + 1.0).sin(),
-            0.8 + 0.4 * (0.4 * t_s + 2.0).sin(),
-        ]
+            0.2 + 0.35 * (0.4 * t_s).sin(),
+            -1.5 + 0.5 * (0.4 * t_s + 1.0).sin(),
+            -1.0 + 0.6 * (0.4 * t_s + 2.0).sin(),
+        ])
     }
 
     /// The next frame, or `None` when the scenario is over.
@@ -159,7 +164,7 @@ impl Scenario {
             stamp_ns: SIM_EPOCH_NS + (t_s * 1e9).round() as i64,
             site_from_machine,
             machine_from_sensor,
-            joints_rad: Self::joints_rad(t_s),
+            joints_rad: self.joints_rad(t_s),
             cloud,
         };
         self.index += 1;

@@ -169,3 +169,28 @@ fn invalid_service_configs_fail_fast_with_the_reason() -> std::io::Result<()> {
     }
     Ok(())
 }
+
+#[test]
+fn bench_raycast_json_reports_rays_rate_and_threads() {
+    let out = sitetwin(&[
+        "bench",
+        "raycast",
+        "--rays",
+        "20000",
+        "--threads",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = last_json_line(&out);
+    assert_eq!(v["rays"], 20_000);
+    assert_eq!(v["threads"], 2);
+    assert!(v["rays_per_s"].as_f64().unwrap_or(0.0) > 0.0, "{v}");
+    // The cab LiDAR is pitched 15° down over flat-ish ground: most rays hit.
+    let hits = v["hit_share"].as_f64().unwrap_or(0.0);
+    assert!((0.5..=1.0).contains(&hits), "hit share {hits}");
+}

@@ -2,17 +2,21 @@
 //! JSON object as its last line.
 
 mod codec;
+mod raycast;
 
 /// The benchmarks.
 #[derive(Debug, clap::Subcommand)]
 pub enum BenchCommand {
     /// Point-cloud codec: size, error and speed on a real file.
     Codec(codec::CodecArgs),
+    /// Simulator raycasts per second on a site scene.
+    Raycast(raycast::RaycastArgs),
 }
 
 /// Runs one benchmark.
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Codec(args) => codec::run(&args),
+        BenchCommand::Raycast(args) => raycast::run(&args),
     }
 }
