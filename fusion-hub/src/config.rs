@@ -11,7 +11,8 @@ pub struct HubConfig {
     pub site: String,
     /// Elevation grid geometry (default 5 cm cells, 64 × 64-cell tiles).
     pub grid: GridSpec,
-    /// Changed tiles and health are published at most this often, ms.
+    /// Changed tiles and health are published each time capture time advances this much, and at least
+    /// this often in wall time while data flows slowly, ms.
     pub publish_interval_ms: u64,
     /// How long to wait at start for a subscriber of the hub's output before subscribing to edges, s.
     pub wait_for_subscribers_s: f64,

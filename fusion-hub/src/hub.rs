@@ -108,19 +108,30 @@ impl FusionHub {
         self.publish_health(&health, ServiceState::Running).await?;
 
         let period = Duration::from_millis(self.config.publish_interval_ms.max(10));
+        let period_ns = period.as_nanos() as i64;
         let mut tick = tokio::time::interval(period);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        // Publication follows capture time (so a replay faster than real time gives the same tile series as
+        // a live run), with a wall-clock tick so a slow or idle feed still reaches subscribers.
+        let mut next_publish_ns: Option<i64> = None;
         loop {
-            tokio::select! {
+            let due = tokio::select! {
                 sample = clouds.recv_async() => match sample {
-                    Ok(sample) => self.handle_cloud(&sample),
+                    Ok(sample) => {
+                        self.handle_cloud(&sample);
+                        let next = *next_publish_ns.get_or_insert(self.newest_stamp_ns + period_ns);
+                        self.newest_stamp_ns >= next
+                    }
                     Err(_) => break,
                 },
-                _ = tick.tick() => {
-                    self.publish_dirty_tiles().await?;
-                    self.publish_health(&health, ServiceState::Running).await?;
-                }
+                _ = tick.tick() => true,
                 _ = stop.changed() => break,
+            };
+            if due {
+                self.publish_dirty_tiles().await?;
+                self.publish_health(&health, ServiceState::Running).await?;
+                next_publish_ns = Some(self.newest_stamp_ns + period_ns);
+                tick.reset();
             }
         }
         while let Ok(Some(sample)) = clouds.try_recv() {

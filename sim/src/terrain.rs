@@ -1,4 +1,9 @@
-//! A smooth random heightfield with a known slope bound, and exact raycasting against it.
+//! The site's ground: a heightfield sampled from smooth random relief, with a known slope bound and exact
+//! raycasting against it.
+//!
+//! The relief `base + Σ a_i cos(k_i · (x, y) + φ_i)` is sampled on a regular grid; between samples the ground
+//! is the bilinear patch of its four corners. The grid *is* the ground truth: [`Terrain::height_at`] and
+//! [`Terrain::raycast`] both use it, and later edits (digging, dumping) change it in place.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -51,6 +56,11 @@ pub struct TerrainConfig {
     pub max_wavelength_m: f64,
     /// Mean ground height, m.
     pub base_height_m: f64,
+    /// Edge of the square site the grid covers, centred on the origin, m. Outside it the border height
+    /// continues.
+    pub extent_m: f64,
+    /// Grid spacing, m.
+    pub resolution_m: f64,
 }
 
 impl Default for TerrainConfig {
@@ -61,24 +71,21 @@ impl Default for TerrainConfig {
             min_wavelength_m: 8.0,
             max_wavelength_m: 60.0,
             base_height_m: 0.0,
+            extent_m: 240.0,
+            resolution_m: 0.25,
         }
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-struct Wave {
-    kx: f64,
-    ky: f64,
-    phase: f64,
-    amplitude_m: f64,
-}
-
-/// Terrain `h(x, y) = base + Σ a_i cos(k_i · (x, y) + φ_i)`, smooth and with slope at most
-/// [`Terrain::max_slope`] everywhere.
+/// A sampled heightfield: `heights[iy * nx + ix]` at `(x0 + ix·cell, y0 + iy·cell)`.
 #[derive(Debug, Clone)]
 pub struct Terrain {
-    base_height_m: f64,
-    waves: Vec<Wave>,
+    x0_m: f64,
+    y0_m: f64,
+    cell_m: f64,
+    nx: usize,
+    ny: usize,
+    heights: Vec<f32>,
     max_slope: f64,
 }
 
@@ -86,38 +93,80 @@ impl Terrain {
     /// Draws a terrain from `seed`.
     pub fn new(config: &TerrainConfig, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7e44_a1d0);
-        let waves: Vec<Wave> = (0..config.waves)
+        let waves: Vec<[f64; 4]> = (0..config.waves)
             .map(|_| {
                 let wavelength =
                     rng.random_range(config.min_wavelength_m..=config.max_wavelength_m);
                 let dir = rng.random_range(0.0..std::f64::consts::TAU);
                 let k = std::f64::consts::TAU / wavelength;
-                Wave {
-                    kx: k * dir.cos(),
-                    ky: k * dir.sin(),
-                    phase: rng.random_range(0.0..std::f64::consts::TAU),
-                    amplitude_m: config.amplitude_m * rng.random_range(0.2..1.0)
-                        / f64::from(config.waves).sqrt(),
-                }
+                let phase = rng.random_range(0.0..std::f64::consts::TAU);
+                let amplitude = config.amplitude_m * rng.random_range(0.2..1.0)
+                    / f64::from(config.waves.max(1)).sqrt();
+                [k * dir.cos(), k * dir.sin(), phase, amplitude]
             })
             .collect();
-        // |∇h| ≤ Σ a_i |k_i|: a true Lipschitz bound used for safe ray marching.
-        let max_slope = waves.iter().map(|w| w.amplitude_m * w.kx.hypot(w.ky)).sum();
-        Self {
-            base_height_m: config.base_height_m,
-            waves,
-            max_slope,
+        let cell_m = config.resolution_m.max(0.01);
+        let n = ((config.extent_m.max(cell_m) / cell_m).ceil() as usize + 1).max(2);
+        let (x0_m, y0_m) = (
+            -0.5 * (n - 1) as f64 * cell_m,
+            -0.5 * (n - 1) as f64 * cell_m,
+        );
+        let mut heights = Vec::with_capacity(n * n);
+        for iy in 0..n {
+            for ix in 0..n {
+                let (x, y) = (x0_m + ix as f64 * cell_m, y0_m + iy as f64 * cell_m);
+                let h: f64 = waves
+                    .iter()
+                    .map(|w| w[3] * (w[0] * x + w[1] * y + w[2]).cos())
+                    .sum();
+                heights.push((config.base_height_m + h) as f32);
+            }
         }
+        let mut terrain = Self {
+            x0_m,
+            y0_m,
+            cell_m,
+            nx: n,
+            ny: n,
+            heights,
+            max_slope: 0.0,
+        };
+        terrain.max_slope = terrain.slope_bound();
+        terrain
     }
 
-    /// Ground height at site position `(x_m, y_m)`, m. This is the ground truth.
+    /// A bound on `|∇h|` over the whole plane. On a bilinear patch `∂h/∂x` is linear in y and `∂h/∂y` in x, so
+    /// `|∇h|` peaks at a corner, where it is bounded by the patch's edge differences.
+    fn slope_bound(&self) -> f64 {
+        let mut max: f64 = 0.0;
+        for iy in 0..self.ny - 1 {
+            for ix in 0..self.nx - 1 {
+                let h =
+                    |dx: usize, dy: usize| f64::from(self.heights[(iy + dy) * self.nx + ix + dx]);
+                let gx = (h(1, 0) - h(0, 0)).abs().max((h(1, 1) - h(0, 1)).abs());
+                let gy = (h(0, 1) - h(0, 0)).abs().max((h(1, 1) - h(1, 0)).abs());
+                max = max.max(gx.hypot(gy) / self.cell_m);
+            }
+        }
+        max
+    }
+
+    /// Ground height at site position `(x_m, y_m)`, m: bilinear between grid samples. This is the ground truth.
     pub fn height_at(&self, x_m: f64, y_m: f64) -> f64 {
-        self.base_height_m
-            + self
-                .waves
-                .iter()
-                .map(|w| w.amplitude_m * (w.kx * x_m + w.ky * y_m + w.phase).cos())
-                .sum::<f64>()
+        let fx = ((x_m - self.x0_m) / self.cell_m).clamp(0.0, (self.nx - 1) as f64);
+        let fy = ((y_m - self.y0_m) / self.cell_m).clamp(0.0, (self.ny - 1) as f64);
+        let (ix, iy) = (
+            (fx as usize).min(self.nx - 2),
+            (fy as usize).min(self.ny - 2),
+        );
+        let (u, v) = (fx - ix as f64, fy - iy as f64);
+        let i = iy * self.nx + ix;
+        let (h00, h10) = (f64::from(self.heights[i]), f64::from(self.heights[i + 1]));
+        let (h01, h11) = (
+            f64::from(self.heights[i + self.nx]),
+            f64::from(self.heights[i + self.nx + 1]),
+        );
+        (h00 * (1.0 - u) + h10 * u) * (1.0 - v) + (h01 * (1.0 - u) + h11 * u) * v
     }
 
     /// Upper bound of the slope `|∇h|` over the whole plane.
