@@ -35,16 +35,26 @@ impl GridSpec {
     }
 
     /// The tile and the cell index inside it that contain site position `(x_m, y_m)`.
+    ///
+    /// Float arithmetic with an exact fix-up instead of integer `div_euclid` (four integer divisions per
+    /// point dominated fusion).
     pub fn locate(&self, x_m: f64, y_m: f64) -> (TileKey, usize) {
-        let gx = (x_m / self.cell_size_m).floor() as i64;
-        let gy = (y_m / self.cell_size_m).floor() as i64;
-        let n = i64::from(self.tile_cells);
-        let key = TileKey {
-            ix: gx.div_euclid(n) as i32,
-            iy: gy.div_euclid(n) as i32,
+        let n = f64::from(self.tile_cells);
+        let split = |v: f64| {
+            let g = (v / self.cell_size_m).floor();
+            let mut t = (g / n).floor();
+            let mut l = g - t * n;
+            if l >= n {
+                t += 1.0;
+                l -= n;
+            } else if l < 0.0 {
+                t -= 1.0;
+                l += n;
+            }
+            (t as i32, l as usize)
         };
-        let cell = (gy.rem_euclid(n) * n + gx.rem_euclid(n)) as usize;
-        (key, cell)
+        let ((ix, col), (iy, row)) = (split(x_m), split(y_m));
+        (TileKey { ix, iy }, row * self.tile_cells as usize + col)
     }
 
     /// Site position of the lower-left corner of `tile`, metres.
@@ -150,18 +160,37 @@ impl ElevationMap {
 
     /// Fuses site-frame points captured at `stamp_ns`; non-finite points are skipped.
     /// Returns how many points were fused.
+    ///
+    /// O(1) per point; consecutive points in the same tile (the usual case for a scan) reuse its lookup.
     pub fn insert_points(&mut self, site_xyz: &[[f32; 3]], stamp_ns: i64) -> usize {
         let cells = (self.spec.tile_cells * self.spec.tile_cells) as usize;
+        let spec = self.spec;
+        let locate = |p: &[f32; 3]| {
+            p.iter()
+                .all(|c| c.is_finite())
+                .then(|| spec.locate(f64::from(p[0]), f64::from(p[1])))
+        };
         let mut fused = 0;
-        for p in site_xyz {
-            if !p.iter().all(|c| c.is_finite()) {
+        let mut i = 0;
+        while i < site_xyz.len() {
+            let Some((key, _)) = locate(&site_xyz[i]) else {
+                i += 1;
                 continue;
-            }
-            let (key, cell) = self.spec.locate(f64::from(p[0]), f64::from(p[1]));
-            let tile = self.tiles.entry(key).or_insert_with(|| Tile::empty(cells));
-            fuse_mean(tile, cell, p[2], stamp_ns);
+            };
             self.dirty.insert(key);
-            fused += 1;
+            let tile = self.tiles.entry(key).or_insert_with(|| Tile::empty(cells));
+            // The run of points that stay in this tile.
+            while let Some(p) = site_xyz.get(i) {
+                match locate(p) {
+                    Some((k, cell)) if k == key => {
+                        fuse_mean(tile, cell, p[2], stamp_ns);
+                        fused += 1;
+                    }
+                    Some(_) => break,
+                    None => {}
+                }
+                i += 1;
+            }
         }
         fused
     }
@@ -204,6 +233,37 @@ mod tests {
     use super::*;
 
     #[test]
+    fn locate_agrees_with_integer_arithmetic() {
+        for spec in [
+            GridSpec {
+                cell_size_m: 0.05,
+                tile_cells: 64,
+            },
+            GridSpec {
+                cell_size_m: 0.1,
+                tile_cells: 100,
+            },
+        ] {
+            let n = i64::from(spec.tile_cells);
+            for i in -5000..5000 {
+                let x = f64::from(i) * 0.0137 - 0.5;
+                let y = f64::from(i) * -0.731 + 3.0;
+                let (key, cell) = spec.locate(x, y);
+                let (gx, gy) = (
+                    (x / spec.cell_size_m).floor() as i64,
+                    (y / spec.cell_size_m).floor() as i64,
+                );
+                let expected = TileKey {
+                    ix: gx.div_euclid(n) as i32,
+                    iy: gy.div_euclid(n) as i32,
+                };
+                assert_eq!(key, expected, "({x}, {y})");
+                assert_eq!(cell as i64, gy.rem_euclid(n) * n + gx.rem_euclid(n));
+            }
+        }
+    }
+
+    #[test]
     fn locate_handles_negative_coordinates() {
         let spec = GridSpec {
             cell_size_m: 0.5,
@@ -232,6 +292,43 @@ mod tests {
             (1.0, 6.0, 3)
         );
         assert_eq!(map.observed_cells(), 1);
+    }
+
+    #[test]
+    fn batch_insert_equals_point_by_point_insert_across_tiles() {
+        let spec = GridSpec {
+            cell_size_m: 0.5,
+            tile_cells: 2,
+        };
+        // Points hopping between tiles, with invalid ones in the runs.
+        let pts: Vec<[f32; 3]> = (0..200)
+            .map(|i| {
+                let f = i as f32;
+                if i % 17 == 0 {
+                    [f32::NAN, 0.0, 0.0]
+                } else {
+                    [(f * 0.37).sin() * 3.0, (f * 0.11).cos() * 3.0, f * 0.01]
+                }
+            })
+            .collect();
+        let mut batch = ElevationMap::new(spec);
+        let mut single = ElevationMap::new(spec);
+        assert_eq!(batch.insert_points(&pts, 5), 188);
+        for p in &pts {
+            single.insert_points(std::slice::from_ref(p), 5);
+        }
+        assert_eq!(batch.tile_count(), single.tile_count());
+        // Compared as bits: unobserved cells are NaN.
+        let bits = |t: &Tile| {
+            (
+                t.count.clone(),
+                t.height_m.iter().map(|h| h.to_bits()).collect::<Vec<_>>(),
+            )
+        };
+        for (key, tile) in single.tiles() {
+            assert_eq!(batch.tile(key).map(bits), Some(bits(tile)));
+        }
+        assert_eq!(batch.take_dirty(), single.take_dirty());
     }
 
     #[test]

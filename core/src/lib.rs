@@ -6,6 +6,7 @@
 //!   `site_from_sensor = site_from_machine * machine_from_sensor`.
 //! - [`grid::ElevationMap`]: a sparse tiled 2.5D grid in the site frame.
 //! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (seed 000 eqs 6–7).
+//! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
 //!
@@ -20,6 +21,7 @@
 pub mod cloud;
 pub mod grid;
 pub mod kinematics;
+pub mod raycast;
 pub mod stats;
 
 pub use cloud::{transform_cloud, PointCloud};

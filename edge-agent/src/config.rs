@@ -50,6 +50,9 @@ impl EdgeConfig {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         sitetwin_proto::keys::check_name("source", &self.source)?;
         self.codec.spec().validate()?;
+        self.sim
+            .validate()
+            .map_err(|e| crate::EdgeError::Config(e.to_string()))?;
         if !(self.filter.min_range_m >= 0.0 && self.filter.max_range_m > self.filter.min_range_m) {
             return Err(crate::EdgeError::Config(format!(
                 "filter range [{}, {}] m is empty",

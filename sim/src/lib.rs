@@ -16,9 +16,11 @@
 mod lidar;
 mod machine;
 mod scenario;
+mod scene;
 mod terrain;
 
 pub use lidar::{LidarModel, LIDAR_FRAME_ID};
 pub use machine::ExcavatorModel;
-pub use scenario::{Scenario, ScenarioConfig, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
+pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
+pub use scene::{CalibrationSphere, Hit, Material, Scene, SphereConfig, POLE_RADIUS_M};
 pub use terrain::{Terrain, TerrainConfig};

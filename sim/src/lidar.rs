@@ -1,6 +1,6 @@
 //! A Livox Horizon-class LiDAR: a non-repetitive scan pattern inside a rectangular field of view.
 
-use crate::terrain::Terrain;
+use crate::scene::Scene;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use sitetwin_core::{Iso3, PointCloud};
@@ -55,10 +55,10 @@ impl LidarModel {
     }
 
     /// Scans `count` rays starting at ray index `first_ray`, in the sensor frame. Rays with no return are
-    /// dropped, as Livox drivers do.
+    /// dropped, as Livox drivers do. Intensity follows the material hit and fades with range.
     pub fn scan<R: Rng>(
         &self,
-        terrain: &Terrain,
+        scene: &Scene,
         site_from_sensor: &Iso3,
         first_ray: u64,
         count: usize,
@@ -69,9 +69,10 @@ impl LidarModel {
         let mut intensity = Vec::with_capacity(count);
         for k in 0..count as u64 {
             let dir = self.ray_direction(first_ray + k);
-            let Some(range) = terrain.raycast_from(site_from_sensor, dir, self.max_range_m) else {
+            let Some(hit) = scene.raycast_from(site_from_sensor, dir, self.max_range_m) else {
                 continue;
             };
+            let range = hit.range_m;
             let dropped = rng.random::<f64>() < self.dropout;
             let noisy = range + noise.map_or(0.0, |n| n.sample(rng));
             if dropped || noisy < self.min_range_m {
@@ -82,9 +83,8 @@ impl LidarModel {
                 (dir[1] * noisy) as f32,
                 (dir[2] * noisy) as f32,
             ]);
-            // Soil: a dull return that fades with range.
-            intensity
-                .push((40.0 + 30.0 * (-range / 60.0).exp() + rng.random_range(-4.0..4.0)) as f32);
+            let fade = 0.6 + 0.4 * (-range / 60.0).exp();
+            intensity.push((hit.material.intensity() * fade + rng.random_range(-4.0..4.0)) as f32);
         }
         PointCloud {
             xyz,

@@ -2,6 +2,7 @@
 
 use crate::lidar::LidarModel;
 use crate::machine::ExcavatorModel;
+use crate::scene::{Scene, SphereConfig};
 use crate::terrain::{Terrain, TerrainConfig};
 use nalgebra::{Translation3, UnitQuaternion};
 use rand::SeedableRng;
@@ -36,6 +37,10 @@ pub struct ScenarioConfig {
     pub lidar: LidarModel,
     /// The excavator's kinematic chain.
     pub machine: ExcavatorModel,
+    /// Calibration spheres on poles (none by default).
+    pub spheres: Vec<SphereConfig>,
+    /// Total-station survey noise of the spheres' centres (1σ per axis), m.
+    pub survey_noise_m: f64,
 }
 
 impl Default for ScenarioConfig {
@@ -50,7 +55,68 @@ impl Default for ScenarioConfig {
             terrain: TerrainConfig::default(),
             lidar: LidarModel::default(),
             machine: ExcavatorModel::default(),
+            spheres: Vec::new(),
+            survey_noise_m: 0.002,
         }
+    }
+}
+
+/// A scenario setting the simulator cannot honour.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A value is outside its documented range.
+    #[error("sim.{field} = {value} is outside {range}")]
+    OutOfRange {
+        /// Setting.
+        field: String,
+        /// Given value.
+        value: f64,
+        /// Allowed range.
+        range: &'static str,
+    },
+}
+
+impl ScenarioConfig {
+    /// Checks ranges: sphere radii 0.15–0.5 m, positive rates, durations and resolutions.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let check = |field: String, value: f64, ok: bool, range| {
+            if ok {
+                Ok(())
+            } else {
+                Err(SimError::OutOfRange {
+                    field,
+                    value,
+                    range,
+                })
+            }
+        };
+        check(
+            "duration_s".into(),
+            self.duration_s,
+            self.duration_s >= 0.0,
+            "[0, ∞)",
+        )?;
+        check(
+            "frame_hz".into(),
+            self.frame_hz,
+            self.frame_hz > 0.0,
+            "(0, ∞)",
+        )?;
+        check(
+            "terrain.resolution_m".into(),
+            self.terrain.resolution_m,
+            self.terrain.resolution_m >= 0.01,
+            "[0.01, ∞)",
+        )?;
+        for s in &self.spheres {
+            check(
+                format!("spheres[{}].radius_m", s.id),
+                s.radius_m,
+                (0.15..=0.5).contains(&s.radius_m),
+                "[0.15, 0.5]",
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -75,7 +141,7 @@ pub struct SimFrame {
 #[derive(Debug, Clone)]
 pub struct Scenario {
     config: ScenarioConfig,
-    terrain: Terrain,
+    scene: Scene,
     rng: ChaCha8Rng,
     index: u64,
 }
@@ -83,8 +149,9 @@ pub struct Scenario {
 impl Scenario {
     /// Starts a simulation.
     pub fn new(config: ScenarioConfig) -> Self {
+        let terrain = Terrain::new(&config.terrain, config.seed);
         Self {
-            terrain: Terrain::new(&config.terrain, config.seed),
+            scene: Scene::new(terrain, &config.spheres),
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             config,
             index: 0,
@@ -93,7 +160,19 @@ impl Scenario {
 
     /// The true terrain.
     pub fn terrain(&self) -> &Terrain {
-        &self.terrain
+        &self.scene.terrain
+    }
+
+    /// The true scene: terrain and objects.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The spheres' centres as surveyed by total station: truth plus `survey_noise_m`, drawn from the seed
+    /// (the same every call).
+    pub fn surveyed_spheres(&self) -> Vec<(String, nalgebra::Point3<f64>)> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x5u64.rotate_left(40));
+        self.scene.survey(self.config.survey_noise_m, &mut rng)
     }
 
     /// The configuration.
@@ -122,7 +201,7 @@ impl Scenario {
         let angle = self.config.speed_m_s * t_s / r;
         let (x, y) = (r * angle.cos(), r * angle.sin());
         let yaw = angle + std::f64::consts::FRAC_PI_2;
-        let h = |dx: f64, dy: f64| self.terrain.height_at(x + dx, y + dy);
+        let h = |dx: f64, dy: f64| self.scene.terrain.height_at(x + dx, y + dy);
         let (fx, fy) = (yaw.cos(), yaw.sin());
         let pitch = -((h(fx, fy) - h(-fx, -fy)) / 2.0).atan();
         let roll = ((h(-fy, fx) - h(fy, -fx)) / 2.0).atan();
@@ -153,7 +232,7 @@ impl Scenario {
         let machine_from_sensor = Self::machine_from_sensor();
         let n = self.config.points_per_frame;
         let cloud = self.config.lidar.scan(
-            &self.terrain,
+            &self.scene,
             &(site_from_machine * machine_from_sensor),
             self.index * n as u64,
             n,
@@ -198,6 +277,80 @@ mod tests {
         let b: Vec<_> = Scenario::new(small()).map(|f| f.cloud).collect();
         assert_eq!(a.len(), 5);
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn sphere_returns_lie_on_the_true_sphere_and_are_bright() {
+        let config = ScenarioConfig {
+            spheres: vec![SphereConfig {
+                id: "S1".into(),
+                x_m: 10.0,
+                y_m: 8.0,
+                height_m: 1.5,
+                radius_m: 0.3,
+            }],
+            points_per_frame: 24_000,
+            ..small()
+        };
+        assert_eq!(config.validate(), Ok(()));
+        let mut sim = Scenario::new(config);
+        let truth = sim.scene().spheres[0].clone();
+        let frame = sim.next_frame().expect("first frame");
+        let site = sitetwin_core::transform_cloud(
+            &(frame.site_from_machine * frame.machine_from_sensor),
+            &frame.cloud,
+        );
+        let intensity = frame.cloud.intensity.as_ref().expect("intensity");
+        let on_sphere: Vec<(f64, f32)> = site
+            .xyz
+            .iter()
+            .zip(intensity)
+            .map(|(p, &i)| {
+                (
+                    (nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+                        - truth.center_m)
+                        .norm(),
+                    i,
+                )
+            })
+            .filter(|(d, _)| *d < truth.radius_m + 0.1)
+            .collect();
+        assert!(
+            on_sphere.len() >= 5,
+            "the sphere is in view: {} returns",
+            on_sphere.len()
+        );
+        for (d, i) in &on_sphere {
+            assert!(
+                (d - truth.radius_m).abs() < 0.08,
+                "return {d} m from the centre"
+            );
+            assert!(*i > 100.0, "painted target intensity {i}");
+        }
+        let surveyed = sim.surveyed_spheres();
+        assert_eq!(surveyed, sim.surveyed_spheres(), "survey is deterministic");
+        assert!((surveyed[0].1 - truth.center_m).norm() < 0.01);
+    }
+
+    #[test]
+    fn out_of_range_settings_are_rejected() {
+        let config = ScenarioConfig {
+            spheres: vec![SphereConfig {
+                id: "big".into(),
+                x_m: 0.0,
+                y_m: 0.0,
+                height_m: 1.0,
+                radius_m: 0.8,
+            }],
+            ..ScenarioConfig::default()
+        };
+        assert!(matches!(
+            config.validate(),
+            Err(SimError::OutOfRange {
+                range: "[0.15, 0.5]",
+                ..
+            })
+        ));
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub struct RaycastArgs {
 fn cast(scenario: &Scenario, rays: u64, threads: usize) -> anyhow::Result<(u64, f64)> {
     let site_from_sensor = scenario.site_from_machine(0.0) * Scenario::machine_from_sensor();
     let lidar = scenario.config().lidar;
-    let terrain = scenario.terrain();
+    let scene = scenario.scene();
     let per_thread = rays.div_ceil(threads as u64);
     let started = Instant::now();
     let hits = std::thread::scope(|s| {
@@ -32,7 +32,7 @@ fn cast(scenario: &Scenario, rays: u64, threads: usize) -> anyhow::Result<(u64, 
                     let (first, last) = (k * per_thread, ((k + 1) * per_thread).min(rays));
                     (first..last)
                         .filter(|&n| {
-                            terrain
+                            scene
                                 .raycast_from(
                                     &site_from_sensor,
                                     lidar.ray_direction(n),
