@@ -4,7 +4,7 @@ use crate::archive::{write_parquet_atomic, ArchiveError};
 use crate::config::AnalyticsConfig;
 use crate::coverage::{Coverage, CoverageTracker};
 use crate::tables::{coverage_batch, pipeline_batch, CoverageRow, PipelineRow};
-use sitetwin_bus::{Bus, BusError, Qos, TypedPublisher};
+use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
 use sitetwin_proto::msg::{Health, MapTile, ServiceState, SourceStats};
 use sitetwin_proto::WireMessage;
@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 use tokio::sync::watch;
 use zenoh::sample::Sample;
 
@@ -82,12 +82,6 @@ pub struct Analytics {
     pipeline: BTreeMap<PipelineKey, PipelineRow>,
     pipeline_dirty: bool,
     files: Vec<PathBuf>,
-}
-
-fn unix_now_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as i64)
 }
 
 impl Analytics {

@@ -13,6 +13,14 @@ mod publish;
 pub use config::{Mode, ZenohConfig};
 pub use publish::{Bus, Qos, TypedPublisher};
 
+/// Wall clock, ns since the Unix epoch (0 if the clock is before it). Used for `Health.stamp_ns` and
+/// publish-to-receive latency, which assume synchronised clocks across machines.
+pub fn unix_now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
 /// What can go wrong talking to Zenoh.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {

@@ -2,7 +2,7 @@
 
 use crate::config::EdgeConfig;
 use crate::source::{range_filter, SimSource, Source, SourceFrame};
-use sitetwin_bus::{Bus, BusError, Qos, TypedPublisher};
+use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
 use sitetwin_proto::codec::CodecError;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
@@ -10,7 +10,7 @@ use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceSt
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
 /// Why the edge agent stopped with an error.
@@ -81,12 +81,6 @@ pub struct EdgeAgent {
     config: EdgeConfig,
     bus: Bus,
     metrics: Arc<EdgeMetrics>,
-}
-
-fn unix_now_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as i64)
 }
 
 impl EdgeAgent {

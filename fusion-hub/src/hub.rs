@@ -2,7 +2,7 @@
 
 use crate::config::HubConfig;
 use crate::stats::HubMetrics;
-use sitetwin_bus::{Bus, BusError, Qos, TypedPublisher};
+use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::grid::ElevationMap;
 use sitetwin_core::transform_cloud;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError, ParsedKey};
@@ -10,7 +10,7 @@ use sitetwin_proto::msg::{CloudFrame, Health, MapTile, ServiceState};
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use tokio::sync::watch;
 use zenoh::sample::Sample;
 
@@ -61,12 +61,6 @@ pub struct FusionHub {
     revisions: HashMap<sitetwin_core::grid::TileKey, u64>,
     tiles_published: u64,
     newest_stamp_ns: i64,
-}
-
-fn unix_now_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as i64)
 }
 
 impl FusionHub {
