@@ -13,6 +13,7 @@
 //! assert!(frame.cloud.len() > 300, "most rays hit the ground");
 //! ```
 
+mod earthwork;
 mod lidar;
 mod machine;
 mod scenario;

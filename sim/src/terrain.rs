@@ -80,13 +80,13 @@ impl Default for TerrainConfig {
 /// A sampled heightfield: `heights[iy * nx + ix]` at `(x0 + ix·cell, y0 + iy·cell)`.
 #[derive(Debug, Clone)]
 pub struct Terrain {
-    x0_m: f64,
-    y0_m: f64,
-    cell_m: f64,
-    nx: usize,
-    ny: usize,
-    heights: Vec<f32>,
-    max_slope: f64,
+    pub(crate) x0_m: f64,
+    pub(crate) y0_m: f64,
+    pub(crate) cell_m: f64,
+    pub(crate) nx: usize,
+    pub(crate) ny: usize,
+    pub(crate) heights: Vec<f32>,
+    pub(crate) max_slope: f64,
 }
 
 impl Terrain {
@@ -138,9 +138,18 @@ impl Terrain {
     /// A bound on `|∇h|` over the whole plane. On a bilinear patch `∂h/∂x` is linear in y and `∂h/∂y` in x, so
     /// `|∇h|` peaks at a corner, where it is bounded by the patch's edge differences.
     fn slope_bound(&self) -> f64 {
+        self.slope_bound_in(0..self.nx - 1, 0..self.ny - 1)
+    }
+
+    /// [`Terrain::slope_bound`] over the patches with lower-left node in `xs × ys`.
+    pub(crate) fn slope_bound_in(
+        &self,
+        xs: std::ops::Range<usize>,
+        ys: std::ops::Range<usize>,
+    ) -> f64 {
         let mut max: f64 = 0.0;
-        for iy in 0..self.ny - 1 {
-            for ix in 0..self.nx - 1 {
+        for iy in ys.start..ys.end.min(self.ny - 1) {
+            for ix in xs.start..xs.end.min(self.nx - 1) {
                 let h =
                     |dx: usize, dy: usize| f64::from(self.heights[(iy + dy) * self.nx + ix + dx]);
                 let gx = (h(1, 0) - h(0, 0)).abs().max((h(1, 1) - h(0, 1)).abs());

@@ -1,0 +1,188 @@
+//! Earthwork on the true terrain: cutting (a bucket edge below the surface) and depositing (dumped or spilled
+//! material), with exact volume accounting.
+//!
+//! Volumes are measured on the grid: with bilinear patches, the ground's integral over the interior changes by
+//! `Σ Δh_i · c²` when interior nodes `i` move by `Δh_i` (cell `c`). Every edit returns the volume it moved, so
+//! what leaves the pit can be checked to arrive in the vessel, minus spill.
+
+use crate::terrain::Terrain;
+
+impl Terrain {
+    /// Grid spacing, m.
+    pub fn cell_m(&self) -> f64 {
+        self.cell_m
+    }
+
+    /// Nodes within `radius_m` of `(x_m, y_m)`, staying off the grid border (so volumes stay exact), with
+    /// their distance to the centre.
+    fn nodes_within(&self, x_m: f64, y_m: f64, radius_m: f64) -> Vec<(usize, f64)> {
+        let to_index =
+            |v: f64, v0: f64, n: usize| ((v - v0) / self.cell_m).clamp(1.0, (n - 2) as f64);
+        let (ix0, ix1) = (
+            to_index(x_m - radius_m, self.x0_m, self.nx).floor() as usize,
+            to_index(x_m + radius_m, self.x0_m, self.nx).ceil() as usize,
+        );
+        let (iy0, iy1) = (
+            to_index(y_m - radius_m, self.y0_m, self.ny).floor() as usize,
+            to_index(y_m + radius_m, self.y0_m, self.ny).ceil() as usize,
+        );
+        let mut nodes = Vec::new();
+        for iy in iy0..=iy1 {
+            for ix in ix0..=ix1 {
+                let (x, y) = (
+                    self.x0_m + ix as f64 * self.cell_m,
+                    self.y0_m + iy as f64 * self.cell_m,
+                );
+                let d = (x - x_m).hypot(y - y_m);
+                if d <= radius_m {
+                    nodes.push((iy * self.nx + ix, d));
+                }
+            }
+        }
+        nodes
+    }
+
+    /// Keeps the slope bound valid after nodes changed: the bound only grows (a larger bound stays safe).
+    fn refresh_slope(&mut self, x_m: f64, y_m: f64, radius_m: f64) {
+        let span = (radius_m / self.cell_m).ceil() as usize + 2;
+        let cx = ((x_m - self.x0_m) / self.cell_m).max(0.0) as usize;
+        let cy = ((y_m - self.y0_m) / self.cell_m).max(0.0) as usize;
+        let local = self.slope_bound_in(
+            cx.saturating_sub(span)..cx + span,
+            cy.saturating_sub(span)..cy + span,
+        );
+        self.max_slope = self.max_slope.max(local);
+    }
+
+    /// Lowers the ground inside the disc of `radius_m` around `(x_m, y_m)` to at most `floor_m` (a flat
+    /// cut, as a bucket edge drawn across). Returns the volume removed, m³.
+    pub fn cut(&mut self, x_m: f64, y_m: f64, radius_m: f64, floor_m: f64) -> f64 {
+        let area = self.cell_m * self.cell_m;
+        let mut removed = 0.0;
+        for (i, _) in self.nodes_within(x_m, y_m, radius_m) {
+            let h = f64::from(self.heights[i]);
+            if h > floor_m {
+                self.heights[i] = floor_m as f32;
+                removed += (h - f64::from(self.heights[i])) * area;
+            }
+        }
+        self.refresh_slope(x_m, y_m, radius_m);
+        removed
+    }
+
+    /// Adds `volume_m3` as a cone-shaped heap of `radius_m` around `(x_m, y_m)`. Returns the volume
+    /// deposited, m³ (equal to `volume_m3` up to float32 rounding of the heights; 0 when the disc holds no
+    /// node).
+    pub fn deposit(&mut self, x_m: f64, y_m: f64, radius_m: f64, volume_m3: f64) -> f64 {
+        let area = self.cell_m * self.cell_m;
+        let nodes = self.nodes_within(x_m, y_m, radius_m);
+        let weights: Vec<f64> = nodes
+            .iter()
+            .map(|(_, d)| 1.0 - d / radius_m.max(1e-9) + 1e-6)
+            .collect();
+        let total: f64 = weights.iter().sum();
+        if total <= 0.0 || volume_m3 <= 0.0 {
+            return 0.0;
+        }
+        let mut deposited = 0.0;
+        for ((i, _), w) in nodes.iter().zip(&weights) {
+            let before = f64::from(self.heights[*i]);
+            self.heights[*i] = (before + volume_m3 * w / total / area) as f32;
+            deposited += (f64::from(self.heights[*i]) - before) * area;
+        }
+        self.refresh_slope(x_m, y_m, radius_m);
+        deposited
+    }
+
+    /// Volume between the ground and the plane `z = datum_m` over the grid's interior nodes, m³ (negative
+    /// where the ground is below the datum).
+    pub fn volume_above(&self, datum_m: f64) -> f64 {
+        let area = self.cell_m * self.cell_m;
+        let mut v = 0.0;
+        for iy in 1..self.ny - 1 {
+            for ix in 1..self.nx - 1 {
+                v += (f64::from(self.heights[iy * self.nx + ix]) - datum_m) * area;
+            }
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::terrain::{Terrain, TerrainConfig};
+
+    fn flat() -> Terrain {
+        let config = TerrainConfig {
+            waves: 0,
+            extent_m: 40.0,
+            resolution_m: 0.1,
+            ..TerrainConfig::default()
+        };
+        Terrain::new(&config, 1)
+    }
+
+    #[test]
+    fn a_cut_removes_what_the_disc_held_above_the_floor() {
+        let mut t = flat();
+        let removed = t.cut(2.0, 3.0, 1.0, -0.5);
+        // A disc of radius 1 m cut 0.5 m deep: π·1²·0.5 ≈ 1.571 m³, within the grid's discretisation.
+        assert!(
+            (removed - std::f64::consts::PI * 0.5).abs() < 0.02,
+            "removed {removed}"
+        );
+        assert!((t.height_at(2.0, 3.0) + 0.5).abs() < 1e-6);
+        assert_eq!(t.height_at(5.0, 5.0), 0.0);
+        assert_eq!(
+            t.cut(2.0, 3.0, 1.0, -0.5),
+            0.0,
+            "cutting again at the same floor removes nothing"
+        );
+    }
+
+    #[test]
+    fn soil_volume_is_conserved_from_pit_to_heap() {
+        let mut t = flat();
+        let before = t.volume_above(0.0);
+        let mut moved = 0.0;
+        for k in 0..20 {
+            let removed = t.cut(
+                -5.0 + 0.1 * f64::from(k),
+                0.0,
+                0.6,
+                -0.05 * f64::from(k % 5 + 1),
+            );
+            moved += t.deposit(6.0, 2.0, 1.5, removed);
+        }
+        assert!(moved > 0.5, "moved {moved} m³");
+        let after = t.volume_above(0.0);
+        // Float32 heights round each node by < 1 µm; over thousands of nodes the budget closes far below 1 %.
+        assert!(
+            (after - before).abs() < 0.01 * moved,
+            "before {before}, after {after}, moved {moved}"
+        );
+        assert!(t.height_at(6.0, 2.0) > 0.1, "the heap stands up");
+    }
+
+    #[test]
+    fn raycasts_see_the_edited_ground() {
+        let mut t = flat();
+        t.deposit(10.0, 0.0, 2.0, 3.0);
+        let top = t.height_at(10.0, 0.0);
+        assert!(top > 0.5, "heap top {top}");
+        // Looking down at the heap's top from 5 m above.
+        let hit = t
+            .raycast([10.0, 0.0, 5.0], [0.0, 0.0, -1.0], 20.0)
+            .expect("hit");
+        assert!((5.0 - hit - top).abs() < 1e-3);
+        // A grazing ray across the slope still lands on the surface it reports.
+        let dir = [0.995f64, 0.0, -0.0998];
+        let n = dir.iter().map(|d| d * d).sum::<f64>().sqrt();
+        let dir = dir.map(|d| d / n);
+        let t_hit = t
+            .raycast([0.0, 0.0, 1.2], dir, 40.0)
+            .expect("hits heap or ground");
+        let p = [t_hit * dir[0], 0.0, 1.2 + t_hit * dir[2]];
+        assert!((p[2] - t.height_at(p[0], p[1])).abs() < 1e-3);
+    }
+}
