@@ -7,6 +7,7 @@
 //! - [`grid::ElevationMap`]: a sparse tiled 2.5D grid in the site frame.
 //! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (seed 000 eqs 6–7).
 //! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
+//! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
 //!
@@ -19,6 +20,7 @@
 //! ```
 
 pub mod cloud;
+pub mod geodesy;
 pub mod grid;
 pub mod kinematics;
 pub mod raycast;

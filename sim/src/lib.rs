@@ -14,12 +14,14 @@
 //! ```
 
 mod earthwork;
+mod gnss;
 mod lidar;
 mod machine;
 mod scenario;
 mod scene;
 mod terrain;
 
+pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 pub use lidar::{LidarModel, LIDAR_FRAME_ID};
 pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};

@@ -1,5 +1,6 @@
 //! The foundation scenario: one excavator with a cab LiDAR driving a slow loop over random terrain.
 
+use crate::gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 use crate::lidar::LidarModel;
 use crate::machine::ExcavatorModel;
 use crate::scene::{Scene, SphereConfig};
@@ -41,6 +42,10 @@ pub struct ScenarioConfig {
     pub spheres: Vec<SphereConfig>,
     /// Total-station survey noise of the spheres' centres (1σ per axis), m.
     pub survey_noise_m: f64,
+    /// Where the site frame's ENU origin is on WGS84 (documented for NavSatFix conversion).
+    pub site_origin: sitetwin_core::geodesy::Geodetic,
+    /// The machine's GNSS receiver.
+    pub gnss: GnssModel,
 }
 
 impl Default for ScenarioConfig {
@@ -57,6 +62,8 @@ impl Default for ScenarioConfig {
             machine: ExcavatorModel::default(),
             spheres: Vec::new(),
             survey_noise_m: 0.002,
+            site_origin: DEFAULT_SITE_ORIGIN,
+            gnss: GnssModel::default(),
         }
     }
 }
@@ -135,6 +142,8 @@ pub struct SimFrame {
     pub joints_rad: [f64; 4],
     /// Returns in the sensor frame.
     pub cloud: PointCloud,
+    /// The GNSS fix of the antenna at the frame's time, when one is due (every `1 / gnss.rate_hz`).
+    pub gnss: Option<GnssFix>,
 }
 
 /// A running simulation; [`Scenario::next_frame`] advances it.
@@ -143,6 +152,7 @@ pub struct Scenario {
     config: ScenarioConfig,
     scene: Scene,
     rng: ChaCha8Rng,
+    gnss_rng: ChaCha8Rng,
     index: u64,
 }
 
@@ -153,6 +163,7 @@ impl Scenario {
         Self {
             scene: Scene::new(terrain, &config.spheres),
             rng: ChaCha8Rng::seed_from_u64(config.seed),
+            gnss_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e55),
             config,
             index: 0,
         }
@@ -186,6 +197,9 @@ impl Scenario {
             .floor()
             .max(0.0) as u64
     }
+
+    /// The GNSS antenna on the cab roof, machine frame, m.
+    pub const MACHINE_FROM_ANTENNA_M: [f64; 3] = [-0.6, 0.5, 3.1];
 
     /// The LiDAR mount on the cab: 2.8 m up, pitched 15° down.
     pub fn machine_from_sensor() -> Iso3 {
@@ -222,6 +236,17 @@ impl Scenario {
         ])
     }
 
+    /// True when a GNSS fix falls in the frame period ending at this frame (fix `k` is due at `k / rate_hz`).
+    fn gnss_due(&self) -> bool {
+        let rate = self.config.gnss.rate_hz;
+        if rate <= 0.0 {
+            return false;
+        }
+        // Count of fixes due by frame i, in frame units with a small tolerance for float rounding.
+        let fixes_by = |i: f64| (i * rate / self.config.frame_hz + 1e-9).floor();
+        self.index == 0 || fixes_by(self.index as f64) > fixes_by(self.index as f64 - 1.0)
+    }
+
     /// The next frame, or `None` when the scenario is over.
     pub fn next_frame(&mut self) -> Option<SimFrame> {
         if self.index >= self.frame_count() {
@@ -238,6 +263,16 @@ impl Scenario {
             n,
             &mut self.rng,
         );
+        let gnss = self.gnss_due().then(|| {
+            let antenna = site_from_machine * nalgebra::Point3::from(Self::MACHINE_FROM_ANTENNA_M);
+            let stamp_ns = SIM_EPOCH_NS + (t_s * 1e9).round() as i64;
+            self.config.gnss.measure(
+                &self.config.site_origin,
+                &antenna.coords,
+                stamp_ns,
+                &mut self.gnss_rng,
+            )
+        });
         let frame = SimFrame {
             index: self.index,
             stamp_ns: SIM_EPOCH_NS + (t_s * 1e9).round() as i64,
@@ -245,6 +280,7 @@ impl Scenario {
             machine_from_sensor,
             joints_rad: self.joints_rad(t_s),
             cloud,
+            gnss,
         };
         self.index += 1;
         Some(frame)
@@ -330,6 +366,35 @@ mod tests {
         let surveyed = sim.surveyed_spheres();
         assert_eq!(surveyed, sim.surveyed_spheres(), "survey is deterministic");
         assert!((surveyed[0].1 - truth.center_m).norm() < 0.01);
+    }
+
+    #[test]
+    fn gnss_fixes_follow_their_rate_and_the_true_antenna() {
+        let half_rate = ScenarioConfig {
+            gnss: GnssModel {
+                rate_hz: 5.0,
+                outlier_probability: 0.0,
+                ..GnssModel::default()
+            },
+            ..small()
+        };
+        let frames: Vec<SimFrame> = Scenario::new(half_rate.clone()).collect();
+        let with_fix = frames.iter().filter(|f| f.gnss.is_some()).count();
+        assert_eq!(
+            (frames.len(), with_fix),
+            (5, 3),
+            "fixes at 0, 0.2 and 0.4 s"
+        );
+        for f in frames.iter().filter(|f| f.gnss.is_some()) {
+            let fix = f.gnss.expect("checked");
+            let antenna =
+                f.site_from_machine * nalgebra::Point3::from(Scenario::MACHINE_FROM_ANTENNA_M);
+            let measured =
+                sitetwin_core::geodesy::site_from_geodetic(&half_rate.site_origin, &fix.position);
+            let e = measured - antenna.coords;
+            assert!(e.xy().norm() < 0.1 && e.z.abs() < 0.15, "fix error {e:?}");
+            assert_eq!(fix.stamp_ns, f.stamp_ns);
+        }
     }
 
     #[test]
