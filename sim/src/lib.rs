@@ -15,6 +15,7 @@
 
 mod earthwork;
 mod gnss;
+mod imu;
 mod lidar;
 mod machine;
 mod scenario;
@@ -22,6 +23,7 @@ mod scene;
 mod terrain;
 
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
+pub use imu::{ImuBias, ImuModel, ImuSample, GRAVITY_M_S2};
 pub use lidar::{LidarModel, LIDAR_FRAME_ID};
 pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};

@@ -1,6 +1,7 @@
 //! The foundation scenario: one excavator with a cab LiDAR driving a slow loop over random terrain.
 
 use crate::gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
+use crate::imu::{ImuBias, ImuModel, ImuSample};
 use crate::lidar::LidarModel;
 use crate::machine::ExcavatorModel;
 use crate::scene::{Scene, SphereConfig};
@@ -46,6 +47,8 @@ pub struct ScenarioConfig {
     pub site_origin: sitetwin_core::geodesy::Geodetic,
     /// The machine's GNSS receiver.
     pub gnss: GnssModel,
+    /// The machine's IMU (in the machine frame).
+    pub imu: ImuModel,
 }
 
 impl Default for ScenarioConfig {
@@ -64,6 +67,7 @@ impl Default for ScenarioConfig {
             survey_noise_m: 0.002,
             site_origin: DEFAULT_SITE_ORIGIN,
             gnss: GnssModel::default(),
+            imu: ImuModel::default(),
         }
     }
 }
@@ -144,6 +148,8 @@ pub struct SimFrame {
     pub cloud: PointCloud,
     /// The GNSS fix of the antenna at the frame's time, when one is due (every `1 / gnss.rate_hz`).
     pub gnss: Option<GnssFix>,
+    /// IMU samples since the previous frame (up to and including this frame's time).
+    pub imu: Vec<ImuSample>,
 }
 
 /// A running simulation; [`Scenario::next_frame`] advances it.
@@ -153,6 +159,8 @@ pub struct Scenario {
     scene: Scene,
     rng: ChaCha8Rng,
     gnss_rng: ChaCha8Rng,
+    imu_rng: ChaCha8Rng,
+    imu_bias: ImuBias,
     index: u64,
 }
 
@@ -164,6 +172,10 @@ impl Scenario {
             scene: Scene::new(terrain, &config.spheres),
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             gnss_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e55),
+            imu_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x1a0),
+            imu_bias: config
+                .imu
+                .draw_bias(&mut ChaCha8Rng::seed_from_u64(config.seed ^ 0xb1a5)),
             config,
             index: 0,
         }
@@ -247,6 +259,44 @@ impl Scenario {
         self.index == 0 || fixes_by(self.index as f64) > fixes_by(self.index as f64 - 1.0)
     }
 
+    /// The IMU's true turn-on biases.
+    pub fn imu_bias(&self) -> ImuBias {
+        self.imu_bias
+    }
+
+    /// IMU samples `k` with `k / rate` in the period ending at this frame (just `k = 0` for frame 0).
+    fn imu_samples(&mut self) -> Vec<ImuSample> {
+        let rate = self.config.imu.rate_hz;
+        if rate <= 0.0 {
+            return Vec::new();
+        }
+        let last = |i: f64| (i * rate / self.config.frame_hz + 1e-9).floor() as i64;
+        let i = self.index as f64;
+        let first = if self.index == 0 {
+            0
+        } else {
+            last(i - 1.0) + 1
+        };
+        // The trajectory borrows the whole scenario, so the noise generator steps aside meanwhile.
+        let mut rng = std::mem::replace(&mut self.imu_rng, ChaCha8Rng::seed_from_u64(0));
+        let (model, bias) = (self.config.imu, self.imu_bias);
+        let samples = (first..=last(i))
+            .map(|k| {
+                let t_s = k as f64 / rate;
+                let stamp_ns = SIM_EPOCH_NS + (t_s * 1e9).round() as i64;
+                model.measure(
+                    |t| self.site_from_machine(t),
+                    t_s,
+                    stamp_ns,
+                    &bias,
+                    &mut rng,
+                )
+            })
+            .collect();
+        self.imu_rng = rng;
+        samples
+    }
+
     /// The next frame, or `None` when the scenario is over.
     pub fn next_frame(&mut self) -> Option<SimFrame> {
         if self.index >= self.frame_count() {
@@ -273,6 +323,7 @@ impl Scenario {
                 &mut self.gnss_rng,
             )
         });
+        let imu = self.imu_samples();
         let frame = SimFrame {
             index: self.index,
             stamp_ns: SIM_EPOCH_NS + (t_s * 1e9).round() as i64,
@@ -281,6 +332,7 @@ impl Scenario {
             joints_rad: self.joints_rad(t_s),
             cloud,
             gnss,
+            imu,
         };
         self.index += 1;
         Some(frame)
@@ -395,6 +447,41 @@ mod tests {
             assert!(e.xy().norm() < 0.1 && e.z.abs() < 0.15, "fix error {e:?}");
             assert_eq!(fix.stamp_ns, f.stamp_ns);
         }
+    }
+
+    #[test]
+    fn imu_samples_cover_every_period_once_and_see_the_yaw_rate() {
+        let config = ScenarioConfig {
+            duration_s: 1.0,
+            points_per_frame: 100,
+            ..ScenarioConfig::default()
+        };
+        let sim = Scenario::new(config.clone());
+        let bias = sim.imu_bias();
+        let frames: Vec<SimFrame> = sim.collect();
+        let samples: Vec<&ImuSample> = frames.iter().flat_map(|f| &f.imu).collect();
+        // 0.0 … 0.9 s at 200 Hz: samples 0..=180.
+        assert_eq!(samples.len(), 181);
+        assert!(samples
+            .windows(2)
+            .all(|w| w[1].stamp_ns - w[0].stamp_ns == 5_000_000));
+        assert!(
+            samples
+                .windows(2)
+                .all(|w| w[0].gyro_rad_s != w[1].gyro_rad_s),
+            "fresh noise per sample"
+        );
+        let yaw_rate = config.speed_m_s / config.loop_radius_m;
+        let mean_z: f64 =
+            samples.iter().map(|s| s.gyro_rad_s[2]).sum::<f64>() / samples.len() as f64;
+        // σ 0.002 / √181 ≈ 1.5e-4, plus the slope's small pitch and roll rates.
+        assert!(
+            (mean_z - bias.gyro_rad_s.z - yaw_rate).abs() < 2e-3,
+            "yaw rate {mean_z} vs {yaw_rate}"
+        );
+        let mean_az: f64 =
+            samples.iter().map(|s| s.accel_m_s2[2]).sum::<f64>() / samples.len() as f64;
+        assert!((mean_az - 9.8).abs() < 0.3, "gravity on z: {mean_az}");
     }
 
     #[test]
