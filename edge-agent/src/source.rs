@@ -49,10 +49,11 @@ impl Source for SimSource {
             stamp_ns: f.stamp_ns,
             frame_id: LIDAR_FRAME_ID.to_string(),
             site_from_machine: Some(f.site_from_machine),
-            machine_from_sensor: f.machine_from_sensor,
+            // What a real machine knows: its configured extrinsic and the joint sensors' readings.
+            machine_from_sensor: f.machine_from_sensor_nominal,
             joints: JOINT_NAMES
                 .iter()
-                .zip(f.joints_rad)
+                .zip(f.joints_measured_rad)
                 .map(|(n, a)| (n.to_string(), a))
                 .collect(),
             cloud: f.cloud,

@@ -49,6 +49,13 @@ pub struct ScenarioConfig {
     pub gnss: GnssModel,
     /// The machine's IMU (in the machine frame).
     pub imu: ImuModel,
+    /// Joint-angle sensor noise (1σ per reading), rad.
+    pub joint_noise_rad: f64,
+    /// How far the LiDAR's nominal extrinsic (what the machine's config says) is from the truth:
+    /// translation error, m.
+    pub extrinsic_error_m: f64,
+    /// Rotation error of the nominal extrinsic, degrees.
+    pub extrinsic_error_deg: f64,
 }
 
 impl Default for ScenarioConfig {
@@ -68,8 +75,28 @@ impl Default for ScenarioConfig {
             site_origin: DEFAULT_SITE_ORIGIN,
             gnss: GnssModel::default(),
             imu: ImuModel::default(),
+            joint_noise_rad: 0.001,
+            extrinsic_error_m: 0.0,
+            extrinsic_error_deg: 0.0,
         }
     }
+}
+
+/// A rigid error of exactly `extrinsic_error_m` and `extrinsic_error_deg`, in directions drawn from the seed.
+fn extrinsic_error(config: &ScenarioConfig) -> Iso3 {
+    use rand::Rng;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0xe7);
+    let mut unit = || {
+        let v = nalgebra::Vector3::new(
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+        );
+        v.try_normalize(1e-9).unwrap_or(nalgebra::Vector3::x())
+    };
+    let (t, axis) = (unit() * config.extrinsic_error_m, unit());
+    let rotation = UnitQuaternion::from_scaled_axis(axis * config.extrinsic_error_deg.to_radians());
+    Iso3::from_parts(Translation3::from(t), rotation)
 }
 
 /// A scenario setting the simulator cannot honour.
@@ -144,6 +171,10 @@ pub struct SimFrame {
     pub machine_from_sensor: Iso3,
     /// True joint angles in [`JOINT_NAMES`] order, rad.
     pub joints_rad: [f64; 4],
+    /// Joint angles as the sensors read them (truth plus noise), rad.
+    pub joints_measured_rad: [f64; 4],
+    /// The LiDAR extrinsic the machine's configuration states (truth plus the configured error).
+    pub machine_from_sensor_nominal: Iso3,
     /// Returns in the sensor frame.
     pub cloud: PointCloud,
     /// The GNSS fix of the antenna at the frame's time, when one is due (every `1 / gnss.rate_hz`).
@@ -159,6 +190,8 @@ pub struct Scenario {
     scene: Scene,
     rng: ChaCha8Rng,
     gnss_rng: ChaCha8Rng,
+    joint_rng: ChaCha8Rng,
+    nominal_from_true: Iso3,
     imu_rng: ChaCha8Rng,
     imu_bias: ImuBias,
     index: u64,
@@ -173,6 +206,8 @@ impl Scenario {
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             gnss_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e55),
             imu_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x1a0),
+            joint_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x701),
+            nominal_from_true: extrinsic_error(&config),
             imu_bias: config
                 .imu
                 .draw_bias(&mut ChaCha8Rng::seed_from_u64(config.seed ^ 0xb1a5)),
@@ -324,12 +359,22 @@ impl Scenario {
             )
         });
         let imu = self.imu_samples();
+        let joints_rad = self.joints_rad(t_s);
+        let noise = rand_distr::Normal::new(0.0, self.config.joint_noise_rad.max(0.0)).ok();
+        let mut joints_measured_rad = joints_rad;
+        for q in &mut joints_measured_rad {
+            *q += noise.map_or(0.0, |n| {
+                rand_distr::Distribution::sample(&n, &mut self.joint_rng)
+            });
+        }
         let frame = SimFrame {
             index: self.index,
             stamp_ns: SIM_EPOCH_NS + (t_s * 1e9).round() as i64,
             site_from_machine,
             machine_from_sensor,
-            joints_rad: self.joints_rad(t_s),
+            joints_rad,
+            joints_measured_rad,
+            machine_from_sensor_nominal: machine_from_sensor * self.nominal_from_true,
             cloud,
             gnss,
             imu,
@@ -482,6 +527,28 @@ mod tests {
         let mean_az: f64 =
             samples.iter().map(|s| s.accel_m_s2[2]).sum::<f64>() / samples.len() as f64;
         assert!((mean_az - 9.8).abs() < 0.3, "gravity on z: {mean_az}");
+    }
+
+    #[test]
+    fn the_nominal_extrinsic_is_off_by_exactly_the_configured_error() {
+        let config = ScenarioConfig {
+            extrinsic_error_m: 0.03,
+            extrinsic_error_deg: 0.5,
+            ..small()
+        };
+        let frame = Scenario::new(config).next_frame().expect("a frame");
+        let error = frame.machine_from_sensor.inverse() * frame.machine_from_sensor_nominal;
+        assert!((error.translation.vector.norm() - 0.03).abs() < 1e-12);
+        assert!((error.rotation.angle().to_degrees() - 0.5).abs() < 1e-9);
+        let exact = Scenario::new(small()).next_frame().expect("a frame");
+        assert_eq!(
+            exact.machine_from_sensor_nominal, exact.machine_from_sensor,
+            "no error by default"
+        );
+        let spread: f64 = (0..4)
+            .map(|k| (exact.joints_measured_rad[k] - exact.joints_rad[k]).abs())
+            .fold(0.0, f64::max);
+        assert!(spread > 0.0 && spread < 0.006, "joint noise {spread}");
     }
 
     #[test]
