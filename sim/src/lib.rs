@@ -24,7 +24,7 @@ mod terrain;
 
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 pub use imu::{ImuBias, ImuModel, ImuSample, GRAVITY_M_S2};
-pub use lidar::{LidarModel, LIDAR_FRAME_ID};
+pub use lidar::{LidarModel, ScanPattern, LIDAR_FRAME_ID};
 pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
 pub use scene::{CalibrationSphere, Hit, Material, Scene, SphereConfig, POLE_RADIUS_M};

@@ -1,4 +1,5 @@
-//! A Livox Horizon-class LiDAR: a non-repetitive scan pattern inside a rectangular field of view.
+//! LiDAR models: Livox Horizon/HAP-class (a non-repetitive pattern in a rectangular field of view),
+//! Mid-360-class (spinning, 360° × 59°) and the arm-mounted 2D profilometer of seed 001 (a fixed fan of beams).
 
 use crate::scene::Scene;
 use rand::Rng;
@@ -8,10 +9,33 @@ use sitetwin_core::{Iso3, PointCloud};
 /// Frame id of the simulated cab LiDAR.
 pub const LIDAR_FRAME_ID: &str = "cab_lidar";
 
+/// How a sensor sweeps its field of view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScanPattern {
+    /// Non-repetitive Lissajous curve (Livox Horizon, HAP, Avia).
+    #[default]
+    Lissajous,
+    /// Continuous 360° rotation with a fast vertical oscillation (Livox Mid-360).
+    Spinning,
+    /// A fixed fan of `beams` directions in the sensor's x–y plane, repeated every frame (2D profilometer).
+    Line,
+}
+
 /// Sensor model. Defaults are a Livox Horizon: 81.7° × 25.1°, 240 000 points/s, 10 Hz, σ = 2 cm.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LidarModel {
+    /// Scan pattern.
+    pub pattern: ScanPattern,
+    /// Points per second.
+    pub points_per_s: f64,
+    /// Frames per second.
+    pub frame_hz: f64,
+    /// Centre of the vertical field of view above the sensor's x–y plane, degrees.
+    pub v_center_deg: f64,
+    /// Beams of a [`ScanPattern::Line`] sensor.
+    pub beams: u32,
     /// Horizontal field of view, degrees.
     pub h_fov_deg: f64,
     /// Vertical field of view, degrees.
@@ -28,13 +52,87 @@ pub struct LidarModel {
 
 impl Default for LidarModel {
     fn default() -> Self {
+        Self::horizon()
+    }
+}
+
+impl LidarModel {
+    /// Livox Horizon-class: 81.7° × 25.1°, 240 000 points/s at 10 Hz, σ 2 cm, 90 m.
+    pub fn horizon() -> Self {
         Self {
+            pattern: ScanPattern::Lissajous,
+            points_per_s: 240_000.0,
+            frame_hz: 10.0,
+            v_center_deg: 0.0,
+            beams: 0,
             h_fov_deg: 81.7,
             v_fov_deg: 25.1,
             range_noise_m: 0.02,
             min_range_m: 0.5,
             max_range_m: 90.0,
             dropout: 0.001,
+        }
+    }
+
+    /// Livox HAP-class: 120° × 25°, 452 000 points/s at 10 Hz, σ 2 cm, 150 m.
+    pub fn hap() -> Self {
+        Self {
+            points_per_s: 452_000.0,
+            h_fov_deg: 120.0,
+            v_fov_deg: 25.0,
+            max_range_m: 150.0,
+            ..Self::horizon()
+        }
+    }
+
+    /// Livox Mid-360-class: 360° × 59° (−7° to +52°), 200 000 points/s at 10 Hz, σ 2 cm, 70 m.
+    pub fn mid360() -> Self {
+        Self {
+            pattern: ScanPattern::Spinning,
+            points_per_s: 200_000.0,
+            h_fov_deg: 360.0,
+            v_fov_deg: 59.0,
+            v_center_deg: 22.5,
+            max_range_m: 70.0,
+            min_range_m: 0.1,
+            ..Self::horizon()
+        }
+    }
+
+    /// The arm-mounted 2D profilometer of seed 001: 256 beams over ±20°, 25 frames/s, 1–8 m, ±10 mm
+    /// (σ 5 mm).
+    pub fn profilometer() -> Self {
+        Self {
+            pattern: ScanPattern::Line,
+            points_per_s: 256.0 * 25.0,
+            frame_hz: 25.0,
+            beams: 256,
+            h_fov_deg: 40.0,
+            v_fov_deg: 0.0,
+            range_noise_m: 0.005,
+            min_range_m: 1.0,
+            max_range_m: 8.0,
+            dropout: 0.0,
+            ..Self::horizon()
+        }
+    }
+
+    /// A preset by name: `horizon`, `hap`, `mid360`, `profilometer`.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "horizon" => Some(Self::horizon()),
+            "hap" => Some(Self::hap()),
+            "mid360" => Some(Self::mid360()),
+            "profilometer" => Some(Self::profilometer()),
+            _ => None,
+        }
+    }
+
+    /// Rays in one frame.
+    pub fn points_per_frame(&self) -> usize {
+        match self.pattern {
+            ScanPattern::Line => self.beams as usize,
+            _ => (self.points_per_s / self.frame_hz.max(1e-9)).round() as usize,
         }
     }
 }
@@ -47,10 +145,36 @@ const SCAN_RATE_RAD: [f64; 2] = [0.010, 0.010 * 1.618_033_988_749_895];
 impl LidarModel {
     /// Unit direction in the sensor frame (x forward, y left, z up) of the `n`-th ray since power-on.
     pub fn ray_direction(&self, n: u64) -> [f64; 3] {
-        let u = 0.5 * (SCAN_RATE_RAD[0] * n as f64).sin();
-        let v = 0.5 * (SCAN_RATE_RAD[1] * n as f64 + 0.5).sin();
-        let az = u * self.h_fov_deg.to_radians();
-        let el = v * self.v_fov_deg.to_radians();
+        let (h, v_half, v0) = (
+            self.h_fov_deg.to_radians(),
+            0.5 * self.v_fov_deg.to_radians(),
+            self.v_center_deg.to_radians(),
+        );
+        let (az, el) = match self.pattern {
+            ScanPattern::Lissajous => (
+                0.5 * h * (SCAN_RATE_RAD[0] * n as f64).sin(),
+                v0 + v_half * (SCAN_RATE_RAD[1] * n as f64 + 0.5).sin(),
+            ),
+            ScanPattern::Spinning => {
+                // One revolution per frame; the vertical phase is incommensurate, so revolutions differ.
+                let per_rev = self.points_per_frame().max(1) as f64;
+                let turn = (n as f64 / per_rev).fract();
+                (
+                    std::f64::consts::TAU * turn - std::f64::consts::PI,
+                    v0 + v_half * (0.0317 * n as f64).sin(),
+                )
+            }
+            ScanPattern::Line => {
+                let beams = self.beams.max(1);
+                let k = (n % u64::from(beams)) as f64;
+                let step = if beams > 1 {
+                    h / f64::from(beams - 1)
+                } else {
+                    0.0
+                };
+                (-0.5 * h + k * step, v0)
+            }
+        };
         [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()]
     }
 
@@ -98,17 +222,38 @@ mod tests {
     use super::*;
 
     #[test]
-    fn directions_stay_inside_the_field_of_view() {
-        let lidar = LidarModel::default();
-        for n in 0..10_000 {
-            let d = lidar.ray_direction(n);
-            let az = d[1].atan2(d[0]).to_degrees();
-            let el = d[2].asin().to_degrees();
+    fn directions_stay_inside_every_presets_field_of_view() {
+        for name in ["horizon", "hap", "mid360", "profilometer"] {
+            let lidar = LidarModel::preset(name).unwrap_or_default();
+            let (mut az_lo, mut az_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for n in 0..50_000 {
+                let d = lidar.ray_direction(n);
+                let az = d[1].atan2(d[0]).to_degrees();
+                let el = d[2].asin().to_degrees();
+                assert!(az.abs() <= lidar.h_fov_deg / 2.0 + 1e-6, "{name}: az {az}");
+                assert!(
+                    (el - lidar.v_center_deg).abs() <= lidar.v_fov_deg / 2.0 + 1e-6,
+                    "{name}: el {el}"
+                );
+                assert!((d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - 1.0).abs() < 1e-12);
+                (az_lo, az_hi) = (az_lo.min(az), az_hi.max(az));
+            }
             assert!(
-                az.abs() <= lidar.h_fov_deg / 2.0 + 1e-9
-                    && el.abs() <= lidar.v_fov_deg / 2.0 + 1e-9
+                az_hi - az_lo > 0.95 * lidar.h_fov_deg,
+                "{name} sweeps its field: {az_lo}..{az_hi}"
             );
-            assert!((d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - 1.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn presets_have_the_documented_rates() {
+        assert_eq!(LidarModel::horizon().points_per_frame(), 24_000);
+        assert_eq!(LidarModel::hap().points_per_frame(), 45_200);
+        assert_eq!(LidarModel::mid360().points_per_frame(), 20_000);
+        let profile = LidarModel::profilometer();
+        assert_eq!((profile.points_per_frame(), profile.frame_hz), (256, 25.0));
+        // The fan repeats: ray k and ray k + 256 point the same way.
+        assert_eq!(profile.ray_direction(3), profile.ray_direction(3 + 256));
+        assert_eq!(LidarModel::preset("velodyne"), None);
     }
 }
