@@ -8,6 +8,7 @@
 //! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (seed 000 eqs 6–7).
 //! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
 //! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
+//! - [`grading`]: graded area against a design surface (seed 000 §2.3).
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
 //!
@@ -21,6 +22,7 @@
 
 pub mod cloud;
 pub mod geodesy;
+pub mod grading;
 pub mod grid;
 pub mod kinematics;
 pub mod raycast;

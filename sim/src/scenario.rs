@@ -221,6 +221,24 @@ impl Scenario {
         &self.scene.terrain
     }
 
+    /// The true terrain, for earthwork (cuts and deposits change the ground truth).
+    pub fn terrain_mut(&mut self) -> &mut Terrain {
+        &mut self.scene.terrain
+    }
+
+    /// The true graded cells of `design` on the current true surface (seed 000 §2.3, cell-centre rule of
+    /// [`sitetwin_core::grading::graded_cells`]).
+    pub fn graded_truth(
+        &self,
+        design: &sitetwin_core::grading::DesignPlane,
+        cell_m: f64,
+        tolerance_m: f64,
+    ) -> Vec<sitetwin_core::grading::GradedCell> {
+        sitetwin_core::grading::graded_cells(design, cell_m, tolerance_m, |x, y| {
+            self.scene.terrain.height_at(x, y)
+        })
+    }
+
     /// The true scene: terrain and objects.
     pub fn scene(&self) -> &Scene {
         &self.scene
@@ -549,6 +567,48 @@ mod tests {
             .map(|k| (exact.joints_measured_rad[k] - exact.joints_rad[k]).abs())
             .fold(0.0, f64::max);
         assert!(spread > 0.0 && spread < 0.006, "joint noise {spread}");
+    }
+
+    #[test]
+    fn graded_truth_follows_earthwork_on_the_true_terrain() {
+        use sitetwin_core::grading::{graded_area_m2, DesignPlane};
+        let flat = TerrainConfig {
+            waves: 0,
+            extent_m: 40.0,
+            resolution_m: 0.05,
+            ..TerrainConfig::default()
+        };
+        let mut sim = Scenario::new(ScenarioConfig {
+            terrain: flat,
+            ..small()
+        });
+        let design = DesignPlane {
+            id: "pad".into(),
+            x_min_m: 10.0,
+            x_max_m: 12.0,
+            y_min_m: -2.0,
+            y_max_m: 2.0,
+            z0_m: -0.5,
+            slope_x: 0.0,
+            slope_y: 0.0,
+        };
+        assert_eq!(
+            graded_area_m2(&sim.graded_truth(&design, 0.1, 0.1), 0.1),
+            0.0
+        );
+        // Dig a 0.8 m-radius disc to design level in the middle of the pad.
+        let removed = sim.terrain_mut().cut(11.0, 0.0, 0.8, -0.5);
+        assert!(
+            (removed - std::f64::consts::PI * 0.64 * 0.5).abs() < 0.05,
+            "removed {removed} m³"
+        );
+        let area = graded_area_m2(&sim.graded_truth(&design, 0.1, 0.1), 0.1);
+        // Cells whose centres lie inside the cut disc (bilinear edges soften it by under a grid cell).
+        let disc = std::f64::consts::PI * 0.64;
+        assert!(
+            (area - disc).abs() < 0.25,
+            "graded {area} m² vs disc {disc} m²"
+        );
     }
 
     #[test]
