@@ -13,6 +13,7 @@
 //! assert!(frame.cloud.len() > 300, "most rays hit the ground");
 //! ```
 
+mod columns;
 mod earthwork;
 mod gnss;
 mod imu;
@@ -22,6 +23,7 @@ mod scenario;
 mod scene;
 mod terrain;
 
+pub use columns::{column_field, Column, ColumnFieldConfig, ColumnShape, Pour};
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 pub use imu::{ImuBias, ImuModel, ImuSample, GRAVITY_M_S2};
 pub use lidar::{LidarModel, ScanPattern, LIDAR_FRAME_ID};
