@@ -22,6 +22,7 @@ mod machine;
 mod scenario;
 mod scene;
 mod terrain;
+mod truck;
 
 pub use columns::{column_field, Column, ColumnFieldConfig, ColumnShape, Pour};
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
@@ -31,3 +32,4 @@ pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
 pub use scene::{CalibrationSphere, Hit, Material, Scene, SphereConfig, POLE_RADIUS_M};
 pub use terrain::{Terrain, TerrainConfig};
+pub use truck::{DumpOutcome, TruckSchedule, Vessel, VesselConfig};
