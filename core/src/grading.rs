@@ -28,6 +28,20 @@ pub struct DesignPlane {
 }
 
 impl DesignPlane {
+    /// A level design at `z_m` over the rectangle centred at `center_m` with edges `size_m` (x, y).
+    pub fn level(id: &str, center_m: [f64; 2], size_m: [f64; 2], z_m: f64) -> Self {
+        Self {
+            id: id.to_string(),
+            x_min_m: center_m[0] - 0.5 * size_m[0],
+            x_max_m: center_m[0] + 0.5 * size_m[0],
+            y_min_m: center_m[1] - 0.5 * size_m[1],
+            y_max_m: center_m[1] + 0.5 * size_m[1],
+            z0_m: z_m,
+            slope_x: 0.0,
+            slope_y: 0.0,
+        }
+    }
+
     /// Design height at a site position, m.
     pub fn height_at(&self, x_m: f64, y_m: f64) -> f64 {
         self.z0_m + self.slope_x * (x_m - self.x_min_m) + self.slope_y * (y_m - self.y_min_m)
@@ -98,16 +112,7 @@ mod tests {
 
     /// Seed 000's target: 2 m × 4 m, design 0.5 m below a flat terrain at 0, slope 0.
     fn target() -> DesignPlane {
-        DesignPlane {
-            id: "pad".into(),
-            x_min_m: 10.0,
-            x_max_m: 12.0,
-            y_min_m: -2.0,
-            y_max_m: 2.0,
-            z0_m: -0.5,
-            slope_x: 0.0,
-            slope_y: 0.0,
-        }
+        DesignPlane::level("pad", [11.0, 0.0], [2.0, 4.0], -0.5)
     }
 
     #[test]

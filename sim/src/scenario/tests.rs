@@ -171,16 +171,7 @@ fn graded_truth_follows_earthwork_on_the_true_terrain() {
         terrain: flat,
         ..small()
     });
-    let design = DesignPlane {
-        id: "pad".into(),
-        x_min_m: 10.0,
-        x_max_m: 12.0,
-        y_min_m: -2.0,
-        y_max_m: 2.0,
-        z0_m: -0.5,
-        slope_x: 0.0,
-        slope_y: 0.0,
-    };
+    let design = DesignPlane::level("pad", [11.0, 0.0], [2.0, 4.0], -0.5);
     assert_eq!(
         graded_area_m2(&sim.graded_truth(&design, 0.1, 0.1), 0.1),
         0.0
