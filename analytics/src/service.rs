@@ -155,14 +155,21 @@ impl Analytics {
         })
     }
 
-    fn handle_tile(&mut self, sample: &Sample) {
-        let tile = match MapTile::decode(&sample.payload().to_bytes()) {
-            Ok(t) => t,
+    /// Decodes a sample; bad input is counted in `decode_errors` and logged, never fatal.
+    fn decode<M: WireMessage>(&self, sample: &Sample) -> Option<M> {
+        match M::decode(&sample.payload().to_bytes()) {
+            Ok(m) => Some(m),
             Err(e) => {
                 self.metrics.decode_errors.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(key = %sample.key_expr(), "cannot decode map tile: {e}");
-                return;
+                tracing::warn!(key = %sample.key_expr(), "cannot decode {}: {e}", M::NAME);
+                None
             }
+        }
+    }
+
+    fn handle_tile(&mut self, sample: &Sample) {
+        let Some(tile) = self.decode::<MapTile>(sample) else {
+            return;
         };
         self.metrics.tiles_received.fetch_add(1, Ordering::Relaxed);
         self.tracker.apply(&tile);
@@ -193,13 +200,8 @@ impl Analytics {
     }
 
     fn handle_health(&mut self, sample: &Sample) {
-        let h = match Health::decode(&sample.payload().to_bytes()) {
-            Ok(h) => h,
-            Err(e) => {
-                self.metrics.decode_errors.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(key = %sample.key_expr(), "cannot decode health: {e}");
-                return;
-            }
+        let Some(h) = self.decode::<Health>(sample) else {
+            return;
         };
         if h.service == "analytics" {
             return; // our own, already recorded locally

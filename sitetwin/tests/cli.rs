@@ -19,6 +19,17 @@ fn real(file: &str) -> PathBuf {
         .join(file)
 }
 
+/// Runs `sitetwin <args>`, requires success, and parses the JSON object on its last line.
+fn sitetwin_json(args: &[&str]) -> serde_json::Value {
+    let out = sitetwin(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    last_json_line(&out)
+}
+
 fn last_json_line(out: &Output) -> serde_json::Value {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let last = stdout.lines().last().unwrap_or_default();
@@ -28,7 +39,7 @@ fn last_json_line(out: &Output) -> serde_json::Value {
 #[test]
 fn bench_codec_json_on_the_real_livox_frame_keeps_the_error_bound() {
     let input = real("livox_frame.pcd");
-    let out = sitetwin(&[
+    let v = sitetwin_json(&[
         "bench",
         "codec",
         "--input",
@@ -41,12 +52,6 @@ fn bench_codec_json_on_the_real_livox_frame_keeps_the_error_bound() {
         "3",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v = last_json_line(&out);
     for key in [
         "points",
         "bytes",
@@ -71,7 +76,7 @@ fn bench_codec_json_on_the_real_livox_frame_keeps_the_error_bound() {
 #[test]
 fn bench_codec_reads_laz_and_ply() {
     for file in ["autzen_trim.laz", "small_gicp_source.ply", "simple.las"] {
-        let out = sitetwin(&[
+        let v = sitetwin_json(&[
             "bench",
             "codec",
             "--input",
@@ -80,15 +85,7 @@ fn bench_codec_reads_laz_and_ply() {
             "1",
             "--json",
         ]);
-        assert!(
-            out.status.success(),
-            "{file}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert!(
-            last_json_line(&out)["points"].as_u64().unwrap_or(0) > 1000,
-            "{file}"
-        );
+        assert!(v["points"].as_u64().unwrap_or(0) > 1000, "{file}");
     }
 }
 
@@ -118,7 +115,7 @@ fn a_missing_or_garbage_input_is_a_clear_error_not_a_crash() -> std::io::Result<
 fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()> {
     let dir = tempfile::tempdir()?;
     let out_dir = dir.path().join("data");
-    let out = sitetwin(&[
+    let v = sitetwin_json(&[
         "demo",
         "--duration-s",
         "2",
@@ -128,12 +125,6 @@ fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()
         &out_dir.display().to_string(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v = last_json_line(&out);
     assert_eq!(v["frames"], 20);
     assert_eq!(
         v["hub_frames"], 20,
@@ -172,7 +163,7 @@ fn invalid_service_configs_fail_fast_with_the_reason() -> std::io::Result<()> {
 
 #[test]
 fn bench_raycast_json_reports_rays_rate_and_threads() {
-    let out = sitetwin(&[
+    let v = sitetwin_json(&[
         "bench",
         "raycast",
         "--rays",
@@ -181,12 +172,6 @@ fn bench_raycast_json_reports_rays_rate_and_threads() {
         "2",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v = last_json_line(&out);
     assert_eq!(v["rays"], 20_000);
     assert_eq!(v["threads"], 2);
     assert!(v["rays_per_s"].as_f64().unwrap_or(0.0) > 0.0, "{v}");
