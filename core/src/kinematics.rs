@@ -63,6 +63,39 @@ pub fn forward_kinematics(
         .collect()
 }
 
+/// Joint angles that put the last link's end (the bucket edge) of a seed 000 excavator chain at `tip` in the
+/// chain's base frame, with the last link pointing at `tip_pitch_rad` (its angle from horizontal in the
+/// swing plane: `θ_2 + θ_3 + θ_4`), elbow down (`θ_3 ≤ 0`).
+///
+/// Planar two-link inverse: the swing is `atan2(y, x)`, the wrist `W = tip − l_4·(cos φ, sin φ)` in the swing
+/// plane relative to the boom pivot, `cos θ_3 = (|W|² − l_2² − l_3²) / (2 l_2 l_3)` and
+/// `θ_2 = atan2(W_z, W_r) − atan2(l_3 sin θ_3, l_2 + l_3 cos θ_3)`. `None` when the wrist is out of reach or
+/// the chain is not the seed's 4-link shape (`d_i = 0`, `α_1 = 90°`, other twists 0, no offsets).
+pub fn excavator_ik(links: &[DhLink; 4], tip: [f64; 3], tip_pitch_rad: f64) -> Option<[f64; 4]> {
+    let seed_shape = links
+        .iter()
+        .all(|l| l.d_m == 0.0 && l.theta_offset_rad == 0.0)
+        && (links[0].alpha_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12
+        && links[1..].iter().all(|l| l.alpha_rad == 0.0);
+    if !seed_shape {
+        return None;
+    }
+    let [l1, l2, l3, l4] = [links[0].a_m, links[1].a_m, links[2].a_m, links[3].a_m];
+    let swing = tip[1].atan2(tip[0]);
+    let r = tip[0].hypot(tip[1]);
+    let (wr, wz) = (
+        r - l1 - l4 * tip_pitch_rad.cos(),
+        tip[2] - l4 * tip_pitch_rad.sin(),
+    );
+    let cos3 = (wr * wr + wz * wz - l2 * l2 - l3 * l3) / (2.0 * l2 * l3);
+    if !(-1.0..=1.0).contains(&cos3) {
+        return None;
+    }
+    let theta3 = -cos3.acos();
+    let theta2 = wz.atan2(wr) - (l3 * theta3.sin()).atan2(l2 + l3 * theta3.cos());
+    Some([swing, theta2, theta3, tip_pitch_rad - theta2 - theta3])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,6 +141,26 @@ mod tests {
     #[test]
     fn swing_turns_the_whole_chain_about_z() {
         assert!(close(tip([FRAC_PI_2, 0.0, 0.0, 0.0]), [0.0, 8.1, 0.0]));
+    }
+
+    #[test]
+    fn inverse_kinematics_reaches_the_tip_it_was_asked_for() {
+        let links = excavator();
+        for (tip_target, pitch) in [
+            ([5.0, 1.0, -1.0], -1.6),
+            ([3.5, -2.0, 0.5], -2.2),
+            ([6.5, 0.0, 2.0], -0.3),
+        ] {
+            let q = excavator_ik(&links, tip_target, pitch).expect("reachable");
+            assert!(close(tip(q), tip_target), "{tip_target:?}: {:?}", tip(q));
+            assert!(q[2] <= 0.0, "elbow down");
+            assert!((q[1] + q[2] + q[3] - pitch).abs() < 1e-12);
+        }
+        assert_eq!(
+            excavator_ik(&links, [20.0, 0.0, 0.0], 0.0),
+            None,
+            "out of reach"
+        );
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Ray intersections with the primitives a site scene is built from: spheres (calibration targets), finite
-//! cylinders (poles, machine links, round columns) and oriented boxes (columns, cabs, truck bodies).
+//! cylinders (poles, machine links, round columns), oriented boxes (columns, cabs, truck bodies) and grids of
+//! flat-topped columns (the heap in a truck's vessel).
 //!
 //! Every function takes a ray `origin + t·dir` with a unit `dir` and returns the smallest `t ≥ 0` at which
 //! the ray enters the solid, or `None`. A ray starting inside a solid hits its far wall.
@@ -104,6 +105,97 @@ pub fn ray_cylinder(ray: &Ray, a: &Point3<f64>, b: &Point3<f64>, radius_m: f64) 
     best
 }
 
+/// A grid of flat-topped columns in its own frame: cell `(i, j)` spans `[i c, (i+1) c] × [j c, (j+1) c]` and
+/// rises from `z = 0` to `heights_m[j·nx + i]` (a heap of material in a truck vessel, say).
+#[derive(Debug, Clone, Copy)]
+pub struct HeightGrid<'a> {
+    /// Cell edge, m.
+    pub cell_m: f64,
+    /// Cells along x.
+    pub nx: usize,
+    /// Cells along y.
+    pub ny: usize,
+    /// Column heights, row-major (`j·nx + i`), m; zero or less is empty.
+    pub heights_m: &'a [f64],
+}
+
+/// First entry of a ray (in the grid's frame) into a column of `grid`: a 2D DDA over the cells the ray's
+/// footprint crosses (Amanatides & Woo), testing the ray's lowest height over each cell's span against its
+/// top. Exact for flat-topped columns.
+pub fn ray_height_grid(origin: &Point3<f64>, dir: &Vector3<f64>, grid: &HeightGrid) -> Option<f64> {
+    let (size_x, size_y) = (grid.nx as f64 * grid.cell_m, grid.ny as f64 * grid.cell_m);
+    if grid.heights_m.len() < grid.nx * grid.ny || grid.cell_m <= 0.0 {
+        return None;
+    }
+    // Clip to the grid's footprint.
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for (o, d, size) in [(origin.x, dir.x, size_x), (origin.y, dir.y, size_y)] {
+        if d.abs() < 1e-15 {
+            if o < 0.0 || o > size {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((0.0 - o) / d, (size - o) / d);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let at = |t: f64| origin + dir * t;
+    let start = at(t0);
+    let cell_of = |v: f64, n: usize| ((v / grid.cell_m).floor().max(0.0) as usize).min(n - 1);
+    let (mut i, mut j) = (cell_of(start.x, grid.nx), cell_of(start.y, grid.ny));
+    let step = |d: f64| if d > 0.0 { 1i64 } else { -1 };
+    let next_boundary = |k: usize, d: f64, o: f64| {
+        if d.abs() < 1e-15 {
+            f64::INFINITY
+        } else {
+            let edge = if d > 0.0 { k + 1 } else { k } as f64 * grid.cell_m;
+            (edge - o) / d
+        }
+    };
+    let (mut tx, mut ty) = (
+        next_boundary(i, dir.x, origin.x),
+        next_boundary(j, dir.y, origin.y),
+    );
+    let (dtx, dty) = (grid.cell_m / dir.x.abs(), grid.cell_m / dir.y.abs());
+    let mut ta = t0;
+    loop {
+        let tb = tx.min(ty).min(t1);
+        let top = grid.heights_m[j * grid.nx + i];
+        if top > 0.0 {
+            let (za, zb) = (at(ta).z, at(tb).z);
+            if za <= top && za >= 0.0 {
+                return Some(ta); // enters this column through its side
+            }
+            if za > top && zb <= top && dir.z < 0.0 {
+                return Some(ta + (za - top) / -dir.z); // comes down onto its top
+            }
+        }
+        if tb >= t1 {
+            return None;
+        }
+        if tx < ty {
+            let k = i as i64 + step(dir.x);
+            if k < 0 || k >= grid.nx as i64 {
+                return None;
+            }
+            i = k as usize;
+            tx += dtx;
+        } else {
+            let k = j as i64 + step(dir.y);
+            if k < 0 || k >= grid.ny as i64 {
+                return None;
+            }
+            j = k as usize;
+            ty += dty;
+        }
+        ta = tb;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,6 +257,37 @@ mod tests {
                 1.0
             ),
             "from inside"
+        );
+    }
+
+    #[test]
+    fn height_grid_side_top_and_gaps() {
+        // 4 × 1 cells of 1 m: empty, 0.5 m, empty, 2 m.
+        let heights = [0.0, 0.5, 0.0, 2.0];
+        let grid = HeightGrid {
+            cell_m: 1.0,
+            nx: 4,
+            ny: 1,
+            heights_m: &heights,
+        };
+        let hit = |o: [f64; 3], d: [f64; 3]| {
+            let r = ray(o, d);
+            ray_height_grid(&r.origin, &r.dir, &grid)
+        };
+        // Along x at z = 0.25: the side of cell 1 at x = 1.
+        assert!(near(hit([-1.0, 0.5, 0.25], [1.0, 0.0, 0.0]), 2.0));
+        // At z = 1: over cell 1, into the side of cell 3 at x = 3.
+        assert!(near(hit([-1.0, 0.5, 1.0], [1.0, 0.0, 0.0]), 4.0));
+        // Straight down onto cell 1's top and into empty cell 2 (floor is not a column).
+        assert!(near(hit([1.5, 0.5, 3.0], [0.0, 0.0, -1.0]), 2.5));
+        assert_eq!(hit([2.5, 0.5, 3.0], [0.0, 0.0, -1.0]), None);
+        // Diagonal down at 45° from above cell 0: lands on cell 1's top (z = 0.5) at x = 1.5.
+        let t = hit([0.0, 0.5, 2.0], [1.0, 0.0, -1.0]);
+        assert!(near(t, 1.5 * 2f64.sqrt()), "{t:?}");
+        assert_eq!(
+            hit([-1.0, 3.0, 1.0], [1.0, 0.0, 0.0]),
+            None,
+            "beside the grid"
         );
     }
 

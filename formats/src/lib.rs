@@ -1,6 +1,10 @@
-//! Readers and simple writers for real point-cloud files: PCD, PLY, LAS and LAZ.
+//! Readers and writers for the files sitetwin exchanges with other tools: point clouds (PCD,
+//! PLY, LAS, LAZ) at the crate root, and in modules ROS 2 bags ([`ros2`]: CDR messages in
+//! rosbag2-style MCAP), LandXML TIN surfaces ([`landxml`]) and IFC4 columns ([`ifc`]). Every
+//! writer is pure (bytes or text out, the time passed in), so the same input gives the same
+//! bytes; each module's errors are its own `thiserror` enum.
 //!
-//! Concepts:
+//! Point-cloud concepts:
 //! - [`read_cloud`] opens a file and picks the reader by extension (`.pcd`, `.ply`, `.las`,
 //!   `.laz`, any case); [`read_cloud_bytes`] parses bytes already in memory.
 //! - Every reader returns a [`LoadedCloud`]: the points as a [`PointCloud`] (`f32` xyz plus
@@ -33,11 +37,15 @@
 //! ```
 
 mod error;
+pub mod ifc;
+pub mod landxml;
 pub mod las;
 mod lzf;
 pub mod pcd;
 pub mod ply;
+pub mod ros2;
 mod scalar;
+mod utc;
 mod write;
 
 pub use error::FormatError;

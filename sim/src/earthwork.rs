@@ -42,16 +42,18 @@ impl Terrain {
         nodes
     }
 
-    /// Keeps the slope bound valid after nodes changed: the bound only grows (a larger bound stays safe).
-    fn refresh_slope(&mut self, x_m: f64, y_m: f64, radius_m: f64) {
-        let span = (radius_m / self.cell_m).ceil() as usize + 2;
-        let cx = ((x_m - self.x0_m) / self.cell_m).max(0.0) as usize;
-        let cy = ((y_m - self.y0_m) / self.cell_m).max(0.0) as usize;
-        let local = self.slope_bound_in(
-            cx.saturating_sub(span)..cx + span,
-            cy.saturating_sub(span)..cy + span,
+    /// Keeps the raycast's block maxima true after the nodes within `radius_m` of `(x_m, y_m)` changed.
+    fn refresh_around(&mut self, x_m: f64, y_m: f64, radius_m: f64) {
+        let index = |v: f64, v0: f64| ((v - v0) / self.cell_m).max(0.0) as usize;
+        let (x0, x1) = (
+            index(x_m - radius_m, self.x0_m),
+            index(x_m + radius_m, self.x0_m) + 2,
         );
-        self.max_slope = self.max_slope.max(local);
+        let (y0, y1) = (
+            index(y_m - radius_m, self.y0_m),
+            index(y_m + radius_m, self.y0_m) + 2,
+        );
+        self.refresh_blocks(x0..x1.min(self.nx), y0..y1.min(self.ny));
     }
 
     /// Lowers the ground inside the disc of `radius_m` around `(x_m, y_m)` to at most `floor_m` (a flat
@@ -66,7 +68,7 @@ impl Terrain {
                 removed += (h - f64::from(self.heights[i])) * area;
             }
         }
-        self.refresh_slope(x_m, y_m, radius_m);
+        self.refresh_around(x_m, y_m, radius_m);
         removed
     }
 
@@ -90,7 +92,7 @@ impl Terrain {
             self.heights[*i] = (before + volume_m3 * w / total / area) as f32;
             deposited += (f64::from(self.heights[*i]) - before) * area;
         }
-        self.refresh_slope(x_m, y_m, radius_m);
+        self.refresh_around(x_m, y_m, radius_m);
         deposited
     }
 

@@ -21,15 +21,19 @@ mod lidar;
 mod machine;
 mod scenario;
 mod scene;
+pub mod site;
 mod terrain;
 mod truck;
 
 pub use columns::{column_field, Column, ColumnFieldConfig, ColumnShape, Pour};
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 pub use imu::{ImuBias, ImuModel, ImuSample, GRAVITY_M_S2};
-pub use lidar::{LidarModel, ScanPattern, LIDAR_FRAME_ID};
+pub use lidar::{LidarModel, ScanPattern, TimedScan, LIDAR_FRAME_ID};
 pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
-pub use scene::{CalibrationSphere, Hit, Material, Scene, SphereConfig, POLE_RADIUS_M};
+pub use scene::{
+    box_in, upright, CalibrationSphere, Hit, Material, Object, Scene, SceneView, Shape,
+    SphereConfig, POLE_RADIUS_M,
+};
 pub use terrain::{Terrain, TerrainConfig};
 pub use truck::{DumpOutcome, TruckSchedule, Vessel, VesselConfig};

@@ -1,7 +1,7 @@
 //! LiDAR models: Livox Horizon/HAP-class (a non-repetitive pattern in a rectangular field of view),
 //! Mid-360-class (spinning, 360° × 59°) and the arm-mounted 2D profilometer of seed 001 (a fixed fan of beams).
 
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneView};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use sitetwin_core::{Iso3, PointCloud};
@@ -145,6 +145,12 @@ const SCAN_RATE_RAD: [f64; 2] = [0.010, 0.010 * 1.618_033_988_749_895];
 impl LidarModel {
     /// Unit direction in the sensor frame (x forward, y left, z up) of the `n`-th ray since power-on.
     pub fn ray_direction(&self, n: u64) -> [f64; 3] {
+        let (az, el) = self.ray_angles(n);
+        [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()]
+    }
+
+    /// Azimuth (from +x towards +y) and elevation of the `n`-th ray in the sensor frame, rad.
+    pub fn ray_angles(&self, n: u64) -> (f64, f64) {
         let (h, v_half, v0) = (
             self.h_fov_deg.to_radians(),
             0.5 * self.v_fov_deg.to_radians(),
@@ -175,7 +181,7 @@ impl LidarModel {
                 (-0.5 * h + k * step, v0)
             }
         };
-        [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()]
+        (az, el)
     }
 
     /// Scans `count` rays starting at ray index `first_ray`, in the sensor frame. Rays with no return are
@@ -188,12 +194,30 @@ impl LidarModel {
         count: usize,
         rng: &mut R,
     ) -> PointCloud {
+        self.scan_timed(scene, site_from_sensor, first_ray, count, rng)
+            .cloud
+    }
+
+    /// [`LidarModel::scan`] with each point's capture time after the frame's first ray, s (ray `k` fires at
+    /// `k / points_per_s`, or `k / (beams · frame_hz)` for a line scanner).
+    pub fn scan_timed<R: Rng>(
+        &self,
+        scene: &Scene,
+        site_from_sensor: &Iso3,
+        first_ray: u64,
+        count: usize,
+        rng: &mut R,
+    ) -> TimedScan {
+        let view = SceneView::new(scene, site_from_sensor);
         let noise = Normal::new(0.0, self.range_noise_m.max(0.0)).ok();
+        let ray_period_s = 1.0 / (self.points_per_frame().max(1) as f64 * self.frame_hz.max(1e-9));
         let mut xyz = Vec::with_capacity(count);
         let mut intensity = Vec::with_capacity(count);
+        let mut time_offset_s = Vec::with_capacity(count);
         for k in 0..count as u64 {
-            let dir = self.ray_direction(first_ray + k);
-            let Some(hit) = scene.raycast_from(site_from_sensor, dir, self.max_range_m) else {
+            let (az, el) = self.ray_angles(first_ray + k);
+            let dir = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+            let Some(hit) = view.cast(az, el, dir, self.max_range_m) else {
                 continue;
             };
             let range = hit.range_m;
@@ -209,12 +233,25 @@ impl LidarModel {
             ]);
             let fade = 0.6 + 0.4 * (-range / 60.0).exp();
             intensity.push((hit.material.intensity() * fade + rng.random_range(-4.0..4.0)) as f32);
+            time_offset_s.push((k as f64 * ray_period_s) as f32);
         }
-        PointCloud {
-            xyz,
-            intensity: Some(intensity),
+        TimedScan {
+            cloud: PointCloud {
+                xyz,
+                intensity: Some(intensity),
+            },
+            time_offset_s,
         }
     }
+}
+
+/// A scanned frame with per-point capture times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimedScan {
+    /// Returns in the sensor frame.
+    pub cloud: PointCloud,
+    /// Capture time of each point after the frame's first ray, s.
+    pub time_offset_s: Vec<f32>,
 }
 
 #[cfg(test)]

@@ -85,6 +85,14 @@ impl ExcavatorModel {
     }
 }
 
+impl ExcavatorModel {
+    /// The arm's own frame at its root (the boom tip), machine frame: x along the arm, z the arm joint's axis.
+    /// (DH frame 2 sits at the arm's end; this is that frame moved back by the arm's length.)
+    pub fn machine_from_arm(&self, joints_rad: [f64; 4]) -> Iso3 {
+        self.machine_from_links(joints_rad)[2] * Iso3::translation(-self.links[2].a_m, 0.0, 0.0)
+    }
+}
+
 impl Default for ExcavatorModel {
     fn default() -> Self {
         Self::pc138us()

@@ -69,6 +69,16 @@ impl Vessel {
         }
     }
 
+    /// The vessel's geometry.
+    pub fn config(&self) -> &VesselConfig {
+        &self.config
+    }
+
+    /// The fill grid: cells along the truck, across, and fill heights above the floor (row-major, m).
+    pub fn grid(&self) -> (usize, usize, &[f64]) {
+        (self.nx, self.ny, &self.fill_m)
+    }
+
     /// Volume of material in the vessel, m³ (the ground truth).
     pub fn volume_m3(&self) -> f64 {
         self.fill_m.iter().sum::<f64>() * self.config.cell_m * self.config.cell_m
@@ -91,8 +101,9 @@ impl Vessel {
         self.fill_m[iy as usize * self.nx + ix as usize]
     }
 
-    /// Dumps `volume_m3` as a cone of `radius_m` centred at `(x_m, y_m)` (vessel frame). Material above the
-    /// heap limit, or falling outside the walls, spills. `kept + spilled = volume` exactly.
+    /// Dumps `volume_m3` as a cone of `radius_m` centred at `(x_m, y_m)` (vessel frame). Material landing on
+    /// a cell at the heap limit rolls to the nearest cells with room; what falls outside the walls, or finds
+    /// the whole vessel full, spills. `kept + spilled = volume` exactly.
     pub fn dump(&mut self, x_m: f64, y_m: f64, radius_m: f64, volume_m3: f64) -> DumpOutcome {
         let area = self.config.cell_m * self.config.cell_m;
         let limit = self.config.depth_m + self.config.heap_above_rim_m;
@@ -118,6 +129,7 @@ impl Vessel {
         }
         let total: f64 = targets.iter().map(|t| t.2).sum();
         let mut kept = 0.0;
+        let mut rolling = 0.0;
         for (ix, iy, w) in targets {
             let share = volume_m3.max(0.0) * w / total;
             if ix < 0 || iy < 0 || ix as usize >= self.nx || iy as usize >= self.ny {
@@ -127,6 +139,29 @@ impl Vessel {
             let added = (share / area).min((limit - *cell).max(0.0));
             *cell += added;
             kept += added * area;
+            rolling += share - added * area;
+        }
+        // What lands on a full cell rolls down the heap to the nearest cells with room; only what finds
+        // none spills over.
+        if rolling > 0.0 {
+            let mut order: Vec<usize> = (0..self.fill_m.len()).collect();
+            let distance = |i: usize| {
+                let (x, y) = (
+                    ((i % self.nx) as f64 + 0.5) * self.config.cell_m,
+                    ((i / self.nx) as f64 + 0.5) * self.config.cell_m,
+                );
+                (x - x_m).hypot(y - y_m)
+            };
+            order.sort_by(|&a, &b| distance(a).total_cmp(&distance(b)));
+            for i in order {
+                if rolling <= 0.0 {
+                    break;
+                }
+                let added = (rolling / area).min((limit - self.fill_m[i]).max(0.0));
+                self.fill_m[i] += added;
+                kept += added * area;
+                rolling -= added * area;
+            }
         }
         DumpOutcome {
             kept_m3: kept,
@@ -218,8 +253,20 @@ mod tests {
         let config = VesselConfig::default();
         let mut vessel = Vessel::new(config);
         let out = vessel.dump(2.5, 1.2, 0.3, 50.0);
-        assert!(vessel.fill_at(2.5, 1.2) <= config.depth_m + config.heap_above_rim_m + 1e-12);
-        assert!(out.spilled_m3 > 40.0);
+        let limit = config.depth_m + config.heap_above_rim_m;
+        assert!(vessel.fill_at(2.5, 1.2) <= limit + 1e-12);
+        // What lands on the full peak rolls outwards until the whole vessel is at the limit, then spills.
+        let capacity = config.inner_length_m * config.inner_width_m * limit;
+        assert!(
+            (vessel.volume_m3() - capacity).abs() < 1e-6,
+            "{}",
+            vessel.volume_m3()
+        );
+        assert!((out.spilled_m3 - (50.0 - capacity)).abs() < 1e-6);
+        assert!(
+            (vessel.fill_at(0.05, 0.05) - limit).abs() < 1e-12,
+            "full to the corner"
+        );
     }
 
     #[test]

@@ -106,6 +106,9 @@ pub enum SimError {
         /// Allowed range.
         range: &'static str,
     },
+    /// Settings that contradict each other (a task naming a missing design, a duplicate source id).
+    #[error("invalid site: {0}")]
+    Invalid(String),
 }
 
 impl ScenarioConfig {

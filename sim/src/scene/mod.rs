@@ -1,12 +1,21 @@
-//! Everything a LiDAR ray can hit: the terrain and the objects standing on it (for now, calibration spheres
-//! on poles), each with a material that sets the return's intensity.
+//! Everything a LiDAR ray can hit: the terrain and the solids standing on it (calibration spheres on poles,
+//! machines, trucks, columns, scaffolding, workers), each with a material that sets the return's intensity.
+//!
+//! [`Scene::raycast_from`] tests every solid (the reference); [`SceneView`] bins the solids by direction from
+//! one sensor pose so a ray tests only those in its direction (what the LiDAR models use).
 
 use crate::terrain::Terrain;
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
-use sitetwin_core::raycast::{ray_cylinder, ray_sphere, Ray};
+use sitetwin_core::raycast::Ray;
 use sitetwin_core::Iso3;
+
+mod objects;
+mod view;
+
+pub use objects::{box_in, upright, Object, Shape};
+pub use view::SceneView;
 
 /// What a ray hit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -15,8 +24,18 @@ pub enum Material {
     Soil,
     /// Galvanised poles.
     Steel,
-    /// White-painted targets.
+    /// White-painted targets and marks.
     Paint,
+    /// Cast concrete.
+    Concrete,
+    /// Timber formwork and boards.
+    Wood,
+    /// Painted machine and truck bodies.
+    Machine,
+    /// Tyres and tracks.
+    Rubber,
+    /// People in high-visibility clothing (retro-reflective stripes).
+    Worker,
 }
 
 impl Material {
@@ -26,6 +45,11 @@ impl Material {
             Material::Soil => 55.0,
             Material::Steel => 120.0,
             Material::Paint => 210.0,
+            Material::Concrete => 95.0,
+            Material::Wood => 70.0,
+            Material::Machine => 150.0,
+            Material::Rubber => 12.0,
+            Material::Worker => 235.0,
         }
     }
 }
@@ -76,8 +100,10 @@ pub const POLE_RADIUS_M: f64 = 0.025;
 pub struct Scene {
     /// The ground.
     pub terrain: Terrain,
-    /// Calibration targets.
+    /// Calibration targets (ground truth; their solids are in `objects`).
     pub spheres: Vec<CalibrationSphere>,
+    /// Every solid on the terrain; the sphere targets and their poles come first.
+    pub objects: Vec<Object>,
 }
 
 impl Scene {
@@ -95,10 +121,40 @@ impl Scene {
                 }
             })
             .collect();
-        Self { terrain, spheres }
+        let mut scene = Self {
+            terrain,
+            spheres,
+            objects: Vec::new(),
+        };
+        scene.objects = scene.sphere_objects();
+        scene
     }
 
-    /// The first thing the unit ray `site_from_sensor · (0, dir_sensor·t)` hits within `max_range_m`.
+    /// The solids of the calibration targets: a painted sphere on a steel pole each.
+    pub fn sphere_objects(&self) -> Vec<Object> {
+        let mut objects = Vec::new();
+        for s in &self.spheres {
+            objects.push(Object::new(
+                Shape::Sphere {
+                    center_m: s.center_m,
+                    radius_m: s.radius_m,
+                },
+                Material::Paint,
+            ));
+            objects.push(Object::new(
+                Shape::Cylinder {
+                    a_m: s.pole_foot_m,
+                    b_m: s.center_m - Vector3::new(0.0, 0.0, s.radius_m),
+                    radius_m: POLE_RADIUS_M,
+                },
+                Material::Steel,
+            ));
+        }
+        objects
+    }
+
+    /// The first thing the unit ray `site_from_sensor · (0, dir_sensor·t)` hits within `max_range_m`, testing
+    /// every solid.
     pub fn raycast_from(
         &self,
         site_from_sensor: &Iso3,
@@ -119,20 +175,15 @@ impl Scene {
                 material: Material::Soil,
             });
         let ray = Ray { origin, dir };
-        let mut consider = |t: Option<f64>, material| {
-            if let Some(range_m) = t.filter(|&t| t <= max_range_m) {
+        for object in &self.objects {
+            if let Some(range_m) = object.intersect(&ray).filter(|&t| t <= max_range_m) {
                 if best.is_none_or(|b| range_m < b.range_m) {
-                    best = Some(Hit { range_m, material });
+                    best = Some(Hit {
+                        range_m,
+                        material: object.material,
+                    });
                 }
             }
-        };
-        for s in &self.spheres {
-            consider(ray_sphere(&ray, &s.center_m, s.radius_m), Material::Paint);
-            let pole_top = s.center_m - Vector3::new(0.0, 0.0, s.radius_m);
-            consider(
-                ray_cylinder(&ray, &s.pole_foot_m, &pole_top, POLE_RADIUS_M),
-                Material::Steel,
-            );
         }
         best
     }

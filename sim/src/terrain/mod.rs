@@ -1,5 +1,4 @@
-//! The site's ground: a heightfield sampled from smooth random relief, with a known slope bound and exact
-//! raycasting against it.
+//! The site's ground: a heightfield sampled from smooth random relief, with exact raycasting against it.
 //!
 //! The relief `base + Σ a_i cos(k_i · (x, y) + φ_i)` is sampled on a regular grid; between samples the ground
 //! is the bilinear patch of its four corners. The grid *is* the ground truth: [`Terrain::height_at`] and
@@ -7,40 +6,10 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sitetwin_core::Iso3;
 
-/// Smallest march step of [`Terrain::raycast`], m.
-pub const MIN_STEP_M: f64 = 0.2;
+mod raycast;
 
-/// Root of `gap` in a bracket `(ta, ga > 0)`, `(tb, gb < 0)` by the Illinois variant of regula falsi.
-fn regula_falsi(
-    gap: &impl Fn(f64) -> f64,
-    (mut ta, mut ga): (f64, f64),
-    (mut tb, mut gb): (f64, f64),
-) -> f64 {
-    let mut side = 0;
-    for _ in 0..40 {
-        let t = (ta * gb - tb * ga) / (gb - ga);
-        let g = gap(t);
-        if g.abs() < 1e-4 || (tb - ta).abs() < 1e-6 {
-            return t;
-        }
-        if g > 0.0 {
-            (ta, ga) = (t, g);
-            if side == 1 {
-                gb *= 0.5;
-            }
-            side = 1;
-        } else {
-            (tb, gb) = (t, g);
-            if side == -1 {
-                ga *= 0.5;
-            }
-            side = -1;
-        }
-    }
-    (ta + tb) * 0.5
-}
+pub use raycast::BLOCK_CELLS;
 
 /// Parameters of the random relief.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -86,7 +55,11 @@ pub struct Terrain {
     pub(crate) nx: usize,
     pub(crate) ny: usize,
     pub(crate) heights: Vec<f32>,
-    pub(crate) max_slope: f64,
+    /// Highest node of each block of [`BLOCK_CELLS`]² cells (edges included), row-major.
+    pub(crate) block_max: Vec<f32>,
+    pub(crate) bnx: usize,
+    /// An upper bound of every node's height (raised by edits, never lowered), m.
+    pub(crate) max_height_m: f32,
 }
 
 impl Terrain {
@@ -129,35 +102,14 @@ impl Terrain {
             nx: n,
             ny: n,
             heights,
-            max_slope: 0.0,
+            block_max: Vec::new(),
+            bnx: 0,
+            max_height_m: f32::NEG_INFINITY,
         };
-        terrain.max_slope = terrain.slope_bound();
+        terrain.bnx = (n - 1).div_ceil(BLOCK_CELLS);
+        terrain.block_max = vec![f32::NEG_INFINITY; terrain.bnx * terrain.bnx];
+        terrain.refresh_blocks(0..n, 0..n);
         terrain
-    }
-
-    /// A bound on `|∇h|` over the whole plane. On a bilinear patch `∂h/∂x` is linear in y and `∂h/∂y` in x, so
-    /// `|∇h|` peaks at a corner, where it is bounded by the patch's edge differences.
-    fn slope_bound(&self) -> f64 {
-        self.slope_bound_in(0..self.nx - 1, 0..self.ny - 1)
-    }
-
-    /// [`Terrain::slope_bound`] over the patches with lower-left node in `xs × ys`.
-    pub(crate) fn slope_bound_in(
-        &self,
-        xs: std::ops::Range<usize>,
-        ys: std::ops::Range<usize>,
-    ) -> f64 {
-        let mut max: f64 = 0.0;
-        for iy in ys.start..ys.end.min(self.ny - 1) {
-            for ix in xs.start..xs.end.min(self.nx - 1) {
-                let h =
-                    |dx: usize, dy: usize| f64::from(self.heights[(iy + dy) * self.nx + ix + dx]);
-                let gx = (h(1, 0) - h(0, 0)).abs().max((h(1, 1) - h(0, 1)).abs());
-                let gy = (h(0, 1) - h(0, 0)).abs().max((h(1, 1) - h(1, 0)).abs());
-                max = max.max(gx.hypot(gy) / self.cell_m);
-            }
-        }
-        max
     }
 
     /// Ground height at site position `(x_m, y_m)`, m: bilinear between grid samples. This is the ground truth.
@@ -176,61 +128,6 @@ impl Terrain {
             f64::from(self.heights[i + self.nx + 1]),
         );
         (h00 * (1.0 - u) + h10 * u) * (1.0 - v) + (h01 * (1.0 - u) + h11 * u) * v
-    }
-
-    /// Upper bound of the slope `|∇h|` over the whole plane.
-    pub fn max_slope(&self) -> f64 {
-        self.max_slope
-    }
-
-    /// Distance along the unit ray `origin + t·dir` to the ground, if it hits within `max_range_m`.
-    ///
-    /// Lipschitz marching: along the ray the gap `g = z − h(x, y)` shrinks by at most
-    /// `L·|dir_xy| − dir_z` per metre (`L` = [`Terrain::max_slope`]), so a step of `g / (L·|dir_xy| − dir_z)`
-    /// never passes the first hit. Steps are at least [`MIN_STEP_M`] so grazing rays do not crawl; once a
-    /// step lands below the ground, regula falsi on the bracket finds the hit to 0.1 mm. The minimum step
-    /// can skip a crest thinner than itself, far below the terrain's shortest wavelength.
-    pub fn raycast(&self, origin: [f64; 3], dir: [f64; 3], max_range_m: f64) -> Option<f64> {
-        let horizontal = dir[0].hypot(dir[1]);
-        let closing_rate = self.max_slope * horizontal - dir[2];
-        if closing_rate <= 0.0 {
-            return None; // the ray rises faster than any slope: it never reaches the ground
-        }
-        let gap_at = |t: f64| {
-            let (x, y) = (origin[0] + t * dir[0], origin[1] + t * dir[1]);
-            origin[2] + t * dir[2] - self.height_at(x, y)
-        };
-        let (mut t0, mut g0) = (0.0, gap_at(0.0));
-        if g0 < 0.0 {
-            return None; // starts below the ground
-        }
-        for _ in 0..512 {
-            if g0 < 1e-4 {
-                return Some(t0);
-            }
-            let t1 = t0 + (g0 / closing_rate).max(MIN_STEP_M);
-            if t1 > max_range_m {
-                return None;
-            }
-            let g1 = gap_at(t1);
-            if g1 < 0.0 {
-                return Some(regula_falsi(&gap_at, (t0, g0), (t1, g1)));
-            }
-            (t0, g0) = (t1, g1);
-        }
-        None
-    }
-
-    /// Raycast from a sensor pose: `dir_sensor` is a unit vector in the sensor frame.
-    pub fn raycast_from(
-        &self,
-        site_from_sensor: &Iso3,
-        dir_sensor: [f64; 3],
-        max_range_m: f64,
-    ) -> Option<f64> {
-        let o = site_from_sensor.translation.vector;
-        let d = site_from_sensor.rotation * nalgebra::Vector3::from(dir_sensor);
-        self.raycast([o.x, o.y, o.z], [d.x, d.y, d.z], max_range_m)
     }
 }
 

@@ -1,0 +1,295 @@
+//! [`BagReader`]: the messages and channels of an MCAP bag, for tests and small tools.
+//!
+//! The whole file is read into memory; messages come back in file order, undecoded, each with
+//! its topic and schema name so the caller can [`BagMessage::decode`] the types it knows.
+
+use super::mcap::BagError;
+use super::Ros2Message;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One message as stored in the bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagMessage {
+    /// The topic, e.g. `/lidar/points`.
+    pub topic: String,
+    /// The schema name, e.g. `sensor_msgs/msg/PointCloud2` (empty without a schema).
+    pub type_name: String,
+    /// MCAP log time, nanoseconds since the epoch.
+    pub log_time_ns: i64,
+    /// The message bytes (CDR for ROS 2 bags).
+    pub data: Vec<u8>,
+}
+
+impl BagMessage {
+    /// Decodes the message as `M`.
+    ///
+    /// # Errors
+    /// [`BagError::TypeMismatch`] when the stored type is not `M`, [`BagError::Decode`] when the
+    /// bytes are not a valid `M`.
+    pub fn decode<M: Ros2Message>(&self) -> Result<M, BagError> {
+        if self.type_name != M::TYPE_NAME {
+            return Err(BagError::TypeMismatch {
+                topic: self.topic.clone(),
+                registered: self.type_name.clone(),
+                got: M::TYPE_NAME.into(),
+            });
+        }
+        M::decode_cdr(&self.data).map_err(|source| BagError::Decode {
+            topic: self.topic.clone(),
+            source,
+        })
+    }
+}
+
+/// One channel (topic) as listed in the bag's summary.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagChannel {
+    /// The topic.
+    pub topic: String,
+    /// The schema name (empty without a schema).
+    pub type_name: String,
+    /// The schema encoding, `ros2msg` in ROS 2 bags.
+    pub schema_encoding: String,
+    /// The schema text.
+    pub schema_text: String,
+    /// The message encoding, `cdr` in ROS 2 bags.
+    pub message_encoding: String,
+    /// Channel metadata, e.g. `offered_qos_profiles`.
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// An MCAP file held in memory.
+#[derive(Debug, Clone)]
+pub struct BagReader {
+    bytes: Vec<u8>,
+}
+
+impl BagReader {
+    /// Reads the bag at `path`.
+    ///
+    /// # Errors
+    /// [`BagError::Io`] when the file cannot be read.
+    pub fn open(path: &Path) -> Result<Self, BagError> {
+        let bytes = std::fs::read(path).map_err(|source| BagError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(BagReader { bytes })
+    }
+
+    /// A bag already in memory.
+    pub fn from_bytes(bytes: Vec<u8>) -> Self {
+        BagReader { bytes }
+    }
+
+    /// The profile in the MCAP header, `ros2` for ROS 2 bags.
+    ///
+    /// # Errors
+    /// [`BagError::Mcap`] when the file does not start with an MCAP header.
+    pub fn profile(&self) -> Result<String, BagError> {
+        let mut records = ::mcap::read::LinearReader::new(&self.bytes)?;
+        match records.next().transpose()? {
+            Some(::mcap::records::Record::Header(header)) => Ok(header.profile),
+            _ => Err(::mcap::McapError::BadMagic.into()),
+        }
+    }
+
+    /// Every message, in file order.
+    ///
+    /// # Errors
+    /// [`BagError::Mcap`] for a malformed file or chunk.
+    pub fn messages(&self) -> Result<Vec<BagMessage>, BagError> {
+        let mut out = Vec::new();
+        for message in ::mcap::MessageStream::new(&self.bytes)? {
+            let message = message?;
+            let type_name = message.channel.schema.as_ref().map(|s| s.name.clone());
+            out.push(BagMessage {
+                topic: message.channel.topic.clone(),
+                type_name: type_name.unwrap_or_default(),
+                // MCAP times are u64; past year 2262 they are clamped to what i64 holds.
+                log_time_ns: i64::try_from(message.log_time).unwrap_or(i64::MAX),
+                data: message.data.into_owned(),
+            });
+        }
+        Ok(out)
+    }
+
+    /// The channels listed in the summary section, sorted by topic.
+    ///
+    /// # Errors
+    /// [`BagError::NoSummary`] when the bag has no summary, [`BagError::Mcap`] when it is
+    /// malformed.
+    pub fn channels(&self) -> Result<Vec<BagChannel>, BagError> {
+        let summary = ::mcap::Summary::read(&self.bytes)?.ok_or(BagError::NoSummary)?;
+        let mut out: Vec<BagChannel> = summary
+            .channels
+            .values()
+            .map(|c| {
+                let schema = c.schema.as_deref();
+                BagChannel {
+                    topic: c.topic.clone(),
+                    type_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+                    schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
+                    schema_text: schema
+                        .map(|s| String::from_utf8_lossy(&s.data).into_owned())
+                        .unwrap_or_default(),
+                    message_encoding: c.message_encoding.clone(),
+                    metadata: c.metadata.clone(),
+                }
+            })
+            .collect();
+        out.sort_by(|a, b| a.topic.cmp(&b.topic));
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros2::*;
+    use std::io::Cursor;
+
+    fn tf_static() -> TFMessage {
+        TFMessage {
+            transforms: vec![TransformStamped {
+                header: Header::new(1_000, "base_link"),
+                child_frame_id: "lidar_front".into(),
+                transform: Transform {
+                    translation: Vector3 {
+                        x: 0.5,
+                        y: 0.0,
+                        z: 2.0,
+                    },
+                    rotation: Quaternion::IDENTITY,
+                },
+            }],
+        }
+    }
+
+    fn joints(stamp_ns: i64) -> JointState {
+        JointState {
+            header: Header::new(stamp_ns, ""),
+            name: ["swing", "boom", "arm", "bucket"]
+                .map(String::from)
+                .to_vec(),
+            position: vec![0.1, -0.5, 1.2, 0.3],
+            ..JointState::default()
+        }
+    }
+
+    #[test]
+    fn a_bag_with_every_type_reads_back_the_same_messages() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("site.mcap");
+        let xyz = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]];
+        let cloud = PointCloud2::from_xyzi(
+            Header::new(2_000, "lidar_front"),
+            &xyz,
+            Some(&[1.0, 2.0]),
+            None,
+        )
+        .expect("cloud");
+        let imu = Imu {
+            header: Header::new(3_000, "imu"),
+            orientation: Quaternion::IDENTITY,
+            ..Imu::default()
+        };
+        let fix = NavSatFix {
+            header: Header::new(4_000, "gnss"),
+            latitude: 47.4,
+            longitude: 8.5,
+            ..NavSatFix::default()
+        };
+        let pose = PoseStamped {
+            header: Header::new(5_000, "site"),
+            ..PoseStamped::default()
+        };
+        let mut bag = BagWriter::create(&path).expect("create");
+        bag.write("/tf_static", 1_000, &tf_static()).expect("tf");
+        bag.write("/lidar/points", 2_000, &cloud).expect("cloud");
+        bag.write("/imu", 3_000, &imu).expect("imu");
+        bag.write("/gnss/fix", 4_000, &fix).expect("fix");
+        bag.write("/machine/pose", 5_000, &pose).expect("pose");
+        bag.write("/joint_states", 6_000, &joints(6_000))
+            .expect("joints");
+        bag.write("/joint_states", 7_000, &joints(7_000))
+            .expect("joints");
+        bag.finish().expect("finish");
+
+        let bag = BagReader::open(&path).expect("open");
+        assert_eq!(bag.profile().expect("profile"), "ros2");
+        let messages = bag.messages().expect("messages");
+        let topics: Vec<_> = messages
+            .iter()
+            .map(|m| (m.topic.as_str(), m.log_time_ns))
+            .collect();
+        assert_eq!(topics.len(), 7);
+        assert_eq!(topics[0], ("/tf_static", 1_000));
+        assert_eq!(messages[0].decode::<TFMessage>().expect("tf"), tf_static());
+        assert_eq!(messages[1].decode::<PointCloud2>().expect("cloud"), cloud);
+        assert_eq!(messages[2].decode::<Imu>().expect("imu"), imu);
+        assert_eq!(messages[3].decode::<NavSatFix>().expect("fix"), fix);
+        assert_eq!(messages[4].decode::<PoseStamped>().expect("pose"), pose);
+        assert_eq!(
+            messages[6].decode::<JointState>().expect("joints"),
+            joints(7_000)
+        );
+        assert!(matches!(
+            messages[6].decode::<Imu>(),
+            Err(BagError::TypeMismatch { .. })
+        ));
+
+        let channels = bag.channels().expect("channels");
+        assert_eq!(channels.len(), 6);
+        assert!(channels
+            .iter()
+            .all(|c| c.schema_encoding == "ros2msg" && c.message_encoding == "cdr"));
+        let tf = channels
+            .iter()
+            .find(|c| c.topic == "/tf_static")
+            .expect("tf channel");
+        assert_eq!(tf.type_name, "tf2_msgs/msg/TFMessage");
+        assert_eq!(tf.schema_text, TFMessage::DEFINITION);
+        assert!(tf.metadata["offered_qos_profiles"].contains("durability: 1\n"));
+        let imu_channel = channels
+            .iter()
+            .find(|c| c.topic == "/imu")
+            .expect("imu channel");
+        assert!(imu_channel.metadata["offered_qos_profiles"].contains("durability: 2\n"));
+    }
+
+    #[test]
+    fn writer_refuses_what_a_bag_cannot_hold() {
+        let mut bag = BagWriter::new(Cursor::new(Vec::new())).expect("bag");
+        assert!(matches!(
+            bag.write("/j", -1, &joints(0)),
+            Err(BagError::NegativeTime { .. })
+        ));
+        bag.write("/j", 0, &joints(0)).expect("first");
+        assert!(matches!(
+            bag.write("/j", 1, &tf_static()),
+            Err(BagError::TypeMismatch { .. })
+        ));
+        let best_effort = Qos {
+            reliability: Reliability::BestEffort,
+            durability: Durability::Volatile,
+        };
+        assert!(matches!(
+            bag.set_qos("/j", best_effort),
+            Err(BagError::QosAfterFirstWrite { .. })
+        ));
+        bag.set_qos("/points", best_effort)
+            .expect("before first write");
+        bag.write("/points", 2, &PointCloud2::default())
+            .expect("points");
+        let bytes = bag.finish().expect("finish").into_inner();
+        let reader = BagReader::from_bytes(bytes);
+        let channels = reader.channels().expect("channels");
+        assert!(channels[1].metadata["offered_qos_profiles"].contains("reliability: 2\n"));
+        assert_eq!(reader.messages().expect("messages").len(), 2);
+        assert!(BagReader::from_bytes(b"not an mcap".to_vec())
+            .messages()
+            .is_err());
+    }
+}

@@ -1,0 +1,284 @@
+//! The named scenarios, each a [`SiteConfig`] with a seed and a duration.
+//!
+//! - `grading`: seed 000's experiment. A 2 m × 4 m target, 10 cm grid and tolerance, design 50 cm below the
+//!   initial flat ground, one PC138US-class excavator with a cab LiDAR grading it in lanes and layers.
+//! - `loading`: seed 002's use case. A ZX200-class excavator digs a mound and loads trucks arriving in
+//!   sequence; two mast LiDARs over the pit, three over the truck stand, four calibration spheres.
+//! - `columns`: seed 003's use case. A 4 × 3 grid of columns rising over six project days, three mast
+//!   LiDARs scanning once an hour, some columns behind or ahead of plan, workers among them.
+//! - `site`: all of these on one site, with the column schedule compressed (one project day per 120 s).
+
+use super::config::{
+    ExcavatorConfig, GradingDesignConfig, MastConfig, MoundConfig, SiteConfig, TaskConfig,
+    TruckFleetConfig, WorkersConfig,
+};
+use crate::columns::ColumnFieldConfig;
+use crate::lidar::LidarModel;
+use crate::machine::ExcavatorModel;
+use crate::scene::SphereConfig;
+use crate::terrain::TerrainConfig;
+use crate::truck::VesselConfig;
+
+/// The names [`preset`] knows.
+pub const SCENARIO_NAMES: [&str; 4] = ["grading", "loading", "columns", "site"];
+
+/// The named scenario with `seed`, or `None` for an unknown name.
+pub fn preset(name: &str, seed: u64) -> Option<SiteConfig> {
+    let config = match name {
+        "grading" => grading(),
+        "loading" => loading(),
+        "columns" => columns(),
+        "site" => site(),
+        _ => return None,
+    };
+    Some(SiteConfig { seed, ..config })
+}
+
+fn flat(extent_m: f64, resolution_m: f64) -> TerrainConfig {
+    TerrainConfig {
+        waves: 0,
+        amplitude_m: 0.0,
+        extent_m,
+        resolution_m,
+        ..TerrainConfig::default()
+    }
+}
+
+fn sphere(id: &str, x_m: f64, y_m: f64) -> SphereConfig {
+    SphereConfig {
+        id: id.into(),
+        x_m,
+        y_m,
+        height_m: 1.6,
+        radius_m: 0.25,
+    }
+}
+
+/// A mast at `position_m`, `height_m` up, looking at `target_m`.
+fn mast(
+    id: &str,
+    position_m: [f64; 2],
+    target_m: [f64; 2],
+    lidar: LidarModel,
+    every_s: f64,
+) -> MastConfig {
+    MastConfig {
+        id: id.into(),
+        position_m,
+        height_m: 6.0,
+        yaw_deg: (target_m[1] - position_m[1])
+            .atan2(target_m[0] - position_m[0])
+            .to_degrees(),
+        pitch_down_deg: 22.0,
+        lidar,
+        scan_every_s: every_s,
+        frames_per_scan: 1,
+        extrinsic_error_m: 0.03,
+        extrinsic_error_deg: 0.5,
+    }
+}
+
+fn grading_machine(
+    id: &str,
+    position_m: [f64; 2],
+    design_id: &str,
+    spoil_m: [f64; 2],
+) -> ExcavatorConfig {
+    ExcavatorConfig {
+        id: id.into(),
+        position_m,
+        task: TaskConfig::Grading {
+            design_id: design_id.into(),
+            spoil_m,
+        },
+        ..ExcavatorConfig::default()
+    }
+}
+
+fn loading_machine(id: &str, position_m: [f64; 2], dig_m: [f64; 2]) -> ExcavatorConfig {
+    ExcavatorConfig {
+        id: id.into(),
+        model: ExcavatorModel::zx200(),
+        position_m,
+        drive_in_m: 4.0,
+        drive_in_s: 10.0,
+        task: TaskConfig::Loading {
+            dig_m,
+            heap_m: [position_m[0], position_m[1] - 7.0],
+        },
+        profilometer: Some(LidarModel::profilometer()),
+        bucket_m3: 0.8,
+        bucket_width_m: 1.0,
+        ..ExcavatorConfig::default()
+    }
+}
+
+fn fleet(stand_m: [f64; 2]) -> TruckFleetConfig {
+    TruckFleetConfig {
+        stand_m,
+        first_arrival_s: 25.0,
+        vessel: VesselConfig {
+            inner_length_m: 3.6,
+            inner_width_m: 2.1,
+            depth_m: 0.7,
+            heap_above_rim_m: 0.4,
+            rated_volume_m3: 6.0,
+            cell_m: 0.1,
+        },
+        ..TruckFleetConfig::default()
+    }
+}
+
+fn grading() -> SiteConfig {
+    SiteConfig {
+        name: "grading".into(),
+        duration_s: 420.0,
+        terrain: flat(60.0, 0.05),
+        designs: vec![GradingDesignConfig::default()],
+        excavators: vec![grading_machine(
+            "excavator1",
+            [0.0, 0.0],
+            "pad1",
+            [1.5, 5.5],
+        )],
+        ..SiteConfig::default()
+    }
+}
+
+fn loading() -> SiteConfig {
+    let hap = LidarModel::hap();
+    SiteConfig {
+        name: "loading".into(),
+        duration_s: 360.0,
+        terrain: TerrainConfig {
+            extent_m: 120.0,
+            ..TerrainConfig::default()
+        },
+        mound: Some(MoundConfig {
+            center_m: [10.0, 0.0],
+            radius_m: 4.5,
+            height_m: 2.0,
+        }),
+        spheres: vec![
+            sphere("S1", 5.0, -6.0),
+            sphere("S2", 13.0, 5.0),
+            sphere("S3", -5.0, 11.0),
+            sphere("S4", 7.0, 12.0),
+        ],
+        excavators: vec![loading_machine("excavator1", [0.0, 0.0], [7.2, 0.0])],
+        masts: vec![
+            mast("mast_pit1", [15.0, -7.0], [8.0, 0.0], hap, 2.0),
+            mast("mast_pit2", [15.0, 7.0], [8.0, 0.0], hap, 2.0),
+            mast(
+                "mast_stand1",
+                [-1.0, 17.0],
+                [-1.0, 7.5],
+                LidarModel::mid360(),
+                2.0,
+            ),
+            mast("mast_stand2", [-11.0, 12.0], [-1.0, 7.5], hap, 2.0),
+            mast("mast_stand3", [9.0, 14.0], [-1.0, 7.5], hap, 2.0),
+        ],
+        trucks: Some(fleet([1.0, 7.5])),
+        workers: WorkersConfig {
+            count: 1,
+            area_center_m: [-6.0, 4.0],
+            area_radius_m: 4.0,
+            ..WorkersConfig::default()
+        },
+        ..SiteConfig::default()
+    }
+}
+
+fn column_field_config(origin_m: [f64; 2]) -> ColumnFieldConfig {
+    ColumnFieldConfig {
+        origin_m,
+        days_per_lift: 1.0,
+        stagger_days: 0.25,
+        ..ColumnFieldConfig::default()
+    }
+}
+
+fn columns() -> SiteConfig {
+    let hap = LidarModel::hap();
+    let center = [0.0, 0.0];
+    SiteConfig {
+        name: "columns".into(),
+        duration_s: 6.0 * 86_400.0,
+        terrain: flat(80.0, 0.25),
+        spheres: vec![
+            sphere("S1", -12.0, 0.0),
+            sphere("S2", 12.0, 2.0),
+            sphere("S3", 0.0, -11.0),
+        ],
+        masts: vec![
+            mast("mast_col1", [-16.0, -12.0], center, hap, 3600.0),
+            mast("mast_col2", [16.0, -12.0], center, hap, 3600.0),
+            mast("mast_col3", [0.0, 16.0], center, hap, 3600.0),
+        ],
+        columns: Some(column_field_config([-9.0, -6.0])),
+        workers: WorkersConfig {
+            count: 3,
+            area_center_m: center,
+            area_radius_m: 10.0,
+            ..WorkersConfig::default()
+        },
+        ..SiteConfig::default()
+    }
+}
+
+fn site() -> SiteConfig {
+    let hap = LidarModel::hap();
+    let mut pad = GradingDesignConfig {
+        center_m: [-15.2, -15.0],
+        ..GradingDesignConfig::default()
+    };
+    pad.id = "pad1".into();
+    SiteConfig {
+        name: "site".into(),
+        duration_s: 180.0,
+        terrain: TerrainConfig {
+            extent_m: 120.0,
+            resolution_m: 0.1,
+            ..TerrainConfig::default()
+        },
+        seconds_per_day: 120.0,
+        mound: Some(MoundConfig {
+            center_m: [25.0, -10.0],
+            radius_m: 4.5,
+            height_m: 2.0,
+        }),
+        spheres: vec![
+            sphere("S1", 20.0, -16.0),
+            sphere("S2", 28.0, -4.0),
+            sphere("S3", 8.0, 2.0),
+            sphere("S4", -22.0, -8.0),
+        ],
+        designs: vec![pad],
+        excavators: vec![
+            grading_machine("excavator1", [-20.0, -15.0], "pad1", [-18.5, -9.5]),
+            loading_machine("excavator2", [15.0, -10.0], [22.2, -10.0]),
+        ],
+        masts: vec![
+            mast("mast_pit1", [30.0, -17.0], [23.0, -10.0], hap, 2.0),
+            mast(
+                "mast_stand1",
+                [16.0, 7.0],
+                [16.0, -2.5],
+                LidarModel::mid360(),
+                2.0,
+            ),
+            mast("mast_col1", [-16.0, 12.0], [0.0, 21.0], hap, 60.0),
+            mast("mast_col2", [16.0, 12.0], [0.0, 21.0], hap, 60.0),
+        ],
+        trucks: Some(fleet([16.0, -2.5])),
+        columns: Some(column_field_config([-9.0, 15.0])),
+        workers: WorkersConfig {
+            count: 3,
+            area_center_m: [0.0, 21.0],
+            area_radius_m: 9.0,
+            ..WorkersConfig::default()
+        },
+        ..SiteConfig::default()
+    }
+}

@@ -1,0 +1,395 @@
+//! The true state of a site over time: terrain edited by the excavators' buckets, trucks that come, fill
+//! and go, columns rising on their true schedule, workers walking. Physics steps at a fixed 200 Hz grid, so
+//! the state at time `t` is the same whichever times it was asked at (every edge agent can run its own copy).
+
+use super::config::{SiteConfig, TaskConfig, TruckFleetConfig};
+use super::excavator::{DumpTarget, Excavator, Release};
+use super::render;
+use super::workers::WorkerPath;
+use crate::columns::{column_field, Column};
+use crate::scene::{Object, Scene};
+use crate::terrain::Terrain;
+use crate::truck::Vessel;
+use nalgebra::{Point3, Translation3, UnitQuaternion};
+use sitetwin_core::grading::DesignPlane;
+use sitetwin_core::Iso3;
+
+/// Physics rate, Hz (also the joint sensors' default rate).
+pub const PHYSICS_HZ: f64 = 200.0;
+
+/// A truck of the fleet.
+#[derive(Debug, Clone)]
+pub struct Truck {
+    /// Truck id (`truck1`, …).
+    pub id: String,
+    /// Its vessel and the material in it.
+    pub vessel: Vessel,
+    /// Arrival at the stand, s (known once the previous truck has left).
+    pub arrive_s: Option<f64>,
+    /// Departure, s.
+    pub leave_s: Option<f64>,
+}
+
+/// A grading design with its rule's cell and tolerance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// The surface.
+    pub plane: DesignPlane,
+    /// Grid cell, m.
+    pub cell_m: f64,
+    /// Tolerance, m.
+    pub tolerance_m: f64,
+}
+
+/// Where the soil went (all m³): the budget that conservation tests close.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SoilLedger {
+    /// Cut by bucket edges.
+    pub cut_m3: f64,
+    /// Fell on the ground (spills on lifting, spills over vessel walls, dumps on heaps).
+    pub to_ground_m3: f64,
+    /// Kept in vessels.
+    pub to_vessels_m3: f64,
+}
+
+/// One joint-sensor reading time with the true angles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointSample {
+    /// Time, s since the scenario start.
+    pub t_s: f64,
+    /// True angles, rad.
+    pub joints_rad: [f64; 4],
+}
+
+/// The site's true state.
+#[derive(Debug, Clone)]
+pub struct World {
+    config: SiteConfig,
+    scene: Scene,
+    static_objects: Vec<Object>,
+    objects_at_s: f64,
+    /// Excavators.
+    pub excavators: Vec<Excavator>,
+    /// Trucks (empty without a fleet).
+    pub trucks: Vec<Truck>,
+    /// Columns (empty without a field).
+    pub columns: Vec<Column>,
+    /// Grading designs.
+    pub designs: Vec<Design>,
+    workers: Vec<WorkerPath>,
+    steps: u64,
+    /// Soil budget so far.
+    pub ledger: SoilLedger,
+    joint_log: Vec<Vec<JointSample>>,
+}
+
+impl World {
+    /// The site at time 0. The config must be valid ([`SiteConfig::validate`]).
+    pub fn new(config: SiteConfig) -> Self {
+        let mut terrain = Terrain::new(&config.terrain, config.seed);
+        if let Some(m) = config.mound {
+            let volume = std::f64::consts::PI * m.radius_m * m.radius_m * m.height_m / 3.0;
+            terrain.deposit(m.center_m[0], m.center_m[1], m.radius_m, volume);
+        }
+        let designs: Vec<Design> = config
+            .designs
+            .iter()
+            .map(|d| Design {
+                plane: DesignPlane::level(
+                    &d.id,
+                    d.center_m,
+                    d.size_m,
+                    terrain.height_at(d.center_m[0], d.center_m[1]) - d.depth_m,
+                ),
+                cell_m: d.cell_m,
+                tolerance_m: d.tolerance_m,
+            })
+            .collect();
+        let mut excavators: Vec<Excavator> = config
+            .excavators
+            .iter()
+            .map(|e| Excavator::new(e.clone(), &terrain, config.seed))
+            .collect();
+        for e in &mut excavators {
+            if let TaskConfig::Grading { design_id, .. } = &e.config.task {
+                if let Some(d) = designs.iter().find(|d| &d.plane.id == design_id) {
+                    let p = &d.plane;
+                    e.plan_grading(
+                        [p.x_min_m, p.x_max_m, p.y_min_m, p.y_max_m],
+                        p.z0_m,
+                        &terrain,
+                    );
+                }
+            }
+        }
+        let trucks = config.trucks.as_ref().map_or_else(Vec::new, |fleet| {
+            (0..fleet.count)
+                .map(|k| Truck {
+                    id: format!("truck{}", k + 1),
+                    vessel: Vessel::new(fleet.vessel),
+                    arrive_s: (k == 0).then_some(fleet.first_arrival_s),
+                    leave_s: None,
+                })
+                .collect()
+        });
+        let columns = config
+            .columns
+            .as_ref()
+            .map_or_else(Vec::new, |c| column_field(c, config.seed));
+        let workers = WorkerPath::crew(&config.workers, config.seed);
+        let scene = Scene::new(terrain, &config.spheres);
+        let mut static_objects = scene.sphere_objects();
+        for m in &config.masts {
+            let ground = scene.terrain.height_at(m.position_m[0], m.position_m[1]);
+            static_objects.push(render::mast_pole(
+                m.position_m[0],
+                m.position_m[1],
+                ground,
+                m.height_m,
+            ));
+        }
+        let joint_log = vec![Vec::new(); excavators.len()];
+        let mut world = Self {
+            config,
+            scene,
+            static_objects,
+            objects_at_s: f64::NAN,
+            excavators,
+            trucks,
+            columns,
+            designs,
+            workers,
+            steps: 0,
+            ledger: SoilLedger::default(),
+            joint_log,
+        };
+        world.log_joints(0.0);
+        world
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SiteConfig {
+        &self.config
+    }
+
+    /// Current time, s.
+    pub fn t_s(&self) -> f64 {
+        self.steps as f64 / PHYSICS_HZ
+    }
+
+    /// The project day at `t_s` (columns follow it).
+    pub fn day_at(&self, t_s: f64) -> f64 {
+        t_s / self.config.seconds_per_day
+    }
+
+    /// The true terrain now.
+    pub fn terrain(&self) -> &Terrain {
+        &self.scene.terrain
+    }
+
+    /// Steps the physics up to `t_s` (never backwards).
+    pub fn advance_to(&mut self, t_s: f64) {
+        let target = (t_s * PHYSICS_HZ + 1e-9).floor() as u64;
+        if self.excavators.is_empty() && self.trucks.is_empty() {
+            self.steps = self.steps.max(target); // nothing is stepped: columns and workers are closed-form
+            return;
+        }
+        while self.steps < target {
+            self.steps += 1;
+            self.step(self.steps as f64 / PHYSICS_HZ);
+        }
+    }
+
+    fn step(&mut self, t: f64) {
+        let fleet = self.config.trucks.clone();
+        for i in 0..self.excavators.len() {
+            let ground = fleet.as_ref().map_or(0.0, |f| self.stand_ground(f));
+            let target = dump_target(fleet.as_ref(), &self.trucks, t, ground);
+            let release = self.excavators[i].step(t, &mut self.scene.terrain, || target);
+            if let Some(r) = release {
+                self.release(r, fleet.as_ref(), t);
+            }
+        }
+        self.ledger.cut_m3 = self.excavators.iter().map(|e| e.cut_m3).sum();
+        if let Some(fleet) = &fleet {
+            self.update_fleet(fleet, t);
+        }
+        self.log_joints(t);
+    }
+
+    fn log_joints(&mut self, t: f64) {
+        for (e, log) in self.excavators.iter().zip(&mut self.joint_log) {
+            let rate = e.config.joint_rate_hz;
+            let k = (t * rate + 1e-9).floor();
+            let prev = ((t - 1.0 / PHYSICS_HZ) * rate + 1e-9).floor();
+            if t == 0.0 || k > prev {
+                log.push(JointSample {
+                    t_s: t,
+                    joints_rad: e.joints_rad(),
+                });
+            }
+        }
+    }
+
+    /// The joint readings logged for excavator `i` since the last call.
+    pub fn take_joint_log(&mut self, i: usize) -> Vec<JointSample> {
+        self.joint_log
+            .get_mut(i)
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    fn release(&mut self, r: Release, fleet: Option<&TruckFleetConfig>, t: f64) {
+        if r.volume_m3 <= 0.0 {
+            return;
+        }
+        if r.is_dump {
+            if let Some(fleet) = fleet {
+                if let Some(k) = standing(&self.trucks, t) {
+                    let vessel_pose = stand_pose(fleet, self.stand_ground(fleet))
+                        * render::truck_from_vessel(&fleet.vessel);
+                    let local = vessel_pose.inverse_transform_point(&r.at_m);
+                    let out = self.trucks[k]
+                        .vessel
+                        .dump(local.x, local.y, 1.0, r.volume_m3);
+                    self.ledger.to_vessels_m3 += out.kept_m3;
+                    if out.spilled_m3 > 0.0 {
+                        self.land_on_ground(r.at_m, 1.2, out.spilled_m3);
+                    }
+                    return;
+                }
+            }
+        }
+        self.land_on_ground(r.at_m, if r.is_dump { 0.9 } else { 0.45 }, r.volume_m3);
+    }
+
+    fn land_on_ground(&mut self, at: Point3<f64>, radius_m: f64, volume_m3: f64) {
+        let landed = self.scene.terrain.deposit(at.x, at.y, radius_m, volume_m3);
+        self.ledger.to_ground_m3 += landed;
+    }
+
+    fn stand_ground(&self, fleet: &TruckFleetConfig) -> f64 {
+        self.scene
+            .terrain
+            .height_at(fleet.stand_m[0], fleet.stand_m[1])
+    }
+
+    fn update_fleet(&mut self, fleet: &TruckFleetConfig, t: f64) {
+        let Some(k) = standing(&self.trucks, t) else {
+            return;
+        };
+        let truck = &self.trucks[k];
+        let stood = t - truck.arrive_s.unwrap_or(t);
+        if truck.vessel.completion() >= fleet.leave_at_completion || stood >= fleet.max_stand_s {
+            self.trucks[k].leave_s = Some(t);
+            if let Some(next) = self.trucks.get_mut(k + 1) {
+                next.arrive_s = Some(t + fleet.gap_s);
+            }
+        }
+    }
+
+    /// Truck `k`'s pose at `t_s`, while it is within 40 m of the stand.
+    pub fn site_from_truck(&self, k: usize, t_s: f64) -> Option<Iso3> {
+        let fleet = self.config.trucks.as_ref()?;
+        let truck = self.trucks.get(k)?;
+        let arrive = truck.arrive_s?;
+        let offset = if t_s < arrive {
+            -(arrive - t_s) * fleet.speed_m_s
+        } else {
+            truck
+                .leave_s
+                .map_or(0.0, |l| (t_s - l).max(0.0) * fleet.speed_m_s)
+        };
+        if offset.abs() > 40.0 {
+            return None;
+        }
+        let (c, s) = (fleet.heading_rad.cos(), fleet.heading_rad.sin());
+        Some(
+            Iso3::translation(offset * c, offset * s, 0.0)
+                * stand_pose(fleet, self.stand_ground(fleet)),
+        )
+    }
+
+    /// The scene as it is now (objects rebuilt when time has moved).
+    pub fn scene(&mut self) -> &Scene {
+        let t = self.t_s();
+        if self.objects_at_s != t {
+            self.scene.objects = self.objects_at(t);
+            self.objects_at_s = t;
+        }
+        &self.scene
+    }
+
+    fn objects_at(&self, t: f64) -> Vec<Object> {
+        let mut objects = self.static_objects.clone();
+        for e in &self.excavators {
+            let pose = e.site_from_machine(t);
+            let links = e.machine_from_links();
+            objects.extend(render::excavator(
+                &pose,
+                &e.config.model,
+                &links,
+                e.joints_rad()[0],
+            ));
+        }
+        for (k, truck) in self.trucks.iter().enumerate() {
+            if let Some(pose) = self.site_from_truck(k, t) {
+                objects.extend(render::truck(&pose, &truck.vessel));
+            }
+        }
+        let day = self.day_at(t);
+        for c in &self.columns {
+            let ground = self.scene.terrain.height_at(c.x_m, c.y_m);
+            objects.extend(render::column(c, ground, day, 0.75));
+        }
+        for w in &self.workers {
+            let [x, y] = w.position_at(t);
+            objects.push(render::worker(x, y, self.scene.terrain.height_at(x, y)));
+        }
+        objects
+    }
+}
+
+/// The fleet's stand pose on flat ground at `ground_m`.
+fn stand_pose(fleet: &TruckFleetConfig, ground_m: f64) -> Iso3 {
+    Iso3::from_parts(
+        Translation3::new(fleet.stand_m[0], fleet.stand_m[1], ground_m),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, fleet.heading_rad),
+    )
+}
+
+/// The truck standing at `t`, if any.
+fn standing(trucks: &[Truck], t: f64) -> Option<usize> {
+    trucks
+        .iter()
+        .position(|k| k.arrive_s.is_some_and(|a| a <= t) && k.leave_s.is_none_or(|l| l > t))
+}
+
+/// Where a loading cycle may dump: over the emptiest third of the standing truck's vessel, 0.9 m above
+/// its rim.
+fn dump_target(
+    fleet: Option<&TruckFleetConfig>,
+    trucks: &[Truck],
+    t: f64,
+    ground_m: f64,
+) -> DumpTarget {
+    let Some(fleet) = fleet else {
+        return DumpTarget::NoTrucks;
+    };
+    let Some(k) = standing(trucks, t) else {
+        return DumpTarget::Wait;
+    };
+    let v = &fleet.vessel;
+    let vessel = &trucks[k].vessel;
+    let spots = [0.3, 0.5, 0.7].map(|f| f * v.inner_length_m);
+    let x = spots
+        .into_iter()
+        .min_by(|a, b| {
+            let fill = |x: f64| vessel.fill_at(x, 0.5 * v.inner_width_m);
+            fill(*a).total_cmp(&fill(*b))
+        })
+        .unwrap_or(0.5 * v.inner_length_m);
+    let pose = stand_pose(fleet, ground_m) * render::truck_from_vessel(v);
+    let p = pose * Point3::new(x, 0.5 * v.inner_width_m, v.depth_m + 0.9);
+    DumpTarget::Truck(p)
+}
