@@ -215,14 +215,19 @@ impl SiteSim {
         Some(machine)
     }
 
-    /// The next frame of any enabled sensor, or `None` when the scenario is over.
-    pub fn next_frame(&mut self) -> Option<SensorFrame> {
+    /// The sensor and capture time (s) of the next frame, without producing it.
+    pub fn peek(&self) -> Option<(usize, f64)> {
         let duration = self.world.config().duration_s;
-        let (k, t) = (0..self.sensors.len())
+        (0..self.sensors.len())
             .filter(|&k| self.enabled[k])
             .map(|k| (k, self.sensors[k].frame_time_s(self.next_index[k])))
             .filter(|(_, t)| *t < duration)
-            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    /// The next frame of any enabled sensor, or `None` when the scenario is over.
+    pub fn next_frame(&mut self) -> Option<SensorFrame> {
+        let (k, t) = self.peek()?;
         let index = self.next_index[k];
         self.next_index[k] += 1;
         self.world.advance_to(t);
