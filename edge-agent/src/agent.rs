@@ -1,7 +1,7 @@
 //! The edge agent's publishing loop.
 
 use crate::config::EdgeConfig;
-use crate::source::{range_filter, SimSource, Source, SourceFrame};
+use crate::source::{range_filter, SimSource, SiteSource, Source, SourceFrame};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
 use sitetwin_proto::codec::CodecError;
@@ -98,10 +98,17 @@ impl EdgeAgent {
         Arc::clone(&self.metrics)
     }
 
-    /// Runs the configured simulator source to its end (or until `stop` turns true).
+    /// Runs the configured simulator source (the loop, or the named scenario's sensor `source`) to its end
+    /// (or until `stop` turns true).
     pub async fn run(self, stop: watch::Receiver<bool>) -> Result<EdgeReport, EdgeError> {
-        let source = SimSource::new(self.config.sim.clone());
-        self.run_source(source, stop).await
+        if self.config.scenario.is_empty() {
+            let source = SimSource::new(self.config.sim.clone());
+            self.run_source(source, stop).await
+        } else {
+            let source =
+                SiteSource::new(&self.config.scenario, &self.config.source, &self.config.sim)?;
+            self.run_source(source, stop).await
+        }
     }
 
     /// Runs any source to its end (or until `stop` turns true).

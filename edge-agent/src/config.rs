@@ -24,6 +24,10 @@ pub struct EdgeConfig {
     pub codec: CodecConfig,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
+    /// A named site scenario (`grading`, `loading`, `columns`, `site`) to simulate instead of `sim`'s
+    /// foundation loop; the agent then publishes the sensor named `source` of that site, with `sim.seed`
+    /// and `sim.duration_s`. Empty: the loop.
+    pub scenario: String,
     /// The simulated source (the embedded default until recorded/live sources are configured).
     pub sim: ScenarioConfig,
 }
@@ -39,6 +43,7 @@ impl Default for EdgeConfig {
             filter: FilterConfig::default(),
             codec: CodecConfig::default(),
             zenoh: ZenohConfig::default(),
+            scenario: String::new(),
             sim: ScenarioConfig::default(),
         }
     }
@@ -53,6 +58,9 @@ impl EdgeConfig {
         self.sim
             .validate()
             .map_err(|e| crate::EdgeError::Config(e.to_string()))?;
+        if !self.scenario.is_empty() {
+            crate::source::SiteSource::new(&self.scenario, &self.source, &self.sim)?;
+        }
         if !(self.filter.min_range_m >= 0.0 && self.filter.max_range_m > self.filter.min_range_m) {
             return Err(crate::EdgeError::Config(format!(
                 "filter range [{}, {}] m is empty",

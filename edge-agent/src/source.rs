@@ -1,6 +1,7 @@
 //! Where frames come from. Every source yields [`SourceFrame`]s on its own thread.
 
 use sitetwin_core::{Iso3, PointCloud};
+use sitetwin_sim::site::SiteSim;
 use sitetwin_sim::{Scenario, ScenarioConfig, JOINT_NAMES, LIDAR_FRAME_ID};
 
 /// One sensor frame with the machine state at its capture time.
@@ -62,6 +63,65 @@ impl Source for SimSource {
 
     fn len_hint(&self) -> Option<u64> {
         Some(self.scenario.frame_count())
+    }
+}
+
+/// One sensor of a named site scenario (its own copy of the world; see `sitetwin_sim::site`).
+pub struct SiteSource {
+    sim: SiteSim,
+    frame_id: String,
+}
+
+impl SiteSource {
+    /// The sensor whose source name is `source` in scenario `scenario`, with `sim.seed` and
+    /// `sim.duration_s`.
+    pub fn new(
+        scenario: &str,
+        source: &str,
+        sim: &ScenarioConfig,
+    ) -> Result<Self, crate::EdgeError> {
+        let error = |e: sitetwin_sim::SimError| crate::EdgeError::Source {
+            source_name: source.to_string(),
+            reason: e.to_string(),
+        };
+        let site = SiteSim::named(scenario, sim.seed, Some(sim.duration_s))
+            .and_then(|s| s.only(&[source]))
+            .map_err(error)?;
+        let frame_id = site
+            .sensors()
+            .iter()
+            .find(|s| s.source == source)
+            .map_or_else(|| LIDAR_FRAME_ID.to_string(), |s| s.frame_id.clone());
+        Ok(Self {
+            sim: site,
+            frame_id,
+        })
+    }
+}
+
+impl Source for SiteSource {
+    fn next_frame(&mut self) -> Option<SourceFrame> {
+        let f = self.sim.next_frame()?;
+        Some(SourceFrame {
+            stamp_ns: f.stamp_ns,
+            frame_id: self.frame_id.clone(),
+            // A mast's pose is its surveyed position until the hub registers it (issue #5).
+            site_from_machine: Some(f.site_from_machine),
+            // What the machine knows: its nominal mount (through FK of the measured joints on the arm).
+            machine_from_sensor: f.machine_from_sensor_nominal,
+            joints: f.joints.last().map_or_else(Vec::new, |j| {
+                JOINT_NAMES
+                    .iter()
+                    .zip(j.measured_rad)
+                    .map(|(n, a)| (n.to_string(), a))
+                    .collect()
+            }),
+            cloud: f.cloud,
+        })
+    }
+
+    fn len_hint(&self) -> Option<u64> {
+        Some(self.sim.frame_count())
     }
 }
 

@@ -1,36 +1,38 @@
-//! Rays per second of the cab LiDAR against the default terrain (a quick local check; `sitetwin bench
-//! raycast` is the benchmark of record).
+//! Rays per second of the loading excavator's cab LiDAR on the `site` scenario after 30 s, through the
+//! angular index (a quick local check; `sitetwin bench raycast` is the benchmark of record).
 
-use sitetwin_sim::{Scenario, ScenarioConfig};
+use sitetwin_sim::site::SiteSim;
+use sitetwin_sim::SceneView;
 use std::time::Instant;
 
-fn main() {
-    let scenario = Scenario::new(ScenarioConfig::default());
-    let pose = scenario.site_from_machine(0.0) * Scenario::machine_from_sensor();
-    let lidar = scenario.config().lidar;
-    let rays = 1_000_000u64;
-    let started = Instant::now();
-    let hits = (0..rays)
-        .filter(|&n| {
-            scenario
-                .scene()
-                .raycast_from(&pose, lidar.ray_direction(n), lidar.max_range_m)
-                .is_some()
-        })
-        .count();
-    let s = started.elapsed().as_secs_f64();
-    let started = Instant::now();
-    let sum: f64 = (0..rays).map(|n| lidar.ray_direction(n)[2]).sum();
-    println!(
-        "directions only: {:.2} M/s ({sum:.1})",
-        rays as f64 / started.elapsed().as_secs_f64() / 1e6
-    );
-    println!(
-        "{:.2} M rays/s, hit share {:.3}",
-        rays as f64 / s / 1e6,
-        hits as f64 / rays as f64
-    );
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut site = SiteSim::named("site", 42, None)?;
+    site.world_mut().advance_to(30.0);
+    let sensor = site.sensors()[1].clone();
+    let pose = site.world().excavators[1].site_from_machine(30.0) * sensor.mount_from_sensor;
+    let scene = site.world_mut().scene().clone();
+    let view = SceneView::new(&scene, &pose);
+    let lidar = sensor.lidar;
+    let rays: u64 = std::env::args()
+        .nth(1)
+        .map_or(Ok(2_000_000), |s| s.parse())?;
+    let repeats: usize = std::env::args().nth(2).map_or(Ok(3), |s| s.parse())?;
+    for _ in 0..repeats {
+        let started = Instant::now();
+        let hits = (0..rays)
+            .filter(|&n| {
+                let (az, el) = lidar.ray_angles(n);
+                let dir = sitetwin_sim::direction_of((az, el));
+                view.cast(az, el, dir, lidar.max_range_m).is_some()
+            })
+            .count();
+        let s = started.elapsed().as_secs_f64();
+        println!(
+            "{} {:.2} M rays/s, hit share {:.3}",
+            sensor.source,
+            rays as f64 / s / 1e6,
+            hits as f64 / rays as f64
+        );
+    }
+    Ok(())
 }
-
-#[allow(dead_code)]
-fn directions_only() {}

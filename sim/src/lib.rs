@@ -28,7 +28,7 @@ mod truck;
 pub use columns::{column_field, Column, ColumnFieldConfig, ColumnShape, Pour};
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 pub use imu::{ImuBias, ImuModel, ImuSample, GRAVITY_M_S2};
-pub use lidar::{LidarModel, ScanPattern, TimedScan, LIDAR_FRAME_ID};
+pub use lidar::{direction_of, LidarModel, ScanPattern, TimedScan, LIDAR_FRAME_ID};
 pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
 pub use scene::{

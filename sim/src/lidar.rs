@@ -145,8 +145,7 @@ const SCAN_RATE_RAD: [f64; 2] = [0.010, 0.010 * 1.618_033_988_749_895];
 impl LidarModel {
     /// Unit direction in the sensor frame (x forward, y left, z up) of the `n`-th ray since power-on.
     pub fn ray_direction(&self, n: u64) -> [f64; 3] {
-        let (az, el) = self.ray_angles(n);
-        [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()]
+        direction_of(self.ray_angles(n))
     }
 
     /// Azimuth (from +x towards +y) and elevation of the `n`-th ray in the sensor frame, rad.
@@ -216,7 +215,7 @@ impl LidarModel {
         let mut time_offset_s = Vec::with_capacity(count);
         for k in 0..count as u64 {
             let (az, el) = self.ray_angles(first_ray + k);
-            let dir = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+            let dir = direction_of((az, el));
             let Some(hit) = view.cast(az, el, dir, self.max_range_m) else {
                 continue;
             };
@@ -243,6 +242,12 @@ impl LidarModel {
             time_offset_s,
         }
     }
+}
+
+/// Unit direction of azimuth `az` (from +x towards +y) and elevation `el`, rad.
+pub fn direction_of((az, el): (f64, f64)) -> [f64; 3] {
+    let ((sa, ca), (se, ce)) = (az.sin_cos(), el.sin_cos());
+    [ce * ca, ce * sa, se]
 }
 
 /// A scanned frame with per-point capture times.

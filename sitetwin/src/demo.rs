@@ -11,12 +11,12 @@ use sitetwin_analytics::{Analytics, AnalyticsConfig};
 use sitetwin_bus::{Bus, ZenohConfig};
 use sitetwin_edge_agent::{EdgeAgent, EdgeConfig};
 use sitetwin_fusion_hub::{FusionHub, HubConfig};
-use sitetwin_sim::{Scenario, ScenarioConfig};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
+mod plan;
 mod summary;
 
 /// Arguments of `sitetwin demo`.
@@ -25,13 +25,17 @@ pub struct DemoArgs {
     /// Where the Parquet archive goes.
     #[arg(long, default_value = "sitetwin-data")]
     pub out: PathBuf,
-    /// Simulated duration, s.
-    #[arg(long, default_value_t = 60.0)]
-    pub duration_s: f64,
+    /// A named site scenario (grading, loading, columns, site): one edge agent per sensor. Without it, the
+    /// foundation loop: one excavator with a cab LiDAR.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Simulated duration, s (default: 60 for the loop, the scenario's own duration otherwise).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
     /// Simulation seed.
     #[arg(long, default_value_t = 42)]
     pub seed: u64,
-    /// LiDAR rays per frame (10 frames/s).
+    /// LiDAR rays per frame of the loop's cab LiDAR (10 frames/s).
     #[arg(long, default_value_t = 24_000)]
     pub points_per_frame: usize,
     /// Print the summary as one JSON object.
@@ -40,7 +44,6 @@ pub struct DemoArgs {
 }
 
 const SITE: &str = "demo";
-const SOURCE: &str = "excavator1";
 const STEP_TIMEOUT: Duration = Duration::from_secs(120);
 
 fn free_loopback_port() -> anyhow::Result<u16> {
@@ -75,12 +78,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         .context("starting the embedded router")?;
     let client = ZenohConfig::client_of(&endpoint);
 
-    let sim = ScenarioConfig {
-        seed: args.seed,
-        duration_s: args.duration_s,
-        points_per_frame: args.points_per_frame,
-        ..ScenarioConfig::default()
-    };
+    let plan = plan::Plan::new(&args)?;
     let analytics_cfg = AnalyticsConfig {
         site: SITE.into(),
         out_dir: args.out.clone(),
@@ -93,21 +91,29 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         wait_for_subscribers_s: 30.0,
         ..HubConfig::default()
     };
-    let edge_cfg = EdgeConfig {
-        site: SITE.into(),
-        source: SOURCE.into(),
-        zenoh: client.clone(),
-        sim: sim.clone(),
-        ..EdgeConfig::default()
-    };
+    let edge_cfgs: Vec<EdgeConfig> = plan
+        .sources
+        .iter()
+        .map(|source| EdgeConfig {
+            site: SITE.into(),
+            source: source.clone(),
+            zenoh: client.clone(),
+            scenario: plan.scenario.clone().unwrap_or_default(),
+            sim: plan.sim.clone(),
+            ..EdgeConfig::default()
+        })
+        .collect();
 
     let analytics_bus = Bus::open(&analytics_cfg.zenoh).await?;
     let hub_bus = Bus::open(&hub_cfg.zenoh).await?;
-    let edge_bus = Bus::open(&edge_cfg.zenoh).await?;
+    let mut edge_buses = Vec::new();
+    for cfg in &edge_cfgs {
+        edge_buses.push(Bus::open(&cfg.zenoh).await?);
+    }
 
     let (stop_analytics, analytics_rx) = watch::channel(false);
     let (stop_hub, hub_rx) = watch::channel(false);
-    let (_stop_edge, edge_rx) = watch::channel(false);
+    let (_stop_edges, edge_rx) = watch::channel(false);
 
     let analytics = Analytics::new(analytics_cfg, analytics_bus.clone());
     let analytics_metrics = analytics.metrics();
@@ -115,15 +121,18 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let hub = FusionHub::new(hub_cfg, hub_bus.clone());
     let hub_metrics = hub.metrics();
     let hub_task = tokio::spawn(hub.run(hub_rx));
-    let edge = EdgeAgent::new(edge_cfg, edge_bus.clone());
-    let edge_metrics = edge.metrics();
-    let edge_task = tokio::spawn(edge.run(edge_rx));
+    let mut edge_tasks = Vec::new();
+    let mut edge_metrics = Vec::new();
+    for (cfg, bus) in edge_cfgs.into_iter().zip(&edge_buses) {
+        let edge = EdgeAgent::new(cfg, bus.clone());
+        edge_metrics.push(edge.metrics());
+        edge_tasks.push(tokio::spawn(edge.run(edge_rx.clone())));
+    }
 
-    let frames_total = Scenario::new(sim.clone()).frame_count();
     let progress = if args.json {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(frames_total)
+        ProgressBar::new(plan.frames)
     };
     progress.set_style(
         ProgressStyle::with_template(
@@ -131,20 +140,23 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    while !edge_task.is_finished() {
-        progress.set_position(edge_metrics.frames.load(Ordering::Relaxed));
+    while !edge_tasks.iter().all(|t| t.is_finished()) {
+        let sent: u64 = edge_metrics.iter().map(|m| m.frames.load(Ordering::Relaxed)).sum();
+        progress.set_position(sent);
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     progress.finish_and_clear();
-    let edge_report = edge_task.await.context("edge task")??;
+    let mut edge_reports = Vec::new();
+    for task in edge_tasks {
+        edge_reports.push(task.await.context("edge task")??);
+    }
 
     wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
-        hub_metrics.frames(SOURCE)
-            + hub_metrics
-                .snapshot()
-                .get(SOURCE)
-                .map_or(0, |c| c.decode_errors)
-            >= edge_report.frames
+        let fused = hub_metrics.snapshot();
+        plan.sources.iter().zip(&edge_reports).all(|(source, report)| {
+            hub_metrics.frames(source) + fused.get(source).map_or(0, |c| c.decode_errors)
+                >= report.frames
+        })
     })
     .await?;
     let _ = stop_hub.send(true);
@@ -158,19 +170,21 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let _ = stop_analytics.send(true);
     let analytics_report = analytics_task.await.context("analytics task")??;
 
-    let bytes_on_wire = edge_bus.bytes_out() + hub_bus.bytes_out() + analytics_bus.bytes_out();
-    for bus in [&edge_bus, &hub_bus, &analytics_bus, &router] {
+    let edge_bytes: u64 = edge_buses.iter().map(|b| b.bytes_out()).sum();
+    let bytes_on_wire = edge_bytes + hub_bus.bytes_out() + analytics_bus.bytes_out();
+    for bus in edge_buses.iter().chain([&hub_bus, &analytics_bus, &router]) {
         bus.close().await?;
     }
-    let truth = Scenario::new(sim);
+    let truth = plan.truth()?;
     let summary = summary::Summary::new(
         &args,
+        &plan,
         started.elapsed().as_secs_f64(),
-        &edge_report,
+        &summary::sum_edges(&edge_reports),
         &hub_report,
         &analytics_report,
         bytes_on_wire,
-        truth.terrain(),
+        &truth,
     );
     if args.json {
         println!("{}", summary.to_json());

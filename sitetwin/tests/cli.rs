@@ -142,6 +142,43 @@ fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()
 }
 
 #[test]
+fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::Result<()> {
+    let dir = tempfile::tempdir()?;
+    // (scenario, duration, sources, frames): cab LiDARs at 10 Hz, the profilometer at 25 Hz, masts every
+    // 2 s (pit and stand) or once a simulated hour (columns) or minute (site).
+    for (scenario, duration, sources, frames) in [
+        ("grading", "1.5", 1, 15),
+        ("loading", "1.5", 7, 15 + 38 + 5),
+        ("columns", "7200", 3, 6),
+        ("site", "1", 7, 10 + 10 + 25 + 4),
+    ] {
+        let out_dir = dir.path().join(scenario);
+        let v = sitetwin_json(&[
+            "demo",
+            "--scenario",
+            scenario,
+            "--duration-s",
+            duration,
+            "--out",
+            &out_dir.display().to_string(),
+            "--json",
+        ]);
+        assert_eq!(v["scenario"], scenario);
+        assert_eq!(v["sources"], sources, "{scenario}: {v}");
+        assert_eq!(v["frames"], frames, "{scenario}: {v}");
+        assert_eq!(v["hub_frames"], frames, "{scenario}: every frame is fused");
+        assert_eq!(v["decode_errors"], 0);
+        assert!(v["truth"].is_object(), "{v}");
+        assert!(out_dir.join("demo/pipeline_stats/latest.parquet").exists());
+    }
+    let out = sitetwin(&["demo", "--scenario", "quarry", "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unknown scenario") && stderr.contains("grading"), "{stderr}");
+    Ok(())
+}
+
+#[test]
 fn invalid_service_configs_fail_fast_with_the_reason() -> std::io::Result<()> {
     let dir = tempfile::tempdir()?;
     let cases = [

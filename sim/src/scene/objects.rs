@@ -99,6 +99,14 @@ impl Object {
 
     /// Distance along `ray` to the solid, if it is hit.
     pub fn intersect(&self, ray: &Ray) -> Option<f64> {
+        // Reject rays that pass outside the bounding sphere: two dot products.
+        let (center, radius) = self.bound();
+        let oc = center - ray.origin;
+        let along = oc.dot(&ray.dir);
+        let miss2 = oc.norm_squared() - along * along;
+        if miss2 > radius * radius || (along < -radius && oc.norm_squared() > radius * radius) {
+            return None;
+        }
         match &self.shape {
             Shape::Sphere { center_m, radius_m } => ray_sphere(ray, center_m, *radius_m),
             Shape::Cylinder { a_m, b_m, radius_m } => ray_cylinder(ray, a_m, b_m, *radius_m),

@@ -7,6 +7,7 @@
 //! every 2° × 2° bin of that rectangle plus one bin of margin. A solid around the sensor is tested always.
 
 use super::{Hit, Material, Scene};
+use crate::terrain::floor_i64;
 use nalgebra::{Point3, Vector3};
 use sitetwin_core::raycast::Ray;
 use sitetwin_core::Iso3;
@@ -28,11 +29,11 @@ pub struct SceneView<'a> {
 }
 
 fn az_bin(az: f64) -> i64 {
-    ((az + PI) / BIN_RAD).floor() as i64
+    floor_i64((az + PI) / BIN_RAD)
 }
 
 fn el_bin(el: f64) -> usize {
-    (((el + FRAC_PI_2) / BIN_RAD).floor().max(0.0) as usize).min(EL_BINS - 1)
+    (floor_i64((el + FRAC_PI_2) / BIN_RAD).max(0) as usize).min(EL_BINS - 1)
 }
 
 impl<'a> SceneView<'a> {

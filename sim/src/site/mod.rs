@@ -22,7 +22,7 @@ pub use config::{
 pub use excavator::pose_on_ground;
 pub use presets::{preset, SCENARIO_NAMES};
 pub use render::truck_from_vessel;
-pub use sensors::{Mount, SensorInfo};
+pub use sensors::{sensors as sensors_of, Mount, SensorInfo};
 pub use truth::{truck_template_points, ColumnTruth, TruckTruth};
 pub use world::{Design, JointSample, SoilLedger, Truck, World, PHYSICS_HZ};
 
@@ -185,14 +185,14 @@ impl SiteSim {
         self.machines.get(machine).map(|m| m.imu_bias)
     }
 
-    /// Frames each enabled sensor produces over the duration.
+    /// Frames the enabled sensors produce over the duration.
     pub fn frame_count(&self) -> u64 {
         let d = self.world.config().duration_s;
         self.sensors
             .iter()
             .zip(&self.enabled)
             .filter(|(_, e)| **e)
-            .map(|(s, _)| (0..).take_while(|&k| s.frame_time_s(k) < d).count() as u64)
+            .map(|(s, _)| s.frame_count(d))
             .sum()
     }
 

@@ -133,7 +133,7 @@ fn grading() -> SiteConfig {
     SiteConfig {
         name: "grading".into(),
         duration_s: 420.0,
-        terrain: flat(60.0, 0.05),
+        terrain: flat(100.0, 0.05),
         designs: vec![GradingDesignConfig::default()],
         excavators: vec![grading_machine(
             "excavator1",
@@ -238,7 +238,7 @@ fn site() -> SiteConfig {
         name: "site".into(),
         duration_s: 180.0,
         terrain: TerrainConfig {
-            extent_m: 120.0,
+            extent_m: 100.0,
             resolution_m: 0.1,
             ..TerrainConfig::default()
         },

@@ -53,6 +53,19 @@ pub struct SensorInfo {
 }
 
 impl SensorInfo {
+    /// Frames captured before `duration_s`.
+    pub fn frame_count(&self, duration_s: f64) -> u64 {
+        if self.scan_every_s > 0.0 {
+            let per = u64::from(self.frames_per_scan.max(1));
+            let scans = (duration_s / self.scan_every_s).ceil().max(0.0) as u64 + 1;
+            (0..scans * per)
+                .take_while(|&k| self.frame_time_s(k) < duration_s)
+                .count() as u64
+        } else {
+            (duration_s * self.lidar.frame_hz - 1e-9).ceil().max(0.0) as u64
+        }
+    }
+
     /// Capture time of frame `k`, s.
     pub fn frame_time_s(&self, k: u64) -> f64 {
         let period = 1.0 / self.lidar.frame_hz;

@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 mod raycast;
 
+pub(crate) use raycast::floor_i64;
 pub use raycast::BLOCK_CELLS;
 
 /// Parameters of the random relief.
@@ -55,9 +56,10 @@ pub struct Terrain {
     pub(crate) nx: usize,
     pub(crate) ny: usize,
     pub(crate) heights: Vec<f32>,
-    /// Highest node of each block of [`BLOCK_CELLS`]² cells (edges included), row-major.
-    pub(crate) block_max: Vec<f32>,
-    pub(crate) bnx: usize,
+    /// Highest node of each block of each level of [`BLOCK_CELLS`] (edges included), row-major.
+    pub(crate) block_max: [Vec<f32>; 2],
+    /// Blocks per side at each level.
+    pub(crate) bnx: [usize; 2],
     /// An upper bound of every node's height (raised by edits, never lowered), m.
     pub(crate) max_height_m: f32,
 }
@@ -84,16 +86,22 @@ impl Terrain {
             -0.5 * (n - 1) as f64 * cell_m,
             -0.5 * (n - 1) as f64 * cell_m,
         );
+        // Along a row each wave's phase advances by a constant angle, so `cos` is a rotation recurrence
+        // (two multiply-adds per node and wave instead of a `cos` call; drift stays below 1e-12 m).
         let mut heights = Vec::with_capacity(n * n);
+        let mut row = vec![0.0f64; n];
         for iy in 0..n {
-            for ix in 0..n {
-                let (x, y) = (x0_m + ix as f64 * cell_m, y0_m + iy as f64 * cell_m);
-                let h: f64 = waves
-                    .iter()
-                    .map(|w| w[3] * (w[0] * x + w[1] * y + w[2]).cos())
-                    .sum();
-                heights.push((config.base_height_m + h) as f32);
+            let y = y0_m + iy as f64 * cell_m;
+            row.fill(config.base_height_m);
+            for w in &waves {
+                let (mut s, mut c) = (w[0] * x0_m + w[1] * y + w[2]).sin_cos();
+                let (sr, cr) = (w[0] * cell_m).sin_cos();
+                for h in row.iter_mut() {
+                    *h += w[3] * c;
+                    (c, s) = (c * cr - s * sr, s * cr + c * sr);
+                }
             }
+            heights.extend(row.iter().map(|&h| h as f32));
         }
         let mut terrain = Self {
             x0_m,
@@ -102,12 +110,15 @@ impl Terrain {
             nx: n,
             ny: n,
             heights,
-            block_max: Vec::new(),
-            bnx: 0,
+            block_max: [Vec::new(), Vec::new()],
+            bnx: [0, 0],
             max_height_m: f32::NEG_INFINITY,
         };
-        terrain.bnx = (n - 1).div_ceil(BLOCK_CELLS);
-        terrain.block_max = vec![f32::NEG_INFINITY; terrain.bnx * terrain.bnx];
+        for (level, size) in BLOCK_CELLS.into_iter().enumerate() {
+            let blocks = (n - 1).div_ceil(size);
+            terrain.bnx[level] = blocks;
+            terrain.block_max[level] = vec![f32::NEG_INFINITY; blocks * blocks];
+        }
         terrain.refresh_blocks(0..n, 0..n);
         terrain
     }

@@ -1,16 +1,29 @@
 //! Exact raycasting against the bilinear heightfield, two levels deep.
 //!
-//! A 2D DDA (Amanatides & Woo) walks the blocks of [`BLOCK_CELLS`]² cells the ray's footprint crosses and
-//! skips every block whose highest node is below the ray's lowest point over it. Inside a block that may be
-//! hit, a second DDA walks its cells; on a cell, the ground along the ray is a quadratic in `t` (bilinear in
-//! `x, y`, each linear in `t`), so the hit is the smallest root of `z(t) − h(t)` on the cell's span — exact,
-//! with no step size to tune and no slope bound, so vertical cut walls cost nothing extra.
+//! A 2D DDA (Amanatides & Woo) walks the blocks of [`BLOCK_CELLS`]`[0]`² cells the ray's footprint crosses
+//! and skips every block whose highest node is below the ray's lowest point over it; inside a block that
+//! may be hit, the same walk over its sub-blocks of [`BLOCK_CELLS`]`[1]`² cells, then over its cells. On a
+//! cell, the ground along the ray is a quadratic in `t` (bilinear in `x, y`, each linear in `t`), so the hit
+//! is the smallest root of `z(t) − h(t)` on the cell's span — exact, with no step size to tune and no slope
+//! bound, so vertical cut walls cost nothing extra.
 
 use super::Terrain;
 use sitetwin_core::Iso3;
 
-/// Cells per block side of the skipping level.
-pub const BLOCK_CELLS: usize = 8;
+/// Cells per block side of the two skipping levels, coarse to fine (the coarse a multiple of the fine).
+pub const BLOCK_CELLS: [usize; 2] = [64, 8];
+
+/// `⌊x⌋` as an integer without a libm call (baseline x86-64 has no rounding instruction, so `f64::floor`
+/// is a function call in the innermost loop). Exact for |x| < 2⁶³.
+#[inline]
+pub(crate) fn floor_i64(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
+    }
+}
 
 /// Iterates the cells of a regular 2D grid that a ray's footprint crosses, with their `t` spans.
 struct Dda {
@@ -31,7 +44,7 @@ impl Dda {
         };
         for k in 0..2 {
             let p = origin[k] + t0 * dir[k];
-            dda.cell[k] = (p.floor() as i64).clamp(0, size[k] - 1);
+            dda.cell[k] = floor_i64(p).clamp(0, size[k] - 1);
             if dir[k] > 0.0 {
                 dda.step[k] = 1;
                 dda.t_next[k] = (dda.cell[k] as f64 + 1.0 - origin[k]) / dir[k];
@@ -63,6 +76,15 @@ impl Dda {
     }
 }
 
+/// A ray in both the site frame and grid-cell units, with the terrain's top.
+struct GridRay {
+    origin: [f64; 3],
+    dir: [f64; 3],
+    o: [f64; 2],
+    d: [f64; 2],
+    top: f64,
+}
+
 /// Smallest root in `[0, s_max]` of `a s² + b s + c` with `c > 0` at `s = 0`.
 fn first_root(a: f64, b: f64, c: f64, s_max: f64) -> Option<f64> {
     if c <= 0.0 {
@@ -88,28 +110,45 @@ fn first_root(a: f64, b: f64, c: f64, s_max: f64) -> Option<f64> {
 }
 
 impl Terrain {
-    /// Recomputes the block maxima of the blocks touching nodes `xs × ys`.
+    /// Recomputes the block maxima of the blocks touching nodes `xs × ys`, fine level first.
     pub(crate) fn refresh_blocks(
         &mut self,
         xs: std::ops::Range<usize>,
         ys: std::ops::Range<usize>,
     ) {
         let cells = self.nx - 1;
-        let block_range = |r: &std::ops::Range<usize>| {
-            (r.start.saturating_sub(1) / BLOCK_CELLS)
-                ..(r.end.min(cells) / BLOCK_CELLS + 1).min(self.bnx)
-        };
-        for by in block_range(&ys) {
-            for bx in block_range(&xs) {
-                let mut max = f32::NEG_INFINITY;
-                for iy in by * BLOCK_CELLS..=((by + 1) * BLOCK_CELLS).min(self.ny - 1) {
-                    let row = &self.heights[iy * self.nx..(iy + 1) * self.nx];
-                    for &h in &row[bx * BLOCK_CELLS..=((bx + 1) * BLOCK_CELLS).min(self.nx - 1)] {
-                        max = max.max(h);
-                    }
+        for level in [1, 0] {
+            let size = BLOCK_CELLS[level];
+            let n = self.bnx[level];
+            let range = |r: &std::ops::Range<usize>| {
+                (r.start.saturating_sub(1) / size)..(r.end.min(cells) / size + 1).min(n)
+            };
+            for by in range(&ys) {
+                for bx in range(&xs) {
+                    let max = if level == 1 {
+                        let mut max = f32::NEG_INFINITY;
+                        for iy in by * size..=((by + 1) * size).min(self.ny - 1) {
+                            let row = &self.heights[iy * self.nx..(iy + 1) * self.nx];
+                            for &h in &row[bx * size..=((bx + 1) * size).min(self.nx - 1)] {
+                                max = max.max(h);
+                            }
+                        }
+                        max
+                    } else {
+                        // The maximum of the fine blocks it holds.
+                        let k = size / BLOCK_CELLS[1];
+                        let fine = self.bnx[1];
+                        let mut max = f32::NEG_INFINITY;
+                        for fy in by * k..((by + 1) * k).min(fine) {
+                            for fx in bx * k..((bx + 1) * k).min(fine) {
+                                max = max.max(self.block_max[1][fy * fine + fx]);
+                            }
+                        }
+                        max
+                    };
+                    self.block_max[level][by * n + bx] = max;
+                    self.max_height_m = self.max_height_m.max(max);
                 }
-                self.block_max[by * self.bnx + bx] = max;
-                self.max_height_m = self.max_height_m.max(max);
             }
         }
     }
@@ -150,41 +189,55 @@ impl Terrain {
         if t0 > t1 {
             return None;
         }
-        let z = |t: f64| origin[2] + t * dir[2];
-        let b = BLOCK_CELLS as f64;
-        let bsize = [self.bnx as i64, self.bnx as i64];
-        let mut blocks = Dda::new([o[0] / b, o[1] / b], [d[0] / b, d[1] / b], t0, bsize);
-        let mut ta = t0;
-        while ta <= t1 {
-            let tb = blocks.t_exit().min(t1);
+        let ray = GridRay {
+            origin,
+            dir,
+            o,
+            d,
+            top,
+        };
+        self.walk_blocks(0, &ray, (t0, t1))
+    }
+
+    /// The walk over the blocks of `level` within the span `(ta, tb)`, descending where the ray may hit.
+    fn walk_blocks(&self, level: usize, ray: &GridRay, (ta, tb): (f64, f64)) -> Option<f64> {
+        if level == BLOCK_CELLS.len() {
+            return self.walk_cells(ray, (ta, tb));
+        }
+        let size = BLOCK_CELLS[level] as f64;
+        let n = self.bnx[level] as i64;
+        let z = |t: f64| ray.origin[2] + t * ray.dir[2];
+        let mut blocks = Dda::new(
+            [ray.o[0] / size, ray.o[1] / size],
+            [ray.d[0] / size, ray.d[1] / size],
+            ta,
+            [n, n],
+        );
+        let mut sa = ta;
+        loop {
+            let sb = blocks.t_exit().min(tb);
             let [bx, by] = blocks.cell;
-            if !(0..bsize[0]).contains(&bx) || !(0..bsize[1]).contains(&by) {
+            if !(0..n).contains(&bx) || !(0..n).contains(&by) {
                 return None;
             }
-            let block_top = f64::from(self.block_max[by as usize * self.bnx + bx as usize]);
-            if z(ta).min(z(tb)) <= block_top {
-                if let Some(t) = self.raycast_block(origin, dir, o, d, (ta, tb)) {
+            let block_top =
+                f64::from(self.block_max[level][by as usize * n as usize + bx as usize]);
+            if z(sa).min(z(sb)) <= block_top {
+                if let Some(t) = self.walk_blocks(level + 1, ray, (sa, sb)) {
                     return Some(t);
                 }
             }
-            if tb >= t1 || (dir[2] >= 0.0 && z(tb) > top) {
+            if sb >= tb || (level == 0 && ray.dir[2] >= 0.0 && z(sb) > ray.top) {
                 return None;
             }
             blocks.advance();
-            ta = tb;
+            sa = sb;
         }
-        None
     }
 
-    /// The cell-level walk over the span `(ta, tb)` of one block.
-    fn raycast_block(
-        &self,
-        origin: [f64; 3],
-        dir: [f64; 3],
-        o: [f64; 2],
-        d: [f64; 2],
-        (ta, tb): (f64, f64),
-    ) -> Option<f64> {
+    /// The cell-level walk over the span `(ta, tb)` of one fine block.
+    fn walk_cells(&self, ray: &GridRay, (ta, tb): (f64, f64)) -> Option<f64> {
+        let (origin, dir, o, d) = (ray.origin, ray.dir, ray.o, ray.d);
         let size = [(self.nx - 1) as i64, (self.ny - 1) as i64];
         let mut cells = Dda::new(o, d, ta, size);
         let mut sa = ta;

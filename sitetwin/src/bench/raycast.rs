@@ -1,7 +1,10 @@
 //! `sitetwin bench raycast [--rays N] [--threads T] [--json]`: simulator raycasts per second on a site
-//! scene (the cab LiDAR's scan pattern against the scenario's terrain).
+//! scene: the `site` scenario after 30 s, seen by the loading excavator's cab LiDAR (terrain with a dug
+//! mound, its own arm and house, a truck at the stand, calibration spheres, masts, columns with scaffolding,
+//! workers), through the same angular index the LiDAR models use.
 
-use sitetwin_sim::{Scenario, ScenarioConfig};
+use sitetwin_sim::site::SiteSim;
+use sitetwin_sim::{LidarModel, SceneView};
 use std::time::Instant;
 
 /// Arguments of the raycast benchmark.
@@ -19,10 +22,7 @@ pub struct RaycastArgs {
 }
 
 /// Casts the rays split over threads; returns (hits, seconds).
-fn cast(scenario: &Scenario, rays: u64, threads: usize) -> anyhow::Result<(u64, f64)> {
-    let site_from_sensor = scenario.site_from_machine(0.0) * Scenario::machine_from_sensor();
-    let lidar = scenario.config().lidar;
-    let scene = scenario.scene();
+fn cast(view: &SceneView, lidar: &LidarModel, rays: u64, threads: usize) -> anyhow::Result<(u64, f64)> {
     let per_thread = rays.div_ceil(threads as u64);
     let started = Instant::now();
     let hits = std::thread::scope(|s| {
@@ -32,13 +32,9 @@ fn cast(scenario: &Scenario, rays: u64, threads: usize) -> anyhow::Result<(u64, 
                     let (first, last) = (k * per_thread, ((k + 1) * per_thread).min(rays));
                     (first..last)
                         .filter(|&n| {
-                            scene
-                                .raycast_from(
-                                    &site_from_sensor,
-                                    lidar.ray_direction(n),
-                                    lidar.max_range_m,
-                                )
-                                .is_some()
+                            let (az, el) = lidar.ray_angles(n);
+                            let dir = sitetwin_sim::direction_of((az, el));
+                            view.cast(az, el, dir, lidar.max_range_m).is_some()
                         })
                         .count() as u64
                 })
@@ -61,16 +57,28 @@ pub fn run(args: &RaycastArgs) -> anyhow::Result<()> {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
     };
-    let scenario = Scenario::new(ScenarioConfig::default());
+    let mut site = SiteSim::named("site", 42, None)?;
+    let t_s = 30.0;
+    site.world_mut().advance_to(t_s);
+    let sensor = site
+        .sensors()
+        .iter()
+        .find(|s| s.source == "excavator2")
+        .cloned()
+        .ok_or_else(|| anyhow::anyhow!("the site scenario has no excavator2"))?;
+    let pose = site.world().excavators[1].site_from_machine(t_s) * sensor.mount_from_sensor;
+    let scene = site.world_mut().scene().clone();
+    let view = SceneView::new(&scene, &pose);
     let rays = args.rays.max(1);
-    let (_, one_s) = cast(&scenario, rays, 1)?;
-    let (hits, all_s) = cast(&scenario, rays, threads)?;
+    let (_, one_s) = cast(&view, &sensor.lidar, rays, 1)?;
+    let (hits, all_s) = cast(&view, &sensor.lidar, rays, threads)?;
     let result = serde_json::json!({
         "rays": rays,
         "rays_per_s": rays as f64 / all_s,
         "threads": threads,
         "rays_per_s_one_thread": rays as f64 / one_s,
         "hit_share": hits as f64 / rays as f64,
+        "objects": scene.objects.len(),
     });
     if args.json {
         println!("{result}");

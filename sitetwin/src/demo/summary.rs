@@ -1,5 +1,6 @@
 //! The demo's closing summary, for people and as JSON.
 
+use super::plan::{Plan, Truth};
 use super::DemoArgs;
 use sitetwin_analytics::AnalyticsReport;
 use sitetwin_core::grid::ElevationMap;
@@ -51,8 +52,23 @@ pub fn map_error(map: &ElevationMap, terrain: &Terrain) -> MapError {
     }
 }
 
+/// The edge agents' reports added up (wall time: the longest).
+pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
+    EdgeReport {
+        frames: reports.iter().map(|r| r.frames).sum(),
+        points: reports.iter().map(|r| r.points).sum(),
+        bytes_on_wire: reports.iter().map(|r| r.bytes_on_wire).sum(),
+        cloud_bytes: reports.iter().map(|r| r.cloud_bytes).sum(),
+        encode_errors: reports.iter().map(|r| r.encode_errors).sum(),
+        wall_s: reports.iter().map(|r| r.wall_s).fold(0.0, f64::max),
+    }
+}
+
 /// Everything the demo prints at the end.
 pub struct Summary {
+    scenario: String,
+    sources: usize,
+    truth: serde_json::Value,
     duration_s: f64,
     wall_s: f64,
     out: String,
@@ -72,18 +88,23 @@ pub struct Summary {
 
 impl Summary {
     /// Gathers the reports.
+    #[allow(clippy::too_many_arguments)] // one call site, every report a distinct thing
     pub fn new(
         args: &DemoArgs,
+        plan: &Plan,
         wall_s: f64,
         edge: &EdgeReport,
         hub: &HubReport,
         analytics: &AnalyticsReport,
         bytes_on_wire: u64,
-        terrain: &Terrain,
+        truth: &Truth,
     ) -> Self {
         let cell = hub.map.spec().cell_size_m;
         Self {
-            duration_s: args.duration_s,
+            scenario: plan.scenario.clone().unwrap_or_else(|| "loop".into()),
+            sources: plan.sources.len(),
+            truth: truth.scenario_json(),
+            duration_s: plan.duration_s,
             wall_s,
             out: args.out.display().to_string(),
             edge: edge.clone(),
@@ -97,13 +118,16 @@ impl Summary {
             rows_written: analytics.rows_written,
             files: analytics.files.len(),
             bytes_on_wire,
-            map_error: map_error(&hub.map, terrain),
+            map_error: map_error(&hub.map, &truth.terrain),
         }
     }
 
     /// One JSON object with every figure.
     pub fn to_json(&self) -> String {
         serde_json::json!({
+            "scenario": self.scenario,
+            "sources": self.sources,
+            "truth": self.truth,
             "duration_s": self.duration_s,
             "wall_s": self.wall_s,
             "frames": self.edge.frames,
@@ -142,6 +166,7 @@ impl fmt::Display for Summary {
             self.wall_s,
             self.duration_s / self.wall_s.max(1e-9)
         )?;
+        writeln!(f, "  scenario   {} ({} sources)", self.scenario, self.sources)?;
         writeln!(
             f,
             "  edge       {} frames, {:.2} M points, {:.1} MB of clouds ({:.2} B/point)",
@@ -157,10 +182,15 @@ impl fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "  map        height error vs ground truth: RMS {:.1} mm, p95 {:.1} mm over {} cells",
+            "  map        height error vs ground truth: RMS {:.1} mm, p95 {:.1} mm over {} cells{}",
             self.map_error.rms_m * 1e3,
             self.map_error.p95_m * 1e3,
-            self.map_error.cells
+            self.map_error.cells,
+            if self.scenario == "loop" {
+                ""
+            } else {
+                " (vs the final terrain; the plain-mean map also holds machines, trucks and columns)"
+            }
         )?;
         writeln!(
             f,
@@ -171,6 +201,10 @@ impl fmt::Display for Summary {
             f,
             "  wire       {:.1} MB put on Zenoh in total",
             mb(self.bytes_on_wire)
-        )
+        )?;
+        if self.truth.as_object().is_some_and(|o| !o.is_empty()) {
+            writeln!(f, "  truth      {}", self.truth)?;
+        }
+        Ok(())
     }
 }

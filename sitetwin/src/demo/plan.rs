@@ -1,0 +1,128 @@
+//! What a demo run simulates: the foundation loop (one excavator) or a named site scenario (one edge agent
+//! per sensor), and the ground truth its summary is checked against.
+
+use super::DemoArgs;
+use sitetwin_sim::site::{preset, sensors_of, SiteSim, World, SCENARIO_NAMES};
+use sitetwin_sim::{Scenario, ScenarioConfig, Terrain};
+
+/// The source name of the loop's excavator.
+pub const LOOP_SOURCE: &str = "excavator1";
+
+/// The sources to run and how long.
+pub struct Plan {
+    /// Named scenario, if any.
+    pub scenario: Option<String>,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// The loop's settings (for a scenario only `seed` and `duration_s` matter).
+    pub sim: ScenarioConfig,
+    /// One edge agent per source.
+    pub sources: Vec<String>,
+    /// Frames all sources produce.
+    pub frames: u64,
+}
+
+impl Plan {
+    /// Resolves the arguments: a named scenario's sensors, or the loop's excavator.
+    pub fn new(args: &DemoArgs) -> anyhow::Result<Self> {
+        match &args.scenario {
+            None => {
+                let duration_s = args.duration_s.unwrap_or(60.0);
+                let sim = ScenarioConfig {
+                    seed: args.seed,
+                    duration_s,
+                    points_per_frame: args.points_per_frame,
+                    ..ScenarioConfig::default()
+                };
+                sim.validate()?;
+                Ok(Self {
+                    scenario: None,
+                    duration_s,
+                    frames: Scenario::new(sim.clone()).frame_count(),
+                    sim,
+                    sources: vec![LOOP_SOURCE.to_string()],
+                })
+            }
+            Some(name) => {
+                let mut config = preset(name, args.seed).ok_or_else(|| {
+                    anyhow::anyhow!("unknown scenario {name:?}; known: {}", SCENARIO_NAMES.join(", "))
+                })?;
+                if let Some(d) = args.duration_s {
+                    config.duration_s = d;
+                }
+                config.validate()?;
+                let duration_s = config.duration_s;
+                let sensors = sensors_of(&config);
+                Ok(Self {
+                    scenario: Some(name.clone()),
+                    duration_s,
+                    sim: ScenarioConfig {
+                        seed: args.seed,
+                        duration_s,
+                        ..ScenarioConfig::default()
+                    },
+                    sources: sensors.iter().map(|s| s.source.clone()).collect(),
+                    frames: sensors.iter().map(|s| s.frame_count(duration_s)).sum(),
+                })
+            }
+        }
+    }
+
+    /// The true state at the end of the run.
+    pub fn truth(&self) -> anyhow::Result<Truth> {
+        match &self.scenario {
+            None => Ok(Truth {
+                terrain: Scenario::new(self.sim.clone()).terrain().clone(),
+                world: None,
+            }),
+            Some(name) => {
+                let mut site = SiteSim::named(name, self.sim.seed, Some(self.duration_s))?;
+                site.world_mut().advance_to(self.duration_s);
+                let world = site.world().clone();
+                Ok(Truth {
+                    terrain: world.terrain().clone(),
+                    world: Some(world),
+                })
+            }
+        }
+    }
+}
+
+/// Ground truth at the end of a run.
+pub struct Truth {
+    /// The true ground.
+    pub terrain: Terrain,
+    /// The site's state, for named scenarios.
+    pub world: Option<World>,
+}
+
+impl Truth {
+    /// What the scenario's analyses should find, as JSON (empty for the loop).
+    pub fn scenario_json(&self) -> serde_json::Value {
+        let Some(w) = &self.world else {
+            return serde_json::json!({});
+        };
+        let graded: Vec<_> = (0..w.designs.len())
+            .filter_map(|k| w.graded_truth(k).map(|(_, a, d)| (w.designs[k].plane.id.clone(), a, d)))
+            .map(|(id, area, design)| serde_json::json!({"design_id": id, "graded_area_m2": area, "design_area_m2": design}))
+            .collect();
+        let trucks: Vec<_> = w
+            .truck_truth()
+            .into_iter()
+            .map(|k| serde_json::json!({"truck_id": k.id, "volume_m3": k.volume_m3}))
+            .collect();
+        let columns = w.column_truth();
+        let finished = columns
+            .iter()
+            .zip(&w.columns)
+            .filter(|(t, c)| t.height_m >= c.design_height_m - 1e-9)
+            .count();
+        serde_json::json!({
+            "grading": graded,
+            "trucks": trucks,
+            "columns": columns.len(),
+            "columns_finished": finished,
+            "soil_cut_m3": w.ledger.cut_m3,
+        })
+    }
+}
