@@ -184,6 +184,12 @@ fn invalid_service_configs_fail_fast_with_the_reason() -> std::io::Result<()> {
     let cases = [
         ("edge", "[codec]\nresolution_m = 0.0\n", "resolution"),
         ("edge", "site = \"a/b\"\n", "site"),
+        ("edge", "scenario = \"quarry\"\n", "unknown scenario"),
+        (
+            "edge",
+            "scenario = \"loading\"\nsource = \"mast9\"\n",
+            "no sensor with source name",
+        ),
         ("hub", "[grid]\ncell_size_m = -1.0\n", "cell_size_m"),
         ("analytics", "flush_interval_s = 0.0\n", "flush_interval_s"),
     ];

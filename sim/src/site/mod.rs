@@ -277,6 +277,13 @@ impl SiteSim {
         })
     }
 
+    /// True pose of sensor `k` now (at the world's time), site frame.
+    pub fn site_from_sensor(&self, k: usize) -> Option<Iso3> {
+        let info = self.sensors.get(k)?;
+        let (site_from_machine, machine_from_sensor) = self.poses(info, self.world.t_s());
+        Some(site_from_machine * machine_from_sensor)
+    }
+
     /// True base pose and extrinsic of a sensor at `t`.
     fn poses(&self, info: &SensorInfo, t: f64) -> (Iso3, Iso3) {
         match info.mount {

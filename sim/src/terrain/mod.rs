@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 mod raycast;
 
 pub(crate) use raycast::floor_i64;
-pub use raycast::BLOCK_CELLS;
+pub use raycast::{BLOCK_CELLS, LEVELS};
 
 /// Parameters of the random relief.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -57,9 +57,9 @@ pub struct Terrain {
     pub(crate) ny: usize,
     pub(crate) heights: Vec<f32>,
     /// Highest node of each block of each level of [`BLOCK_CELLS`] (edges included), row-major.
-    pub(crate) block_max: [Vec<f32>; 2],
+    pub(crate) block_max: [Vec<f32>; LEVELS],
     /// Blocks per side at each level.
-    pub(crate) bnx: [usize; 2],
+    pub(crate) bnx: [usize; LEVELS],
     /// An upper bound of every node's height (raised by edits, never lowered), m.
     pub(crate) max_height_m: f32,
 }
@@ -110,8 +110,8 @@ impl Terrain {
             nx: n,
             ny: n,
             heights,
-            block_max: [Vec::new(), Vec::new()],
-            bnx: [0, 0],
+            block_max: std::array::from_fn(|_| Vec::new()),
+            bnx: [0; LEVELS],
             max_height_m: f32::NEG_INFINITY,
         };
         for (level, size) in BLOCK_CELLS.into_iter().enumerate() {

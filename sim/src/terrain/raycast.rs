@@ -2,7 +2,7 @@
 //!
 //! A 2D DDA (Amanatides & Woo) walks the blocks of [`BLOCK_CELLS`]`[0]`² cells the ray's footprint crosses
 //! and skips every block whose highest node is below the ray's lowest point over it; inside a block that
-//! may be hit, the same walk over its sub-blocks of [`BLOCK_CELLS`]`[1]`² cells, then over its cells. On a
+//! may be hit, the same walk over its sub-blocks of the next level, down to the cells. On a
 //! cell, the ground along the ray is a quadratic in `t` (bilinear in `x, y`, each linear in `t`), so the hit
 //! is the smallest root of `z(t) − h(t)` on the cell's span — exact, with no step size to tune and no slope
 //! bound, so vertical cut walls cost nothing extra.
@@ -11,7 +11,10 @@ use super::Terrain;
 use sitetwin_core::Iso3;
 
 /// Cells per block side of the two skipping levels, coarse to fine (the coarse a multiple of the fine).
-pub const BLOCK_CELLS: [usize; 2] = [64, 8];
+pub const BLOCK_CELLS: [usize; LEVELS] = [64, 16, 4];
+
+/// Skipping levels.
+pub const LEVELS: usize = 3;
 
 /// `⌊x⌋` as an integer without a libm call (baseline x86-64 has no rounding instruction, so `f64::floor`
 /// is a function call in the innermost loop). Exact for |x| < 2⁶³.
@@ -34,25 +37,26 @@ struct Dda {
 }
 
 impl Dda {
-    /// Starts at `t0`, where the footprint `p(t) = origin + t·dir` (in cell units) is inside the grid.
-    fn new(origin: [f64; 2], dir: [f64; 2], t0: f64, size: [i64; 2]) -> Self {
+    /// Starts at `t0` on a grid of `size` cells of `scale` base cells each; the footprint is
+    /// `p(t) = origin + t·dir` in base cells and `inv_dir = 1 / dir` (precomputed per ray: no division here).
+    fn new(origin: [f64; 2], inv_dir: [f64; 2], scale: f64, t0: f64, size: [i64; 2]) -> Self {
         let mut dda = Self {
             cell: [0; 2],
             step: [0; 2],
             t_next: [f64::INFINITY; 2],
             t_delta: [f64::INFINITY; 2],
         };
+        let inv_scale = 1.0 / scale;
         for k in 0..2 {
-            let p = origin[k] + t0 * dir[k];
+            let inv = inv_dir[k];
+            let p = (origin[k] + t0 / inv) * inv_scale;
             dda.cell[k] = floor_i64(p).clamp(0, size[k] - 1);
-            if dir[k] > 0.0 {
-                dda.step[k] = 1;
-                dda.t_next[k] = (dda.cell[k] as f64 + 1.0 - origin[k]) / dir[k];
-                dda.t_delta[k] = 1.0 / dir[k];
-            } else if dir[k] < 0.0 {
-                dda.step[k] = -1;
-                dda.t_next[k] = (dda.cell[k] as f64 - origin[k]) / dir[k];
-                dda.t_delta[k] = -1.0 / dir[k];
+            if inv.is_finite() {
+                let forward = inv > 0.0;
+                dda.step[k] = if forward { 1 } else { -1 };
+                let edge = (dda.cell[k] + i64::from(forward)) as f64 * scale;
+                dda.t_next[k] = (edge - origin[k]) * inv;
+                dda.t_delta[k] = scale * inv.abs();
             }
         }
         dda
@@ -82,6 +86,8 @@ struct GridRay {
     dir: [f64; 3],
     o: [f64; 2],
     d: [f64; 2],
+    /// `1 / d` per axis (infinite along an axis the ray does not move on).
+    inv_d: [f64; 2],
     top: f64,
 }
 
@@ -117,7 +123,7 @@ impl Terrain {
         ys: std::ops::Range<usize>,
     ) {
         let cells = self.nx - 1;
-        for level in [1, 0] {
+        for level in (0..LEVELS).rev() {
             let size = BLOCK_CELLS[level];
             let n = self.bnx[level];
             let range = |r: &std::ops::Range<usize>| {
@@ -125,7 +131,7 @@ impl Terrain {
             };
             for by in range(&ys) {
                 for bx in range(&xs) {
-                    let max = if level == 1 {
+                    let max = if level == LEVELS - 1 {
                         let mut max = f32::NEG_INFINITY;
                         for iy in by * size..=((by + 1) * size).min(self.ny - 1) {
                             let row = &self.heights[iy * self.nx..(iy + 1) * self.nx];
@@ -136,12 +142,12 @@ impl Terrain {
                         max
                     } else {
                         // The maximum of the fine blocks it holds.
-                        let k = size / BLOCK_CELLS[1];
-                        let fine = self.bnx[1];
+                        let k = size / BLOCK_CELLS[level + 1];
+                        let fine = self.bnx[level + 1];
                         let mut max = f32::NEG_INFINITY;
                         for fy in by * k..((by + 1) * k).min(fine) {
                             for fx in bx * k..((bx + 1) * k).min(fine) {
-                                max = max.max(self.block_max[1][fy * fine + fx]);
+                                max = max.max(self.block_max[level + 1][fy * fine + fx]);
                             }
                         }
                         max
@@ -194,6 +200,7 @@ impl Terrain {
             dir,
             o,
             d,
+            inv_d: [1.0 / d[0], 1.0 / d[1]],
             top,
         };
         self.walk_blocks(0, &ray, (t0, t1))
@@ -207,12 +214,7 @@ impl Terrain {
         let size = BLOCK_CELLS[level] as f64;
         let n = self.bnx[level] as i64;
         let z = |t: f64| ray.origin[2] + t * ray.dir[2];
-        let mut blocks = Dda::new(
-            [ray.o[0] / size, ray.o[1] / size],
-            [ray.d[0] / size, ray.d[1] / size],
-            ta,
-            [n, n],
-        );
+        let mut blocks = Dda::new(ray.o, ray.inv_d, size, ta, [n, n]);
         let mut sa = ta;
         loop {
             let sb = blocks.t_exit().min(tb);
@@ -239,7 +241,7 @@ impl Terrain {
     fn walk_cells(&self, ray: &GridRay, (ta, tb): (f64, f64)) -> Option<f64> {
         let (origin, dir, o, d) = (ray.origin, ray.dir, ray.o, ray.d);
         let size = [(self.nx - 1) as i64, (self.ny - 1) as i64];
-        let mut cells = Dda::new(o, d, ta, size);
+        let mut cells = Dda::new(o, ray.inv_d, 1.0, ta, size);
         let mut sa = ta;
         while sa < tb {
             let sb = cells.t_exit().min(tb);

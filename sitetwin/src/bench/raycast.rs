@@ -1,7 +1,7 @@
-//! `sitetwin bench raycast [--rays N] [--threads T] [--json]`: simulator raycasts per second on a site
-//! scene: the `site` scenario after 30 s, seen by the loading excavator's cab LiDAR (terrain with a dug
-//! mound, its own arm and house, a truck at the stand, calibration spheres, masts, columns with scaffolding,
-//! workers), through the same angular index the LiDAR models use.
+//! `sitetwin bench raycast [--scenario S] [--source X] [--at-s T] [--rays N] [--threads T] [--json]`:
+//! simulator raycasts per second on a site scene, by default the `loading` scenario after 30 s seen by the
+//! excavator's cab LiDAR (terrain with the mound being dug, its own arm and house, the truck at the stand,
+//! calibration spheres, masts, a worker), through the same angular index the LiDAR models use.
 
 use sitetwin_sim::site::SiteSim;
 use sitetwin_sim::{LidarModel, SceneView};
@@ -10,6 +10,15 @@ use std::time::Instant;
 /// Arguments of the raycast benchmark.
 #[derive(Debug, clap::Args)]
 pub struct RaycastArgs {
+    /// Named scenario whose scene is cast against.
+    #[arg(long, default_value = "loading")]
+    pub scenario: String,
+    /// Sensor (source name) whose scan pattern and pose are used; default: the scenario's first sensor.
+    #[arg(long)]
+    pub source: Option<String>,
+    /// Scenario time of the scene, s.
+    #[arg(long, default_value_t = 30.0)]
+    pub at_s: f64,
     /// Rays to cast.
     #[arg(long, default_value_t = 2_000_000)]
     pub rays: u64,
@@ -57,16 +66,20 @@ pub fn run(args: &RaycastArgs) -> anyhow::Result<()> {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
     };
-    let mut site = SiteSim::named("site", 42, None)?;
-    let t_s = 30.0;
-    site.world_mut().advance_to(t_s);
-    let sensor = site
-        .sensors()
-        .iter()
-        .find(|s| s.source == "excavator2")
-        .cloned()
-        .ok_or_else(|| anyhow::anyhow!("the site scenario has no excavator2"))?;
-    let pose = site.world().excavators[1].site_from_machine(t_s) * sensor.mount_from_sensor;
+    let mut site = SiteSim::named(&args.scenario, 42, None)?;
+    site.world_mut().advance_to(args.at_s);
+    let k = match &args.source {
+        None => 0,
+        Some(name) => site
+            .sensors()
+            .iter()
+            .position(|s| &s.source == name)
+            .ok_or_else(|| anyhow::anyhow!("{} has no sensor {name:?}", args.scenario))?,
+    };
+    let sensor = site.sensors()[k].clone();
+    let pose = site
+        .site_from_sensor(k)
+        .ok_or_else(|| anyhow::anyhow!("no sensor {k}"))?;
     let scene = site.world_mut().scene().clone();
     let view = SceneView::new(&scene, &pose);
     let rays = args.rays.max(1);
@@ -79,6 +92,8 @@ pub fn run(args: &RaycastArgs) -> anyhow::Result<()> {
         "rays_per_s_one_thread": rays as f64 / one_s,
         "hit_share": hits as f64 / rays as f64,
         "objects": scene.objects.len(),
+        "scenario": args.scenario,
+        "source": sensor.source,
     });
     if args.json {
         println!("{result}");
