@@ -1,15 +1,17 @@
-//! Rays per second of the loading excavator's cab LiDAR on the `site` scenario after 30 s, through the
-//! angular index (a quick local check; `sitetwin bench raycast` is the benchmark of record).
+//! Rays per second of one sensor of a named scenario after 30 s (`-- <rays> <repeats> <scenario> <sensor>`),
+//! through the angular index (a quick local check; `sitetwin bench raycast` is the benchmark of record).
 
 use sitetwin_sim::site::SiteSim;
 use sitetwin_sim::SceneView;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut site = SiteSim::named("site", 42, None)?;
+    let name = std::env::args().nth(3).unwrap_or_else(|| "loading".into());
+    let mut site = SiteSim::named(&name, 42, None)?;
     site.world_mut().advance_to(30.0);
-    let sensor = site.sensors()[1].clone();
-    let pose = site.world().excavators[1].site_from_machine(30.0) * sensor.mount_from_sensor;
+    let k: usize = std::env::args().nth(4).map_or(Ok(0), |s| s.parse())?;
+    let sensor = site.sensors()[k].clone();
+    let pose = site.site_from_sensor(k).ok_or("no such sensor")?;
     let scene = site.world_mut().scene().clone();
     let view = SceneView::new(&scene, &pose);
     let lidar = sensor.lidar;

@@ -23,6 +23,7 @@ mod scenario;
 mod scene;
 pub mod site;
 mod terrain;
+mod trig;
 mod truck;
 
 pub use columns::{column_field, Column, ColumnFieldConfig, ColumnShape, Pour};

@@ -2,6 +2,7 @@
 //! Mid-360-class (spinning, 360° × 59°) and the arm-mounted 2D profilometer of seed 001 (a fixed fan of beams).
 
 use crate::scene::{Scene, SceneView};
+use crate::trig;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use sitetwin_core::{Iso3, PointCloud};
@@ -157,8 +158,8 @@ impl LidarModel {
         );
         let (az, el) = match self.pattern {
             ScanPattern::Lissajous => (
-                0.5 * h * (SCAN_RATE_RAD[0] * n as f64).sin(),
-                v0 + v_half * (SCAN_RATE_RAD[1] * n as f64 + 0.5).sin(),
+                0.5 * h * trig::sin_cos(SCAN_RATE_RAD[0] * n as f64).0,
+                v0 + v_half * trig::sin_cos(SCAN_RATE_RAD[1] * n as f64 + 0.5).0,
             ),
             ScanPattern::Spinning => {
                 // One revolution per frame; the vertical phase is incommensurate, so revolutions differ.
@@ -246,7 +247,7 @@ impl LidarModel {
 
 /// Unit direction of azimuth `az` (from +x towards +y) and elevation `el`, rad.
 pub fn direction_of((az, el): (f64, f64)) -> [f64; 3] {
-    let ((sa, ca), (se, ce)) = (az.sin_cos(), el.sin_cos());
+    let ((sa, ca), (se, ce)) = (trig::sin_cos(az), trig::sin_cos(el));
     [ce * ca, ce * sa, se]
 }
 

@@ -99,14 +99,15 @@ impl Object {
 
     /// Distance along `ray` to the solid, if it is hit.
     pub fn intersect(&self, ray: &Ray) -> Option<f64> {
-        // Reject rays that pass outside the bounding sphere: two dot products.
         let (center, radius) = self.bound();
-        let oc = center - ray.origin;
-        let along = oc.dot(&ray.dir);
-        let miss2 = oc.norm_squared() - along * along;
-        if miss2 > radius * radius || (along < -radius && oc.norm_squared() > radius * radius) {
+        if misses_sphere(ray, &center, radius) {
             return None;
         }
+        self.intersect_shape(ray)
+    }
+
+    /// [`Object::intersect`] without the bounding-sphere test (for callers that did it already).
+    pub fn intersect_shape(&self, ray: &Ray) -> Option<f64> {
         match &self.shape {
             Shape::Sphere { center_m, radius_m } => ray_sphere(ray, center_m, *radius_m),
             Shape::Cylinder { a_m, b_m, radius_m } => ray_cylinder(ray, a_m, b_m, *radius_m),
@@ -133,6 +134,16 @@ impl Object {
             }
         }
     }
+}
+
+/// True when `ray` certainly misses the sphere (`center`, `radius_m`): two dot products.
+#[inline]
+pub fn misses_sphere(ray: &Ray, center: &Point3<f64>, radius_m: f64) -> bool {
+    let oc = center - ray.origin;
+    let along = oc.dot(&ray.dir);
+    let d2 = oc.norm_squared();
+    let r2 = radius_m * radius_m;
+    d2 - along * along > r2 || (along < 0.0 && d2 > r2)
 }
 
 /// A vertical cylinder from `(x, y, z0)` up by `height_m`.

@@ -6,6 +6,7 @@
 //! azimuths `az_c ± asin(sin θ / cos el_c)` (the azimuth extent of a spherical cap); the object is listed in
 //! every 2° × 2° bin of that rectangle plus one bin of margin. A solid around the sensor is tested always.
 
+use super::objects::misses_sphere;
 use super::{Hit, Material, Scene};
 use crate::terrain::floor_i64;
 use nalgebra::{Point3, Vector3};
@@ -26,6 +27,8 @@ pub struct SceneView<'a> {
     offsets: Vec<u32>,
     items: Vec<u32>,
     always: Vec<u32>,
+    /// Bounding sphere of every object (computed once per view).
+    bounds: Vec<(Point3<f64>, f64)>,
 }
 
 fn az_bin(az: f64) -> i64 {
@@ -43,8 +46,8 @@ impl<'a> SceneView<'a> {
         let mut always = Vec::new();
         // (object, el bins, az bins as a start and a count that may wrap)
         let mut rects = Vec::with_capacity(scene.objects.len());
-        for (k, object) in scene.objects.iter().enumerate() {
-            let (center, radius) = object.bound();
+        let bounds: Vec<(Point3<f64>, f64)> = scene.objects.iter().map(|o| o.bound()).collect();
+        for (k, &(center, radius)) in bounds.iter().enumerate() {
             let c = sensor_from_site * center;
             let d = c.coords.norm();
             if d <= radius * 1.001 + 1e-6 {
@@ -96,6 +99,7 @@ impl<'a> SceneView<'a> {
             offsets: counts,
             items,
             always,
+            bounds,
         }
     }
 
@@ -127,8 +131,12 @@ impl<'a> SceneView<'a> {
         let candidates = self.items[lo..hi].iter().chain(&self.always);
         let ray = Ray { origin, dir };
         for &k in candidates {
+            let (center, radius) = &self.bounds[k as usize];
+            if misses_sphere(&ray, center, *radius) {
+                continue;
+            }
             let object = &self.scene.objects[k as usize];
-            if let Some(range_m) = object.intersect(&ray).filter(|&t| t <= max_range_m) {
+            if let Some(range_m) = object.intersect_shape(&ray).filter(|&t| t <= max_range_m) {
                 if best.is_none_or(|b| range_m < b.range_m) {
                     best = Some(Hit {
                         range_m,

@@ -11,10 +11,10 @@ use super::Terrain;
 use sitetwin_core::Iso3;
 
 /// Cells per block side of the two skipping levels, coarse to fine (the coarse a multiple of the fine).
-pub const BLOCK_CELLS: [usize; LEVELS] = [64, 16, 4];
+pub const BLOCK_CELLS: [usize; LEVELS] = [16, 4];
 
 /// Skipping levels.
-pub const LEVELS: usize = 3;
+pub const LEVELS: usize = 2;
 
 /// `⌊x⌋` as an integer without a libm call (baseline x86-64 has no rounding instruction, so `f64::floor`
 /// is a function call in the innermost loop). Exact for |x| < 2⁶³.
