@@ -5,7 +5,7 @@
 
 use std::f64::consts::FRAC_2_PI;
 
-const PI_2_HI: f64 = 1.570_796_326_794_896_558; // π/2 rounded to f64
+const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2; // π/2 rounded to f64
 const PI_2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PI_2_HI
 
 /// `(sin x, cos x)`.
