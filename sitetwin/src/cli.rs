@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::{bench, demo, services};
+use crate::{bench, demo, record, services};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -30,6 +30,9 @@ pub enum Command {
     /// Measure speed and size on your hardware.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Record simulated scenarios as ROS 2 bags with designs and ground truth.
+    #[command(subcommand)]
+    Sim(record::SimCommand),
 }
 
 /// Runs one command.
@@ -41,5 +44,6 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Analytics(args) => services::analytics(args).await,
         Command::Router(args) => services::router(args).await,
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Sim(cmd) => record::run(cmd),
     }
 }

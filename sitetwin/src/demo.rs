@@ -141,7 +141,10 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     while !edge_tasks.iter().all(|t| t.is_finished()) {
-        let sent: u64 = edge_metrics.iter().map(|m| m.frames.load(Ordering::Relaxed)).sum();
+        let sent: u64 = edge_metrics
+            .iter()
+            .map(|m| m.frames.load(Ordering::Relaxed))
+            .sum();
         progress.set_position(sent);
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
@@ -153,10 +156,13 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
 
     wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
         let fused = hub_metrics.snapshot();
-        plan.sources.iter().zip(&edge_reports).all(|(source, report)| {
-            hub_metrics.frames(source) + fused.get(source).map_or(0, |c| c.decode_errors)
-                >= report.frames
-        })
+        plan.sources
+            .iter()
+            .zip(&edge_reports)
+            .all(|(source, report)| {
+                hub_metrics.frames(source) + fused.get(source).map_or(0, |c| c.decode_errors)
+                    >= report.frames
+            })
     })
     .await?;
     let _ = stop_hub.send(true);

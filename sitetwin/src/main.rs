@@ -4,6 +4,7 @@ mod bench;
 mod cli;
 mod config;
 mod demo;
+mod record;
 mod services;
 
 use clap::Parser;

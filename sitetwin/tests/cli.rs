@@ -174,7 +174,10 @@ fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::R
     let out = sitetwin(&["demo", "--scenario", "quarry", "--json"]);
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("unknown scenario") && stderr.contains("grading"), "{stderr}");
+    assert!(
+        stderr.contains("unknown scenario") && stderr.contains("grading"),
+        "{stderr}"
+    );
     Ok(())
 }
 

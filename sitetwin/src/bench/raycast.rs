@@ -31,7 +31,12 @@ pub struct RaycastArgs {
 }
 
 /// Casts the rays split over threads; returns (hits, seconds).
-fn cast(view: &SceneView, lidar: &LidarModel, rays: u64, threads: usize) -> anyhow::Result<(u64, f64)> {
+fn cast(
+    view: &SceneView,
+    lidar: &LidarModel,
+    rays: u64,
+    threads: usize,
+) -> anyhow::Result<(u64, f64)> {
     let per_thread = rays.div_ceil(threads as u64);
     let started = Instant::now();
     let hits = std::thread::scope(|s| {

@@ -45,7 +45,10 @@ impl Plan {
             }
             Some(name) => {
                 let mut config = preset(name, args.seed).ok_or_else(|| {
-                    anyhow::anyhow!("unknown scenario {name:?}; known: {}", SCENARIO_NAMES.join(", "))
+                    anyhow::anyhow!(
+                        "unknown scenario {name:?}; known: {}",
+                        SCENARIO_NAMES.join(", ")
+                    )
                 })?;
                 if let Some(d) = args.duration_s {
                     config.duration_s = d;

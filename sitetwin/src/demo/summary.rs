@@ -166,7 +166,11 @@ impl fmt::Display for Summary {
             self.wall_s,
             self.duration_s / self.wall_s.max(1e-9)
         )?;
-        writeln!(f, "  scenario   {} ({} sources)", self.scenario, self.sources)?;
+        writeln!(
+            f,
+            "  scenario   {} ({} sources)",
+            self.scenario, self.sources
+        )?;
         writeln!(
             f,
             "  edge       {} frames, {:.2} M points, {:.1} MB of clouds ({:.2} B/point)",
