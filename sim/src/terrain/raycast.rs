@@ -13,7 +13,7 @@ use sitetwin_core::Iso3;
 /// Cells per block side of the two skipping levels, coarse to fine (the coarse a multiple of the fine).
 pub const BLOCK_CELLS: [usize; LEVELS] = [16, 4];
 
-/// Skipping levels.
+/// Skipping levels (the walk in [`Terrain::raycast`] nests one closure per level).
 pub const LEVELS: usize = 2;
 
 /// `⌊x⌋` as an integer without a libm call (baseline x86-64 has no rounding instruction, so `f64::floor`
@@ -39,7 +39,15 @@ struct Dda {
 impl Dda {
     /// Starts at `t0` on a grid of `size` cells of `scale` base cells each; the footprint is
     /// `p(t) = origin + t·dir` in base cells and `inv_dir = 1 / dir` (precomputed per ray: no division here).
-    fn new(origin: [f64; 2], inv_dir: [f64; 2], scale: f64, t0: f64, size: [i64; 2]) -> Self {
+    #[inline(always)]
+    fn new(
+        origin: [f64; 2],
+        dir: [f64; 2],
+        inv_dir: [f64; 2],
+        scale: f64,
+        t0: f64,
+        size: [i64; 2],
+    ) -> Self {
         let mut dda = Self {
             cell: [0; 2],
             step: [0; 2],
@@ -49,7 +57,7 @@ impl Dda {
         let inv_scale = 1.0 / scale;
         for k in 0..2 {
             let inv = inv_dir[k];
-            let p = (origin[k] + t0 / inv) * inv_scale;
+            let p = (origin[k] + t0 * dir[k]) * inv_scale;
             dda.cell[k] = floor_i64(p).clamp(0, size[k] - 1);
             if inv.is_finite() {
                 let forward = inv > 0.0;
@@ -63,12 +71,14 @@ impl Dda {
     }
 
     /// End of the current cell's span.
+    #[inline(always)]
     fn t_exit(&self) -> f64 {
         self.t_next[0].min(self.t_next[1])
     }
 
     /// Moves to the next cell. (Scalar branches, not `self.t_next[k]` with a computed `k`: an indexed
     /// update keeps the state in memory and stalls on store forwarding, a third of the raycast's time.)
+    #[inline(always)]
     fn advance(&mut self) {
         if self.t_next[1] < self.t_next[0] {
             self.cell[1] += self.step[1];
@@ -162,7 +172,11 @@ impl Terrain {
     /// Distance along the unit ray `origin + t·dir` to the ground, if it hits within `max_range_m` over the
     /// grid's extent. A ray that starts below the ground returns `None`.
     pub fn raycast(&self, origin: [f64; 3], dir: [f64; 3], max_range_m: f64) -> Option<f64> {
-        if origin[2] < self.height_at(origin[0], origin[1]) {
+        // Below the ground is only possible under the highest node (one compare saves a lookup for most
+        // sensors, which sit above everything).
+        if origin[2] <= f64::from(self.max_height_m)
+            && origin[2] < self.height_at(origin[0], origin[1])
+        {
             return None;
         }
         // Grid coordinates in cells: node (i, j) at (i, j).
@@ -203,18 +217,27 @@ impl Terrain {
             inv_d: [1.0 / d[0], 1.0 / d[1]],
             top,
         };
-        self.walk_blocks(0, &ray, (t0, t1))
+        self.walk_level(0, &ray, (t0, t1), |coarse| {
+            self.walk_level(1, &ray, coarse, |fine| self.walk_cells(&ray, fine))
+        })
     }
 
-    /// The walk over the blocks of `level` within the span `(ta, tb)`, descending where the ray may hit.
-    fn walk_blocks(&self, level: usize, ray: &GridRay, (ta, tb): (f64, f64)) -> Option<f64> {
-        if level == BLOCK_CELLS.len() {
-            return self.walk_cells(ray, (ta, tb));
-        }
+    /// The walk over the blocks of `level` within the span `(ta, tb)`, calling `descend` on the span of
+    /// every block the ray may hit. (A closure per level rather than recursion: each level is inlined into
+    /// the next, and the walk state stays in registers.)
+    #[inline(always)]
+    fn walk_level(
+        &self,
+        level: usize,
+        ray: &GridRay,
+        (ta, tb): (f64, f64),
+        mut descend: impl FnMut((f64, f64)) -> Option<f64>,
+    ) -> Option<f64> {
         let size = BLOCK_CELLS[level] as f64;
         let n = self.bnx[level] as i64;
+        let maxima = &self.block_max[level];
         let z = |t: f64| ray.origin[2] + t * ray.dir[2];
-        let mut blocks = Dda::new(ray.o, ray.inv_d, size, ta, [n, n]);
+        let mut blocks = Dda::new(ray.o, ray.d, ray.inv_d, size, ta, [n, n]);
         let mut sa = ta;
         loop {
             let sb = blocks.t_exit().min(tb);
@@ -222,10 +245,9 @@ impl Terrain {
             if !(0..n).contains(&bx) || !(0..n).contains(&by) {
                 return None;
             }
-            let block_top =
-                f64::from(self.block_max[level][by as usize * n as usize + bx as usize]);
+            let block_top = f64::from(maxima[by as usize * n as usize + bx as usize]);
             if z(sa).min(z(sb)) <= block_top {
-                if let Some(t) = self.walk_blocks(level + 1, ray, (sa, sb)) {
+                if let Some(t) = descend((sa, sb)) {
                     return Some(t);
                 }
             }
@@ -238,10 +260,11 @@ impl Terrain {
     }
 
     /// The cell-level walk over the span `(ta, tb)` of one fine block.
+    #[inline(always)]
     fn walk_cells(&self, ray: &GridRay, (ta, tb): (f64, f64)) -> Option<f64> {
         let (origin, dir, o, d) = (ray.origin, ray.dir, ray.o, ray.d);
         let size = [(self.nx - 1) as i64, (self.ny - 1) as i64];
-        let mut cells = Dda::new(o, ray.inv_d, 1.0, ta, size);
+        let mut cells = Dda::new(o, d, ray.inv_d, 1.0, ta, size);
         let mut sa = ta;
         while sa < tb {
             let sb = cells.t_exit().min(tb);
