@@ -11,7 +11,8 @@ const PI_2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PI_2_HI
 /// `(sin x, cos x)`.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    let k = (x * FRAC_2_PI).round();
+    // Nearest quadrant without libm's `round` (a call on baseline x86-64).
+    let k = crate::terrain::floor_i64(x * FRAC_2_PI + 0.5) as f64;
     let r = (x - k * PI_2_HI) - k * PI_2_LO;
     let r2 = r * r;
     let s = r
