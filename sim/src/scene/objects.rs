@@ -97,6 +97,41 @@ impl Object {
         }
     }
 
+    /// Spheres whose union contains the solid: one for most shapes; a cylinder or box longer than 1 m is
+    /// cut along its longest axis into pieces of at most 0.5 m, each with its own sphere.
+    pub fn part_bounds(&self) -> Vec<(Point3<f64>, f64)> {
+        let split = |a: Point3<f64>, b: Point3<f64>, cross_radius: f64| {
+            let length = (b - a).norm();
+            let pieces = (length / 0.5).ceil().max(1.0) as usize;
+            let half = 0.5 * length / pieces as f64;
+            let radius = half.hypot(cross_radius);
+            (0..pieces)
+                .map(|i| (a + (b - a) * ((i as f64 + 0.5) / pieces as f64), radius))
+                .collect::<Vec<_>>()
+        };
+        match &self.shape {
+            Shape::Cylinder { a_m, b_m, radius_m } if (b_m - a_m).norm() > 1.0 => {
+                split(*a_m, *b_m, *radius_m)
+            }
+            Shape::Box {
+                site_from_box,
+                half_m,
+            } if half_m.max() > 0.5 => {
+                let axis = half_m.imax();
+                let mut along = Vector3::zeros();
+                along[axis] = half_m[axis];
+                let mut cross = *half_m;
+                cross[axis] = 0.0;
+                split(
+                    site_from_box * Point3::from(-along),
+                    site_from_box * Point3::from(along),
+                    cross.norm(),
+                )
+            }
+            _ => vec![self.bound()],
+        }
+    }
+
     /// Distance along `ray` to the solid, if it is hit.
     pub fn intersect(&self, ray: &Ray) -> Option<f64> {
         let (center, radius) = self.bound();
@@ -202,6 +237,20 @@ mod tests {
                 }
             }
             assert!(hits > 100, "{:?} hit {hits} times", object.material);
+            // Every hit also lies in one of its parts' spheres.
+            let parts = object.part_bounds();
+            for k in 0..400 {
+                let a = f64::from(k) * 0.05;
+                let origin = c + Vector3::new(10.0 * a.cos(), 10.0 * a.sin(), 3.0);
+                let ray = Ray {
+                    origin,
+                    dir: (c - origin).normalize(),
+                };
+                if let Some(t) = object.intersect(&ray) {
+                    let p = ray.origin + ray.dir * t;
+                    assert!(parts.iter().any(|(q, r)| (p - q).norm() <= r + 1e-9));
+                }
+            }
         }
     }
 }
