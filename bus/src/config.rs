@@ -105,6 +105,13 @@ impl ZenohConfig {
         if !self.listen.is_empty() || self.config_file.is_none() {
             set("listen/endpoints", json_list(&self.listen))?;
         }
+        // Block congestion control must backpressure, not drop: zenoh closes a transport (losing what is
+        // queued) when a blocking message waits 5 s for a batch, which a consumer busy with a burst (the
+        // hub with seven sources, analytics writing a file) can exceed. Wait a minute instead.
+        set(
+            "transport/link/tx/queue/congestion_control/block/wait_before_close",
+            BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+        )?;
         // Clients keep retrying their router forever instead of failing at start: a site link may come
         // up after the service.
         if self.mode == Mode::Client {
@@ -121,6 +128,9 @@ impl ZenohConfig {
             .map_err(|e| BusError::Open(e.to_string()))
     }
 }
+
+/// How long a blocked sender waits for its link before zenoh gives the transport up, µs.
+pub const BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 60_000_000;
 
 fn json_string(s: &str) -> String {
     format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
