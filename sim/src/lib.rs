@@ -33,7 +33,7 @@ pub use lidar::{direction_of, LidarModel, ScanPattern, TimedScan, LIDAR_FRAME_ID
 pub use machine::ExcavatorModel;
 pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
 pub use scene::{
-    box_in, upright, CalibrationSphere, Hit, Material, Object, Scene, SceneView, Shape,
+    box_in, upright, CalibrationSphere, Hit, Material, Object, Part, Scene, SceneView, Shape,
     SphereConfig, POLE_RADIUS_M,
 };
 pub use terrain::{Terrain, TerrainConfig};

@@ -1,7 +1,7 @@
 //! LiDAR models: Livox Horizon/HAP-class (a non-repetitive pattern in a rectangular field of view),
 //! Mid-360-class (spinning, 360° × 59°) and the arm-mounted 2D profilometer of seed 001 (a fixed fan of beams).
 
-use crate::scene::{Scene, SceneView};
+use crate::scene::{Part, Scene, SceneView};
 use crate::trig;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -214,6 +214,7 @@ impl LidarModel {
         let mut xyz = Vec::with_capacity(count);
         let mut intensity = Vec::with_capacity(count);
         let mut time_offset_s = Vec::with_capacity(count);
+        let mut parts = Vec::with_capacity(count);
         for k in 0..count as u64 {
             let (az, el) = self.ray_angles(first_ray + k);
             let dir = direction_of((az, el));
@@ -234,6 +235,7 @@ impl LidarModel {
             let fade = 0.6 + 0.4 * (-range / 60.0).exp();
             intensity.push((hit.material.intensity() * fade + rng.random_range(-4.0..4.0)) as f32);
             time_offset_s.push((k as f64 * ray_period_s) as f32);
+            parts.push(hit.part);
         }
         TimedScan {
             cloud: PointCloud {
@@ -241,6 +243,7 @@ impl LidarModel {
                 intensity: Some(intensity),
             },
             time_offset_s,
+            parts,
         }
     }
 }
@@ -258,6 +261,8 @@ pub struct TimedScan {
     pub cloud: PointCloud,
     /// Capture time of each point after the frame's first ray, s.
     pub time_offset_s: Vec<f32>,
+    /// What each point lies on (ground truth for self-filter tests).
+    pub parts: Vec<Part>,
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@ use sitetwin_core::Iso3;
 mod objects;
 mod view;
 
-pub use objects::{box_in, upright, Object, Shape};
+pub use objects::{box_in, upright, Object, Part, Shape};
 pub use view::SceneView;
 
 /// What a ray hit.
@@ -61,6 +61,8 @@ pub struct Hit {
     pub range_m: f64,
     /// Surface material.
     pub material: Material,
+    /// What the surface belongs to.
+    pub part: Part,
 }
 
 /// A calibration sphere on a pole, as placed in a config: position on the ground, centre height above it.
@@ -173,6 +175,7 @@ impl Scene {
             .map(|range_m| Hit {
                 range_m,
                 material: Material::Soil,
+                part: Part::Other,
             });
         let ray = Ray { origin, dir };
         for object in &self.objects {
@@ -181,6 +184,7 @@ impl Scene {
                     best = Some(Hit {
                         range_m,
                         material: object.material,
+                        part: object.part,
                     });
                 }
             }

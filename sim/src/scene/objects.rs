@@ -49,6 +49,26 @@ pub enum Shape {
     },
 }
 
+/// What a solid is part of: the per-point label that self-filter tests check against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Part {
+    /// The ground, or anything not labelled below.
+    #[default]
+    Other,
+    /// Excavator `machine`'s tracks and house.
+    MachineBody {
+        /// Index of the excavator in the site's list.
+        machine: u8,
+    },
+    /// Excavator `machine`'s link `link` (1 boom, 2 arm, 3 bucket; seed 000 Table 1 numbering).
+    MachineLink {
+        /// Index of the excavator in the site's list.
+        machine: u8,
+        /// Link number.
+        link: u8,
+    },
+}
+
 /// A solid and what it is made of.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Object {
@@ -56,12 +76,23 @@ pub struct Object {
     pub shape: Shape,
     /// Surface material.
     pub material: Material,
+    /// What it belongs to.
+    pub part: Part,
 }
 
 impl Object {
-    /// A solid of `material`.
+    /// A solid of `material`, not part of a machine.
     pub fn new(shape: Shape, material: Material) -> Self {
-        Self { shape, material }
+        Self {
+            shape,
+            material,
+            part: Part::Other,
+        }
+    }
+
+    /// The same solid labelled as `part`.
+    pub fn with_part(self, part: Part) -> Self {
+        Self { part, ..self }
     }
 
     /// Centre and radius of a sphere containing the solid, m.

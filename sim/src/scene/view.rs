@@ -7,7 +7,7 @@
 //! every 2° × 2° bin of that rectangle plus one bin of margin. A solid around the sensor is tested always.
 
 use super::objects::misses_sphere;
-use super::{Hit, Material, Scene};
+use super::{Hit, Material, Part, Scene};
 use crate::terrain::floor_i64;
 use nalgebra::{Point3, Vector3};
 use sitetwin_core::raycast::Ray;
@@ -159,6 +159,7 @@ impl<'a> SceneView<'a> {
                     best = Some(Hit {
                         range_m,
                         material: object.material,
+                        part: object.part,
                     });
                     reach_m = range_m;
                 }
@@ -173,6 +174,7 @@ impl<'a> SceneView<'a> {
             best = Some(Hit {
                 range_m,
                 material: Material::Soil,
+                part: Part::Other,
             });
         }
         best

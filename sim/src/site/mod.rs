@@ -67,6 +67,8 @@ pub struct SensorFrame {
     pub cloud: PointCloud,
     /// Capture time of each point after `stamp_ns`, s.
     pub time_offset_s: Vec<f32>,
+    /// What each point lies on: the ground, a machine's body or one of its links (truth labels).
+    pub parts: Vec<crate::scene::Part>,
     /// Joint readings since the machine's previous primary frame (empty for masts and secondary sensors).
     pub joints: Vec<JointReading>,
     /// GNSS fixes since the previous primary frame.
@@ -271,6 +273,7 @@ impl SiteSim {
             machine_from_sensor_nominal: nominal,
             cloud: scan.cloud,
             time_offset_s: scan.time_offset_s,
+            parts: scan.parts,
             joints,
             gnss,
             imu,

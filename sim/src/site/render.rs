@@ -4,24 +4,29 @@
 
 use crate::columns::{Column, ColumnShape};
 use crate::machine::ExcavatorModel;
-use crate::scene::{box_in, upright, Material, Object, Shape};
+use crate::scene::{box_in, upright, Material, Object, Part, Shape};
 use crate::truck::{Vessel, VesselConfig};
 use nalgebra::{Point3, UnitQuaternion};
 use sitetwin_core::Iso3;
 
 /// Tracks, the house (turning with the swing) and the three link cylinders.
 pub fn excavator(
+    machine: u8,
     site_from_machine: &Iso3,
     model: &ExcavatorModel,
     machine_from_links: &[Iso3; 4],
     swing_rad: f64,
 ) -> Vec<Object> {
+    let body = Part::MachineBody { machine };
     let mut out = Vec::new();
     for side in [-1.0, 1.0] {
-        out.push(Object::new(
-            box_in(site_from_machine, [0.0, side * 1.0, 0.4], [3.6, 0.6, 0.8]),
-            Material::Rubber,
-        ));
+        out.push(
+            Object::new(
+                box_in(site_from_machine, [0.0, side * 1.0, 0.4], [3.6, 0.6, 0.8]),
+                Material::Rubber,
+            )
+            .with_part(body),
+        );
     }
     // The house: above the tracks, below the cab LiDAR (2.8 m), turning about z with the swing.
     let house = site_from_machine
@@ -29,24 +34,33 @@ pub fn excavator(
             nalgebra::Translation3::identity(),
             UnitQuaternion::from_euler_angles(0.0, 0.0, swing_rad),
         );
-    out.push(Object::new(
-        box_in(&house, [-0.7, 0.0, 1.45], [2.6, 2.4, 1.1]),
-        Material::Machine,
-    ));
+    out.push(
+        Object::new(
+            box_in(&house, [-0.7, 0.0, 1.45], [2.6, 2.4, 1.1]),
+            Material::Machine,
+        )
+        .with_part(body),
+    );
     let joint = |k: usize| {
         let link: &Iso3 = &machine_from_links[k];
         Point3::from((site_from_machine * link).translation.vector)
     };
     let ends = [joint(0), joint(1), joint(2), joint(3)];
     for k in 0..3 {
-        out.push(Object::new(
-            Shape::Cylinder {
-                a_m: ends[k],
-                b_m: ends[k + 1],
-                radius_m: model.link_radius_m[k + 1].min(if k == 2 { 0.45 } else { 1.0 }),
-            },
-            Material::Machine,
-        ));
+        out.push(
+            Object::new(
+                Shape::Cylinder {
+                    a_m: ends[k],
+                    b_m: ends[k + 1],
+                    radius_m: model.link_radius_m[k + 1].min(if k == 2 { 0.45 } else { 1.0 }),
+                },
+                Material::Machine,
+            )
+            .with_part(Part::MachineLink {
+                machine,
+                link: k as u8 + 1,
+            }),
+        );
     }
     out
 }

@@ -197,3 +197,50 @@ fn the_angular_index_finds_the_same_hits_as_testing_every_object() {
         "the cab LiDAR sees its arm and the site: {objects_hit}"
     );
 }
+
+#[test]
+fn point_labels_name_the_surface_each_point_lies_on() {
+    use crate::scene::Part;
+    // Mid-cycle of the grading machine: the cab LiDAR sees the ground, its boom, arm and bucket.
+    let mut sim = short("grading", 40.0);
+    let (mut on_links, mut on_ground) = (0, 0);
+    while let Some(f) = sim.next_frame() {
+        if f.index < 250 || f.index % 10 != 0 {
+            continue;
+        }
+        let e = &sim.world().excavators[0];
+        let links = e.machine_from_links();
+        let radii = e.config.model.link_radius_m;
+        for (p, part) in f.cloud.xyz.iter().zip(&f.parts) {
+            let sensor = nalgebra::Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            let machine = f.machine_from_sensor * sensor;
+            match *part {
+                Part::MachineLink { machine: 0, link } => {
+                    // On the link's cylinder: within its radius (+ range noise) of the axis segment.
+                    let k = usize::from(link);
+                    let a = links[k - 1].translation.vector;
+                    let b = links[k].translation.vector;
+                    let ab = b - a;
+                    let s = ((machine.coords - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                    let off_axis = (machine.coords - (a + ab * s)).norm();
+                    assert!(
+                        off_axis <= radii[k].min(1.0) + 0.1,
+                        "link {link}: {off_axis} m off axis"
+                    );
+                    on_links += 1;
+                }
+                Part::Other => {
+                    let site = f.site_from_machine * machine;
+                    let gap = site.z - sim.world().terrain().height_at(site.x, site.y);
+                    on_ground += usize::from(gap.abs() < 0.1);
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(
+        on_links > 500,
+        "the cab sees its own arm: {on_links} points"
+    );
+    assert!(on_ground > 100_000, "{on_ground} ground points");
+}

@@ -322,10 +322,11 @@ impl World {
 
     fn objects_at(&self, t: f64) -> Vec<Object> {
         let mut objects = self.static_objects.clone();
-        for e in &self.excavators {
+        for (k, e) in self.excavators.iter().enumerate() {
             let pose = e.site_from_machine(t);
             let links = e.machine_from_links();
             objects.extend(render::excavator(
+                u8::try_from(k).unwrap_or(u8::MAX),
                 &pose,
                 &e.config.model,
                 &links,
