@@ -9,6 +9,7 @@
 //! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
 //! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
 //! - [`grading`]: graded area against a design surface (seed 000 §2.3).
+//! - [`selffilter`]: removes the points a machine sees on its own links (seed 000 §2.1.2).
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
 //!
@@ -26,6 +27,7 @@ pub mod grading;
 pub mod grid;
 pub mod kinematics;
 pub mod raycast;
+pub mod selffilter;
 pub mod stats;
 
 pub use cloud::{transform_cloud, PointCloud};
