@@ -1,6 +1,7 @@
 //! The edge agent's publishing loop.
 
 use crate::config::EdgeConfig;
+use crate::selffilter::filter_frame;
 use crate::source::{range_filter, SimSource, SiteSource, Source, SourceFrame};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
@@ -49,6 +50,8 @@ pub struct EdgeMetrics {
     pub cloud_bytes: AtomicU64,
     /// Frames the source produced that failed to encode (counted, skipped).
     pub encode_errors: AtomicU64,
+    /// Points removed by the self-filter.
+    pub self_filtered_points: AtomicU64,
     encode_ms: Mutex<LogHistogram>,
 }
 
@@ -65,6 +68,8 @@ pub struct EdgeReport {
     pub cloud_bytes: u64,
     /// Frames that failed to encode.
     pub encode_errors: u64,
+    /// Points the self-filter removed.
+    pub self_filtered_points: u64,
     /// Wall time of the run.
     pub wall_s: f64,
 }
@@ -81,15 +86,18 @@ pub struct EdgeAgent {
     config: EdgeConfig,
     bus: Bus,
     metrics: Arc<EdgeMetrics>,
+    self_filter_model: Option<sitetwin_sim::ExcavatorModel>,
 }
 
 impl EdgeAgent {
     /// An agent for `config` on `bus`.
     pub fn new(config: EdgeConfig, bus: Bus) -> Self {
+        let self_filter_model = config.self_filter.model().ok();
         Self {
             config,
             bus,
             metrics: Arc::default(),
+            self_filter_model,
         }
     }
 
@@ -213,6 +221,7 @@ impl EdgeAgent {
             bytes_on_wire: self.bus.bytes_out(),
             cloud_bytes: m.cloud_bytes.load(Ordering::Relaxed),
             encode_errors: m.encode_errors.load(Ordering::Relaxed),
+            self_filtered_points: m.self_filtered_points.load(Ordering::Relaxed),
             wall_s: started.elapsed().as_secs_f64(),
         })
     }
@@ -260,6 +269,20 @@ impl EdgeAgent {
         }
 
         let cloud = range_filter(&frame.cloud, cfg.filter.min_range_m, cfg.filter.max_range_m);
+        let cloud = match (&self.self_filter_model, cfg.self_filter.enabled) {
+            (Some(model), true) => {
+                let ranged = SourceFrame {
+                    cloud,
+                    ..frame.clone()
+                };
+                let (kept, removed) = filter_frame(&ranged, model, cfg.self_filter.padding_m);
+                self.metrics
+                    .self_filtered_points
+                    .fetch_add(removed, Ordering::Relaxed);
+                kept
+            }
+            _ => cloud,
+        };
         let encode_started = Instant::now();
         let site_from_sensor = frame
             .site_from_machine
@@ -330,6 +353,10 @@ impl EdgeAgent {
             gauges: BTreeMap::from([
                 ("encode_ms_p50".to_string(), encode_p50),
                 ("bytes_on_wire".to_string(), self.bus.bytes_out() as f64),
+                (
+                    "self_filtered_points".to_string(),
+                    m.self_filtered_points.load(Ordering::Relaxed) as f64,
+                ),
             ]),
         };
         publisher.put(&health).await?;

@@ -20,6 +20,8 @@ pub struct EdgeConfig {
     pub health_interval_s: f64,
     /// Point filtering before encoding.
     pub filter: FilterConfig,
+    /// The kinematic self-filter (off by default: it needs the machine's model).
+    pub self_filter: crate::SelfFilterConfig,
     /// Payload codec.
     pub codec: CodecConfig,
     /// Zenoh connection.
@@ -41,6 +43,7 @@ impl Default for EdgeConfig {
             wait_for_subscribers_s: 30.0,
             health_interval_s: 1.0,
             filter: FilterConfig::default(),
+            self_filter: crate::SelfFilterConfig::default(),
             codec: CodecConfig::default(),
             zenoh: ZenohConfig::default(),
             scenario: String::new(),
@@ -58,6 +61,9 @@ impl EdgeConfig {
         self.sim
             .validate()
             .map_err(|e| crate::EdgeError::Config(e.to_string()))?;
+        if self.self_filter.enabled {
+            self.self_filter.model().map_err(crate::EdgeError::Config)?;
+        }
         if !self.scenario.is_empty() {
             crate::source::SiteSource::new(&self.scenario, &self.source, &self.sim)?;
         }

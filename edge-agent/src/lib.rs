@@ -18,7 +18,9 @@
 
 mod agent;
 mod config;
+pub mod selffilter;
 pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
+pub use selffilter::SelfFilterConfig;

@@ -94,9 +94,11 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let edge_cfgs: Vec<EdgeConfig> = plan
         .sources
         .iter()
-        .map(|source| EdgeConfig {
+        .zip(&plan.self_filters)
+        .map(|(source, self_filter)| EdgeConfig {
             site: SITE.into(),
             source: source.clone(),
+            self_filter: self_filter.clone(),
             zenoh: client.clone(),
             scenario: plan.scenario.clone().unwrap_or_default(),
             sim: plan.sim.clone(),

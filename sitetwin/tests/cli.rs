@@ -169,6 +169,16 @@ fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::R
         assert_eq!(v["hub_frames"], frames, "{scenario}: every frame is fused");
         assert_eq!(v["decode_errors"], 0);
         assert!(v["truth"].is_object(), "{v}");
+        // Cab LiDARs see their own parked arm during the drive-in; the self-filter removes it.
+        let filtered = v["self_filtered_points"].as_u64().unwrap_or(0);
+        if scenario != "columns" {
+            assert!(
+                filtered > 100,
+                "{scenario}: {filtered} points self-filtered"
+            );
+        } else {
+            assert_eq!(filtered, 0, "masts have no arm");
+        }
         assert!(out_dir.join("demo/pipeline_stats/latest.parquet").exists());
     }
     let out = sitetwin(&["demo", "--scenario", "quarry", "--json"]);

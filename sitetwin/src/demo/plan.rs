@@ -2,7 +2,8 @@
 //! per sensor), and the ground truth its summary is checked against.
 
 use super::DemoArgs;
-use sitetwin_sim::site::{preset, sensors_of, SiteSim, World, SCENARIO_NAMES};
+use sitetwin_edge_agent::SelfFilterConfig;
+use sitetwin_sim::site::{preset, sensors_of, Mount, SiteSim, World, SCENARIO_NAMES};
 use sitetwin_sim::{Scenario, ScenarioConfig, Terrain};
 
 /// The source name of the loop's excavator.
@@ -18,6 +19,8 @@ pub struct Plan {
     pub sim: ScenarioConfig,
     /// One edge agent per source.
     pub sources: Vec<String>,
+    /// Each source's self-filter: on for cab LiDARs, with their machine's model.
+    pub self_filters: Vec<SelfFilterConfig>,
     /// Frames all sources produce.
     pub frames: u64,
 }
@@ -41,6 +44,8 @@ impl Plan {
                     frames: Scenario::new(sim.clone()).frame_count(),
                     sim,
                     sources: vec![LOOP_SOURCE.to_string()],
+                    // The loop renders no machine: nothing to filter.
+                    self_filters: vec![SelfFilterConfig::default()],
                 })
             }
             Some(name) => {
@@ -65,6 +70,17 @@ impl Plan {
                         ..ScenarioConfig::default()
                     },
                     sources: sensors.iter().map(|s| s.source.clone()).collect(),
+                    self_filters: sensors
+                        .iter()
+                        .map(|s| match s.mount {
+                            Mount::Cab { machine } => SelfFilterConfig {
+                                enabled: true,
+                                machine: config.excavators[machine].model.name.clone(),
+                                ..SelfFilterConfig::default()
+                            },
+                            _ => SelfFilterConfig::default(),
+                        })
+                        .collect(),
                     frames: sensors.iter().map(|s| s.frame_count(duration_s)).sum(),
                 })
             }

@@ -60,6 +60,7 @@ pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
         bytes_on_wire: reports.iter().map(|r| r.bytes_on_wire).sum(),
         cloud_bytes: reports.iter().map(|r| r.cloud_bytes).sum(),
         encode_errors: reports.iter().map(|r| r.encode_errors).sum(),
+        self_filtered_points: reports.iter().map(|r| r.self_filtered_points).sum(),
         wall_s: reports.iter().map(|r| r.wall_s).fold(0.0, f64::max),
     }
 }
@@ -133,6 +134,7 @@ impl Summary {
             "frames": self.edge.frames,
             "points": self.edge.points,
             "cloud_bytes": self.edge.cloud_bytes,
+            "self_filtered_points": self.edge.self_filtered_points,
             "bytes_per_point": self.bytes_per_point(),
             "hub_frames": self.hub_frames,
             "hub_points": self.hub_points,
