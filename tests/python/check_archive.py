@@ -9,20 +9,11 @@ import duckdb
 import polars as pl
 import pyarrow.parquet as pq
 
+from checks import check, finish
+
 root, site, expected_frames = sys.argv[1], sys.argv[2], int(sys.argv[3])
 coverage_glob = f"{root}/{site}/map_coverage/*.parquet"
 stats_file = f"{root}/{site}/pipeline_stats/latest.parquet"
-passed, failed = 0, 0
-
-
-def check(name, condition, detail=""):
-    global passed, failed
-    if condition:
-        passed += 1
-        print(f"ok   {name}")
-    else:
-        failed += 1
-        print(f"FAIL {name}: {detail}")
 
 
 con = duckdb.connect()
@@ -59,5 +50,4 @@ expected_columns = {
 }
 check("pyarrow sees the documented pipeline_stats columns", set(table.column_names) == expected_columns, table.column_names)
 
-print(f"{passed} passed, {failed} failed")
-sys.exit(1 if failed else 0)
+finish()

@@ -16,6 +16,8 @@ import sys
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from checks import check, finish
+
 EXPECTED_TYPES = [
     "sensor_msgs/msg/PointCloud2",
     "sensor_msgs/msg/Imu",
@@ -25,17 +27,6 @@ EXPECTED_TYPES = [
     "tf2_msgs/msg/TFMessage",
 ]
 FLOAT32 = 7
-passed, failed = 0, 0
-
-
-def check(name, condition, detail=""):
-    global passed, failed
-    if condition:
-        passed += 1
-        print(f"ok   {name}")
-    else:
-        failed += 1
-        print(f"FAIL {name}: {detail}")
 
 
 def cloud_points(cloud, names=("x", "y", "z", "intensity")):
@@ -182,5 +173,4 @@ if args.reference_ply:
         diff = max((abs(a - b) for p, q in zip(got, want) for a, b in zip(p, q)), default=0.0)
         check("cloud equals the reference PLY exactly", len(got) == len(want) and diff == 0.0, diff)
 
-print(f"{passed} passed, {failed} failed")
-sys.exit(1 if failed else 0)
+finish()

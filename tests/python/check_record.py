@@ -20,6 +20,8 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from checks import check, finish
+
 TIME = pa.timestamp("ns", tz="UTC")
 F64, STR, BOOL = pa.float64(), pa.string(), pa.bool_()
 POSE = ["x_m", "y_m", "z_m", "qx", "qy", "qz", "qw"]
@@ -37,17 +39,6 @@ TABLES = {
     + [(n, F64) for n in POSE + ["nominal_" + p for p in POSE] + ["error_m", "error_deg"]],
 }
 LANDXML = "{http://www.landxml.org/schema/LandXML-1.2}"
-passed, failed = 0, 0
-
-
-def check(name, condition, detail=""):
-    global passed, failed
-    if condition:
-        passed += 1
-        print(f"ok   {name}")
-    else:
-        failed += 1
-        print(f"FAIL {name}: {detail}")
 
 
 parser = argparse.ArgumentParser()
@@ -190,5 +181,4 @@ if trucks:
     check("truck template is a binary PLY with points",
           "format binary_little_endian 1.0" in head and vertices > 100, (head[:3], vertices))
 
-print(f"{passed} passed, {failed} failed")
-sys.exit(1 if failed else 0)
+finish()

@@ -78,8 +78,18 @@ impl Default for ScenarioConfig {
 
 /// A rigid error of exactly `extrinsic_error_m` and `extrinsic_error_deg`, in directions drawn from the seed.
 pub(super) fn extrinsic_error(config: &ScenarioConfig) -> Iso3 {
+    mount_error(
+        config.seed ^ 0xe7,
+        config.extrinsic_error_m,
+        config.extrinsic_error_deg,
+    )
+}
+
+/// A rigid error of exactly `error_m` and `error_deg`, in directions drawn from `seed` (the error between a
+/// sensor's nominal and true mount).
+pub(crate) fn mount_error(seed: u64, error_m: f64, error_deg: f64) -> Iso3 {
     use rand::Rng;
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0xe7);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut unit = || {
         let v = nalgebra::Vector3::new(
             rng.random::<f64>() - 0.5,
@@ -88,8 +98,8 @@ pub(super) fn extrinsic_error(config: &ScenarioConfig) -> Iso3 {
         );
         v.try_normalize(1e-9).unwrap_or(nalgebra::Vector3::x())
     };
-    let (t, axis) = (unit() * config.extrinsic_error_m, unit());
-    let rotation = UnitQuaternion::from_scaled_axis(axis * config.extrinsic_error_deg.to_radians());
+    let (t, axis) = (unit() * error_m, unit());
+    let rotation = UnitQuaternion::from_scaled_axis(axis * error_deg.to_radians());
     Iso3::from_parts(Translation3::from(t), rotation)
 }
 

@@ -12,6 +12,7 @@ use sitetwin_core::{Iso3, PointCloud};
 mod config;
 
 use config::extrinsic_error;
+pub(crate) use config::mount_error;
 pub use config::{ScenarioConfig, SimError};
 
 /// Simulated time zero: 2026-01-01T00:00:00Z, ns since the Unix epoch.

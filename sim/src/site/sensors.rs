@@ -3,10 +3,9 @@
 
 use super::config::{ExcavatorConfig, MastConfig, SiteConfig};
 use crate::lidar::LidarModel;
+use crate::scenario::mount_error;
 use crate::terrain::Terrain;
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use sitetwin_core::Iso3;
 
 /// What a sensor is fixed to.
@@ -93,24 +92,6 @@ pub fn arm_mount() -> Iso3 {
     Iso3::from_parts(
         Translation3::new(0.9, 0.35, 0.0),
         UnitQuaternion::from_rotation_matrix(&rotation),
-    )
-}
-
-/// A rigid error of exactly `error_m` and `error_deg`, in directions drawn from `seed`.
-pub fn mount_error(seed: u64, error_m: f64, error_deg: f64) -> Iso3 {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut unit = || {
-        let v = Vector3::new(
-            rng.random::<f64>() - 0.5,
-            rng.random::<f64>() - 0.5,
-            rng.random::<f64>() - 0.5,
-        );
-        v.try_normalize(1e-9).unwrap_or(Vector3::x())
-    };
-    let (t, axis) = (unit() * error_m, unit());
-    Iso3::from_parts(
-        Translation3::from(t),
-        UnitQuaternion::from_scaled_axis(axis * error_deg.to_radians()),
     )
 }
 

@@ -31,18 +31,33 @@ pub enum SimCommand {
     Frame(FrameArgs),
 }
 
-/// Arguments of `sim record`.
+/// Which run of which scenario (shared by `sim record` and `sim frame`).
 #[derive(Debug, clap::Args)]
-pub struct RecordArgs {
+pub struct ScenarioArgs {
     /// Scenario name: grading, loading, columns or site.
     #[arg(long)]
     pub scenario: String,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 42)]
     pub seed: u64,
-    /// Simulated duration, s (default: the scenario's own).
+    /// Simulated duration, s (default: the scenario's own); frames end there.
     #[arg(long)]
     pub duration_s: Option<f64>,
+}
+
+impl ScenarioArgs {
+    /// The named scenario, or an error listing the known names.
+    fn open(&self) -> anyhow::Result<SiteSim> {
+        SiteSim::named(&self.scenario, self.seed, self.duration_s)
+            .with_context(|| format!("scenario {:?}", self.scenario))
+    }
+}
+
+/// Arguments of `sim record`.
+#[derive(Debug, clap::Args)]
+pub struct RecordArgs {
+    #[command(flatten)]
+    pub run: ScenarioArgs,
     /// Output directory (created if missing).
     #[arg(long)]
     pub out: PathBuf,
@@ -54,15 +69,8 @@ pub struct RecordArgs {
 /// Arguments of `sim frame`.
 #[derive(Debug, clap::Args)]
 pub struct FrameArgs {
-    /// Scenario name: grading, loading, columns or site.
-    #[arg(long)]
-    pub scenario: String,
-    /// Seed of every random draw.
-    #[arg(long, default_value_t = 42)]
-    pub seed: u64,
-    /// Simulated duration, s (default: the scenario's own); frames end there.
-    #[arg(long)]
-    pub duration_s: Option<f64>,
+    #[command(flatten)]
+    pub run: ScenarioArgs,
     /// Source name of the sensor, e.g. `mast_pit1` or `excavator1-arm`.
     #[arg(long)]
     pub source: String,
@@ -82,18 +90,13 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
     }
 }
 
-/// The named scenario, or an error listing the known names.
-fn open_sim(scenario: &str, seed: u64, duration_s: Option<f64>) -> anyhow::Result<SiteSim> {
-    SiteSim::named(scenario, seed, duration_s).with_context(|| format!("scenario {scenario:?}"))
-}
-
 fn frame(args: &FrameArgs) -> anyhow::Result<()> {
-    let sim = open_sim(&args.scenario, args.seed, args.duration_s)?;
+    let sim = args.run.open()?;
     let sources: Vec<&str> = sim.sensors().iter().map(|s| s.source.as_str()).collect();
     if !sources.contains(&args.source.as_str()) {
         bail!(
             "scenario {:?} has no source {:?}; its sources are {sources:?}",
-            args.scenario,
+            args.run.scenario,
             args.source
         );
     }
@@ -104,7 +107,7 @@ fn frame(args: &FrameArgs) -> anyhow::Result<()> {
             "source {:?} has {frames} frames in {} s of {:?}; index {} is past the end",
             args.source,
             sim.world().config().duration_s,
-            args.scenario,
+            args.run.scenario,
             args.index
         );
     }
@@ -115,7 +118,7 @@ fn frame(args: &FrameArgs) -> anyhow::Result<()> {
     std::fs::write(&args.out, ply).with_context(|| format!("writing {}", args.out.display()))?;
     println!(
         "{}: frame {} of {} ({} points, stamp {} ns) → {}",
-        args.scenario,
+        args.run.scenario,
         frame.index,
         args.source,
         frame.cloud.len(),

@@ -11,7 +11,7 @@ use super::messages::{self, MachineTopics};
 use super::sampler::TruthSampler;
 use super::site_toml::SiteToml;
 use super::tables::write_truth;
-use super::{open_sim, RecordArgs};
+use super::RecordArgs;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::{Translation3, UnitQuaternion};
@@ -116,14 +116,14 @@ fn progress(total: u64, hidden: bool) -> ProgressBar {
 /// Records the scenario of `args`.
 pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let started = Instant::now();
-    let mut sim = open_sim(&args.scenario, args.seed, args.duration_s)?;
+    let mut sim = args.run.open()?;
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let files = write_designs(out, sim.world())?;
     let sensors = sim.sensors().to_vec();
     let mut truth = TruthSampler::new(sim.world_mut(), &sensors);
 
-    let bag_name = format!("{}.mcap", args.scenario);
+    let bag_name = format!("{}.mcap", args.run.scenario);
     let (bag_path, tmp_path) = (out.join(&bag_name), out.join(format!(".{bag_name}.tmp")));
     let mut bag = OrderedBag::create(&tmp_path, metadata(&sim))
         .with_context(|| format!("creating {}", tmp_path.display()))?;
@@ -165,8 +165,8 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
 
     let bag_bytes = std::fs::metadata(&bag_path).map(|m| m.len()).unwrap_or(0);
     let summary = super::Summary {
-        scenario: args.scenario.clone(),
-        seed: args.seed,
+        scenario: args.run.scenario.clone(),
+        seed: args.run.seed,
         duration_s,
         out: out.display().to_string(),
         bag: bag_name,
