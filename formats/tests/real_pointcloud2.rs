@@ -36,6 +36,17 @@ fn the_real_dds_pointcloud2_decodes_to_a_plausible_lidar_frame() {
         .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
         .fold(0.0f32, f32::max);
     assert!((5.0..500.0).contains(&max_range), "max range {max_range} m");
+    // Its `timestamp` field (float64 seconds since the epoch, the Hesai/RoboSense convention)
+    // becomes each point's offset from the header stamp: one sweep, ≤ 0.2 s.
+    let t = points.time_offset_s.as_deref().expect("per-point time");
+    let (lo, hi) = t
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+    assert!(hi - lo > 0.0 && hi - lo <= 0.2, "time span {lo}..{hi} s");
+    assert!(lo.abs() <= 0.2 && hi.abs() <= 0.2, "offsets {lo}..{hi} s");
+    let datatypes: Vec<u8> = msg.fields.iter().map(|f| f.datatype).collect();
+    eprintln!("time offsets {lo}..{hi} s, datatypes {datatypes:?}");
     eprintln!(
         "{n} points, fields {names:?}, point_step {}, frame {:?}, stamp {} ns, max range {max_range:.1} m",
         msg.point_step, msg.header.frame_id, msg.header.stamp_ns

@@ -9,12 +9,15 @@
 /// The encapsulation header of little-endian plain CDR.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
+/// The encapsulation header of big-endian plain CDR (read, never written).
+pub const CDR_BE_HEADER: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
+
 /// Why CDR bytes could not be decoded. Offsets count from the start of the buffer, header
 /// included.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CdrError {
-    /// The first four bytes are not `00 01 00 00` (or the buffer is shorter than four bytes).
-    #[error("not little-endian plain CDR: encapsulation header {got:02x?}")]
+    /// The first four bytes are neither `00 01 00 00` nor `00 00 00 00` (or there are fewer).
+    #[error("not plain CDR: encapsulation header {got:02x?}")]
     BadEncapsulation {
         /// The header bytes found.
         got: Vec<u8>,
@@ -137,6 +140,7 @@ impl CdrWriter {
 pub struct CdrReader<'a> {
     buf: &'a [u8],
     pos: usize,
+    big_endian: bool,
 }
 
 macro_rules! get {
@@ -147,16 +151,29 @@ macro_rules! get {
             self.align(N)?;
             let mut raw = [0u8; N];
             raw.copy_from_slice(self.take(N)?);
-            Ok(<$ty>::from_le_bytes(raw))
+            Ok(match self.big_endian {
+                true => <$ty>::from_be_bytes(raw),
+                false => <$ty>::from_le_bytes(raw),
+            })
         }
     )*};
 }
 
 impl<'a> CdrReader<'a> {
-    /// A reader positioned after the encapsulation header, which must be `00 01 00 00`.
+    /// A reader positioned after the encapsulation header: `00 01 00 00` (little-endian CDR, what
+    /// ROS 2 middlewares write) or `00 00 00 00` (big-endian CDR, which readers must accept).
     pub fn new(buf: &'a [u8]) -> Result<Self, CdrError> {
         match buf.get(..4) {
-            Some(h) if h == CDR_LE_HEADER => Ok(CdrReader { buf, pos: 4 }),
+            Some(h) if h == CDR_LE_HEADER => Ok(CdrReader {
+                buf,
+                pos: 4,
+                big_endian: false,
+            }),
+            Some(h) if h == CDR_BE_HEADER => Ok(CdrReader {
+                buf,
+                pos: 4,
+                big_endian: true,
+            }),
             _ => Err(CdrError::BadEncapsulation {
                 got: buf.iter().take(4).copied().collect(),
             }),
@@ -314,9 +331,28 @@ mod tests {
     }
 
     #[test]
+    fn big_endian_cdr_is_read_with_the_same_alignment() {
+        // u8 7, pad to 8, f64 1.0, u16 2, pad to 4, string "ab": big-endian bytes.
+        let mut bytes = CDR_BE_HEADER.to_vec();
+        bytes.extend_from_slice(&[7, 0, 0, 0, 0, 0, 0, 0]);
+        bytes.extend_from_slice(&1.0f64.to_be_bytes());
+        bytes.extend_from_slice(&[0, 2, 0, 0, 0, 0, 0, 3, b'a', b'b', 0]);
+        let mut r = CdrReader::new(&bytes).expect("header");
+        assert_eq!(r.u8(), Ok(7));
+        assert_eq!(r.f64(), Ok(1.0));
+        assert_eq!(r.u16(), Ok(2));
+        assert_eq!(r.string().as_deref(), Ok("ab"));
+        assert_eq!(r.remaining(), 0);
+    }
+
+    #[test]
     fn malformed_input_gives_typed_errors() {
         assert!(matches!(
-            CdrReader::new(&[0, 0, 0, 0]),
+            CdrReader::new(&[0, 2, 0, 0]),
+            Err(CdrError::BadEncapsulation { .. })
+        ));
+        assert!(matches!(
+            CdrReader::new(&[0, 1]),
             Err(CdrError::BadEncapsulation { .. })
         ));
         let mut r = CdrReader::new(&[0, 1, 0, 0, 1, 2]).expect("header");

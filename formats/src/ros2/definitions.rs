@@ -117,6 +117,28 @@ macro_rules! transform_msg {
     };
 }
 
+macro_rules! odometry_msg {
+    () => {
+        "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n\
+         geometry_msgs/TwistWithCovariance twist\n"
+    };
+}
+macro_rules! pose_with_covariance_msg {
+    () => {
+        "Pose pose\nfloat64[36] covariance\n"
+    };
+}
+macro_rules! twist_with_covariance_msg {
+    () => {
+        "Twist twist\nfloat64[36] covariance\n"
+    };
+}
+macro_rules! twist_msg {
+    () => {
+        "Vector3  linear\nVector3  angular\n"
+    };
+}
+
 /// `std_msgs/msg/Header`.
 pub const HEADER: &str = concat!(header_msg!(), sep!("builtin_interfaces/Time"), time_msg!());
 
@@ -175,6 +197,26 @@ pub const TF_MESSAGE: &str = concat!(
     header_deps!()
 );
 
+/// `nav_msgs/msg/Odometry`.
+pub const ODOMETRY: &str = concat!(
+    odometry_msg!(),
+    sep!("geometry_msgs/PoseWithCovariance"),
+    pose_with_covariance_msg!(),
+    sep!("geometry_msgs/Pose"),
+    pose_msg!(),
+    sep!("geometry_msgs/Point"),
+    xyz_msg!(),
+    sep!("geometry_msgs/Quaternion"),
+    quaternion_msg!(),
+    sep!("geometry_msgs/TwistWithCovariance"),
+    twist_with_covariance_msg!(),
+    sep!("geometry_msgs/Twist"),
+    twist_msg!(),
+    sep!("geometry_msgs/Vector3"),
+    xyz_msg!(),
+    header_deps!()
+);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,6 +244,10 @@ mod tests {
             "tf2_msgs/TFMessage" => tf_message_msg!(),
             "geometry_msgs/TransformStamped" => transform_stamped_msg!(),
             "geometry_msgs/Transform" => transform_msg!(),
+            "nav_msgs/Odometry" => odometry_msg!(),
+            "geometry_msgs/PoseWithCovariance" => pose_with_covariance_msg!(),
+            "geometry_msgs/TwistWithCovariance" => twist_with_covariance_msg!(),
+            "geometry_msgs/Twist" => twist_msg!(),
             other => panic!("no .msg text for {other}"),
         }
     }
@@ -240,6 +286,7 @@ mod tests {
             ("geometry_msgs/PoseStamped", POSE_STAMPED),
             ("sensor_msgs/JointState", JOINT_STATE),
             ("tf2_msgs/TFMessage", TF_MESSAGE),
+            ("nav_msgs/Odometry", ODOMETRY),
         ] {
             assert_eq!(definition, full_text(name, &mut HashSet::new()), "{name}");
         }

@@ -32,6 +32,8 @@ pub mod definitions;
 mod geometry;
 mod mcap;
 mod mcap_read;
+mod nav;
+mod point_time;
 mod pointcloud;
 mod sensor;
 
@@ -41,6 +43,8 @@ pub use geometry::{
     Header, Point, Pose, PoseStamped, Quaternion, TFMessage, Transform, TransformStamped, Vector3,
 };
 pub use mcap_read::{BagChannel, BagMessage, BagReader};
+pub use nav::{Covariance6, Odometry, PoseWithCovariance, Twist, TwistWithCovariance};
+pub use point_time::{PointOptions, TimeUnit, INTENSITY_FIELDS, TIME_FIELDS};
 pub use pointcloud::{PointCloud2, PointCloudError, PointField, XyziPoints};
 pub use sensor::{Imu, JointState, NavSatFix, NavSatStatus};
 

@@ -7,6 +7,7 @@
 
 use super::cdr::{read_seq, write_seq, CdrError, CdrReader, CdrSerde, CdrWriter};
 use super::geometry::Header;
+use super::point_time::PointOptions;
 use super::{definitions, Ros2Message};
 
 /// `sensor_msgs/msg/PointField`: one named field inside each point record.
@@ -99,7 +100,7 @@ pub struct XyziPoints {
     pub xyz: Vec<[f32; 3]>,
     /// The `intensity` field, when the cloud has one.
     pub intensity: Option<Vec<f32>>,
-    /// The `t` field, seconds after `header.stamp_ns`, when the cloud has one.
+    /// Each point's time, seconds after `header.stamp_ns`, when the cloud has a time field.
     pub time_offset_s: Option<Vec<f32>>,
 }
 
@@ -216,32 +217,68 @@ impl PointCloud2 {
         })
     }
 
-    /// Reads `x y z`, and `intensity` and `t` where present, from every point, converting any
-    /// numeric datatype to `f32` (the first value of a field with `count > 1`).
+    /// Reads `x y z`, intensity and per-point time where present, with the default
+    /// [`PointOptions`]: see [`PointCloud2::to_points`].
+    ///
+    /// # Errors
+    /// As [`PointCloud2::to_points`].
+    pub fn to_xyzi(&self) -> Result<XyziPoints, PointCloudError> {
+        self.to_points(&PointOptions::default())
+    }
+
+    /// Reads `x y z`, the intensity and the per-point time from every point, converting any
+    /// numeric datatype (the first value of a field with `count > 1`). NaN points stay in place
+    /// (`is_dense` false); dropping them is the caller's choice.
+    ///
+    /// Intensity is the first field found among [`PointOptions::intensity_fields`]; time the
+    /// first among [`PointOptions::time_fields`], converted to seconds after `header.stamp_ns`
+    /// by [`PointOptions::time_unit`] (see [`TimeUnit::resolve`]).
     ///
     /// # Errors
     /// [`PointCloudError::MissingField`] without `x`, `y` or `z`; [`PointCloudError::BadField`]
     /// for a field that cannot be read; [`PointCloudError::DataLength`] when `data` is short.
-    pub fn to_xyzi(&self) -> Result<XyziPoints, PointCloudError> {
-        let column = |name: &str| self.column(name);
+    pub fn to_points(&self, options: &PointOptions) -> Result<XyziPoints, PointCloudError> {
         let required = |name: &str| {
-            column(name)?.ok_or_else(|| PointCloudError::MissingField { name: name.into() })
+            self.column(name)?
+                .ok_or_else(|| PointCloudError::MissingField { name: name.into() })
         };
         let (x, y, z) = (required("x")?, required("y")?, required("z")?);
+        let first_of =
+            |names: &[String]| -> Result<Option<(&PointField, Vec<f64>)>, PointCloudError> {
+                for name in names {
+                    if let (Some(field), Some(values)) = (
+                        self.fields.iter().find(|f| &f.name == name),
+                        self.column(name)?,
+                    ) {
+                        return Ok(Some((field, values)));
+                    }
+                }
+                Ok(None)
+            };
+        let intensity = first_of(&options.intensity_fields)?
+            .map(|(_, v)| v.into_iter().map(|v| v as f32).collect());
+        let time_offset_s = match first_of(&options.time_fields)? {
+            None => None,
+            Some((field, values)) => Some(options.time_unit.resolve(
+                &values,
+                field.datatype,
+                self.header.stamp_ns,
+            )),
+        };
         Ok(XyziPoints {
             xyz: x
                 .iter()
                 .zip(&y)
                 .zip(&z)
-                .map(|((x, y), z)| [*x, *y, *z])
+                .map(|((x, y), z)| [*x as f32, *y as f32, *z as f32])
                 .collect(),
-            intensity: column("intensity")?,
-            time_offset_s: column("t")?,
+            intensity,
+            time_offset_s,
         })
     }
 
     /// The values of field `name` for every point, `None` when there is no such field.
-    fn column(&self, name: &str) -> Result<Option<Vec<f32>>, PointCloudError> {
+    fn column(&self, name: &str) -> Result<Option<Vec<f64>>, PointCloudError> {
         let Some(field) = self.fields.iter().find(|f| f.name == name) else {
             return Ok(None);
         };
@@ -294,8 +331,8 @@ impl PointCloud2 {
         Ok(Some(out))
     }
 
-    /// One value of a known `datatype` from exactly its bytes, as `f32`.
-    fn value(&self, raw: &[u8], datatype: u8) -> f32 {
+    /// One value of a known `datatype` from exactly its bytes, as `f64` (exact for every type).
+    fn value(&self, raw: &[u8], datatype: u8) -> f64 {
         let mut b = [0u8; 8];
         b[..raw.len()].copy_from_slice(raw);
         if self.is_bigendian {
@@ -303,14 +340,14 @@ impl PointCloud2 {
         }
         let [b0, b1, b2, b3, ..] = b;
         match datatype {
-            PointField::INT8 => f32::from(b0 as i8),
-            PointField::UINT8 => f32::from(b0),
-            PointField::INT16 => f32::from(i16::from_le_bytes([b0, b1])),
-            PointField::UINT16 => f32::from(u16::from_le_bytes([b0, b1])),
-            PointField::INT32 => i32::from_le_bytes([b0, b1, b2, b3]) as f32,
-            PointField::UINT32 => u32::from_le_bytes([b0, b1, b2, b3]) as f32,
-            PointField::FLOAT32 => f32::from_le_bytes([b0, b1, b2, b3]),
-            _ => f64::from_le_bytes(b) as f32,
+            PointField::INT8 => f64::from(b0 as i8),
+            PointField::UINT8 => f64::from(b0),
+            PointField::INT16 => f64::from(i16::from_le_bytes([b0, b1])),
+            PointField::UINT16 => f64::from(u16::from_le_bytes([b0, b1])),
+            PointField::INT32 => f64::from(i32::from_le_bytes([b0, b1, b2, b3])),
+            PointField::UINT32 => f64::from(u32::from_le_bytes([b0, b1, b2, b3])),
+            PointField::FLOAT32 => f64::from(f32::from_le_bytes([b0, b1, b2, b3])),
+            _ => f64::from_le_bytes(b),
         }
     }
 }
