@@ -257,14 +257,11 @@ impl PointCloud2 {
             };
         let intensity = first_of(&options.intensity_fields)?
             .map(|(_, v)| v.into_iter().map(|v| v as f32).collect());
-        let time_offset_s = match first_of(&options.time_fields)? {
-            None => None,
-            Some((field, values)) => Some(options.time_unit.resolve(
-                &values,
-                field.datatype,
-                self.header.stamp_ns,
-            )),
-        };
+        let time_offset_s = first_of(&options.time_fields)?.map(|(field, values)| {
+            options
+                .time_unit
+                .resolve(&values, field.datatype, self.header.stamp_ns)
+        });
         Ok(XyziPoints {
             xyz: x
                 .iter()
