@@ -1,8 +1,12 @@
 //! The edge agent's publishing loop.
 
 use crate::config::EdgeConfig;
+use crate::input::InputKind;
 use crate::selffilter::filter_frame;
-use crate::source::{range_filter, SimSource, SiteSource, Source, SourceFrame};
+use crate::source::{
+    range_filter, BagSource, FileSource, InputStats, SimSource, SiteSource, Source, SourceError,
+    SourceFrame,
+};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
 use sitetwin_proto::codec::CodecError;
@@ -70,6 +74,10 @@ pub struct EdgeReport {
     pub encode_errors: u64,
     /// Points the self-filter removed.
     pub self_filtered_points: u64,
+    /// Input messages or files that could not be decoded (skipped).
+    pub input_errors: u64,
+    /// Frames whose machine pose was unknown at their time.
+    pub frames_without_pose: u64,
     /// Wall time of the run.
     pub wall_s: f64,
 }
@@ -86,6 +94,7 @@ pub struct EdgeAgent {
     config: EdgeConfig,
     bus: Bus,
     metrics: Arc<EdgeMetrics>,
+    source_stats: Arc<InputStats>,
     self_filter_model: Option<sitetwin_sim::ExcavatorModel>,
 }
 
@@ -97,6 +106,7 @@ impl EdgeAgent {
             config,
             bus,
             metrics: Arc::default(),
+            source_stats: Arc::default(),
             self_filter_model,
         }
     }
@@ -106,16 +116,32 @@ impl EdgeAgent {
         Arc::clone(&self.metrics)
     }
 
-    /// Runs the configured simulator source (the loop, or the named scenario's sensor `source`) to its end
-    /// (or until `stop` turns true).
+    /// Runs the configured input to its end (or until `stop` turns true): the simulator (the loop,
+    /// or the named scenario's sensor `source`), a ROS 2 bag, or point-cloud files.
     pub async fn run(self, stop: watch::Receiver<bool>) -> Result<EdgeReport, EdgeError> {
-        if self.config.scenario.is_empty() {
-            let source = SimSource::new(self.config.sim.clone());
-            self.run_source(source, stop).await
-        } else {
-            let source =
-                SiteSource::new(&self.config.scenario, &self.config.source, &self.config.sim)?;
-            self.run_source(source, stop).await
+        let input = &self.config.input;
+        let source_error = |e: SourceError| EdgeError::Source {
+            source_name: self.config.source.clone(),
+            reason: e.to_string(),
+        };
+        match input.kind {
+            InputKind::Bag => {
+                let source = BagSource::open(input).map_err(source_error)?;
+                self.run_source(source, stop).await
+            }
+            InputKind::Files => {
+                let source = FileSource::open(input).map_err(source_error)?;
+                self.run_source(source, stop).await
+            }
+            InputKind::Sim if self.config.scenario.is_empty() => {
+                let source = SimSource::new(self.config.sim.clone());
+                self.run_source(source, stop).await
+            }
+            InputKind::Sim => {
+                let source =
+                    SiteSource::new(&self.config.scenario, &self.config.source, &self.config.sim)?;
+                self.run_source(source, stop).await
+            }
         }
     }
 
@@ -165,14 +191,16 @@ impl EdgeAgent {
 
         // The source runs on its own thread; a small queue bounds memory when the link is slower.
         let (tx, mut rx) = mpsc::channel::<SourceFrame>(4);
+        let stats = Arc::clone(&self.source_stats);
+        let source_name = cfg.source.clone();
         let producer = std::thread::Builder::new()
             .name(format!("source-{}", cfg.source))
             .spawn(move || {
                 let mut source = source;
-                while let Some(frame) = source.next_frame() {
-                    if tx.blocking_send(frame).is_err() {
-                        break;
-                    }
+                let mut sink = |frame| tx.blocking_send(frame).is_ok();
+                if let Err(e) = source.produce(stats.as_ref(), &mut sink) {
+                    tracing::error!(source = %source_name, "source stopped: {e}");
+                    stats.decode_errors.fetch_add(1, Ordering::Relaxed);
                 }
             })
             .map_err(|e| EdgeError::Source {
@@ -222,6 +250,11 @@ impl EdgeAgent {
             cloud_bytes: m.cloud_bytes.load(Ordering::Relaxed),
             encode_errors: m.encode_errors.load(Ordering::Relaxed),
             self_filtered_points: m.self_filtered_points.load(Ordering::Relaxed),
+            input_errors: self.source_stats.decode_errors.load(Ordering::Relaxed),
+            frames_without_pose: self
+                .source_stats
+                .frames_without_pose
+                .load(Ordering::Relaxed),
             wall_s: started.elapsed().as_secs_f64(),
         })
     }
@@ -268,20 +301,17 @@ impl EdgeAgent {
                 .await?;
         }
 
-        let cloud = range_filter(&frame.cloud, cfg.filter.min_range_m, cfg.filter.max_range_m);
+        let mut ranged = frame.clone();
+        range_filter(&mut ranged, cfg.filter.min_range_m, cfg.filter.max_range_m);
         let cloud = match (&self.self_filter_model, cfg.self_filter.enabled) {
             (Some(model), true) => {
-                let ranged = SourceFrame {
-                    cloud,
-                    ..frame.clone()
-                };
                 let (kept, removed) = filter_frame(&ranged, model, cfg.self_filter.padding_m);
                 self.metrics
                     .self_filtered_points
                     .fetch_add(removed, Ordering::Relaxed);
                 kept
             }
-            _ => cloud,
+            _ => ranged.cloud,
         };
         let encode_started = Instant::now();
         let site_from_sensor = frame
@@ -356,6 +386,16 @@ impl EdgeAgent {
                 (
                     "self_filtered_points".to_string(),
                     m.self_filtered_points.load(Ordering::Relaxed) as f64,
+                ),
+                (
+                    "input_decode_errors".to_string(),
+                    self.source_stats.decode_errors.load(Ordering::Relaxed) as f64,
+                ),
+                (
+                    "input_frames_without_pose".to_string(),
+                    self.source_stats
+                        .frames_without_pose
+                        .load(Ordering::Relaxed) as f64,
                 ),
             ]),
         };

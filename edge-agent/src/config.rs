@@ -30,8 +30,10 @@ pub struct EdgeConfig {
     /// foundation loop; the agent then publishes the sensor named `source` of that site, with `sim.seed`
     /// and `sim.duration_s`. Empty: the loop.
     pub scenario: String,
-    /// The simulated source (the embedded default until recorded/live sources are configured).
+    /// The simulated source (`input.kind = "sim"`, the default).
     pub sim: ScenarioConfig,
+    /// Where frames come from: the simulator, a ROS 2 bag or point-cloud files.
+    pub input: crate::InputConfig,
 }
 
 impl Default for EdgeConfig {
@@ -48,6 +50,7 @@ impl Default for EdgeConfig {
             zenoh: ZenohConfig::default(),
             scenario: String::new(),
             sim: ScenarioConfig::default(),
+            input: crate::InputConfig::default(),
         }
     }
 }
@@ -64,7 +67,8 @@ impl EdgeConfig {
         if self.self_filter.enabled {
             self.self_filter.model().map_err(crate::EdgeError::Config)?;
         }
-        if !self.scenario.is_empty() {
+        self.input.validate().map_err(crate::EdgeError::Config)?;
+        if !self.scenario.is_empty() && self.input.kind == crate::InputKind::Sim {
             crate::source::SiteSource::new(&self.scenario, &self.source, &self.sim)?;
         }
         if !(self.filter.min_range_m >= 0.0 && self.filter.max_range_m > self.filter.min_range_m) {

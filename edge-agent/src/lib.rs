@@ -18,9 +18,11 @@
 
 mod agent;
 mod config;
+mod input;
 pub mod selffilter;
 pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
+pub use input::{InputConfig, InputKind};
 pub use selffilter::SelfFilterConfig;

@@ -88,7 +88,7 @@ pub fn filter_frame(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::source::{SiteSource, Source};
+    use crate::source::SiteSource;
 
     #[test]
     fn a_cab_frame_loses_its_arm_and_a_mast_frame_passes() {

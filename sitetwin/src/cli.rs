@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::{bench, demo, record, services};
+use crate::{bench, demo, record, replay, services};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -27,6 +27,8 @@ pub enum Command {
     Analytics(services::AnalyticsArgs),
     /// Run a Zenoh router for a site.
     Router(services::RouterArgs),
+    /// Replay a ROS 2 bag (MCAP) through edge agents, hub and analytics into a Parquet archive.
+    Replay(replay::ReplayArgs),
     /// Measure speed and size on your hardware.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -43,6 +45,7 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Hub(args) => services::hub(args).await,
         Command::Analytics(args) => services::analytics(args).await,
         Command::Router(args) => services::router(args).await,
+        Command::Replay(args) => replay::run(args).await,
         Command::Bench(cmd) => bench::run(cmd),
         Command::Sim(cmd) => record::run(cmd),
     }

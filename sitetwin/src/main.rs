@@ -4,7 +4,9 @@ mod bench;
 mod cli;
 mod config;
 mod demo;
+mod pipeline;
 mod record;
+mod replay;
 mod services;
 
 use clap::Parser;

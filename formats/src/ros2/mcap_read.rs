@@ -6,6 +6,7 @@
 use super::mcap::BagError;
 use super::Ros2Message;
 use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::path::Path;
 
 /// One message as stored in the bag.
@@ -101,16 +102,63 @@ impl BagReader {
     /// [`BagError::Mcap`] for a malformed file or chunk.
     pub fn messages(&self) -> Result<Vec<BagMessage>, BagError> {
         let mut out = Vec::new();
+        self.for_each(
+            |_| true,
+            |m| {
+                out.push(m);
+                ControlFlow::Continue(())
+            },
+        )?;
+        Ok(out)
+    }
+
+    /// Hands each message whose topic passes `wanted` to `f`, in file order, until `f` breaks.
+    /// Only wanted messages are copied out of their chunk, so a pass over a few small topics of
+    /// a large bag stays small.
+    ///
+    /// # Errors
+    /// [`BagError::Mcap`] for a malformed file or chunk.
+    pub fn for_each(
+        &self,
+        mut wanted: impl FnMut(&str) -> bool,
+        mut f: impl FnMut(BagMessage) -> ControlFlow<()>,
+    ) -> Result<(), BagError> {
         for message in ::mcap::MessageStream::new(&self.bytes)? {
             let message = message?;
+            if !wanted(&message.channel.topic) {
+                continue;
+            }
             let type_name = message.channel.schema.as_ref().map(|s| s.name.clone());
-            out.push(BagMessage {
+            let message = BagMessage {
                 topic: message.channel.topic.clone(),
                 type_name: type_name.unwrap_or_default(),
                 // MCAP times are u64; past year 2262 they are clamped to what i64 holds.
                 log_time_ns: i64::try_from(message.log_time).unwrap_or(i64::MAX),
                 data: message.data.into_owned(),
-            });
+            };
+            if f(message).is_break() {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Messages per topic, from the summary's statistics (empty without them).
+    ///
+    /// # Errors
+    /// [`BagError::Mcap`] when the summary is malformed.
+    pub fn message_counts(&self) -> Result<BTreeMap<String, u64>, BagError> {
+        let Some(summary) = ::mcap::Summary::read(&self.bytes)? else {
+            return Ok(BTreeMap::new());
+        };
+        let Some(stats) = summary.stats else {
+            return Ok(BTreeMap::new());
+        };
+        let mut out = BTreeMap::new();
+        for (id, count) in stats.channel_message_counts {
+            if let Some(c) = summary.channels.get(&id) {
+                *out.entry(c.topic.clone()).or_insert(0) += count;
+            }
         }
         Ok(out)
     }

@@ -61,6 +61,8 @@ pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
         cloud_bytes: reports.iter().map(|r| r.cloud_bytes).sum(),
         encode_errors: reports.iter().map(|r| r.encode_errors).sum(),
         self_filtered_points: reports.iter().map(|r| r.self_filtered_points).sum(),
+        input_errors: reports.iter().map(|r| r.input_errors).sum(),
+        frames_without_pose: reports.iter().map(|r| r.frames_without_pose).sum(),
         wall_s: reports.iter().map(|r| r.wall_s).fold(0.0, f64::max),
     }
 }

@@ -1,35 +1,11 @@
-//! Where frames come from. Every source yields [`SourceFrame`]s on its own thread.
+//! The embedded simulator as a source: the foundation loop, or one sensor of a named site scenario.
 
-use sitetwin_core::{Iso3, PointCloud};
+use super::{InputStats, Source, SourceError, SourceFrame};
 use sitetwin_sim::site::SiteSim;
 use sitetwin_sim::{Scenario, ScenarioConfig, JOINT_NAMES, LIDAR_FRAME_ID};
+use std::sync::atomic::Ordering;
 
-/// One sensor frame with the machine state at its capture time.
-#[derive(Debug, Clone)]
-pub struct SourceFrame {
-    /// Capture time, ns since the Unix epoch.
-    pub stamp_ns: i64,
-    /// Sensor frame id.
-    pub frame_id: String,
-    /// Machine pose at capture time, if the source knows it.
-    pub site_from_machine: Option<Iso3>,
-    /// Sensor extrinsic on the machine.
-    pub machine_from_sensor: Iso3,
-    /// Joint names and angles (rad).
-    pub joints: Vec<(String, f64)>,
-    /// Points in the sensor frame.
-    pub cloud: PointCloud,
-}
-
-/// A blocking producer of frames (file reader, driver, simulator). Runs on its own thread.
-pub trait Source: Send + 'static {
-    /// The next frame, or `None` at the end of the data.
-    fn next_frame(&mut self) -> Option<SourceFrame>;
-    /// Total frames, when known in advance.
-    fn len_hint(&self) -> Option<u64>;
-}
-
-/// The embedded simulator as a source.
+/// The foundation loop: one simulated excavator with a cab LiDAR.
 pub struct SimSource {
     scenario: Scenario,
 }
@@ -41,10 +17,9 @@ impl SimSource {
             scenario: Scenario::new(config),
         }
     }
-}
 
-impl Source for SimSource {
-    fn next_frame(&mut self) -> Option<SourceFrame> {
+    /// The next frame, or `None` at the end of the scenario.
+    pub fn next_frame(&mut self) -> Option<SourceFrame> {
         let f = self.scenario.next_frame()?;
         Some(SourceFrame {
             stamp_ns: f.stamp_ns,
@@ -58,7 +33,33 @@ impl Source for SimSource {
                 .map(|(n, a)| (n.to_string(), a))
                 .collect(),
             cloud: f.cloud,
+            ..SourceFrame::default()
         })
+    }
+}
+
+/// Runs `next` to its end, counting frames.
+fn drain(
+    stats: &InputStats,
+    sink: &mut dyn FnMut(SourceFrame) -> bool,
+    mut next: impl FnMut() -> Option<SourceFrame>,
+) {
+    while let Some(frame) = next() {
+        stats.frames.fetch_add(1, Ordering::Relaxed);
+        if !sink(frame) {
+            break;
+        }
+    }
+}
+
+impl Source for SimSource {
+    fn produce(
+        &mut self,
+        stats: &InputStats,
+        sink: &mut dyn FnMut(SourceFrame) -> bool,
+    ) -> Result<(), SourceError> {
+        drain(stats, sink, || self.next_frame());
+        Ok(())
     }
 
     fn len_hint(&self) -> Option<u64> {
@@ -97,10 +98,9 @@ impl SiteSource {
             frame_id,
         })
     }
-}
 
-impl Source for SiteSource {
-    fn next_frame(&mut self) -> Option<SourceFrame> {
+    /// The next frame, or `None` at the end of the scenario.
+    pub fn next_frame(&mut self) -> Option<SourceFrame> {
         let f = self.sim.next_frame()?;
         Some(SourceFrame {
             stamp_ns: f.stamp_ns,
@@ -117,61 +117,24 @@ impl Source for SiteSource {
                     .collect()
             }),
             cloud: f.cloud,
+            time_offset_s: Some(f.time_offset_s),
+            imu: f.imu,
+            gnss: f.gnss,
         })
+    }
+}
+
+impl Source for SiteSource {
+    fn produce(
+        &mut self,
+        stats: &InputStats,
+        sink: &mut dyn FnMut(SourceFrame) -> bool,
+    ) -> Result<(), SourceError> {
+        drain(stats, sink, || self.next_frame());
+        Ok(())
     }
 
     fn len_hint(&self) -> Option<u64> {
         Some(self.sim.frame_count())
-    }
-}
-
-/// Keeps points whose range from the sensor is within `[min_range_m, max_range_m]` and finite.
-pub fn range_filter(cloud: &PointCloud, min_range_m: f64, max_range_m: f64) -> PointCloud {
-    let keep: Vec<bool> = cloud
-        .xyz
-        .iter()
-        .map(|p| {
-            let r = f64::from(p[0])
-                .hypot(f64::from(p[1]))
-                .hypot(f64::from(p[2]));
-            r.is_finite() && r >= min_range_m && r <= max_range_m
-        })
-        .collect();
-    PointCloud {
-        xyz: cloud
-            .xyz
-            .iter()
-            .zip(&keep)
-            .filter(|(_, &k)| k)
-            .map(|(p, _)| *p)
-            .collect(),
-        intensity: cloud.intensity.as_ref().map(|v| {
-            v.iter()
-                .zip(&keep)
-                .filter(|(_, &k)| k)
-                .map(|(x, _)| *x)
-                .collect()
-        }),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn range_filter_drops_near_far_and_nan() {
-        let cloud = PointCloud {
-            xyz: vec![
-                [0.1, 0.0, 0.0],
-                [5.0, 0.0, 0.0],
-                [500.0, 0.0, 0.0],
-                [f32::NAN, 0.0, 0.0],
-            ],
-            intensity: Some(vec![1.0, 2.0, 3.0, 4.0]),
-        };
-        let kept = range_filter(&cloud, 0.5, 120.0);
-        assert_eq!(kept.xyz, vec![[5.0, 0.0, 0.0]]);
-        assert_eq!(kept.intensity, Some(vec![2.0]));
     }
 }

@@ -1,0 +1,134 @@
+//! `[input]`: which data an edge agent reads — the simulator, a ROS 2 bag or point-cloud files —
+//! and, for a bag, which topic plays which role.
+
+use std::path::PathBuf;
+
+/// The kinds of input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InputKind {
+    /// The embedded simulator: the foundation loop, or `scenario`'s sensor named `source`.
+    #[default]
+    Sim,
+    /// A ROS 2 bag (MCAP with CDR messages), replayed.
+    Bag,
+    /// LAS/LAZ, PLY or PCD files: one file, or a directory of them in name order, one frame each.
+    Files,
+}
+
+/// Where an agent's frames come from. Defaults: the simulator.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InputConfig {
+    /// `sim`, `bag` or `files`.
+    pub kind: InputKind,
+    /// The bag file (`bag`), or a point-cloud file or directory (`files`).
+    pub path: PathBuf,
+    /// `sensor_msgs/msg/PointCloud2` topic of this source's clouds (`bag`).
+    pub points_topic: String,
+    /// The machine's localisation, `geometry_msgs/msg/PoseStamped` or `nav_msgs/msg/Odometry` in
+    /// the site frame; passed through when set (`bag`).
+    pub pose_topic: String,
+    /// `sensor_msgs/msg/Imu` topic (`bag`; empty: none).
+    pub imu_topic: String,
+    /// `sensor_msgs/msg/NavSatFix` topic (`bag`; empty: none).
+    pub gnss_topic: String,
+    /// `sensor_msgs/msg/JointState` topic (`bag`; empty: none).
+    pub joints_topic: String,
+    /// The site frame's id in poses and `/tf` (`bag`).
+    pub site_frame_id: String,
+    /// The machine (or mast) body frame. The sensor mount is `/tf_static`'s base ← cloud frame;
+    /// without a pose topic, the site's `/tf` or `/tf_static` chain site ← base gives the pose.
+    /// Empty: the cloud's own frame is the body frame.
+    pub base_frame_id: String,
+    /// For a sensor on an excavator's arm: the arm's frame (`/tf_static` holds arm ← sensor) …
+    pub arm_frame_id: String,
+    /// … and the excavator model preset whose forward kinematics of the joint readings gives
+    /// machine ← arm (`pc138us`, `zx200`).
+    pub arm_model: String,
+    /// Per-point time field name; empty looks for `t`, `time`, `timestamp`, `offset_time`,
+    /// `time_offset`, `ts` in that order.
+    pub time_field: String,
+    /// Its unit: `auto` (integers are ns; floats are epoch seconds when large, else seconds),
+    /// `s`, `ms`, `us`, `ns` or `epoch_s`.
+    pub time_unit: String,
+    /// Intensity field name; empty looks for `intensity`, `reflectivity`, `i`.
+    pub intensity_field: String,
+    /// Frame rate given to point-cloud files (`files`), Hz.
+    pub files_frame_hz: f64,
+    /// Capture time of the first file (`files`), ns since the Unix epoch; 0 is now.
+    pub files_start_unix_ns: i64,
+}
+
+impl Default for InputConfig {
+    fn default() -> Self {
+        Self {
+            kind: InputKind::Sim,
+            path: PathBuf::new(),
+            points_topic: String::new(),
+            pose_topic: String::new(),
+            imu_topic: String::new(),
+            gnss_topic: String::new(),
+            joints_topic: String::new(),
+            site_frame_id: "site".into(),
+            base_frame_id: String::new(),
+            arm_frame_id: String::new(),
+            arm_model: String::new(),
+            time_field: String::new(),
+            time_unit: "auto".into(),
+            intensity_field: String::new(),
+            files_frame_hz: 10.0,
+            files_start_unix_ns: 0,
+        }
+    }
+}
+
+impl InputConfig {
+    /// Checks what can be checked without opening the input.
+    pub fn validate(&self) -> Result<(), String> {
+        if sitetwin_formats::ros2::TimeUnit::from_name(&self.time_unit).is_none() {
+            return Err(format!(
+                "input.time_unit {:?} is not one of auto, s, ms, us, ns, epoch_s",
+                self.time_unit
+            ));
+        }
+        match self.kind {
+            InputKind::Sim => Ok(()),
+            InputKind::Bag if self.points_topic.is_empty() => {
+                Err("input.points_topic must name the clouds' topic for a bag".into())
+            }
+            InputKind::Bag | InputKind::Files if self.path.as_os_str().is_empty() => {
+                Err("input.path must name the bag or point-cloud files".into())
+            }
+            InputKind::Files if !(self.files_frame_hz.is_finite() && self.files_frame_hz > 0.0) => {
+                Err(format!(
+                    "input.files_frame_hz must be positive, got {}",
+                    self.files_frame_hz
+                ))
+            }
+            _ if !self.arm_model.is_empty()
+                && sitetwin_sim::ExcavatorModel::preset(&self.arm_model).is_none() =>
+            {
+                Err(format!(
+                    "input.arm_model {:?} is not a known excavator model",
+                    self.arm_model
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The PointCloud2 field options this config names.
+    pub fn point_options(&self) -> sitetwin_formats::ros2::PointOptions {
+        let mut options = sitetwin_formats::ros2::PointOptions::default();
+        if !self.time_field.is_empty() {
+            options.time_fields = vec![self.time_field.clone()];
+        }
+        if !self.intensity_field.is_empty() {
+            options.intensity_fields = vec![self.intensity_field.clone()];
+        }
+        options.time_unit =
+            sitetwin_formats::ros2::TimeUnit::from_name(&self.time_unit).unwrap_or_default();
+        options
+    }
+}

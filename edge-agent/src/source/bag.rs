@@ -1,0 +1,245 @@
+//! A ROS 2 bag (MCAP, CDR) replayed as one source: the clouds of `input.points_topic`, each with
+//! the machine's pose, mount and joints at the cloud's header stamp.
+//!
+//! Two passes over the file. The first reads the small topics (pose or odometry, IMU, GNSS, joint
+//! states, `/tf`, `/tf_static`) into time series; the second streams the clouds in log order and
+//! samples those series at each cloud's stamp, so a pose recorded just after a cloud still serves
+//! it. A message that does not decode is counted and skipped.
+
+use super::ros2::MachineStreams;
+use super::{InputStats, Source, SourceError, SourceFrame};
+use crate::input::InputConfig;
+use sitetwin_core::{Iso3, PointCloud};
+use sitetwin_formats::ros2::{BagReader, PointCloud2, PointOptions, Ros2Message};
+use std::ops::ControlFlow;
+use std::sync::atomic::Ordering;
+
+/// The `/tf` topics.
+const TF_TOPICS: [&str; 2] = ["/tf", "/tf_static"];
+
+/// A bag replayed as one source.
+pub struct BagSource {
+    config: InputConfig,
+    reader: BagReader,
+    clouds: u64,
+    arm: Option<sitetwin_sim::ExcavatorModel>,
+}
+
+impl BagSource {
+    /// Opens the bag of `config` and checks that its clouds' topic is in it.
+    ///
+    /// # Errors
+    /// [`SourceError::File`] when the bag cannot be read, [`SourceError::Config`] when the topic
+    /// is missing (the message lists the bag's topics).
+    pub fn open(config: &InputConfig) -> Result<Self, SourceError> {
+        let path = config.path.display().to_string();
+        let file_error = |reason: String| SourceError::File {
+            path: path.clone(),
+            reason,
+        };
+        let reader = BagReader::open(&config.path).map_err(|e| file_error(e.to_string()))?;
+        let channels = reader.channels().map_err(|e| file_error(e.to_string()))?;
+        let points = channels.iter().find(|c| c.topic == config.points_topic);
+        match points {
+            Some(c) if c.type_name == PointCloud2::TYPE_NAME => {}
+            Some(c) => {
+                return Err(SourceError::Config(format!(
+                    "{path}: topic {} carries {}, not {}",
+                    c.topic,
+                    c.type_name,
+                    PointCloud2::TYPE_NAME
+                )))
+            }
+            None => {
+                let topics: Vec<&str> = channels.iter().map(|c| c.topic.as_str()).collect();
+                return Err(SourceError::Config(format!(
+                    "{path} has no topic {:?}; it has {}",
+                    config.points_topic,
+                    topics.join(", ")
+                )));
+            }
+        }
+        let clouds = reader
+            .message_counts()
+            .ok()
+            .and_then(|counts| counts.get(&config.points_topic).copied())
+            .unwrap_or(0);
+        let arm =
+            match config.arm_model.as_str() {
+                "" => None,
+                name => Some(sitetwin_sim::ExcavatorModel::preset(name).ok_or_else(|| {
+                    SourceError::Config(format!("unknown excavator model {name:?}"))
+                })?),
+            };
+        Ok(Self {
+            config: config.clone(),
+            reader,
+            clouds,
+            arm,
+        })
+    }
+
+    /// Pass 1: the machine's streams.
+    fn read_streams(&self, stats: &InputStats) -> Result<MachineStreams, SourceError> {
+        let c = &self.config;
+        let mut streams = MachineStreams::default();
+        let roles = [&c.pose_topic, &c.imu_topic, &c.gnss_topic, &c.joints_topic];
+        let wanted = |topic: &str| {
+            roles.iter().any(|r| !r.is_empty() && r.as_str() == topic) || TF_TOPICS.contains(&topic)
+        };
+        let base = self.base_frame();
+        self.reader
+            .for_each(wanted, |m| {
+                let result = match m.topic.as_str() {
+                    t if TF_TOPICS.contains(&t) => {
+                        streams.add_tf(&m.data, t == "/tf", &c.site_frame_id, &base)
+                    }
+                    t if t == c.pose_topic => streams.add_pose(&m.type_name, &m.data),
+                    t if t == c.imu_topic => streams.add_imu(&m.data),
+                    t if t == c.gnss_topic => streams.add_gnss(&m.data),
+                    _ => streams.add_joints(&m.data),
+                };
+                if let Err(e) = result {
+                    stats.count_error(&format!("a message on {}", m.topic), &e);
+                }
+                ControlFlow::Continue(())
+            })
+            .map_err(|e| self.file_error(e))?;
+        streams.finish();
+        Ok(streams)
+    }
+
+    fn file_error(&self, e: impl std::fmt::Display) -> SourceError {
+        SourceError::File {
+            path: self.config.path.display().to_string(),
+            reason: e.to_string(),
+        }
+    }
+
+    fn base_frame(&self) -> String {
+        self.config.base_frame_id.trim_start_matches('/').to_owned()
+    }
+
+    /// The mount at `stamp_ns`: base ← cloud frame, through the arm's kinematics when configured.
+    fn machine_from_sensor(
+        &self,
+        streams: &MachineStreams,
+        frame_id: &str,
+        joints: &[(String, f64)],
+    ) -> Option<Iso3> {
+        let base = self.base_frame();
+        match &self.arm {
+            Some(model) => {
+                let arm_from_sensor = streams.tf.lookup(&self.config.arm_frame_id, frame_id)?;
+                let q: Vec<f64> = joints.iter().map(|(_, a)| *a).collect();
+                let q: [f64; 4] = q.try_into().ok()?;
+                Some(model.machine_from_arm(q) * arm_from_sensor)
+            }
+            None if base.is_empty() || base == frame_id => Some(Iso3::identity()),
+            None => streams.tf.lookup(&base, frame_id),
+        }
+    }
+
+    /// The machine's pose at `stamp_ns`: the pose topic, else the site's `/tf`, else a static
+    /// site ← base chain (a mast).
+    fn site_from_machine(&self, streams: &MachineStreams, stamp_ns: i64) -> Option<Iso3> {
+        if !self.config.pose_topic.is_empty() {
+            return streams.poses.at(stamp_ns);
+        }
+        if !streams.tf_poses.is_empty() {
+            return streams.tf_poses.at(stamp_ns);
+        }
+        let base = self.base_frame();
+        match base.is_empty() {
+            true => None,
+            false => streams.tf.lookup(&self.config.site_frame_id, &base),
+        }
+    }
+
+    fn frame(
+        &self,
+        streams: &MachineStreams,
+        msg: &PointCloud2,
+        options: &PointOptions,
+        since_ns: i64,
+    ) -> Result<SourceFrame, String> {
+        let points = msg.to_points(options).map_err(|e| e.to_string())?;
+        let stamp_ns = msg.header.stamp_ns;
+        let frame_id = msg.header.frame_id.trim_start_matches('/').to_owned();
+        let joints = streams.joints.at(stamp_ns);
+        let machine_from_sensor = self
+            .machine_from_sensor(streams, &frame_id, &joints)
+            .ok_or_else(|| {
+                format!(
+                    "no transform from {frame_id:?} to the machine frame {:?} in /tf_static",
+                    self.config.base_frame_id
+                )
+            })?;
+        let within = |t: i64| t > since_ns && t <= stamp_ns;
+        Ok(SourceFrame {
+            stamp_ns,
+            site_from_machine: self.site_from_machine(streams, stamp_ns),
+            machine_from_sensor,
+            joints,
+            cloud: PointCloud {
+                xyz: points.xyz,
+                intensity: points.intensity,
+            },
+            time_offset_s: points.time_offset_s,
+            imu: streams
+                .imu
+                .iter()
+                .filter(|s| within(s.stamp_ns))
+                .copied()
+                .collect(),
+            gnss: streams
+                .gnss
+                .iter()
+                .filter(|s| within(s.stamp_ns))
+                .copied()
+                .collect(),
+            frame_id,
+        })
+    }
+}
+
+impl Source for BagSource {
+    fn produce(
+        &mut self,
+        stats: &InputStats,
+        sink: &mut dyn FnMut(SourceFrame) -> bool,
+    ) -> Result<(), SourceError> {
+        let streams = self.read_streams(stats)?;
+        let options = self.config.point_options();
+        let topic = self.config.points_topic.clone();
+        let mut since_ns = i64::MIN;
+        self.reader
+            .for_each(
+                |t| t == topic,
+                |m| {
+                    let frame = PointCloud2::decode_cdr(&m.data)
+                        .map_err(|e| e.to_string())
+                        .and_then(|msg| self.frame(&streams, &msg, &options, since_ns));
+                    match frame {
+                        Ok(frame) => {
+                            since_ns = frame.stamp_ns;
+                            if frame.site_from_machine.is_none() {
+                                stats.frames_without_pose.fetch_add(1, Ordering::Relaxed);
+                            }
+                            stats.frames.fetch_add(1, Ordering::Relaxed);
+                            if !sink(frame) {
+                                return ControlFlow::Break(());
+                            }
+                        }
+                        Err(e) => stats.count_error(&format!("a cloud on {topic}"), &e),
+                    }
+                    ControlFlow::Continue(())
+                },
+            )
+            .map_err(|e| self.file_error(e))
+    }
+
+    fn len_hint(&self) -> Option<u64> {
+        (self.clouds > 0).then_some(self.clouds)
+    }
+}

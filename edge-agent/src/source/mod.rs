@@ -1,0 +1,157 @@
+//! Where frames come from: one [`Source`] trait, one module per kind of input.
+//!
+//! - [`sim`]: the embedded simulator (the foundation loop or one sensor of a named site scenario).
+//! - [`bag`]: a ROS 2 bag (MCAP, CDR) replayed with the site config's topic → role mapping.
+//! - [`files`]: LAS/LAZ, PLY and PCD files, one frame per file.
+//!
+//! Each source runs on its own thread and hands [`SourceFrame`]s, in capture order, to a sink; a
+//! message it cannot read is counted in [`InputStats`] and skipped, never a panic.
+
+pub mod bag;
+pub mod files;
+mod ros2;
+pub mod sim;
+mod tf;
+mod track;
+
+pub use bag::BagSource;
+pub use files::FileSource;
+pub use sim::{SimSource, SiteSource};
+pub use tf::TfTree;
+pub use track::{JointTrack, PoseTrack};
+
+use sitetwin_core::{Iso3, PointCloud};
+use sitetwin_sim::{GnssFix, ImuSample};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// One sensor frame with the machine state at its capture time.
+#[derive(Debug, Clone, Default)]
+pub struct SourceFrame {
+    /// Capture time (the header stamp: start of the sweep for most LiDARs), ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Sensor frame id.
+    pub frame_id: String,
+    /// Machine pose at capture time, if the source knows it (simulator truth, a pose or odometry
+    /// topic, or the site's `/tf`).
+    pub site_from_machine: Option<Iso3>,
+    /// Sensor extrinsic on the machine at capture time (through the arm's joints for an
+    /// arm-mounted sensor).
+    pub machine_from_sensor: Iso3,
+    /// Joint names and angles (rad), interpolated to the capture time.
+    pub joints: Vec<(String, f64)>,
+    /// Points in the sensor frame.
+    pub cloud: PointCloud,
+    /// Each point's time, seconds after `stamp_ns`, when the sensor gives one.
+    pub time_offset_s: Option<Vec<f32>>,
+    /// IMU samples since the previous frame (machine frame).
+    pub imu: Vec<ImuSample>,
+    /// GNSS fixes since the previous frame.
+    pub gnss: Vec<GnssFix>,
+}
+
+/// Why a source could not start or stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// A file could not be opened or read.
+    #[error("{path}: {reason}")]
+    File {
+        /// The file.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
+    /// The configuration names something the input does not have.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// Counters a source keeps while it runs (read by the agent for Health).
+#[derive(Debug, Default)]
+pub struct InputStats {
+    /// Frames produced.
+    pub frames: AtomicU64,
+    /// Messages or files that could not be decoded (skipped).
+    pub decode_errors: AtomicU64,
+    /// Frames produced without a machine pose at their time.
+    pub frames_without_pose: AtomicU64,
+}
+
+impl InputStats {
+    pub(crate) fn count_error(&self, what: &str, reason: &dyn std::fmt::Display) {
+        self.decode_errors.fetch_add(1, Ordering::Relaxed);
+        tracing::warn!("skipping {what}: {reason}");
+    }
+}
+
+/// A producer of frames (file reader, bag, driver, simulator). Runs on its own thread.
+pub trait Source: Send + 'static {
+    /// Produces frames in capture order, handing each to `sink`, until the data ends or `sink`
+    /// returns false. Unreadable messages are counted in `stats` and skipped.
+    ///
+    /// # Errors
+    /// [`SourceError`] when the input cannot be read at all.
+    fn produce(
+        &mut self,
+        stats: &InputStats,
+        sink: &mut dyn FnMut(SourceFrame) -> bool,
+    ) -> Result<(), SourceError>;
+
+    /// Total frames, when known in advance.
+    fn len_hint(&self) -> Option<u64>;
+}
+
+/// Keeps points whose range from the sensor is within `[min_range_m, max_range_m]` and finite
+/// (NaN points of non-dense clouds go here), with their intensity and time.
+pub fn range_filter(frame: &mut SourceFrame, min_range_m: f64, max_range_m: f64) {
+    let keep: Vec<bool> = frame
+        .cloud
+        .xyz
+        .iter()
+        .map(|p| {
+            let r = f64::from(p[0])
+                .hypot(f64::from(p[1]))
+                .hypot(f64::from(p[2]));
+            r.is_finite() && r >= min_range_m && r <= max_range_m
+        })
+        .collect();
+    if keep.iter().all(|k| *k) {
+        return;
+    }
+    fn retain<T: Copy>(values: &mut Vec<T>, keep: &[bool]) {
+        let mut k = keep.iter();
+        values.retain(|_| k.next().copied().unwrap_or(false));
+    }
+    retain(&mut frame.cloud.xyz, &keep);
+    if let Some(i) = frame.cloud.intensity.as_mut() {
+        retain(i, &keep);
+    }
+    if let Some(t) = frame.time_offset_s.as_mut() {
+        retain(t, &keep);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_filter_drops_near_far_and_nan_with_their_columns() {
+        let mut frame = SourceFrame {
+            cloud: PointCloud {
+                xyz: vec![
+                    [0.1, 0.0, 0.0],
+                    [5.0, 0.0, 0.0],
+                    [500.0, 0.0, 0.0],
+                    [f32::NAN, 0.0, 0.0],
+                ],
+                intensity: Some(vec![1.0, 2.0, 3.0, 4.0]),
+            },
+            time_offset_s: Some(vec![0.0, 0.01, 0.02, 0.03]),
+            ..SourceFrame::default()
+        };
+        range_filter(&mut frame, 0.5, 120.0);
+        assert_eq!(frame.cloud.xyz, vec![[5.0, 0.0, 0.0]]);
+        assert_eq!(frame.cloud.intensity, Some(vec![2.0]));
+        assert_eq!(frame.time_offset_s, Some(vec![0.01]));
+    }
+}

@@ -1,0 +1,154 @@
+//! Time series of poses and joint angles read from a bag, sampled at a cloud's capture time.
+
+use sitetwin_core::Iso3;
+
+/// How far past its first or last sample a track still answers (the nearest sample), ns.
+/// A pose topic at 10 Hz leaves up to 100 ms between samples; clouds at the very start or end
+/// of a bag get the nearest pose within this span rather than none.
+pub const MAX_HOLD_NS: i64 = 200_000_000;
+
+/// Timestamped poses, sorted by time.
+#[derive(Debug, Clone, Default)]
+pub struct PoseTrack {
+    samples: Vec<(i64, Iso3)>,
+}
+
+impl PoseTrack {
+    /// Adds a sample; samples may arrive out of order.
+    pub fn push(&mut self, stamp_ns: i64, pose: Iso3) {
+        self.samples.push((stamp_ns, pose));
+    }
+
+    /// Sorts the samples (call once after the last push).
+    pub fn finish(&mut self) {
+        self.samples.sort_by_key(|(t, _)| *t);
+        self.samples.dedup_by_key(|(t, _)| *t);
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// True without samples.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The pose at `stamp_ns`: translation interpolated linearly and rotation by SLERP between the
+    /// two samples around it; the nearest end sample within [`MAX_HOLD_NS`] outside them.
+    pub fn at(&self, stamp_ns: i64) -> Option<Iso3> {
+        let i = self.samples.partition_point(|(t, _)| *t <= stamp_ns);
+        match (
+            i.checked_sub(1).map(|k| self.samples[k]),
+            self.samples.get(i),
+        ) {
+            (Some((t0, p0)), Some(&(t1, p1))) => {
+                let u = (stamp_ns - t0) as f64 / (t1 - t0) as f64;
+                Some(p0.lerp_slerp(&p1, u))
+            }
+            (Some((t0, p0)), None) if stamp_ns - t0 <= MAX_HOLD_NS => Some(p0),
+            (None, Some(&(t1, p1))) if t1 - stamp_ns <= MAX_HOLD_NS => Some(p1),
+            _ => None,
+        }
+    }
+}
+
+/// Timestamped joint readings by name, sorted by time.
+#[derive(Debug, Clone, Default)]
+pub struct JointTrack {
+    names: Vec<String>,
+    samples: Vec<(i64, Vec<f64>)>,
+}
+
+impl JointTrack {
+    /// Adds a `JointState`; the first message fixes the joint names, later ones are matched by
+    /// name (any order). Returns false, adding nothing, when a known joint is missing.
+    pub fn push(&mut self, stamp_ns: i64, names: &[String], positions_rad: &[f64]) -> bool {
+        if self.names.is_empty() {
+            self.names = names.iter().take(positions_rad.len()).cloned().collect();
+        }
+        let values: Option<Vec<f64>> = self
+            .names
+            .iter()
+            .map(|n| {
+                let k = names.iter().position(|m| m == n)?;
+                positions_rad.get(k).copied()
+            })
+            .collect();
+        match values {
+            Some(v) if !v.is_empty() => {
+                self.samples.push((stamp_ns, v));
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Sorts the samples (call once after the last push).
+    pub fn finish(&mut self) {
+        self.samples.sort_by_key(|(t, _)| *t);
+    }
+
+    /// True without samples.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// Joint names and angles at `stamp_ns`, interpolated linearly between the readings around
+    /// it (the nearest within [`MAX_HOLD_NS`] outside them); empty when there is none.
+    pub fn at(&self, stamp_ns: i64) -> Vec<(String, f64)> {
+        let i = self.samples.partition_point(|(t, _)| *t <= stamp_ns);
+        let values: Option<Vec<f64>> = match (
+            i.checked_sub(1).map(|k| &self.samples[k]),
+            self.samples.get(i),
+        ) {
+            (Some((t0, q0)), Some((t1, q1))) => {
+                let u = (stamp_ns - t0) as f64 / (t1 - t0) as f64;
+                Some(q0.iter().zip(q1).map(|(a, b)| a + u * (b - a)).collect())
+            }
+            (Some((t0, q0)), None) if stamp_ns - t0 <= MAX_HOLD_NS => Some(q0.clone()),
+            (None, Some((t1, q1))) if t1 - stamp_ns <= MAX_HOLD_NS => Some(q1.clone()),
+            _ => None,
+        };
+        values.map_or_else(Vec::new, |v| self.names.iter().cloned().zip(v).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn poses_interpolate_with_slerp_and_hold_briefly_at_the_ends() {
+        let mut track = PoseTrack::default();
+        track.push(
+            2_000_000_000,
+            Iso3::new(Vector3::new(2.0, 0.0, 0.0), Vector3::z() * 1.0),
+        );
+        track.push(1_000_000_000, Iso3::new(Vector3::zeros(), Vector3::zeros()));
+        track.finish();
+        let mid = track.at(1_500_000_000).expect("inside");
+        assert!((mid.translation.vector - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((mid.rotation.angle() - 0.5).abs() < 1e-12);
+        assert!(track.at(2_100_000_000).is_some());
+        assert!(track.at(2_300_000_000).is_none());
+        assert!(track.at(700_000_000).is_none());
+    }
+
+    #[test]
+    fn joints_interpolate_by_name() {
+        let mut track = JointTrack::default();
+        let names = ["boom".to_string(), "arm".to_string()];
+        assert!(track.push(0, &names, &[0.0, 1.0]));
+        let swapped = [names[1].clone(), names[0].clone()];
+        assert!(track.push(100, &swapped, &[3.0, 2.0]));
+        assert!(!track.push(200, &names[..1], &[5.0]));
+        track.finish();
+        assert_eq!(
+            track.at(50),
+            vec![("boom".to_string(), 1.0), ("arm".to_string(), 2.0)]
+        );
+    }
+}

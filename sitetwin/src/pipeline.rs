@@ -1,0 +1,174 @@
+//! Edge agents, hub and analytics in one process over real Zenoh sessions on loopback: what
+//! `sitetwin demo` and `sitetwin replay` share.
+//!
+//! An embedded router listens on a free loopback port with multicast scouting off; every service
+//! opens its own client session to it, so every frame, tile and health message goes through
+//! Zenoh put/subscribe as protobuf bytes. Shutdown is ordered: the edges finish their input, the
+//! hub is stopped once it has fused every frame the edges sent, and analytics once the hub's
+//! final health has arrived.
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use sitetwin_analytics::{Analytics, AnalyticsConfig, AnalyticsReport};
+use sitetwin_bus::{Bus, ZenohConfig};
+use sitetwin_edge_agent::{EdgeAgent, EdgeConfig, EdgeReport};
+use sitetwin_fusion_hub::{FusionHub, HubConfig, HubReport};
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+const STEP_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// What a pipeline run produced.
+pub struct Outcome {
+    /// One report per edge agent, in the order of the configs.
+    pub edges: Vec<EdgeReport>,
+    /// The hub's.
+    pub hub: HubReport,
+    /// Analytics'.
+    pub analytics: AnalyticsReport,
+    /// Bytes every session put on Zenoh.
+    pub bytes_on_wire: u64,
+}
+
+fn free_loopback_port() -> anyhow::Result<u16> {
+    let listener =
+        std::net::TcpListener::bind("127.0.0.1:0").context("finding a free loopback port")?;
+    Ok(listener.local_addr()?.port())
+}
+
+/// Polls `done` every 10 ms until it holds or `timeout` passes.
+async fn wait_until(
+    what: &str,
+    timeout: Duration,
+    mut done: impl FnMut() -> bool,
+) -> anyhow::Result<()> {
+    let deadline = Instant::now() + timeout;
+    while !done() {
+        anyhow::ensure!(
+            Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what}"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    Ok(())
+}
+
+/// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub and analytics
+/// archiving to `out` until every edge has finished its input. `expected_frames` sizes the
+/// progress bar (0: unknown); `quiet` hides it.
+pub async fn run(
+    site: &str,
+    mut edge_cfgs: Vec<EdgeConfig>,
+    out: &Path,
+    expected_frames: u64,
+    quiet: bool,
+) -> anyhow::Result<Outcome> {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port()?);
+    let router = Bus::open(&ZenohConfig::router_on(&endpoint))
+        .await
+        .context("starting the embedded router")?;
+    let client = ZenohConfig::client_of(&endpoint);
+    let analytics_cfg = AnalyticsConfig {
+        site: site.into(),
+        out_dir: out.to_path_buf(),
+        zenoh: client.clone(),
+        ..AnalyticsConfig::default()
+    };
+    let hub_cfg = HubConfig {
+        site: site.into(),
+        zenoh: client.clone(),
+        wait_for_subscribers_s: 30.0,
+        ..HubConfig::default()
+    };
+    for cfg in &mut edge_cfgs {
+        cfg.site = site.into();
+        cfg.zenoh = client.clone();
+    }
+    let sources: Vec<String> = edge_cfgs.iter().map(|c| c.source.clone()).collect();
+
+    let analytics_bus = Bus::open(&analytics_cfg.zenoh).await?;
+    let hub_bus = Bus::open(&hub_cfg.zenoh).await?;
+    let mut edge_buses = Vec::new();
+    for cfg in &edge_cfgs {
+        edge_buses.push(Bus::open(&cfg.zenoh).await?);
+    }
+
+    let (stop_analytics, analytics_rx) = watch::channel(false);
+    let (stop_hub, hub_rx) = watch::channel(false);
+    let (_stop_edges, edge_rx) = watch::channel(false);
+
+    let analytics = Analytics::new(analytics_cfg, analytics_bus.clone());
+    let analytics_metrics = analytics.metrics();
+    let analytics_task = tokio::spawn(analytics.run(analytics_rx));
+    let hub = FusionHub::new(hub_cfg, hub_bus.clone());
+    let hub_metrics = hub.metrics();
+    let hub_task = tokio::spawn(hub.run(hub_rx));
+    let mut edge_tasks = Vec::new();
+    let mut edge_metrics = Vec::new();
+    for (cfg, bus) in edge_cfgs.into_iter().zip(&edge_buses) {
+        let edge = EdgeAgent::new(cfg, bus.clone());
+        edge_metrics.push(edge.metrics());
+        edge_tasks.push(tokio::spawn(edge.run(edge_rx.clone())));
+    }
+
+    let progress = match quiet {
+        true => ProgressBar::hidden(),
+        false if expected_frames == 0 => ProgressBar::new_spinner(),
+        false => ProgressBar::new(expected_frames),
+    };
+    progress.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {pos}/{len} frames [{elapsed_precise}] {wide_bar} {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    while !edge_tasks.iter().all(|t| t.is_finished()) {
+        let sent: u64 = edge_metrics
+            .iter()
+            .map(|m| m.frames.load(Ordering::Relaxed))
+            .sum();
+        progress.set_position(sent);
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    progress.finish_and_clear();
+    let mut edges = Vec::new();
+    for task in edge_tasks {
+        edges.push(task.await.context("edge task")??);
+    }
+
+    wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
+        let fused = hub_metrics.snapshot();
+        sources.iter().zip(&edges).all(|(source, report)| {
+            // Every frame sent is fused, refused as undecodable, or held back without a pose.
+            let seen = fused
+                .get(source)
+                .map_or(0, |c| c.frames + c.decode_errors + c.unregistered);
+            seen >= report.frames
+        })
+    })
+    .await?;
+    let _ = stop_hub.send(true);
+    let hub = hub_task.await.context("hub task")??;
+    wait_until(
+        "analytics to receive the hub's final state",
+        STEP_TIMEOUT,
+        || analytics_metrics.hub_stopped.load(Ordering::Acquire),
+    )
+    .await?;
+    let _ = stop_analytics.send(true);
+    let analytics = analytics_task.await.context("analytics task")??;
+
+    let edge_bytes: u64 = edge_buses.iter().map(|b| b.bytes_out()).sum();
+    let bytes_on_wire = edge_bytes + hub_bus.bytes_out() + analytics_bus.bytes_out();
+    for bus in edge_buses.iter().chain([&hub_bus, &analytics_bus, &router]) {
+        bus.close().await?;
+    }
+    Ok(Outcome {
+        edges,
+        hub,
+        analytics,
+        bytes_on_wire,
+    })
+}

@@ -1,0 +1,121 @@
+//! `sitetwin replay <bag.mcap> --site <site.toml> --out <dir>`: a recorded ROS 2 bag through the
+//! whole pipeline — one edge agent per LiDAR source named in the site file, the hub and analytics
+//! over real Zenoh sessions on loopback — with the Parquet archive written to `--out`.
+
+mod site;
+
+use crate::pipeline;
+use sitetwin_edge_agent::{EdgeConfig, EdgeReport};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Arguments of `sitetwin replay`.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The ROS 2 bag (MCAP, CDR messages).
+    pub bag: PathBuf,
+    /// The site file: sources (topic, mount) and machines (topics, model); `sitetwin sim record`
+    /// writes one beside each recording.
+    #[arg(long)]
+    pub site: PathBuf,
+    /// Where the Parquet archive goes.
+    #[arg(long, default_value = "sitetwin-data")]
+    pub out: PathBuf,
+    /// Pace: 0 as fast as possible, 1 as recorded, any other factor × real time.
+    #[arg(long, default_value_t = 0.0)]
+    pub speed: f64,
+    /// Replay only these sources (repeatable; default all).
+    #[arg(long)]
+    pub source: Vec<String>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Replays the bag and prints a summary.
+pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
+    let started = Instant::now();
+    anyhow::ensure!(
+        args.speed.is_finite() && args.speed >= 0.0,
+        "--speed must be ≥ 0, got {}",
+        args.speed
+    );
+    let site = site::ReplaySite::read(&args.site)?;
+    let mut edge_cfgs = Vec::new();
+    for (source, input, self_filter) in site.inputs(&args.bag)? {
+        if !args.source.is_empty() && !args.source.contains(&source) {
+            continue;
+        }
+        let cfg = EdgeConfig {
+            source,
+            input,
+            self_filter,
+            speed_factor: args.speed,
+            ..EdgeConfig::default()
+        };
+        cfg.validate()?;
+        edge_cfgs.push(cfg);
+    }
+    anyhow::ensure!(!edge_cfgs.is_empty(), "no source of the site file selected");
+    let sources: Vec<String> = edge_cfgs.iter().map(|c| c.source.clone()).collect();
+    let outcome = pipeline::run("replay", edge_cfgs, &args.out, 0, args.json).await?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let per_source: Vec<serde_json::Value> = sources
+        .iter()
+        .zip(&outcome.edges)
+        .map(|(s, r)| source_json(s, r))
+        .collect();
+    let sum = |f: fn(&EdgeReport) -> u64| outcome.edges.iter().map(f).sum::<u64>();
+    let cell = outcome.hub.map.spec().cell_size_m;
+    let summary = serde_json::json!({
+        "bag": args.bag.display().to_string(),
+        "scenario": site.scenario,
+        "sources": per_source,
+        "frames": sum(|r| r.frames),
+        "points": sum(|r| r.points),
+        "cloud_bytes": sum(|r| r.cloud_bytes),
+        "input_errors": sum(|r| r.input_errors),
+        "frames_without_pose": sum(|r| r.frames_without_pose),
+        "self_filtered_points": sum(|r| r.self_filtered_points),
+        "hub_frames": outcome.hub.frames,
+        "decode_errors": outcome.hub.decode_errors,
+        "map_cells": outcome.hub.observed_cells,
+        "map_area_m2": outcome.hub.observed_cells as f64 * cell * cell,
+        "rows_written": outcome.analytics.rows_written,
+        "files_written": outcome.analytics.files.len(),
+        "bytes_on_wire": outcome.bytes_on_wire,
+        "wall_s": wall_s,
+        "out": args.out.display().to_string(),
+    });
+    if args.json {
+        println!("{summary}");
+    } else {
+        println!(
+            "sitetwin replay: {} in {wall_s:.1} s — {} sources, {} frames, {:.2} M points, {} hub frames, {} map cells, {} rows to {}",
+            args.bag.display(),
+            sources.len(),
+            summary["frames"],
+            sum(|r| r.points) as f64 / 1e6,
+            outcome.hub.frames,
+            outcome.hub.observed_cells,
+            outcome.analytics.rows_written,
+            args.out.display()
+        );
+        for s in &per_source {
+            println!("  {s}");
+        }
+    }
+    Ok(())
+}
+
+fn source_json(source: &str, r: &EdgeReport) -> serde_json::Value {
+    serde_json::json!({
+        "source": source,
+        "frames": r.frames,
+        "points": r.points,
+        "cloud_bytes": r.cloud_bytes,
+        "input_errors": r.input_errors,
+        "frames_without_pose": r.frames_without_pose,
+        "self_filtered_points": r.self_filtered_points,
+    })
+}

@@ -1,0 +1,129 @@
+//! The part of a `site.toml` a replay needs: which topic carries which source, how each sensor
+//! is mounted, and each machine's topics. Reads the files `sitetwin sim record` writes and
+//! hand-written ones for bags from elsewhere; keys a replay does not need are ignored.
+
+use serde::Deserialize;
+use sitetwin_edge_agent::{InputConfig, InputKind, SelfFilterConfig};
+use std::path::Path;
+
+/// The site file, as far as replay reads it.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct ReplaySite {
+    /// Scenario name (recordings) or any label.
+    pub scenario: String,
+    /// LiDAR sources.
+    pub sources: Vec<ReplaySource>,
+    /// Excavators (or any machine with its own topics).
+    pub machines: Vec<ReplayMachine>,
+}
+
+/// One LiDAR.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct ReplaySource {
+    /// Source name (the edge agent's id for it).
+    pub source: String,
+    /// `sensor_msgs/msg/PointCloud2` topic.
+    pub topic: String,
+    /// The frame it is mounted on (`/tf_static` holds the mount).
+    pub parent_frame_id: String,
+    /// `cab`, `arm`, `mast` (or empty: fixed on `parent_frame_id`).
+    pub kind: String,
+    /// The machine carrying it, if any.
+    pub machine: Option<String>,
+    /// Per-point time field and unit, when the driver's are not found automatically.
+    pub time_field: String,
+    /// See [`InputConfig::time_unit`].
+    pub time_unit: String,
+}
+
+/// One machine's topics and frames.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct ReplayMachine {
+    /// Machine id.
+    pub id: String,
+    /// Excavator model preset (`pc138us`, `zx200`), for arm sensors and the self-filter.
+    pub model: String,
+    /// `sensor_msgs/msg/JointState` topic.
+    pub joint_states_topic: String,
+    /// `sensor_msgs/msg/Imu` topic.
+    pub imu_topic: String,
+    /// `sensor_msgs/msg/NavSatFix` topic.
+    pub gnss_topic: String,
+    /// `geometry_msgs/msg/PoseStamped` or `nav_msgs/msg/Odometry` topic, site frame.
+    pub pose_topic: String,
+    /// The body frame.
+    pub base_frame_id: String,
+}
+
+impl ReplaySite {
+    /// Reads the file at `path`.
+    pub fn read(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+        let site: ReplaySite =
+            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        anyhow::ensure!(
+            !site.sources.is_empty(),
+            "{} lists no [[sources]]",
+            path.display()
+        );
+        Ok(site)
+    }
+
+    /// The input and self-filter of each source, reading `bag`.
+    pub fn inputs(
+        &self,
+        bag: &Path,
+    ) -> anyhow::Result<Vec<(String, InputConfig, SelfFilterConfig)>> {
+        self.sources
+            .iter()
+            .map(|s| {
+                let machine = match &s.machine {
+                    Some(id) => {
+                        Some(self.machines.iter().find(|m| &m.id == id).ok_or_else(|| {
+                            anyhow::anyhow!(
+                                "source {} names machine {id}, not in [[machines]]",
+                                s.source
+                            )
+                        })?)
+                    }
+                    None => None,
+                };
+                let mut input = InputConfig {
+                    kind: InputKind::Bag,
+                    path: bag.to_path_buf(),
+                    points_topic: s.topic.clone(),
+                    base_frame_id: s.parent_frame_id.clone(),
+                    time_field: s.time_field.clone(),
+                    ..InputConfig::default()
+                };
+                if !s.time_unit.is_empty() {
+                    input.time_unit.clone_from(&s.time_unit);
+                }
+                let mut self_filter = SelfFilterConfig::default();
+                if let Some(m) = machine {
+                    input.pose_topic.clone_from(&m.pose_topic);
+                    input.imu_topic.clone_from(&m.imu_topic);
+                    input.gnss_topic.clone_from(&m.gnss_topic);
+                    input.joints_topic.clone_from(&m.joint_states_topic);
+                    input.base_frame_id.clone_from(&m.base_frame_id);
+                    if s.kind == "arm" {
+                        input.arm_frame_id.clone_from(&s.parent_frame_id);
+                        input.arm_model.clone_from(&m.model);
+                    }
+                    if s.kind == "cab" && sitetwin_sim::ExcavatorModel::preset(&m.model).is_some() {
+                        self_filter = SelfFilterConfig {
+                            enabled: true,
+                            machine: m.model.clone(),
+                            ..SelfFilterConfig::default()
+                        };
+                    }
+                }
+                Ok((s.source.clone(), input, self_filter))
+            })
+            .collect()
+    }
+}
