@@ -37,7 +37,8 @@ impl BagSource {
             path: path.clone(),
             reason,
         };
-        let reader = BagReader::open(&config.path).map_err(|e| file_error(e.to_string()))?;
+        let file = mcap_file(&config.path).map_err(file_error)?;
+        let reader = BagReader::open(&file).map_err(|e| file_error(e.to_string()))?;
         let channels = reader.channels().map_err(|e| file_error(e.to_string()))?;
         let points = channels.iter().find(|c| c.topic == config.points_topic);
         match points {
@@ -200,6 +201,29 @@ impl BagSource {
                 .collect(),
             frame_id,
         })
+    }
+}
+
+/// The MCAP file of `path`: the file itself, or the one `.mcap` inside a rosbag2 folder.
+fn mcap_file(path: &std::path::Path) -> Result<std::path::PathBuf, String> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let mut files: Vec<_> = std::fs::read_dir(path)
+        .map_err(|e| e.to_string())?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|x| x.eq_ignore_ascii_case("mcap"))
+        })
+        .collect();
+    files.sort();
+    match files.len() {
+        1 => Ok(files.remove(0)),
+        0 => Err("a folder without an .mcap file (only MCAP storage is read)".into()),
+        n => Err(format!(
+            "a split bag of {n} .mcap files; replay each file on its own"
+        )),
     }
 }
 

@@ -1,0 +1,198 @@
+//! Bags written by a real third-party writer, the Python `rosbags` package (installed by
+//! `scripts/test` into `$HOME/.cache/sitetwin/venv`): layouts our own recorder never writes —
+//! organised, padded, big-endian float64 clouds with NaNs; Ouster-style `uint32` nanosecond
+//! times and `reflectivity`; Odometry poses; big-endian CDR; a rosbag2 folder — read back to the
+//! values the writer put in (`tests/python/write_rosbags_bag.py` writes them to expected.json).
+
+use sitetwin_core::Iso3;
+use sitetwin_edge_agent::source::{BagSource, InputStats, Source, SourceFrame};
+use sitetwin_edge_agent::{InputConfig, InputKind};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::Ordering;
+
+fn python() -> PathBuf {
+    let venv = std::env::var_os("SITETWIN_VENV").map_or_else(
+        || {
+            let home = std::env::var_os("HOME").unwrap_or_default();
+            Path::new(&home).join(".cache/sitetwin/venv")
+        },
+        PathBuf::from,
+    );
+    let python = venv.join("bin/python");
+    assert!(
+        python.exists(),
+        "{} missing: run scripts/test, which installs tests/python/requirements.txt there",
+        python.display()
+    );
+    python
+}
+
+fn write_bag(dir: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/write_rosbags_bag.py");
+    let out = Command::new(python())
+        .arg(&script)
+        .arg(dir)
+        .output()
+        .expect("run the rosbags writer");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join("expected.json")).expect("expected.json");
+    serde_json::from_str(&text).expect("JSON")
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f32> {
+    let list = v.as_array().expect("array");
+    list.iter()
+        .map(|x| x.as_f64().map_or(f32::NAN, |x| x as f32))
+        .collect()
+}
+
+fn iso(v: &serde_json::Value) -> Iso3 {
+    let xyz: Vec<f64> = v["xyz"]
+        .as_array()
+        .expect("xyz")
+        .iter()
+        .filter_map(|x| x.as_f64())
+        .collect();
+    let yaw = v["yaw_rad"].as_f64().expect("yaw");
+    Iso3::new(
+        nalgebra::Vector3::new(xyz[0], xyz[1], xyz[2]),
+        nalgebra::Vector3::z() * yaw,
+    )
+}
+
+fn same_or_both_nan(a: f32, b: f32) -> bool {
+    a == b || (a.is_nan() && b.is_nan())
+}
+
+fn read(bag: &Path, topic: &str) -> (Vec<SourceFrame>, InputStats) {
+    let input = InputConfig {
+        kind: InputKind::Bag,
+        path: bag.to_path_buf(),
+        points_topic: topic.into(),
+        pose_topic: "/odom".into(),
+        imu_topic: "/imu".into(),
+        gnss_topic: "/gnss/fix".into(),
+        joints_topic: "/joint_states".into(),
+        base_frame_id: "base_link".into(),
+        ..InputConfig::default()
+    };
+    let mut source = BagSource::open(&input).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(source.len_hint(), Some(10));
+    let stats = InputStats::default();
+    let mut frames = Vec::new();
+    source
+        .produce(&stats, &mut |f| {
+            frames.push(f);
+            true
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+    (frames, stats)
+}
+
+#[test]
+fn bags_written_by_rosbags_read_back_to_what_was_written() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let expected = write_bag(dir.path());
+    let bag = dir.path().join("bag"); // the rosbag2 folder
+    for topic in ["/velo/points", "/ouster/points"] {
+        let (frames, stats) = read(&bag, topic);
+        assert_eq!(stats.decode_errors.load(Ordering::Relaxed), 0, "{topic}");
+        let want = expected[topic].as_array().expect("frames");
+        assert_eq!(frames.len(), want.len(), "{topic}");
+        for (got, want) in frames.iter().zip(want) {
+            assert_eq!(Some(got.stamp_ns), want["stamp_ns"].as_i64(), "{topic}");
+            assert_eq!(Some(got.frame_id.as_str()), want["frame_id"].as_str());
+            let xyz = floats(&want["xyz"]);
+            let flat: Vec<f32> = got.cloud.xyz.iter().flatten().copied().collect();
+            assert_eq!(flat.len(), xyz.len(), "{topic}: points");
+            assert!(
+                flat.iter().zip(&xyz).all(|(a, b)| same_or_both_nan(*a, *b)),
+                "{topic}: xyz"
+            );
+            let intensity = got
+                .cloud
+                .intensity
+                .as_deref()
+                .expect("intensity or reflectivity");
+            assert_eq!(intensity, floats(&want["intensity"]).as_slice(), "{topic}");
+            let t = got.time_offset_s.as_deref().expect("per-point time");
+            let t_want = floats(&want["time_offset_s"]);
+            assert!(
+                t.iter().zip(&t_want).all(|(a, b)| (a - b).abs() < 1e-6),
+                "{topic}: times"
+            );
+            // Odometry at 50 Hz has a sample at every 10 Hz stamp: the pose is the written one.
+            let pose = got.site_from_machine.expect("pose");
+            let d = pose.inverse() * iso(&want["site_from_machine"]);
+            assert!(
+                d.translation.vector.norm() < 1e-9 && d.rotation.angle() < 1e-9,
+                "{topic}"
+            );
+            let m = got.machine_from_sensor.inverse() * iso(&want["machine_from_sensor"]);
+            assert!(
+                m.translation.vector.norm() < 1e-9 && m.rotation.angle() < 1e-9,
+                "{topic}"
+            );
+            // Joint names arrive in alternating order; they are matched by name.
+            for (name, angle) in &got.joints {
+                let w = want["joints"][name].as_f64().expect("joint");
+                assert!((angle - w).abs() < 1e-9, "{topic}: {name} {angle} vs {w}");
+            }
+            assert_eq!(got.joints.len(), 4);
+        }
+        // 100 Hz IMU in big-endian CDR, 10 Hz GNSS: batched between frames.
+        let imu: usize = frames.iter().skip(1).map(|f| f.imu.len()).sum();
+        let gnss: usize = frames.iter().skip(1).map(|f| f.gnss.len()).sum();
+        assert_eq!((imu, gnss), (90, 9), "{topic}");
+        assert!((frames[1].imu[0].gyro_rad_s[2] - 0.1).abs() < 1e-12);
+        assert!((frames[1].gnss[0].sigma_m[0] - 0.02).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn replay_runs_a_rosbags_bag_through_the_pipeline() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let expected = write_bag(dir.path());
+    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .arg("replay")
+        .arg(dir.path().join("bag"))
+        .arg("--site")
+        .arg(dir.path().join("site.toml"))
+        .arg("--out")
+        .arg(dir.path().join("archive"))
+        .arg("--json")
+        .output()
+        .expect("run sitetwin");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let summary: serde_json::Value =
+        serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("JSON");
+    assert_eq!(summary["frames"], 20, "{summary}");
+    assert_eq!(summary["hub_frames"], 20, "{summary}");
+    assert_eq!(summary["input_errors"], 0, "{summary}");
+    assert_eq!(summary["frames_without_pose"], 0, "{summary}");
+    // Every finite point within the default 0.5–120 m range reaches the wire.
+    let finite: usize = ["/velo/points", "/ouster/points"]
+        .iter()
+        .flat_map(|t| expected[*t].as_array().expect("frames"))
+        .map(|f| {
+            let xyz = floats(&f["xyz"]);
+            xyz.chunks(3)
+                .filter(|p| {
+                    let r = p.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>().sqrt();
+                    r.is_finite() && (0.5..=120.0).contains(&r)
+                })
+                .count()
+        })
+        .sum();
+    assert_eq!(summary["points"].as_u64(), Some(finite as u64), "{summary}");
+}
