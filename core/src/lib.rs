@@ -22,6 +22,8 @@
 //! ```
 
 pub mod cloud;
+pub mod deskew;
+pub mod ekf;
 pub mod geodesy;
 pub mod grading;
 pub mod grid;
