@@ -18,9 +18,11 @@
 
 mod agent;
 mod config;
+pub mod pose;
 pub mod selffilter;
 pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
+pub use pose::{PoseConfig, PoseError, PoseEstimator, PoseMetrics, PoseMode};
 pub use selffilter::SelfFilterConfig;

@@ -81,9 +81,10 @@ impl Ekf {
     }
 
     /// The non-holonomic constraint of a ground vehicle: no velocity along body y or z (it neither slides
-    /// sideways nor leaves the ground), 1σ `sigma_m_s`. `h = (Rᵀv)_{y,z}`, `H_v = (Rᵀ)_{y,z}`,
-    /// `H_θ = ([Rᵀv]×)_{y,z}`.
-    pub fn update_nonholonomic(&mut self, sigma_m_s: f64, gate_chi2: f64) -> Update {
+    /// sideways nor leaves the ground), 1σ `sigma_m_s` = (lateral, vertical). `h = (Rᵀv)_{y,z}`,
+    /// `H_v = (Rᵀ)_{y,z}`, `H_θ = ([Rᵀv]×)_{y,z}`. The vertical one is looser on rough ground: a machine's
+    /// pitch follows its tracks' footprint, not the path of its origin.
+    pub fn update_nonholonomic(&mut self, sigma_m_s: [f64; 2], gate_chi2: f64) -> Update {
         let rt = self
             .state
             .site_from_body
@@ -98,7 +99,10 @@ impl Ekf {
         h.fixed_view_mut::<2, 3>(0, TH)
             .copy_from(&skew.fixed_view::<2, 3>(1, 0));
         let residual = -Vector2::new(v_body.y, v_body.z);
-        let noise = SMatrix::<f64, 2, 2>::identity() * (sigma_m_s * sigma_m_s);
+        let noise = SMatrix::<f64, 2, 2>::from_diagonal(&Vector2::new(
+            sigma_m_s[0] * sigma_m_s[0],
+            sigma_m_s[1] * sigma_m_s[1],
+        ));
         self.correct(&residual, &h, &noise, gate_chi2)
     }
 

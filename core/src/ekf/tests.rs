@@ -92,7 +92,7 @@ fn run(ekf: &mut Ekf, pose: impl Fn(f64) -> Iso3 + Copy, duration_s: f64, settle
             let antenna = pose(t) * nalgebra::Point3::from(lever);
             let fix = antenna.coords + noise.vec(0.02);
             ekf.update_position(&fix, &lever, &Vector3::new(0.02, 0.02, 0.03), 16.27);
-            ekf.update_nonholonomic(0.05, 13.82);
+            ekf.update_nonholonomic([0.05, 0.05], 13.82);
         }
         if t >= settle_s {
             worst = worst.max((ekf.state.position_m - pose(t).translation.vector).norm());

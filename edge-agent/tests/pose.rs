@@ -1,0 +1,232 @@
+//! The EKF against the simulator's ground truth: the moving loop, the grading excavator (drive-in, then
+//! standing), GNSS outliers, a GNSS outage, and a machine that never moves (dual-antenna heading).
+//!
+//! Noise (sim defaults): GNSS σ 2 cm horizontal, 3 cm vertical at 10 Hz, 0.5 % outliers of up to 1.5 m per
+//! axis; IMU at 200 Hz with σ 2 mrad/s and 0.02 m/s² per sample and turn-on biases σ 1 mrad/s and 0.03 m/s².
+
+mod pose_harness;
+
+use nalgebra::Point3;
+use pose_harness::{grading_config, loop_scenario, run_loop, run_site, t_s, Errors};
+use sitetwin_core::ekf::yaw_of;
+use sitetwin_core::geodesy::site_from_geodetic;
+use sitetwin_edge_agent::{PoseConfig, PoseError, PoseEstimator};
+use sitetwin_sim::{GnssModel, Scenario, ScenarioConfig};
+
+/// Per-fix 3D σ: √(2 · 2² + 3²) cm.
+const FIX_SIGMA_3D_M: f64 = 0.041;
+
+#[test]
+fn the_loop_is_tracked_to_centimetres_and_a_fraction_of_a_degree() {
+    for seed in [42, 7, 3] {
+        let (est, early, late) = run_loop(
+            loop_scenario(seed, 60.0, 0.5),
+            PoseConfig::default(),
+            |_| true,
+            10.0,
+            30.0,
+        );
+        eprintln!(
+            "loop seed {seed}: 10–30 s {early:?} rms {:.4}; 30–60 s {late:?} rms {:.4}",
+            early.rms_m(),
+            late.rms_m()
+        );
+        for e in [&early, &late] {
+            // Ten fixes a second smoothed by the IMU: the RMS within ¾ of one fix's 3D σ, the worst 1.5 σ.
+            assert!(
+                e.rms_m() < 0.75 * FIX_SIGMA_3D_M && e.max_m < 1.5 * FIX_SIGMA_3D_M,
+                "seed {seed}: {e:?}"
+            );
+            // Tilt trades with the horizontal accelerometer bias until the machine has turned: 0.03 m/s² / g
+            // = 3 mrad (0.18°) at 1σ.
+            assert!(e.max_tilt_deg < 0.6, "seed {seed}: {e:?}");
+        }
+        // Yaw from the non-holonomic constraint at 0.5 m/s: σ 0.02 / 0.5 per update, ≈ 0.16° over 10 s of
+        // 20 Hz updates; 3σ bounds it once settled, twice that while it converges.
+        assert!(
+            early.max_yaw_deg < 1.0 && late.max_yaw_deg < 0.5,
+            "seed {seed}: {early:?} {late:?}"
+        );
+        assert_eq!(est.metrics().reinitialisations, 0);
+    }
+}
+
+#[test]
+fn the_grading_excavator_drives_in_then_holds_its_pose_standing() {
+    let (est, driving, standing) = run_site(
+        grading_config(5, 60.0),
+        PoseConfig::default(),
+        |_, _, _, _| {},
+        8.0,
+        16.0,
+    );
+    eprintln!(
+        "grading: 8–16 s {driving:?} rms {:.4}; 16–60 s {standing:?} rms {:.4}; {:?}",
+        driving.rms_m(),
+        standing.rms_m(),
+        est.metrics()
+    );
+    assert!(
+        driving.max_m < 1.5 * FIX_SIGMA_3D_M && standing.rms_m() < 0.5 * FIX_SIGMA_3D_M,
+        "{standing:?}"
+    );
+    assert!(standing.max_m < FIX_SIGMA_3D_M, "{standing:?}");
+    // Yaw comes from the 6 m straight drive-in (NHC at up to 0.6 m/s) and is then held by the standstill
+    // updates (the gyro bias is learned, so yaw drifts only by angle random walk: 0.15 mrad/√s · √45 s = 1 mrad).
+    assert!(
+        driving.max_yaw_deg < 0.6 && standing.max_yaw_deg < 0.5,
+        "{driving:?} {standing:?}"
+    );
+    assert!(standing.max_tilt_deg < 0.3, "{standing:?}");
+    assert!(
+        est.metrics().standstill_updates > 300,
+        "{:?}",
+        est.metrics()
+    );
+}
+
+#[test]
+fn standstill_updates_stop_the_yaw_drifting_on_the_gyro_bias() {
+    let yaw_at_end = |pose: PoseConfig| {
+        let (est, _, standing) =
+            run_site(grading_config(5, 120.0), pose, |_, _, _, _| {}, 8.0, 110.0);
+        (est, standing.max_yaw_deg)
+    };
+    let (held, held_deg) = yaw_at_end(PoseConfig::default());
+    let off = PoseConfig {
+        standstill_speed_m_s: 0.0,
+        ..PoseConfig::default()
+    };
+    let (_, drift_deg) = yaw_at_end(off);
+    eprintln!("yaw at 110–120 s: {held_deg:.3}° with standstill updates, {drift_deg:.3}° without");
+    let bias_z = held.state().map_or(0.0, |s| s.gyro_bias_rad_s.z);
+    // Without them, the unobservable yaw integrates whatever gyro bias the drive-in left unlearned.
+    assert!(
+        held_deg < 0.5 && drift_deg > 2.0 * held_deg,
+        "{held_deg} {drift_deg} (bias z {bias_z})"
+    );
+}
+
+#[test]
+fn outliers_are_gated_out_and_good_fixes_kept() {
+    let config = ScenarioConfig {
+        seed: 11,
+        duration_s: 60.0,
+        points_per_frame: 10,
+        gnss: GnssModel {
+            outlier_probability: 0.05,
+            ..GnssModel::default()
+        },
+        ..ScenarioConfig::default()
+    };
+    let mut sim = Scenario::new(config.clone());
+    let mut est = PoseEstimator::new(PoseConfig::default()).expect("valid");
+    let (mut big, mut big_rejected, mut good, mut good_rejected) = (0, 0, 0, 0);
+    let mut errors = Errors::default();
+    while let Some(f) = sim.next_frame() {
+        let before = est.metrics().gnss_rejected;
+        est.ingest_sim_streams(f.gnss.as_slice(), &f.imu);
+        let started = est.state().is_some() && t_s(f.stamp_ns) > 5.0;
+        if let (Some(fix), true) = (f.gnss, started) {
+            let antenna = f.site_from_machine * Point3::from(Scenario::MACHINE_FROM_ANTENNA_M);
+            let error_m =
+                (site_from_geodetic(&config.site_origin, &fix.position) - antenna.coords).norm();
+            let rejected = est.metrics().gnss_rejected > before;
+            // Beyond 0.3 m (7σ of a 3D fix) an outlier must go; within 3σ a fix must stay.
+            if error_m > 0.3 {
+                big += 1;
+                big_rejected += usize::from(rejected);
+            } else if !fix.is_outlier && error_m < 3.0 * FIX_SIGMA_3D_M {
+                good += 1;
+                good_rejected += usize::from(rejected);
+            }
+            errors.add(
+                &est.site_from_machine_at(f.stamp_ns).expect("running"),
+                &f.site_from_machine,
+            );
+        }
+    }
+    eprintln!("outliers: {big_rejected}/{big} big rejected, {good_rejected}/{good} good rejected; {errors:?}");
+    assert!(big >= 15 && big_rejected == big, "{big_rejected}/{big}");
+    assert!(good_rejected * 100 <= good, "{good_rejected}/{good}");
+    assert!(errors.max_m < 1.5 * FIX_SIGMA_3D_M, "{errors:?}");
+}
+
+#[test]
+fn a_five_second_gnss_outage_while_driving_drifts_boundedly_and_recovers() {
+    let outage = |f: &sitetwin_sim::GnssFix| !(30.0..35.0).contains(&t_s(f.stamp_ns));
+    let (est, before, during) = run_loop(
+        loop_scenario(42, 35.0, 0.5),
+        PoseConfig::default(),
+        outage,
+        30.0,
+        0.0,
+    );
+    let (_, _, after) = run_loop(
+        loop_scenario(42, 45.0, 0.5),
+        PoseConfig::default(),
+        outage,
+        37.0,
+        0.0,
+    );
+    eprintln!(
+        "outage: during {during:?}; after 2 s {after:?}; {before:?} {:?}",
+        est.metrics()
+    );
+    // Dead reckoning with learned biases and the non-holonomic constraint: a residual accelerometer error of
+    // δa ≈ 0.01 m/s² along track gives ½ δa t² ≈ 0.13 m at 5 s; lateral drift is held by the constraint.
+    assert!(during.max_m < 0.2, "{during:?}");
+    assert!(after.max_m < 1.5 * FIX_SIGMA_3D_M, "{after:?}");
+    assert!(during.max_yaw_deg < 0.5, "{during:?}");
+}
+
+#[test]
+fn a_machine_that_never_moves_needs_a_heading() {
+    let mut site = grading_config(9, 20.0);
+    site.excavators[0].drive_in_m = 0.0;
+    // Single antenna only: yaw never shows, so the estimator says so instead of guessing.
+    let (mut est, mut answered) = (PoseEstimator::new(PoseConfig::default()).expect("valid"), 0);
+    let id = site.excavators[0].id.clone();
+    let sim = sitetwin_sim::site::SiteSim::new(site.clone())
+        .expect("site")
+        .only(&[id.as_str()])
+        .expect("sensor");
+    for f in sim {
+        est.ingest_sim_streams(&f.gnss, &f.imu);
+        match est.site_from_machine_at(f.stamp_ns) {
+            Err(PoseError::NotInitialised { .. }) => {}
+            other => answered += usize::from(other.is_ok()),
+        }
+    }
+    assert_eq!(answered, 0);
+    // A dual-antenna receiver's heading (σ 0.3°, 10 Hz, made here from the truth) starts and holds it.
+    let mut noise = 0x2545_f491_4f6c_dd1du64;
+    let mut heading = |est: &mut PoseEstimator,
+                       gnss: &[sitetwin_sim::GnssFix],
+                       _: &[_],
+                       truth: &sitetwin_core::Iso3| {
+        for fix in gnss {
+            noise ^= noise << 13;
+            noise ^= noise >> 7;
+            noise ^= noise << 17;
+            let u = (noise >> 11) as f64 / (1u64 << 53) as f64 - 0.5; // uniform, σ = 1/√12
+            let sigma = 0.3f64.to_radians();
+            est.ingest_heading(
+                fix.stamp_ns,
+                yaw_of(&truth.rotation) + u * sigma * 12f64.sqrt(),
+                sigma,
+            );
+        }
+    };
+    let (est, _, standing) = run_site(site, PoseConfig::default(), &mut heading, 1.0, 0.0);
+    eprintln!(
+        "heading: {standing:?} rms {:.4} {:?}",
+        standing.rms_m(),
+        est.metrics()
+    );
+    // 10 headings a second of σ 0.3°, averaged: well below one heading's σ.
+    assert!(
+        standing.max_yaw_deg < 0.3 && standing.max_m < FIX_SIGMA_3D_M,
+        "{standing:?}"
+    );
+}
