@@ -10,6 +10,8 @@
 //! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
 //! - [`grading`]: graded area against a design surface (seed 000 §2.3).
 //! - [`selffilter`]: removes the points a machine sees on its own links (seed 000 §2.1.2).
+//! - [`ekf`]: the error-state Kalman filter (Solà 2017) giving `site_from_machine` from IMU and GNSS.
+//! - [`deskew`]: timestamped poses ([`deskew::PoseTrack`], SLERP) and de-skew of frames with per-point times.
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
 //!

@@ -26,11 +26,7 @@ fn the_loop_is_tracked_to_centimetres_and_a_fraction_of_a_degree() {
             10.0,
             30.0,
         );
-        eprintln!(
-            "loop seed {seed}: 10–30 s {early:?} rms {:.4}; 30–60 s {late:?} rms {:.4}",
-            early.rms_m(),
-            late.rms_m()
-        );
+        eprintln!("loop seed {seed}: 10–30 s {early}\n  30–60 s {late}");
         for e in [&early, &late] {
             // Ten fixes a second smoothed by the IMU: the RMS within ¾ of one fix's 3D σ, the worst 1.5 σ.
             assert!(
@@ -56,14 +52,13 @@ fn the_grading_excavator_drives_in_then_holds_its_pose_standing() {
     let (est, driving, standing) = run_site(
         grading_config(5, 60.0),
         PoseConfig::default(),
+        |_| true,
         |_, _, _, _| {},
         8.0,
         16.0,
     );
     eprintln!(
-        "grading: 8–16 s {driving:?} rms {:.4}; 16–60 s {standing:?} rms {:.4}; {:?}",
-        driving.rms_m(),
-        standing.rms_m(),
+        "grading: 8–16 s {driving}\n  16–60 s {standing}\n  {:?}",
         est.metrics()
     );
     assert!(
@@ -88,8 +83,14 @@ fn the_grading_excavator_drives_in_then_holds_its_pose_standing() {
 #[test]
 fn standstill_updates_stop_the_yaw_drifting_on_the_gyro_bias() {
     let yaw_at_end = |pose: PoseConfig| {
-        let (est, _, standing) =
-            run_site(grading_config(5, 120.0), pose, |_, _, _, _| {}, 8.0, 110.0);
+        let (est, _, standing) = run_site(
+            grading_config(5, 120.0),
+            pose,
+            |_| true,
+            |_, _, _, _| {},
+            8.0,
+            110.0,
+        );
         (est, standing.max_yaw_deg)
     };
     let (held, held_deg) = yaw_at_end(PoseConfig::default());
@@ -146,7 +147,7 @@ fn outliers_are_gated_out_and_good_fixes_kept() {
             );
         }
     }
-    eprintln!("outliers: {big_rejected}/{big} big rejected, {good_rejected}/{good} good rejected; {errors:?}");
+    eprintln!("outliers: {big_rejected}/{big} big rejected, {good_rejected}/{good} good rejected; {errors}");
     assert!(big >= 15 && big_rejected == big, "{big_rejected}/{big}");
     assert!(good_rejected * 100 <= good, "{good_rejected}/{good}");
     assert!(errors.max_m < 1.5 * FIX_SIGMA_3D_M, "{errors:?}");
@@ -155,7 +156,7 @@ fn outliers_are_gated_out_and_good_fixes_kept() {
 #[test]
 fn a_five_second_gnss_outage_while_driving_drifts_boundedly_and_recovers() {
     let outage = |f: &sitetwin_sim::GnssFix| !(30.0..35.0).contains(&t_s(f.stamp_ns));
-    let (est, before, during) = run_loop(
+    let (_, _, during) = run_loop(
         loop_scenario(42, 35.0, 0.5),
         PoseConfig::default(),
         outage,
@@ -169,15 +170,32 @@ fn a_five_second_gnss_outage_while_driving_drifts_boundedly_and_recovers() {
         37.0,
         0.0,
     );
-    eprintln!(
-        "outage: during {during:?}; after 2 s {after:?}; {before:?} {:?}",
-        est.metrics()
-    );
+    eprintln!("outage: 30–35 s {during}\n  from 37 s {after}");
     // Dead reckoning with learned biases and the non-holonomic constraint: a residual accelerometer error of
     // δa ≈ 0.01 m/s² along track gives ½ δa t² ≈ 0.13 m at 5 s; lateral drift is held by the constraint.
     assert!(during.max_m < 0.2, "{during:?}");
     assert!(after.max_m < 1.5 * FIX_SIGMA_3D_M, "{after:?}");
     assert!(during.max_yaw_deg < 0.5, "{during:?}");
+}
+
+#[test]
+fn a_ten_second_gnss_outage_while_standing_barely_moves_the_pose() {
+    let outage = |f: &sitetwin_sim::GnssFix| !(30.0..40.0).contains(&t_s(f.stamp_ns));
+    let (est, _, during) = run_site(
+        grading_config(5, 40.0),
+        PoseConfig::default(),
+        outage,
+        |_, _, _, _| {},
+        30.0,
+        0.0,
+    );
+    eprintln!("standing outage: 30–40 s {during}\n  {:?}", est.metrics());
+    // Zero-velocity updates hold the position and the learned gyro bias the yaw: what error there is was
+    // already in the estimate when the fixes stopped.
+    assert!(
+        during.max_m < FIX_SIGMA_3D_M && during.max_yaw_deg < 0.1,
+        "{during}"
+    );
 }
 
 #[test]
@@ -218,12 +236,15 @@ fn a_machine_that_never_moves_needs_a_heading() {
             );
         }
     };
-    let (est, _, standing) = run_site(site, PoseConfig::default(), &mut heading, 1.0, 0.0);
-    eprintln!(
-        "heading: {standing:?} rms {:.4} {:?}",
-        standing.rms_m(),
-        est.metrics()
+    let (est, _, standing) = run_site(
+        site,
+        PoseConfig::default(),
+        |_| true,
+        &mut heading,
+        1.0,
+        0.0,
     );
+    eprintln!("heading: {standing}\n  {:?}", est.metrics());
     // 10 headings a second of σ 0.3°, averaged: well below one heading's σ.
     assert!(
         standing.max_yaw_deg < 0.3 && standing.max_m < FIX_SIGMA_3D_M,

@@ -180,4 +180,25 @@ mod tests {
         };
         assert!(nan_yaw.validate().is_err());
     }
+
+    /// The commented `[pose]` block of docs/pose.md is the defaults, and parses strictly.
+    #[test]
+    fn the_documented_example_is_the_defaults() {
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Edge {
+            pose: PoseConfig,
+        }
+        let doc = include_str!("../../../docs/pose.md");
+        let block = doc
+            .split("```toml")
+            .nth(1)
+            .and_then(|rest| rest.split("```").next())
+            .expect("a toml block in docs/pose.md");
+        let parsed: Edge = toml::from_str(block).expect("the example parses");
+        assert_eq!(parsed.pose, PoseConfig::default());
+        let with_yaw: Edge =
+            toml::from_str(&block.replace("# initial_yaw_deg", "initial_yaw_deg")).expect("parses");
+        assert_eq!(with_yaw.pose.initial_yaw_deg, Some(90.0));
+    }
 }

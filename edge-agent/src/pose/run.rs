@@ -97,7 +97,11 @@ impl PoseEstimator {
             self.metrics.dropped_inputs += 1;
         } else {
             self.init_imu.push((stamp_ns, reading));
-            self.try_start();
+            // A start needs a fix, and fixes try on arrival; the IMU retries now and then (0.1 s at 200 Hz),
+            // so a machine that waits long for its heading costs little.
+            if self.init_imu.len().is_multiple_of(STILL_WINDOW) {
+                self.try_start();
+            }
         }
     }
 
@@ -156,7 +160,7 @@ impl PoseEstimator {
         run.recent.push_back(reading);
         run.samples += 1;
         self.metrics.imu_samples += 1;
-        if self.config.nonholonomic_sigma_m_s > 0.0 && run.samples % NHC_EVERY == 0 {
+        if self.config.nonholonomic_sigma_m_s > 0.0 && run.samples.is_multiple_of(NHC_EVERY) {
             let sigma = [
                 self.config.nonholonomic_sigma_m_s,
                 self.config.nonholonomic_vertical_sigma_m_s.max(1e-3),

@@ -37,6 +37,21 @@ impl Errors {
     }
 }
 
+impl std::fmt::Display for Errors {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} frames: position rms {:.1} cm, max {:.1} cm (horizontal {:.1}); tilt ≤ {:.2}°, yaw ≤ {:.2}°",
+            self.frames,
+            100.0 * self.rms_m(),
+            100.0 * self.max_m,
+            100.0 * self.max_horizontal_m,
+            self.max_tilt_deg,
+            self.max_yaw_deg
+        )
+    }
+}
+
 /// The loop scenario with almost no rays (only the machine's streams matter here).
 pub fn loop_scenario(seed: u64, duration_s: f64, speed_m_s: f64) -> Scenario {
     Scenario::new(ScenarioConfig {
@@ -90,10 +105,12 @@ pub fn run_loop(
     (est, before, after)
 }
 
-/// Runs the estimator over a site's first excavator, with optional extra streams per frame (headings).
+/// Runs the estimator over a site's first excavator; `keep_fix` can drop fixes, `extra` add streams per
+/// frame (headings).
 pub fn run_site(
     config: SiteConfig,
     pose: PoseConfig,
+    keep_fix: impl Fn(&GnssFix) -> bool,
     mut extra: impl FnMut(&mut PoseEstimator, &[GnssFix], &[ImuSample], &Iso3),
     settle_s: f64,
     split_s: f64,
@@ -106,8 +123,9 @@ pub fn run_site(
     let mut est = PoseEstimator::new(pose).expect("valid config");
     let (mut before, mut after) = (Errors::default(), Errors::default());
     while let Some(f) = sim.next_frame() {
-        extra(&mut est, &f.gnss, &f.imu, &f.site_from_machine);
-        est.ingest_sim_streams(&f.gnss, &f.imu);
+        let fixes: Vec<GnssFix> = f.gnss.into_iter().filter(|g| keep_fix(g)).collect();
+        extra(&mut est, &fixes, &f.imu, &f.site_from_machine);
+        est.ingest_sim_streams(&fixes, &f.imu);
         let t = t_s(f.stamp_ns);
         if t < settle_s {
             continue;
