@@ -78,6 +78,17 @@ fn the_grading_excavator_drives_in_then_holds_its_pose_standing() {
         "{:?}",
         est.metrics()
     );
+    // The covariance it would publish: position σ near the fixes' averaged noise, yaw σ the filter's own.
+    let c = est.pose_covariance().expect("running");
+    let sigma = |k: usize| c[k * 7].sqrt();
+    eprintln!(
+        "  σ x {:.3} m, z {:.3} m, yaw {:.3}°",
+        sigma(0),
+        sigma(2),
+        sigma(5).to_degrees()
+    );
+    assert!(sigma(0) < 0.02 && sigma(2) < 0.03 && sigma(5) < 0.5f64.to_radians());
+    assert!((0..6).all(|i| (0..6).all(|k| (c[i * 6 + k] - c[k * 6 + i]).abs() < 1e-12)));
 }
 
 #[test]

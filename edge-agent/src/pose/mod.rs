@@ -183,6 +183,20 @@ impl PoseEstimator {
         self.running.as_ref().map(|r| &r.ekf)
     }
 
+    /// The filter's 6×6 row-major covariance of `site_from_machine` now over (x, y, z, rotation about site
+    /// x, y, z) — ROS's (x, y, z, roll, pitch, yaw) order for `MachinePose::covariance`: the body-frame angle
+    /// error `δθ` of the filter rotated into the site frame, `R C Rᵀ`.
+    pub fn pose_covariance(&self) -> Option<[f64; 36]> {
+        let ekf = &self.running.as_ref()?.ekf;
+        let r = ekf.state.site_from_body.to_rotation_matrix().into_inner();
+        let mut j = nalgebra::SMatrix::<f64, 6, { sitetwin_core::ekf::ERROR_DIM }>::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&nalgebra::Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(3, 6).copy_from(&r);
+        let c = j * ekf.covariance * j.transpose();
+        Some(std::array::from_fn(|k| c[(k / 6, k % 6)]))
+    }
+
     /// A GNSS fix (NavSatFix) with its stated 1σ horizontal and vertical accuracy, m.
     pub fn ingest_gnss(&mut self, stamp_ns: i64, position: &Geodetic, sigma_m: [f64; 2]) {
         let site_m = site_from_geodetic(&self.config.site_origin, position);
