@@ -262,3 +262,34 @@ fn a_machine_that_never_moves_needs_a_heading() {
         "{standing:?}"
     );
 }
+
+/// Regression: before fixes were screened at the start, one outlier among the first fixes passed the 1 m
+/// baseline at once and set the initial yaw from it (180° off on seed 11's loop with 5 % outliers).
+#[test]
+fn an_outlier_among_the_first_fixes_does_not_set_the_initial_yaw() {
+    use sitetwin_core::geodesy::geodetic_from_site;
+    let mut sim = loop_scenario(42, 20.0, 0.5);
+    let origin = sim.config().site_origin;
+    let mut est = PoseEstimator::new(PoseConfig::default()).expect("valid");
+    let mut errors = Errors::default();
+    while let Some(mut f) = sim.next_frame() {
+        if let Some(fix) = f.gnss.as_mut().filter(|_| f.index == 3) {
+            let site = site_from_geodetic(&origin, &fix.position);
+            fix.position =
+                geodetic_from_site(&origin, &(site + nalgebra::Vector3::new(-1.4, 1.2, 0.5)));
+        }
+        est.ingest_sim_streams(f.gnss.as_slice(), &f.imu);
+        if t_s(f.stamp_ns) >= 10.0 {
+            errors.add(
+                &est.site_from_machine_at(f.stamp_ns).expect("running"),
+                &f.site_from_machine,
+            );
+        }
+    }
+    eprintln!("outlier at start: {errors}");
+    assert!(
+        errors.max_yaw_deg < 1.0 && errors.max_m < 1.5 * FIX_SIGMA_3D_M,
+        "{errors}"
+    );
+    assert_eq!(est.metrics().reinitialisations, 0);
+}
