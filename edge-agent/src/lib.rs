@@ -19,10 +19,12 @@
 mod agent;
 mod config;
 mod input;
+pub mod pose;
 pub mod selffilter;
 pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
 pub use input::{InputConfig, InputKind};
+pub use pose::{PoseConfig, PoseError, PoseEstimator, PoseMetrics, PoseMode};
 pub use selffilter::SelfFilterConfig;
