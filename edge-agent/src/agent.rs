@@ -56,6 +56,10 @@ pub struct EdgeMetrics {
     pub encode_errors: AtomicU64,
     /// Points removed by the self-filter.
     pub self_filtered_points: AtomicU64,
+    /// Frames published before any pose was known (no MachinePose, no site_from_sensor).
+    pub frames_without_pose: AtomicU64,
+    /// Frames with per-point times that could not be de-skewed (published as captured).
+    pub deskew_errors: AtomicU64,
     encode_ms: Mutex<LogHistogram>,
 }
 
@@ -208,6 +212,8 @@ impl EdgeAgent {
                 reason: format!("cannot start its thread: {e}"),
             })?;
 
+        let mut pose = crate::PoseEstimator::new(cfg.pose.clone())
+            .map_err(|e| EdgeError::Config(e.to_string()))?;
         let mut seq = 0u64;
         let mut first_stamp: Option<(i64, Instant)> = None;
         let mut next_health_ns = i64::MIN;
@@ -217,6 +223,8 @@ impl EdgeAgent {
                 frame = rx.recv() => match frame { Some(f) => f, None => break },
                 _ = stop.changed() => break,
             };
+            let mut frame = frame;
+            self.estimate_pose(&mut pose, &mut frame);
             self.pace(&mut first_stamp, frame.stamp_ns).await;
             self.publish_frame(&publishers, &frame, seq).await?;
             seq += 1;
@@ -251,12 +259,59 @@ impl EdgeAgent {
             encode_errors: m.encode_errors.load(Ordering::Relaxed),
             self_filtered_points: m.self_filtered_points.load(Ordering::Relaxed),
             input_errors: self.source_stats.decode_errors.load(Ordering::Relaxed),
-            frames_without_pose: self
-                .source_stats
-                .frames_without_pose
-                .load(Ordering::Relaxed),
+            frames_without_pose: m.frames_without_pose.load(Ordering::Relaxed),
             wall_s: started.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Replaces the frame's pose with the estimator's at its capture time (the EKF on its GNSS and
+    /// IMU, or the source's poses, per `[pose] mode`) and de-skews its points with the trajectory.
+    /// Without a pose yet the frame goes out without one (the hub holds it back), counted.
+    fn estimate_pose(&self, pose: &mut crate::PoseEstimator, frame: &mut SourceFrame) {
+        for fix in &frame.gnss {
+            pose.ingest_gnss(fix.stamp_ns, &fix.position, fix.sigma_m);
+            // A dual-antenna heading refines a running filter; the start stays the course over
+            // ground (levelling at the first fix would use an accelerating machine's tilted
+            // specific force). See edge-agent/tests/pose.rs.
+            if let (Some(yaw_rad), true) = (fix.heading_rad, pose.state().is_some()) {
+                pose.ingest_heading(fix.stamp_ns, yaw_rad, fix.heading_sigma_rad);
+            }
+        }
+        for s in &frame.imu {
+            pose.ingest_imu(s.stamp_ns, s.gyro_rad_s, s.accel_m_s2);
+        }
+        if let Some(p) = frame.site_from_machine {
+            pose.ingest_source_pose(frame.stamp_ns, p);
+        }
+        match pose.site_from_machine_at(frame.stamp_ns) {
+            Ok(p) => frame.site_from_machine = Some(p),
+            Err(e) => {
+                if self
+                    .metrics
+                    .frames_without_pose
+                    .fetch_add(1, Ordering::Relaxed)
+                    == 0
+                {
+                    tracing::warn!(source = %self.config.source, "no machine pose yet: {e}");
+                }
+                frame.site_from_machine = None;
+            }
+        }
+        let Some(times) = frame.time_offset_s.as_deref() else {
+            return;
+        };
+        match pose.deskew_frame(
+            &frame.cloud,
+            times,
+            frame.stamp_ns,
+            &frame.machine_from_sensor,
+        ) {
+            Ok(cloud) => frame.cloud = cloud,
+            Err(e) => {
+                self.metrics.deskew_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::debug!(source = %self.config.source, "frame not de-skewed: {e}");
+            }
+        }
     }
 
     /// Sleeps so capture time advances at `speed_factor` × real time (no-op at 0).
@@ -392,10 +447,12 @@ impl EdgeAgent {
                     self.source_stats.decode_errors.load(Ordering::Relaxed) as f64,
                 ),
                 (
-                    "input_frames_without_pose".to_string(),
-                    self.source_stats
-                        .frames_without_pose
-                        .load(Ordering::Relaxed) as f64,
+                    "frames_without_pose".to_string(),
+                    m.frames_without_pose.load(Ordering::Relaxed) as f64,
+                ),
+                (
+                    "deskew_errors".to_string(),
+                    m.deskew_errors.load(Ordering::Relaxed) as f64,
                 ),
             ]),
         };

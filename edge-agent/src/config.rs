@@ -34,6 +34,8 @@ pub struct EdgeConfig {
     pub sim: ScenarioConfig,
     /// Where frames come from: the simulator, a ROS 2 bag or point-cloud files.
     pub input: crate::InputConfig,
+    /// Where the machine pose comes from (EKF, the source's poses, or truth) and de-skew.
+    pub pose: crate::PoseConfig,
 }
 
 impl Default for EdgeConfig {
@@ -51,6 +53,7 @@ impl Default for EdgeConfig {
             scenario: String::new(),
             sim: ScenarioConfig::default(),
             input: crate::InputConfig::default(),
+            pose: crate::PoseConfig::default(),
         }
     }
 }
@@ -68,6 +71,9 @@ impl EdgeConfig {
             self.self_filter.model().map_err(crate::EdgeError::Config)?;
         }
         self.input.validate().map_err(crate::EdgeError::Config)?;
+        self.pose
+            .validate()
+            .map_err(|e| crate::EdgeError::Config(e.to_string()))?;
         if !self.scenario.is_empty() && self.input.kind == crate::InputKind::Sim {
             crate::source::SiteSource::new(&self.scenario, &self.source, &self.sim)?;
         }

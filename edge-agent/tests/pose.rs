@@ -263,6 +263,44 @@ fn a_machine_that_never_moves_needs_a_heading() {
     );
 }
 
+#[test]
+fn the_simulated_dual_antenna_heading_fixes_yaw_from_the_drive_in_on() {
+    // The preset's receiver has two antennas (heading σ 0.1°, with every fix), as machine-control
+    // kits do; the agent feeds each heading with its fix.
+    let mut site = grading_config(5, 40.0);
+    site.excavators[0].gnss.heading_sigma_deg = 0.1;
+    let feed = |est: &mut PoseEstimator, gnss: &[sitetwin_sim::GnssFix], _: &[_], _: &_| {
+        // As the agent does: headings refine a running filter; the start stays the course over
+        // ground (a heading start at the first fix levels on an accelerating machine's specific
+        // force, 1° off, and the filter restarts).
+        if est.state().is_none() {
+            return;
+        }
+        for fix in gnss {
+            if let Some(yaw) = fix.heading_rad {
+                est.ingest_heading(fix.stamp_ns, yaw, fix.heading_sigma_rad);
+            }
+        }
+    };
+    let (est, driving, standing) = run_site(site, PoseConfig::default(), |_| true, feed, 8.0, 16.0);
+    eprintln!(
+        "dual antenna: 8–16 s {driving}\n  16–40 s {standing}\n  {:?}",
+        est.metrics()
+    );
+    // 10 headings a second of σ 0.1° once running, where one antenna leaves yaw to the
+    // non-holonomic updates (≤ 0.6° while driving in): 3σ of one heading. Position stays within
+    // the single-antenna bounds.
+    assert!(
+        driving.max_yaw_deg < 0.3 && standing.max_yaw_deg < 0.3,
+        "{driving:?} {standing:?}"
+    );
+    assert!(driving.max_m < 1.5 * FIX_SIGMA_3D_M && standing.max_m < FIX_SIGMA_3D_M);
+    assert!(est.metrics().headings_accepted > 300, "{:?}", est.metrics());
+    // Known: during the drive-in the filter still gates out runs of fixes and restarts (2 restarts,
+    // ~40 fixes on seed 5) before 8 s; each restart keeps its yaw. Bounded here, not yet fixed.
+    assert!(est.metrics().reinitialisations <= 3, "{:?}", est.metrics());
+}
+
 /// Regression: before fixes were screened at the start, one outlier among the first fixes passed the 1 m
 /// baseline at once and set the initial yaw from it (180° off on seed 11's loop with 5 % outliers).
 #[test]

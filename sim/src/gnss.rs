@@ -27,6 +27,9 @@ pub struct GnssModel {
     pub outlier_probability: f64,
     /// Largest outlier offset per axis, m.
     pub outlier_m: f64,
+    /// Heading noise of a dual-antenna receiver (1σ), degrees; 0 for a single antenna (no heading).
+    /// Machine-control kits on excavators carry two antennas 1–2 m apart: 0.1–0.2°.
+    pub heading_sigma_deg: f64,
 }
 
 impl Default for GnssModel {
@@ -37,6 +40,7 @@ impl Default for GnssModel {
             sigma_vertical_m: 0.03,
             outlier_probability: 0.005,
             outlier_m: 1.5,
+            heading_sigma_deg: 0.1,
         }
     }
 }
@@ -52,6 +56,10 @@ pub struct GnssFix {
     pub sigma_m: [f64; 2],
     /// Ground truth: whether this fix is an outlier.
     pub is_outlier: bool,
+    /// Dual-antenna heading: yaw of the machine's x axis, rad from east counter-clockwise.
+    pub heading_rad: Option<f64>,
+    /// Its 1σ, rad.
+    pub heading_sigma_rad: f64,
 }
 
 impl GnssModel {
@@ -81,7 +89,22 @@ impl GnssModel {
             position: geodetic_from_site(origin, &(site_m + error)),
             sigma_m: [self.sigma_horizontal_m, self.sigma_vertical_m],
             is_outlier,
+            heading_rad: None,
+            heading_sigma_rad: 0.0,
         }
+    }
+
+    /// Adds the dual-antenna heading of a machine whose true yaw is `yaw_rad` to `fix` (nothing
+    /// for a single antenna).
+    pub fn measure_heading<R: Rng>(&self, fix: &mut GnssFix, yaw_rad: f64, rng: &mut R) {
+        if self.heading_sigma_deg <= 0.0 {
+            return;
+        }
+        let sigma_rad = self.heading_sigma_deg.to_radians();
+        let noise = Normal::new(0.0, sigma_rad).map_or(0.0, |n| n.sample(rng));
+        let yaw = yaw_rad + noise;
+        fix.heading_rad = Some(yaw.sin().atan2(yaw.cos()));
+        fix.heading_sigma_rad = sigma_rad;
     }
 }
 

@@ -2,7 +2,7 @@
 //! [`crate::pipeline`]), on the embedded simulator: the foundation loop or a named site scenario.
 
 use crate::pipeline;
-use sitetwin_edge_agent::EdgeConfig;
+use sitetwin_edge_agent::{EdgeConfig, PoseConfig, PoseMode};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -28,9 +28,23 @@ pub struct DemoArgs {
     /// LiDAR rays per frame of the loop's cab LiDAR (10 frames/s).
     #[arg(long, default_value_t = 24_000)]
     pub points_per_frame: usize,
+    /// Where each machine's pose comes from: `ekf` (fuse the simulated GNSS and IMU), `source` or
+    /// `truth` (the simulator's true pose).
+    #[arg(long, default_value = "ekf", value_parser = parse_pose_mode)]
+    pub pose: PoseMode,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `ekf`, `source` or `truth`.
+pub fn parse_pose_mode(name: &str) -> Result<PoseMode, String> {
+    match name {
+        "ekf" => Ok(PoseMode::Ekf),
+        "source" => Ok(PoseMode::Source),
+        "truth" => Ok(PoseMode::Truth),
+        other => Err(format!("{other:?} is not one of ekf, source, truth")),
+    }
 }
 
 const SITE: &str = "demo";
@@ -48,6 +62,10 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             self_filter: self_filter.clone(),
             scenario: plan.scenario.clone().unwrap_or_default(),
             sim: plan.sim.clone(),
+            pose: PoseConfig {
+                mode: args.pose,
+                ..PoseConfig::default()
+            },
             ..EdgeConfig::default()
         })
         .collect();

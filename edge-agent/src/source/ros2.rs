@@ -136,6 +136,8 @@ impl MachineStreams {
             },
             sigma_m: [sigma(c[0].max(c[4])), sigma(c[8])],
             is_outlier: false,
+            heading_rad: None,
+            heading_sigma_rad: 0.0,
         };
         if ![m.latitude, m.longitude, m.altitude]
             .iter()

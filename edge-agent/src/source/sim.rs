@@ -117,7 +117,9 @@ impl SiteSource {
                     .collect()
             }),
             cloud: f.cloud,
-            time_offset_s: Some(f.time_offset_s),
+            // The simulator casts a frame's rays from one pose: its per-point times carry no
+            // motion smear, and de-skewing with them would add one. Left out on purpose.
+            time_offset_s: None,
             imu: f.imu,
             gnss: f.gnss,
         })

@@ -64,10 +64,12 @@ pub fn loop_scenario(seed: u64, duration_s: f64, speed_m_s: f64) -> Scenario {
 }
 
 /// The grading site's excavator (drives 6 m in 15 s, then stands and digs), with a 100-ray cab LiDAR.
+/// The grading site with a single-antenna receiver (no heading), the hard case for yaw.
 pub fn grading_config(seed: u64, duration_s: f64) -> SiteConfig {
     let mut config = preset("grading", seed).expect("preset");
     config.duration_s = duration_s;
     for e in &mut config.excavators {
+        e.gnss.heading_sigma_deg = 0.0;
         e.cab_lidar = Some(LidarModel {
             points_per_s: 1_000.0,
             ..LidarModel::horizon()

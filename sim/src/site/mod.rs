@@ -344,12 +344,18 @@ impl SiteSim {
             .map(|ts| {
                 let antenna = e.site_from_machine(ts)
                     * nalgebra::Point3::from(crate::Scenario::MACHINE_FROM_ANTENNA_M);
-                e.config.gnss.measure(
+                let mut fix = e.config.gnss.measure(
                     &origin,
                     &antenna.coords,
                     stamp_ns(ts),
                     &mut streams.gnss_rng,
-                )
+                );
+                let x_axis = e.site_from_machine(ts).rotation * nalgebra::Vector3::x();
+                let yaw_rad = x_axis.y.atan2(x_axis.x);
+                e.config
+                    .gnss
+                    .measure_heading(&mut fix, yaw_rad, &mut streams.gnss_rng);
+                fix
             })
             .collect();
         let bias = streams.imu_bias;
