@@ -1,7 +1,7 @@
 //! Edge agent configuration (`sitetwin edge --config edge.toml`); see `deploy/edge.toml`.
 
 use sitetwin_bus::ZenohConfig;
-use sitetwin_proto::codec::{CodecId, CodecSpec};
+use sitetwin_proto::codec::CodecSpec;
 use sitetwin_sim::ScenarioConfig;
 
 /// Everything an edge agent needs. Every field has a documented default; no file means defaults.
@@ -120,7 +120,7 @@ impl CodecConfig {
     /// The codec spec on the wire.
     pub fn spec(&self) -> CodecSpec {
         CodecSpec {
-            id: CodecId::QuantDeltaZstd,
+            id: CodecSpec::default().id,
             resolution_m: self.resolution_m,
             intensity_bits: self.intensity_bits,
         }

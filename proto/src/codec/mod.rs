@@ -3,6 +3,10 @@
 //! A codec turns a [`PointCloud`] into the `payload` of a `CloudFrame` and back. The frame carries the codec
 //! id and its parameters, so a new codec is added under a new id without changing the contract.
 
+mod bits;
+mod huffman;
+mod predict;
+mod predict_huffman;
 mod quant_delta;
 mod varint;
 
@@ -11,8 +15,13 @@ use sitetwin_core::PointCloud;
 /// Identifies a payload encoding on the wire. Ids are never reused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum CodecId {
-    /// Quantise, delta-code in point order, zigzag varints, zstd (see [`CodecSpec`]).
+    /// Quantise, delta-code in point order, zigzag varints, zstd (see [`CodecSpec`]); the foundation codec,
+    /// Cloudini's algorithm. Still decoded; no longer the default.
     QuantDeltaZstd,
+    /// Quantise, predict each point from the previous one rotated by the ring's azimuth step (plain delta when
+    /// that is cheaper), code the residuals and 8-bit intensity with per-frame context Huffman tables. Keeps
+    /// point order. The default.
+    QuantPredictHuffman,
 }
 
 /// A codec and its parameters, as carried by a frame.
@@ -37,7 +46,7 @@ impl CodecSpec {
 impl Default for CodecSpec {
     fn default() -> Self {
         Self {
-            id: CodecId::QuantDeltaZstd,
+            id: CodecId::QuantPredictHuffman,
             resolution_m: 0.01,
             intensity_bits: 8,
         }
@@ -85,6 +94,7 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
     }
     match spec.id {
         CodecId::QuantDeltaZstd => quant_delta::encode(cloud, spec),
+        CodecId::QuantPredictHuffman => predict_huffman::encode(cloud, spec),
     }
 }
 
@@ -100,6 +110,7 @@ pub fn decode(
     }
     match spec.id {
         CodecId::QuantDeltaZstd => quant_delta::decode(payload, spec, point_count),
+        CodecId::QuantPredictHuffman => predict_huffman::decode(payload, spec, point_count),
     }
 }
 

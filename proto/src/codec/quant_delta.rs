@@ -18,7 +18,7 @@ const FLAG_MASK: u8 = 1;
 const FLAG_INTENSITY: u8 = 2;
 const ZSTD_LEVEL: i32 = 1;
 /// Largest quantised magnitude accepted (keeps deltas and `q·r` exact in f64).
-const MAX_Q: f64 = (1u64 << 50) as f64;
+pub(super) const MAX_Q: f64 = (1u64 << 50) as f64;
 
 pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecError> {
     let n = cloud.len();
@@ -162,7 +162,7 @@ fn quantize(x: f64, resolution_m: f64, index: usize) -> Result<i64, CodecError> 
     Ok(q as i64)
 }
 
-fn bitmap(valid: &[bool]) -> Vec<u8> {
+pub(super) fn bitmap(valid: &[bool]) -> Vec<u8> {
     let mut bytes = vec![0u8; valid.len().div_ceil(8)];
     for (i, _) in valid.iter().enumerate().filter(|(_, &v)| v) {
         bytes[i / 8] |= 1 << (i % 8);
@@ -171,7 +171,7 @@ fn bitmap(valid: &[bool]) -> Vec<u8> {
 }
 
 /// Range of the finite intensities of valid points as `(min, step)` with `step = (max − min) / 255`.
-fn intensity_range(values: &[f32], valid: &[bool]) -> (f32, f32) {
+pub(super) fn intensity_range(values: &[f32], valid: &[bool]) -> (f32, f32) {
     let (lo, hi) = values
         .iter()
         .zip(valid)
@@ -193,7 +193,7 @@ fn intensity_code(x: f32, lo: f32, step: f32) -> u8 {
     ((x - lo) / step).round().clamp(0.0, 255.0) as u8
 }
 
-fn read_f32(buf: &mut &[u8]) -> Option<f32> {
+pub(super) fn read_f32(buf: &mut &[u8]) -> Option<f32> {
     let (head, tail) = buf.split_first_chunk::<4>()?;
     *buf = tail;
     Some(f32::from_le_bytes(*head))

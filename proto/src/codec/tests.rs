@@ -33,6 +33,13 @@ fn coordinate() -> impl Strategy<Value = f32> {
     ]
 }
 
+/// Every codec id, oldest first.
+const ALL_CODECS: [CodecId; 2] = [CodecId::QuantDeltaZstd, CodecId::QuantPredictHuffman];
+
+fn codec_id() -> impl Strategy<Value = CodecId> {
+    prop::sample::select(ALL_CODECS.to_vec())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -40,8 +47,9 @@ proptest! {
     fn round_trip_error_is_bounded(
         pts in prop::collection::vec((coordinate(), coordinate(), coordinate(), 0.0f32..1000.0), 0..400),
         res_exp in -4i32..0,
+        id in codec_id(),
     ) {
-        let spec = CodecSpec { resolution_m: 10f64.powi(res_exp) * 5.0, ..CodecSpec::default() };
+        let spec = CodecSpec { id, resolution_m: 10f64.powi(res_exp) * 5.0, ..CodecSpec::default() };
         let cloud = PointCloud {
             xyz: pts.iter().map(|p| [p.0, p.1, p.2]).collect(),
             intensity: Some(pts.iter().map(|p| p.3).collect()),
@@ -61,8 +69,12 @@ proptest! {
     }
 
     #[test]
-    fn decoding_garbage_never_panics(bytes in prop::collection::vec(any::<u8>(), 0..200), n in 0usize..300) {
-        let _ = decode(&bytes, &CodecSpec::default(), n);
+    fn decoding_garbage_never_panics(
+        bytes in prop::collection::vec(any::<u8>(), 0..200),
+        n in 0usize..300,
+        id in codec_id(),
+    ) {
+        let _ = decode(&bytes, &CodecSpec { id, ..CodecSpec::default() }, n);
     }
 }
 

@@ -84,6 +84,7 @@ impl From<&CloudFrame> for pb::CloudFrame {
             stamp_ns: f.stamp_ns,
             codec: match f.codec.id {
                 CodecId::QuantDeltaZstd => pb::CodecId::QuantDeltaZstd as i32,
+                CodecId::QuantPredictHuffman => pb::CodecId::QuantPredictHuffman as i32,
             },
             codec_params: Some(pb::CodecParams {
                 resolution_m: f.codec.resolution_m,
@@ -105,6 +106,7 @@ impl TryFrom<pb::CloudFrame> for CloudFrame {
         const NAME: &str = "CloudFrame";
         let id = match wire_enum!(pb::CodecId, m.codec, "CloudFrame", "codec")? {
             pb::CodecId::QuantDeltaZstd => CodecId::QuantDeltaZstd,
+            pb::CodecId::QuantPredictHuffman => CodecId::QuantPredictHuffman,
             pb::CodecId::Unspecified => {
                 return Err(ProtoError::MissingField {
                     message: NAME,

@@ -1,4 +1,4 @@
-//! `sitetwin bench codec --input F [--resolution-m R] [--intensity-bits 0|8] [--repeat N] [--json]`.
+//! `sitetwin bench codec --input F [--codec C] [--resolution-m R] [--intensity-bits 0|8] [--repeat N] [--json]`.
 
 use anyhow::Context;
 use sitetwin_core::PointCloud;
@@ -6,12 +6,40 @@ use sitetwin_proto::codec::{self, CodecId, CodecSpec};
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// The codecs the benchmark can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchCodec {
+    /// The default codec (`CODEC_ID_QUANT_PREDICT_HUFFMAN`).
+    QuantPredictHuffman,
+    /// The foundation codec, Cloudini's algorithm (`CODEC_ID_QUANT_DELTA_ZSTD`).
+    QuantDeltaZstd,
+}
+
+impl BenchCodec {
+    fn id(self) -> CodecId {
+        match self {
+            Self::QuantPredictHuffman => CodecId::QuantPredictHuffman,
+            Self::QuantDeltaZstd => CodecId::QuantDeltaZstd,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::QuantPredictHuffman => "quant_predict_huffman",
+            Self::QuantDeltaZstd => "quant_delta_zstd",
+        }
+    }
+}
+
 /// Arguments of the codec benchmark.
 #[derive(Debug, clap::Args)]
 pub struct CodecArgs {
     /// Point-cloud file: .pcd, .ply, .las or .laz.
     #[arg(long)]
     pub input: PathBuf,
+    /// Codec to run.
+    #[arg(long, value_enum, default_value_t = BenchCodec::QuantPredictHuffman)]
+    pub codec: BenchCodec,
     /// Quantisation step, m.
     #[arg(long, default_value_t = 0.01)]
     pub resolution_m: f64,
@@ -47,7 +75,7 @@ pub fn run(args: &CodecArgs) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.input.display()))?;
     let cloud = loaded.cloud;
     let spec = CodecSpec {
-        id: CodecId::QuantDeltaZstd,
+        id: args.codec.id(),
         resolution_m: args.resolution_m,
         intensity_bits: args.intensity_bits,
     };
@@ -70,7 +98,7 @@ pub fn run(args: &CodecArgs) -> anyhow::Result<()> {
     let mpts = |s: f64| points as f64 / s / 1e6;
     let result = serde_json::json!({
         "input": args.input.display().to_string(),
-        "codec": "quant_delta_zstd",
+        "codec": args.codec.name(),
         "resolution_m": args.resolution_m,
         "intensity_bits": args.intensity_bits,
         "points": points,
@@ -83,9 +111,10 @@ pub fn run(args: &CodecArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{result}");
     } else {
-        println!("codec              resolution_m  intensity_bits  points    bytes/pt  max_error_m  encode Mpt/s  decode Mpt/s");
+        println!("codec                  resolution_m  intensity_bits  points    bytes/pt  max_error_m  encode Mpt/s  decode Mpt/s");
         println!(
-            "quant_delta_zstd   {:<12}  {:<14}  {:<8}  {:<8.3}  {:<11.5}  {:<12.1}  {:.1}",
+            "{:<21}  {:<12}  {:<14}  {:<8}  {:<8.3}  {:<11.5}  {:<12.1}  {:.1}",
+            args.codec.name(),
             args.resolution_m,
             args.intensity_bits,
             points,
