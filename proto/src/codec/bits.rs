@@ -24,7 +24,7 @@ impl BitWriter {
     }
 
     /// Appends the low `count` bits of `bits`; `count ≤ 32` and `bits < 2^count`.
-    #[inline]
+    #[inline(always)]
     pub fn put(&mut self, bits: u64, count: u32) {
         debug_assert!(count <= 32 && bits >> count == 0);
         self.acc |= bits << self.used;
@@ -37,7 +37,7 @@ impl BitWriter {
     }
 
     /// Appends the low `count ≤ 64` bits of `bits`.
-    #[inline]
+    #[inline(always)]
     pub fn put_long(&mut self, bits: u64, count: u32) {
         if count > 32 {
             self.put(bits & 0xffff_ffff, 32);
@@ -79,7 +79,7 @@ impl<'a> BitReader<'a> {
     }
 
     /// Tops the window up to at least 57 bits.
-    #[inline]
+    #[inline(always)]
     fn refill(&mut self) {
         if let Some(chunk) = self.buf.get(self.fetched..self.fetched + 8) {
             let mut word = [0u8; 8];
@@ -99,7 +99,7 @@ impl<'a> BitReader<'a> {
     }
 
     /// The next `count ≤ 32` bits without consuming them.
-    #[inline]
+    #[inline(always)]
     pub fn peek(&mut self, count: u32) -> u64 {
         if self.avail < count {
             self.refill();
@@ -108,14 +108,14 @@ impl<'a> BitReader<'a> {
     }
 
     /// Drops `count` bits already peeked.
-    #[inline]
+    #[inline(always)]
     pub fn consume(&mut self, count: u32) {
         self.window >>= count;
         self.avail -= count;
     }
 
     /// Reads `count ≤ 64` bits.
-    #[inline]
+    #[inline(always)]
     pub fn get(&mut self, count: u32) -> u64 {
         if count > 32 {
             let low = self.get(32);

@@ -3,7 +3,7 @@
 //! Code lengths come from Moffat and Katajainen's in-place algorithm (*In-place calculation of
 //! minimum-redundancy codes*, WADS 1995), limited to [`MAX_CODE_LEN`] bits by halving the counts until the
 //! longest code fits. Codes are assigned canonically (RFC 1951 §3.2.2) and stored bit-reversed for the
-//! LSB-first [`BitWriter`]; only the code lengths travel, as nibbles. Decoding is one lookup in a
+//! LSB-first bit writer; only the code lengths travel, as nibbles. Decoding is one lookup in a
 //! `2^max_len` table per symbol.
 
 use super::bits::BitReader;
@@ -154,7 +154,7 @@ impl HuffmanTable {
     }
 
     /// Reads one symbol; a bit pattern that starts no code is corruption.
-    #[inline]
+    #[inline(always)]
     pub fn get(&self, input: &mut BitReader) -> Result<usize, CodecError> {
         let bits = input.peek(self.table_bits) as usize;
         let entry = self.decode.get(bits).copied().unwrap_or(0);
@@ -167,34 +167,52 @@ impl HuffmanTable {
     }
 }
 
-/// Appends `lengths` as `u16 used | nibbles`, where `used` is one past the last nonzero length.
-pub fn write_lengths(out: &mut Vec<u8>, lengths: &[u8]) {
-    let used = lengths.iter().rposition(|&l| l > 0).map_or(0, |i| i + 1);
-    out.extend((used as u16).to_le_bytes());
-    for pair in lengths[..used].chunks(2) {
-        out.push(pair[0] | pair.get(1).copied().unwrap_or(0) << 4);
+/// Appends a family of tables over one alphabet: a bitmap of the symbols any table uses, then per table the
+/// 4-bit lengths of those symbols only (unused levels of an 8-bit intensity cost nothing per table).
+pub fn write_family(out: &mut Vec<u8>, family: &[Vec<u8>], alphabet: usize) {
+    let present: Vec<bool> = (0..alphabet)
+        .map(|s| family.iter().any(|t| t[s] > 0))
+        .collect();
+    let mut mask = vec![0u8; alphabet.div_ceil(8)];
+    for s in (0..alphabet).filter(|&s| present[s]) {
+        mask[s / 8] |= 1 << (s % 8);
+    }
+    out.extend(&mask);
+    for lengths in family {
+        let used: Vec<u8> = (0..alphabet)
+            .filter(|&s| present[s])
+            .map(|s| lengths[s])
+            .collect();
+        for pair in used.chunks(2) {
+            out.push(pair[0] | pair.get(1).copied().unwrap_or(0) << 4);
+        }
     }
 }
 
-/// Reads lengths written by [`write_lengths`] for an alphabet of `alphabet` symbols.
-pub fn read_lengths(buf: &mut &[u8], alphabet: usize) -> Result<Vec<u8>, CodecError> {
-    let corrupt = |what: &str| CodecError::Corrupt(what.to_string());
-    let (head, rest) = buf
-        .split_first_chunk::<2>()
-        .ok_or_else(|| corrupt("truncated code table"))?;
-    let used = usize::from(u16::from_le_bytes(*head));
-    if used > alphabet {
-        return Err(corrupt("code table larger than the alphabet"));
+/// Reads `count` tables written by [`write_family`].
+pub fn read_family(
+    buf: &mut &[u8],
+    count: usize,
+    alphabet: usize,
+) -> Result<Vec<Vec<u8>>, CodecError> {
+    let truncated = || CodecError::Corrupt("truncated code tables".into());
+    let mask = buf.get(..alphabet.div_ceil(8)).ok_or_else(truncated)?;
+    let present: Vec<usize> = (0..alphabet)
+        .filter(|&s| mask[s / 8] & (1 << (s % 8)) != 0)
+        .collect();
+    *buf = &buf[mask.len()..];
+    let per_table = present.len().div_ceil(2);
+    let mut family = Vec::with_capacity(count);
+    for _ in 0..count {
+        let bytes = buf.get(..per_table).ok_or_else(truncated)?;
+        *buf = &buf[per_table..];
+        let mut lengths = vec![0u8; alphabet];
+        for (i, &s) in present.iter().enumerate() {
+            lengths[s] = (bytes[i / 2] >> (4 * (i % 2))) & 0xf;
+        }
+        family.push(lengths);
     }
-    let bytes = rest
-        .get(..used.div_ceil(2))
-        .ok_or_else(|| corrupt("truncated code table"))?;
-    *buf = &rest[bytes.len()..];
-    let mut lengths = vec![0u8; alphabet];
-    for (i, slot) in lengths[..used].iter_mut().enumerate() {
-        *slot = (bytes[i / 2] >> (4 * (i % 2))) & 0xf;
-    }
-    Ok(lengths)
+    Ok(family)
 }
 
 #[cfg(test)]
@@ -223,10 +241,12 @@ mod tests {
     fn symbols_round_trip_through_the_tables() {
         let counts: Vec<u32> = (0..76u32).map(|s| 1000 / (s + 1) + (s % 3)).collect();
         let lengths = code_lengths(&counts);
+        let family = vec![lengths.clone(), vec![0; 76], lengths.clone()];
         let mut packed = Vec::new();
-        write_lengths(&mut packed, &lengths);
+        write_family(&mut packed, &family, 76);
         let mut cursor = packed.as_slice();
-        assert_eq!(read_lengths(&mut cursor, 76).ok(), Some(lengths.clone()));
+        assert_eq!(read_family(&mut cursor, 3, 76).ok(), Some(family));
+        assert!(cursor.is_empty());
         let table = HuffmanTable::from_lengths(&lengths).expect("valid lengths");
         let mut writer = BitWriter::default();
         for s in 0..76 {

@@ -4,6 +4,7 @@
 //! id and its parameters, so a new codec is added under a new id without changing the contract.
 
 mod bits;
+mod contexts;
 mod huffman;
 mod predict;
 mod predict_huffman;
@@ -134,3 +135,5 @@ fn validate(spec: &CodecSpec) -> Result<(), CodecError> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_adversarial;

@@ -11,10 +11,11 @@
 //! **Residual alphabet.** A zigzag residual `v < 16` is its own symbol; larger ones are coded as their bit
 //! length (JPEG's magnitude categories, ITU-T T.81 §F.1.2.1) followed by the bits under the leading one.
 
-/// Residuals below this are symbols of their own.
-const DIRECT: u64 = 16;
-/// Symbols of the residual alphabet: 16 direct values and bit lengths 5 to 64.
-pub const RESIDUAL_SYMBOLS: usize = DIRECT as usize + 60;
+/// Residuals below `DIRECT = 2^DIRECT_BITS` are symbols of their own.
+const DIRECT_BITS: u32 = 4;
+const DIRECT: u64 = 1 << DIRECT_BITS;
+/// Symbols of the residual alphabet: the direct values, then bit lengths `DIRECT_BITS + 1` to 64.
+pub const RESIDUAL_SYMBOLS: usize = DIRECT as usize + 64 - DIRECT_BITS as usize;
 /// Contexts per axis: the bit length of a neighbouring residual, capped.
 pub const CONTEXTS: usize = 13;
 
@@ -32,7 +33,7 @@ impl SpinPredictor {
     pub const IDENTITY: Self = Self { cos: 1.0, sin: 0.0 };
 
     /// The predicted grid point after `prev`.
-    #[inline]
+    #[inline(always)]
     pub fn predict(&self, prev: [i64; 3]) -> [i64; 3] {
         let (x, y) = (prev[0] as f64, prev[1] as f64);
         [
@@ -90,62 +91,66 @@ impl SpinPredictor {
     }
 }
 
-/// `v` rounded half away from zero, like `f64::round`, for `|v| < 2^52`, without a libm call: truncate, then
-/// step by the exact remainder (`v − trunc v` is exact in binary floating point).
-#[inline]
+/// `v` rounded to the nearest integer, ties to even, for `|v| < 2^51`, in three instructions and no libm call:
+/// adding `1.5 · 2^52` leaves the integer in the low mantissa bits (the "magic number" conversion, e.g. Hecker,
+/// *Let's get to the (floating) point*, 1996). IEEE-754 addition rounds the same way on every platform.
+#[inline(always)]
 pub fn round_to_i64(v: f64) -> i64 {
-    let t = v as i64;
-    let frac = v - t as f64;
-    t + i64::from(frac >= 0.5) - i64::from(frac <= -0.5)
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    ((v + MAGIC).to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64)
 }
 
 /// Zigzag maps a signed residual: 0, −1, 1, −2 → 0, 1, 2, 3.
-#[inline]
+#[inline(always)]
 pub fn zigzag(v: i64) -> u64 {
     ((v << 1) ^ (v >> 63)) as u64
 }
 
 /// Inverse of [`zigzag`].
-#[inline]
+#[inline(always)]
 pub fn unzigzag(u: u64) -> i64 {
     ((u >> 1) as i64) ^ -((u & 1) as i64)
 }
 
 /// Number of significant bits of `v` (0 for 0).
-#[inline]
+#[inline(always)]
 pub fn bit_length(v: u64) -> u32 {
     64 - v.leading_zeros()
 }
 
 /// The context a residual sets for the next code: its bit length, capped at `CONTEXTS − 1`.
-#[inline]
+#[inline(always)]
 pub fn context_of(v: u64) -> usize {
     (bit_length(v) as usize).min(CONTEXTS - 1)
 }
 
 /// `(symbol, raw bits, raw bit count)` of a zigzag residual.
-#[inline]
+#[inline(always)]
 pub fn split_residual(v: u64) -> (usize, u64, u32) {
     if v < DIRECT {
         return (v as usize, 0, 0);
     }
     let len = bit_length(v);
     let raw_count = len - 1;
-    (len as usize + 11, v & ((1u64 << raw_count) - 1), raw_count)
+    (
+        (DIRECT as u32 + len - DIRECT_BITS - 1) as usize,
+        v & ((1u64 << raw_count) - 1),
+        raw_count,
+    )
 }
 
 /// Raw bit count that follows `symbol`.
-#[inline]
+#[inline(always)]
 pub fn raw_bits_after(symbol: usize) -> u32 {
     if symbol < DIRECT as usize {
         0
     } else {
-        symbol as u32 - 12
+        symbol as u32 - DIRECT as u32 + DIRECT_BITS
     }
 }
 
 /// The residual of `symbol` and its raw bits.
-#[inline]
+#[inline(always)]
 pub fn join_residual(symbol: usize, raw: u64) -> u64 {
     if symbol < DIRECT as usize {
         symbol as u64
@@ -160,7 +165,7 @@ mod tests {
 
     #[test]
     fn residual_alphabet_round_trips_and_is_dense() {
-        for v in [0u64, 1, 15, 16, 17, 31, 32, 1 << 40, u64::MAX] {
+        for v in [0u64, 1, 15, 16, 17, 31, 32, 33, 63, 64, 1 << 40, u64::MAX] {
             let (symbol, raw, count) = split_residual(v);
             assert!(symbol < RESIDUAL_SYMBOLS);
             assert_eq!(raw_bits_after(symbol), count);
@@ -171,19 +176,21 @@ mod tests {
     }
 
     #[test]
-    fn round_to_i64_matches_std_round_at_ties_and_their_neighbours() {
-        for base in [0.0f64, 1.0, 7.0, 1e6, 1e12, 4.0e15] {
+    fn round_to_i64_is_nearest_with_ties_to_even() {
+        for base in [0.0f64, 1.0, 7.0, 1e6, 1e12, 2.0e15] {
             for v in [
                 base + 0.5,
                 base - 0.5,
-                base + 0.49999999999999994,
                 base + 0.25,
+                base + 0.75,
+                base + 0.49999999999999994,
             ] {
                 for x in [v, -v, v.next_up(), v.next_down(), -v.next_up()] {
-                    assert_eq!(round_to_i64(x), x.round() as i64, "{x}");
+                    assert_eq!(round_to_i64(x) as f64, x.round_ties_even(), "{x}");
                 }
             }
         }
+        assert_eq!(round_to_i64(-((1u64 << 50) as f64)), -(1i64 << 50));
     }
 
     #[test]

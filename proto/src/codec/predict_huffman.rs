@@ -2,44 +2,56 @@
 //!
 //! 1. Quantise each coordinate to `q = round(x / r)` (so `|q·r − x| ≤ r/2`), exactly as the foundation codec.
 //! 2. Predict each valid point from the previous one with the [`SpinPredictor`] and zigzag the residual.
-//! 3. Code residual symbols (see [`split_residual`]) with one static Huffman table per context: x by the bit
-//!    length of the previous point's x residual, y by this point's x residual, z by the larger of x and y (the
-//!    conditional coding of correlated components, as in JPEG-LS's context modelling, Weinberger et al. 2000).
-//!    Intensity is quantised to 8 bits as in the foundation codec and coded by one table per 16-level band of
-//!    the previous point's intensity.
+//! 3. Code residual symbols (see [`split_residual`]) and 8-bit intensity levels (quantised as in the foundation
+//!    codec) with one static Huffman table per context ([`ContextState`]).
 //! 4. Two passes: count symbols, build the tables ([`code_lengths`]), then write one LSB-first bit stream.
 //!
 //! Payload layout (little endian):
-//! `version u8 = 1 | flags u8 (bit0 mask, bit1 intensity) | cos f64 | sin f64 | [intensity_min f32,
-//! intensity_step f32] | [validity bitmap] | 39 xyz code tables | [16 intensity code tables] | bit stream`.
+//! `version u8 = 1 | flags u8 (bit0 mask, bit1 intensity, bit2 coarse contexts) | cos f64 | sin f64 | [intensity_min f32,
+//! intensity_step f32] | [validity bitmap] | packed_len u32 | raw_len u32 | zstd(195 residual code tables
+//! [128 intensity code tables]) | bit stream`; each family of tables is a bitmap of the symbols in use, then
+//! the 4-bit code lengths of those symbols per table.
 
 use super::bits::{BitReader, BitWriter};
-use super::huffman::{code_lengths, read_lengths, write_lengths, HuffmanTable};
+use super::contexts::{ContextState, FINE_CONTEXTS_MIN_POINTS, INTENSITY_TABLES, XYZ_TABLES};
+use super::huffman::{code_lengths, read_family, write_family, HuffmanTable};
 use super::predict::{
-    context_of, join_residual, raw_bits_after, round_to_i64, split_residual, unzigzag, zigzag,
-    SpinPredictor, CONTEXTS, RESIDUAL_SYMBOLS,
+    join_residual, raw_bits_after, round_to_i64, split_residual, unzigzag, zigzag, SpinPredictor,
+    RESIDUAL_SYMBOLS,
 };
-use super::quant_delta::{bitmap, intensity_range, read_f32, MAX_Q};
+use super::quant_delta::{bitmap, intensity_range, read_f32, read_u32, MAX_Q};
 use super::{CodecError, CodecSpec};
 use sitetwin_core::PointCloud;
 
 const PAYLOAD_VERSION: u8 = 1;
 const FLAG_MASK: u8 = 1;
 const FLAG_INTENSITY: u8 = 2;
-/// Intensity contexts: the previous code's top four bits.
-const INTENSITY_CONTEXTS: usize = 16;
+/// Set when the frame uses coarse contexts ([`FINE_CONTEXTS_MIN_POINTS`]).
+const FLAG_COARSE: u8 = 4;
+/// zstd level of the code-table block (a few kB of nibbles; level 3 is fast and near the best ratio here).
+const TABLE_ZSTD_LEVEL: i32 = 3;
 const INTENSITY_SYMBOLS: usize = 256;
-
-/// Every table family is laid out with this stride in the flat count and code arrays.
+/// Every table is laid out with this stride in the flat count and code arrays.
 const STRIDE: usize = INTENSITY_SYMBOLS;
-/// Tables: x, y, z contexts, then intensity contexts.
-const TABLES: usize = 3 * CONTEXTS + INTENSITY_CONTEXTS;
+/// Residual tables, then intensity tables.
+const TABLES: usize = XYZ_TABLES + INTENSITY_TABLES;
+/// Largest serialised table block: every table full.
+const MAX_TABLE_BYTES: usize = RESIDUAL_SYMBOLS / 8
+    + 1
+    + XYZ_TABLES * RESIDUAL_SYMBOLS / 2
+    + INTENSITY_SYMBOLS / 8
+    + INTENSITY_TABLES * INTENSITY_SYMBOLS / 2;
 
-fn intensity_context(prev_code: u8) -> usize {
-    usize::from(prev_code >> 4)
+fn alphabet(table: usize) -> usize {
+    if table < XYZ_TABLES {
+        RESIDUAL_SYMBOLS
+    } else {
+        INTENSITY_SYMBOLS
+    }
 }
 
-/// `round(x / r)` as in the foundation codec (same bound, same out-of-range rule), with a libm-free rounding.
+/// `round(x / r)` as in the foundation codec (same bound `|q·r − x| ≤ r/2`, same out-of-range rule), with a
+/// libm-free rounding (ties to even instead of away from zero, which the bound does not care about).
 fn quantize(x: f32, resolution_m: f64, index: usize) -> Result<i64, CodecError> {
     let v = f64::from(x) / resolution_m;
     if v.is_nan() || v.abs() > MAX_Q {
@@ -99,8 +111,9 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
     let spin = SpinPredictor::fit(&q);
     let levels = intensity.as_ref().map(|(_, _, l)| l.as_slice());
 
+    let coarse = q.len() < FINE_CONTEXTS_MIN_POINTS;
     let mut counts = vec![0u32; TABLES * STRIDE];
-    walk(&q, levels, spin, |slot, _, _| counts[slot] += 1);
+    walk(&q, levels, spin, coarse, |slot, _, _| counts[slot] += 1);
 
     let mut out = vec![PAYLOAD_VERSION, 0];
     out.extend(spin.cos.to_le_bytes());
@@ -111,31 +124,38 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
         out.extend(lo.to_le_bytes());
         out.extend(step.to_le_bytes());
     }
+    if coarse {
+        flags |= FLAG_COARSE;
+    }
     if q.len() < n {
         flags |= FLAG_MASK;
         out.extend(bitmap(&valid));
     }
     out[1] = flags;
-    let used_tables = if levels.is_some() {
-        TABLES
-    } else {
-        3 * CONTEXTS
-    };
+    let used_tables = if levels.is_some() { TABLES } else { XYZ_TABLES };
     let mut codes = vec![0u32; TABLES * STRIDE];
+    let mut all_lengths = Vec::with_capacity(used_tables);
     for t in 0..used_tables {
-        let alphabet = if t < 3 * CONTEXTS {
-            RESIDUAL_SYMBOLS
-        } else {
-            INTENSITY_SYMBOLS
-        };
+        let alphabet = alphabet(t);
         let lengths = code_lengths(&counts[t * STRIDE..t * STRIDE + alphabet]);
-        write_lengths(&mut out, &lengths);
         let table = HuffmanTable::from_lengths(&lengths)?;
         codes[t * STRIDE..t * STRIDE + alphabet].copy_from_slice(table.codes());
+        all_lengths.push(lengths);
     }
+    let mut table_bytes = Vec::with_capacity(MAX_TABLE_BYTES);
+    let (xyz_lengths, intensity_lengths) = all_lengths.split_at(XYZ_TABLES);
+    write_family(&mut table_bytes, xyz_lengths, RESIDUAL_SYMBOLS);
+    if !intensity_lengths.is_empty() {
+        write_family(&mut table_bytes, intensity_lengths, INTENSITY_SYMBOLS);
+    }
+    let packed = zstd::bulk::compress(&table_bytes, TABLE_ZSTD_LEVEL)
+        .map_err(|e| CodecError::Corrupt(format!("zstd compression failed: {e}")))?;
+    out.extend((packed.len() as u32).to_le_bytes());
+    out.extend((table_bytes.len() as u32).to_le_bytes());
+    out.extend(packed);
 
     let mut bits = BitWriter::with_capacity(q.len() * 2 + 64);
-    walk(&q, levels, spin, |slot, raw, raw_count| {
+    walk(&q, levels, spin, coarse, |slot, raw, raw_count| {
         let code = codes[slot];
         bits.put(u64::from(code & 0xffff), code >> 16);
         bits.put_long(raw, raw_count);
@@ -150,25 +170,28 @@ fn walk(
     q: &[[i64; 3]],
     levels: Option<&[u8]>,
     spin: SpinPredictor,
+    coarse: bool,
     mut emit: impl FnMut(usize, u64, u32),
 ) {
     let mut prev = [0i64; 3];
-    let mut ctx_x = 0;
-    let mut prev_level = 0u8;
+    let mut state = ContextState::new(coarse);
     for (i, &point) in q.iter().enumerate() {
         let pred = spin.predict(prev);
         let v = [0, 1, 2].map(|k| zigzag(point[k].wrapping_sub(pred[k])));
-        let ctx = [ctx_x, context_of(v[0]), context_of(v[0].max(v[1]))];
+        let tables = [
+            state.x_table(),
+            state.y_table(v[0]),
+            state.z_table(v[0], v[1]),
+        ];
         for k in 0..3 {
             let (symbol, raw, raw_count) = split_residual(v[k]);
-            emit((k * CONTEXTS + ctx[k]) * STRIDE + symbol, raw, raw_count);
+            emit(tables[k] * STRIDE + symbol, raw, raw_count);
         }
-        ctx_x = ctx[1];
+        state.after_point(v);
         prev = point;
         if let Some(level) = levels.and_then(|l| l.get(i)).copied() {
-            let table = 3 * CONTEXTS + intensity_context(prev_level);
-            emit(table * STRIDE + usize::from(level), 0, 0);
-            prev_level = level;
+            emit(state.intensity_table() * STRIDE + usize::from(level), 0, 0);
+            state.after_level(level);
         }
     }
 }
@@ -183,7 +206,7 @@ pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, 
         return Err(CodecError::UnsupportedPayloadVersion(version));
     }
     let (&flags, mut rest) = rest.split_first().ok_or_else(|| corrupt("missing flags"))?;
-    if flags & !(FLAG_MASK | FLAG_INTENSITY) != 0 {
+    if flags & !(FLAG_MASK | FLAG_INTENSITY | FLAG_COARSE) != 0 {
         return Err(corrupt("unknown flags"));
     }
     let spin = SpinPredictor {
@@ -216,20 +239,37 @@ pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, 
         }
         vec![true; n]
     };
-    let mut tables = Vec::with_capacity(TABLES);
-    for _ in 0..3 * CONTEXTS {
-        tables.push(HuffmanTable::from_lengths(&read_lengths(
-            &mut rest,
-            RESIDUAL_SYMBOLS,
-        )?)?);
+    let packed_len = read_u32(&mut rest).ok_or_else(|| corrupt("truncated table block"))? as usize;
+    let raw_len = read_u32(&mut rest).ok_or_else(|| corrupt("truncated table block"))? as usize;
+    if raw_len > MAX_TABLE_BYTES {
+        return Err(corrupt("table block larger than every table full"));
     }
-    if intensity_params.is_some() {
-        for _ in 0..INTENSITY_CONTEXTS {
-            tables.push(HuffmanTable::from_lengths(&read_lengths(
-                &mut rest,
-                INTENSITY_SYMBOLS,
-            )?)?);
-        }
+    let packed = rest
+        .get(..packed_len)
+        .ok_or_else(|| corrupt("truncated table block"))?;
+    rest = &rest[packed_len..];
+    let table_bytes = zstd::bulk::decompress(packed, raw_len)
+        .map_err(|e| CodecError::Corrupt(format!("zstd: {e}")))?;
+    let mut cursor = table_bytes.as_slice();
+    let mut tables = Vec::with_capacity(TABLES);
+    let used_tables = if intensity_params.is_some() {
+        TABLES
+    } else {
+        XYZ_TABLES
+    };
+    let mut families = read_family(&mut cursor, XYZ_TABLES, RESIDUAL_SYMBOLS)?;
+    if used_tables > XYZ_TABLES {
+        families.extend(read_family(
+            &mut cursor,
+            INTENSITY_TABLES,
+            INTENSITY_SYMBOLS,
+        )?);
+    }
+    for lengths in &families {
+        tables.push(HuffmanTable::from_lengths(lengths)?);
+    }
+    if !cursor.is_empty() {
+        return Err(corrupt("trailing bytes in the table block"));
     }
     let n_valid = valid.iter().filter(|&&v| v).count();
     if n_valid > rest.len().saturating_mul(8) / 3 {
@@ -241,13 +281,12 @@ pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, 
     let mut intensity = intensity_params.map(|_| vec![f32::NAN; n]);
     let (lo, step) = intensity_params.unwrap_or((0.0, 0.0));
     let mut prev = [0i64; 3];
-    let mut ctx_x = 0;
-    let mut prev_level = 0u8;
+    let mut state = ContextState::new(flags & FLAG_COARSE != 0);
     for i in (0..n).filter(|&i| valid[i]) {
         let pred = spin.predict(prev);
-        let vx = read_residual(&tables[ctx_x], &mut input)?;
-        let vy = read_residual(&tables[CONTEXTS + context_of(vx)], &mut input)?;
-        let vz = read_residual(&tables[2 * CONTEXTS + context_of(vx.max(vy))], &mut input)?;
+        let vx = read_residual(&tables[state.x_table()], &mut input)?;
+        let vy = read_residual(&tables[state.y_table(vx)], &mut input)?;
+        let vz = read_residual(&tables[state.z_table(vx, vy)], &mut input)?;
         let mut point = [0i64; 3];
         for (k, v) in [vx, vy, vz].into_iter().enumerate() {
             point[k] = pred[k]
@@ -256,13 +295,12 @@ pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, 
                 .ok_or_else(|| corrupt("coordinate out of range"))?;
             xyz[i][k] = (point[k] as f64 * spec.resolution_m) as f32;
         }
-        ctx_x = context_of(vx);
+        state.after_point([vx, vy, vz]);
         prev = point;
         if let Some(out) = intensity.as_mut() {
-            let table = &tables[3 * CONTEXTS + intensity_context(prev_level)];
-            let level = table.get(&mut input)? as u8;
+            let level = tables[state.intensity_table()].get(&mut input)? as u8;
             out[i] = lo + f32::from(level) * step;
-            prev_level = level;
+            state.after_level(level);
         }
         if input.overran() {
             return Err(corrupt("truncated bit stream"));
@@ -274,6 +312,7 @@ pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, 
     Ok(PointCloud { xyz, intensity })
 }
 
+#[inline(always)]
 fn read_residual(table: &HuffmanTable, input: &mut BitReader) -> Result<u64, CodecError> {
     let symbol = table.get(input)?;
     let raw = input.get(raw_bits_after(symbol));

@@ -199,7 +199,7 @@ pub(super) fn read_f32(buf: &mut &[u8]) -> Option<f32> {
     Some(f32::from_le_bytes(*head))
 }
 
-fn read_u32(buf: &mut &[u8]) -> Option<u32> {
+pub(super) fn read_u32(buf: &mut &[u8]) -> Option<u32> {
     let (head, tail) = buf.split_first_chunk::<4>()?;
     *buf = tail;
     Some(u32::from_le_bytes(*head))

@@ -4,7 +4,7 @@
 use super::*;
 use proptest::prelude::*;
 
-fn assert_within_bound(original: &PointCloud, decoded: &PointCloud, spec: &CodecSpec) {
+pub(super) fn assert_within_bound(original: &PointCloud, decoded: &PointCloud, spec: &CodecSpec) {
     assert_eq!(original.len(), decoded.len());
     for (i, (a, b)) in original.xyz.iter().zip(&decoded.xyz).enumerate() {
         if !original.is_valid(i) {
@@ -34,7 +34,7 @@ fn coordinate() -> impl Strategy<Value = f32> {
 }
 
 /// Every codec id, oldest first.
-const ALL_CODECS: [CodecId; 2] = [CodecId::QuantDeltaZstd, CodecId::QuantPredictHuffman];
+pub(super) const ALL_CODECS: [CodecId; 2] = [CodecId::QuantDeltaZstd, CodecId::QuantPredictHuffman];
 
 fn codec_id() -> impl Strategy<Value = CodecId> {
     prop::sample::select(ALL_CODECS.to_vec())
