@@ -112,8 +112,9 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
     let levels = intensity.as_ref().map(|(_, _, l)| l.as_slice());
 
     let coarse = q.len() < FINE_CONTEXTS_MIN_POINTS;
+    let v = residuals(&q, spin);
     let mut counts = vec![0u32; TABLES * STRIDE];
-    walk(&q, levels, spin, coarse, |slot, _, _| counts[slot] += 1);
+    walk(&v, levels, coarse, |slot, _, _| counts[slot] += 1);
 
     let mut out = vec![PAYLOAD_VERSION, 0];
     out.extend(spin.cos.to_le_bytes());
@@ -155,7 +156,7 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
     out.extend(packed);
 
     let mut bits = BitWriter::with_capacity(q.len() * 2 + 64);
-    walk(&q, levels, spin, coarse, |slot, raw, raw_count| {
+    walk(&v, levels, coarse, |slot, raw, raw_count| {
         let code = codes[slot];
         bits.put(u64::from(code & 0xffff), code >> 16);
         bits.put_long(raw, raw_count);
@@ -164,20 +165,28 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
     Ok(out)
 }
 
+/// Zigzag residuals of every valid point against the spin prediction from the previous one.
+fn residuals(q: &[[i64; 3]], spin: SpinPredictor) -> Vec<[u64; 3]> {
+    let mut prev = [0i64; 3];
+    q.iter()
+        .map(|&point| {
+            let pred = spin.predict(prev);
+            prev = point;
+            [0, 1, 2].map(|k| zigzag(point[k].wrapping_sub(pred[k])))
+        })
+        .collect()
+}
+
 /// Visits every code of the stream in order as `(table · STRIDE + symbol, raw bits, raw count)`.
 #[inline(always)]
 fn walk(
-    q: &[[i64; 3]],
+    residuals: &[[u64; 3]],
     levels: Option<&[u8]>,
-    spin: SpinPredictor,
     coarse: bool,
     mut emit: impl FnMut(usize, u64, u32),
 ) {
-    let mut prev = [0i64; 3];
     let mut state = ContextState::new(coarse);
-    for (i, &point) in q.iter().enumerate() {
-        let pred = spin.predict(prev);
-        let v = [0, 1, 2].map(|k| zigzag(point[k].wrapping_sub(pred[k])));
+    for (i, &v) in residuals.iter().enumerate() {
         let tables = [
             state.x_table(),
             state.y_table(v[0]),
@@ -188,7 +197,6 @@ fn walk(
             emit(tables[k] * STRIDE + symbol, raw, raw_count);
         }
         state.after_point(v);
-        prev = point;
         if let Some(level) = levels.and_then(|l| l.get(i)).copied() {
             emit(state.intensity_table() * STRIDE + usize::from(level), 0, 0);
             state.after_level(level);
