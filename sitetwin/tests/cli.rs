@@ -13,10 +13,15 @@ fn sitetwin(args: &[&str]) -> Output {
     }
 }
 
+/// `shared/data/real/<file>` in the nearest ancestor that has it (`../shared` of the main checkout, further up
+/// from a worktree).
 fn real(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/real")
-        .join(file)
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    manifest
+        .ancestors()
+        .map(|d| d.join("shared/data/real").join(file))
+        .find(|p| p.exists())
+        .unwrap_or_else(|| manifest.join("../../shared/data/real").join(file))
 }
 
 /// Runs `sitetwin <args>`, requires success, and parses the JSON object on its last line.
