@@ -24,6 +24,8 @@ pub struct EdgeConfig {
     pub self_filter: crate::SelfFilterConfig,
     /// Payload codec.
     pub codec: CodecConfig,
+    /// Store-and-forward queue of encoded clouds (`queue/config.rs`).
+    pub queue: crate::QueueConfig,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
     /// A named site scenario (`grading`, `loading`, `columns`, `site`) to simulate instead of `sim`'s
@@ -45,6 +47,7 @@ impl Default for EdgeConfig {
             filter: FilterConfig::default(),
             self_filter: crate::SelfFilterConfig::default(),
             codec: CodecConfig::default(),
+            queue: crate::QueueConfig::default(),
             zenoh: ZenohConfig::default(),
             scenario: String::new(),
             sim: ScenarioConfig::default(),
@@ -58,6 +61,7 @@ impl EdgeConfig {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         sitetwin_proto::keys::check_name("source", &self.source)?;
         self.codec.spec().validate()?;
+        self.queue.validate().map_err(crate::EdgeError::Config)?;
         self.sim
             .validate()
             .map_err(|e| crate::EdgeError::Config(e.to_string()))?;

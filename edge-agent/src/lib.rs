@@ -18,9 +18,12 @@
 
 mod agent;
 mod config;
+pub mod queue;
 pub mod selffilter;
+mod sender;
 pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
+pub use queue::{FullPolicy, QueueConfig};
 pub use selffilter::SelfFilterConfig;

@@ -1,12 +1,13 @@
 //! The hub's receive–fuse–publish loop.
 
 use crate::config::HubConfig;
+use crate::order::InOrder;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::grid::ElevationMap;
 use sitetwin_core::transform_cloud;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError, ParsedKey};
-use sitetwin_proto::msg::{CloudFrame, Health, MapTile, ServiceState};
+use sitetwin_proto::msg::{CloudFrame, FrameAck, Health, MapTile, ServiceState};
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
@@ -61,6 +62,15 @@ pub struct FusionHub {
     revisions: HashMap<sitetwin_core::grid::TileKey, u64>,
     tiles_published: u64,
     newest_stamp_ns: i64,
+    /// Per source: frames waiting for an earlier seq, and what has been received.
+    order: HashMap<String, InOrder<Received>>,
+}
+
+/// A frame received and decoded, waiting for its turn to be fused.
+#[derive(Debug)]
+struct Received {
+    frame: CloudFrame,
+    wire_bytes: usize,
 }
 
 impl FusionHub {
@@ -74,6 +84,7 @@ impl FusionHub {
             revisions: HashMap::new(),
             tiles_published: 0,
             newest_stamp_ns: 0,
+            order: HashMap::new(),
         }
     }
 
@@ -112,7 +123,9 @@ impl FusionHub {
             let due = tokio::select! {
                 sample = clouds.recv_async() => match sample {
                     Ok(sample) => {
-                        self.handle_cloud(&sample);
+                        if let Some(source) = self.handle_cloud(&sample) {
+                            self.publish_ack(&source).await?;
+                        }
                         let next = *next_publish_ns.get_or_insert(self.newest_stamp_ns + period_ns);
                         self.newest_stamp_ns >= next
                     }
@@ -129,8 +142,11 @@ impl FusionHub {
             }
         }
         while let Ok(Some(sample)) = clouds.try_recv() {
-            self.handle_cloud(&sample);
+            if let Some(source) = self.handle_cloud(&sample) {
+                self.publish_ack(&source).await?;
+            }
         }
+        self.drain_held();
         self.publish_dirty_tiles().await?;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
@@ -147,34 +163,85 @@ impl FusionHub {
         })
     }
 
-    /// Decodes one cloud sample and fuses it. Bad input is counted and logged; it never stops the hub.
-    fn handle_cloud(&mut self, sample: &Sample) {
+    /// Decodes one cloud sample, drops it if it is a duplicate, and fuses every frame of its source that
+    /// is now in order. Returns the source to acknowledge. Bad input is counted and logged; it never stops
+    /// the hub.
+    fn handle_cloud(&mut self, sample: &Sample) -> Option<String> {
         let key = sample.key_expr().as_str();
         let source = match keys::parse(key) {
             Ok(ParsedKey::Edge { source, .. }) => source,
             _ => {
                 tracing::warn!(key, "cloud on an unexpected key; ignored");
-                return;
+                return None;
             }
         };
         let bytes = sample.payload().to_bytes();
-        let started = Instant::now();
-        let decoded = CloudFrame::decode(&bytes)
-            .map_err(|e| e.to_string())
-            .and_then(|frame| {
-                let points = frame.points().map_err(|e| e.to_string())?;
-                Ok((frame, points))
-            });
-        let (frame, points) = match decoded {
-            Ok(ok) => ok,
+        let frame = match CloudFrame::decode(&bytes) {
+            Ok(frame) => frame,
             Err(reason) => {
                 self.metrics.update(&source, |c| c.decode_errors += 1);
                 tracing::warn!(%source, key, "cannot decode cloud frame: {reason}");
+                return None;
+            }
+        };
+        let (seq, floor) = (frame.seq, frame.oldest_queued_seq);
+        let received = Received {
+            frame,
+            wire_bytes: bytes.len(),
+        };
+        let offered = self
+            .order
+            .entry(source.clone())
+            .or_default()
+            .offer(seq, floor, received);
+        if offered.duplicate {
+            self.metrics.update(&source, |c| c.duplicates += 1);
+            tracing::debug!(%source, seq, "duplicate frame (a resend); acknowledged, not fused");
+        }
+        if offered.gaps > 0 {
+            self.metrics.update(&source, |c| c.gaps += offered.gaps);
+            tracing::warn!(%source, seq, gaps = offered.gaps, "frames missing for good");
+        }
+        for (_, received) in offered.ready {
+            self.fuse(&source, received);
+        }
+        Some(source)
+    }
+
+    /// Fuses whatever is still held at shutdown, in order; the holes count as gaps.
+    fn drain_held(&mut self) {
+        let sources: Vec<String> = self.order.keys().cloned().collect();
+        for source in sources {
+            let Some((ready, gaps)) = self.order.get_mut(&source).map(InOrder::drain) else {
+                continue;
+            };
+            self.metrics.update(&source, |c| c.gaps += gaps);
+            for (_, received) in ready {
+                self.fuse(&source, received);
+            }
+        }
+    }
+
+    /// Decodes a frame's points and fuses them into the map.
+    fn fuse(&mut self, source: &str, received: Received) {
+        let Received { frame, wire_bytes } = received;
+        let started = Instant::now();
+        self.metrics.update(source, |c| {
+            if c.last_seq.is_some_and(|last| frame.seq <= last) {
+                c.out_of_order += 1;
+            }
+            c.last_seq = Some(frame.seq);
+        });
+        let points = match frame.points() {
+            Ok(points) => points,
+            Err(reason) => {
+                self.metrics.update(source, |c| c.decode_errors += 1);
+                tracing::warn!(%source, seq = frame.seq, "cannot decode cloud payload: {reason}");
                 return;
             }
         };
         let Some(site_from_sensor) = frame.site_from_sensor else {
-            self.metrics.update(&source, |c| c.unregistered += 1);
+            self.metrics.update(source, |c| c.unregistered += 1);
             tracing::debug!(%source, seq = frame.seq, "frame without site pose; not fused");
             return;
         };
@@ -182,14 +249,32 @@ impl FusionHub {
         let fused = self.map.insert_points(&site_points.xyz, frame.stamp_ns);
         self.newest_stamp_ns = self.newest_stamp_ns.max(frame.stamp_ns);
         let latency_ms = (unix_now_ns() - frame.sent_unix_ns) as f64 / 1e6;
-        self.metrics.update(&source, |c| {
-            c.observe_seq(frame.seq);
+        self.metrics.update(source, |c| {
             c.frames += 1;
             c.points += fused as u64;
-            c.bytes += bytes.len() as u64;
+            c.bytes += wire_bytes as u64;
             c.latency_ms.record(latency_ms);
         });
         tracing::trace!(%source, seq = frame.seq, fused, us = started.elapsed().as_micros() as u64, "fused");
+    }
+
+    /// Tells `source`'s edge what has been received, so it can delete those frames from its queue.
+    async fn publish_ack(&self, source: &str) -> Result<(), HubError> {
+        let Some(order) = self.order.get(source) else {
+            return Ok(());
+        };
+        let (next_expected_seq, held) = order.ack();
+        let ack = FrameAck {
+            site: self.config.site.clone(),
+            source: source.to_string(),
+            stamp_ns: unix_now_ns(),
+            next_expected_seq,
+            held,
+        };
+        self.bus
+            .put(&keys::hub_ack(&self.config.site, source)?, &ack, Qos::STATE)
+            .await?;
+        Ok(())
     }
 
     async fn publish_dirty_tiles(&mut self) -> Result<(), HubError> {
@@ -244,6 +329,10 @@ impl FusionHub {
                 (
                     "unregistered_frames".to_string(),
                     snapshot.values().map(|c| c.unregistered).sum::<u64>() as f64,
+                ),
+                (
+                    "duplicate_frames".to_string(),
+                    snapshot.values().map(|c| c.duplicates).sum::<u64>() as f64,
                 ),
             ]),
         };

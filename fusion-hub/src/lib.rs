@@ -1,7 +1,8 @@
 //! The sitetwin fusion hub: receives every edge's frames, brings them into the site frame, keeps the
 //! site's elevation map and publishes its changed tiles.
 //!
-//! Data path: `sitetwin/v1/<site>/edge/*/cloud` → decode → `site_from_sensor` → fuse into
+//! Data path: `sitetwin/v1/<site>/edge/*/cloud` → decode → in seq order per source, duplicates dropped
+//! ([`order`]; each frame acknowledged on `sitetwin/v1/<site>/hub/ack/<source>`) → `site_from_sensor` → fuse into
 //! [`sitetwin_core::grid::ElevationMap`] → every `publish_interval_ms`, changed tiles to
 //! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`.
 //!
@@ -18,6 +19,7 @@
 
 mod config;
 mod hub;
+pub mod order;
 mod stats;
 
 pub use config::HubConfig;

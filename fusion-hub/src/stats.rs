@@ -18,30 +18,20 @@ pub struct SourceCounters {
     pub decode_errors: u64,
     /// Frames without a site pose (not fused until registered).
     pub unregistered: u64,
-    /// Frames missing by sequence number.
+    /// Frames missing for good by sequence number (never received, and no longer held by the edge).
     pub gaps: u64,
-    /// Highest sequence number seen.
+    /// Frames received again (resends of frames already fused or held); acknowledged, not fused.
+    pub duplicates: u64,
+    /// Frames handed to fusion with a seq not above the previous one (0 unless a bug or an edge whose
+    /// queue was reset).
+    pub out_of_order: u64,
+    /// Sequence number of the last frame handed to fusion.
     pub last_seq: Option<u64>,
     /// Publish-to-fuse latency, ms.
     pub latency_ms: LogHistogram,
 }
 
 impl SourceCounters {
-    /// Notes sequence number `seq`, counting any gap since the highest seen.
-    pub fn observe_seq(&mut self, seq: u64) {
-        match self.last_seq {
-            Some(last) if seq > last => {
-                self.gaps += seq - last - 1;
-                self.last_seq = Some(seq);
-            }
-            Some(_) => {} // late or duplicate: not a gap
-            None => {
-                self.gaps += seq;
-                self.last_seq = Some(seq);
-            }
-        }
-    }
-
     /// The wire form.
     pub fn to_stats(&self, source: &str) -> SourceStats {
         SourceStats {
@@ -84,23 +74,5 @@ impl HubMetrics {
     /// Frames fused from `source` so far.
     pub fn frames(&self, source: &str) -> u64 {
         self.snapshot().get(source).map_or(0, |c| c.frames)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn gaps_count_missing_sequence_numbers_only() {
-        let mut c = SourceCounters::default();
-        for seq in [0, 1, 2, 5, 4, 6, 6] {
-            c.observe_seq(seq);
-        }
-        assert_eq!(
-            c.gaps, 2,
-            "3 and 4 were missing when 5 arrived; late 4 is not a new gap"
-        );
-        assert_eq!(c.last_seq, Some(6));
     }
 }

@@ -108,6 +108,13 @@ pub fn hub_map_all(site: &str) -> Result<String, KeyError> {
     Ok(format!("{ROOT}/{site}/hub/map/*/*"))
 }
 
+/// `sitetwin/v1/<site>/hub/ack/<source>`: the hub's [`crate::msg::FrameAck`]s for one edge's clouds.
+pub fn hub_ack(site: &str, source: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("source", source)?;
+    Ok(format!("{ROOT}/{site}/hub/ack/{source}"))
+}
+
 /// `sitetwin/v1/<site>/<service>/health` for the site services (`hub`, `analytics`).
 pub fn service_health(site: &str, service: &str) -> Result<String, KeyError> {
     check_name("site", site)?;
@@ -150,6 +157,13 @@ pub enum ParsedKey {
         /// Tile index.
         tile: TileKey,
     },
+    /// The hub's acknowledgements for one source.
+    HubAck {
+        /// Site name.
+        site: String,
+        /// Source acknowledged.
+        source: String,
+    },
     /// A site service's health.
     ServiceHealth {
         /// Site name.
@@ -184,6 +198,10 @@ pub fn parse(key: &str) -> Result<ParsedKey, KeyError> {
                 },
             }
         }
+        [site, "hub", "ack", source] => ParsedKey::HubAck {
+            site: site.to_string(),
+            source: source.to_string(),
+        },
         [site, service, "health"] => ParsedKey::ServiceHealth {
             site: site.to_string(),
             service: service.to_string(),
@@ -218,6 +236,15 @@ mod tests {
                 ..
             })
         ));
+        let a = hub_ack("s", "ex_1").unwrap_or_default();
+        assert_eq!(a, "sitetwin/v1/s/hub/ack/ex_1");
+        assert_eq!(
+            parse(&a),
+            Ok(ParsedKey::HubAck {
+                site: "s".into(),
+                source: "ex_1".into()
+            })
+        );
         assert!(matches!(
             parse("sitetwin/v1/s/hub/health"),
             Ok(ParsedKey::ServiceHealth { .. })

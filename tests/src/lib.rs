@@ -1,5 +1,10 @@
 //! Shared harness for the workspace integration tests: start `sitetwin` subcommands as OS processes,
-//! wait for conditions with timeouts (never bare sleeps), and read Parquet output with arrow-rs.
+//! wait for conditions with timeouts (never bare sleeps), read Parquet output with arrow-rs, and cut a TCP
+//! link on purpose ([`CutProxy`]).
+
+mod proxy;
+
+pub use proxy::CutProxy;
 
 use anyhow::{bail, Context};
 use arrow_array::RecordBatch;

@@ -30,6 +30,9 @@ pub struct CloudFrame {
     pub site_from_sensor: Option<Iso3>,
     /// Wall clock at publish, ns since the Unix epoch.
     pub sent_unix_ns: i64,
+    /// Lowest seq the edge still holds for (re)sending: a receiver missing a lower seq will never get it.
+    /// 0 from edges without store-and-forward (schema 1.0).
+    pub oldest_queued_seq: u64,
 }
 
 impl CloudFrame {
@@ -59,6 +62,7 @@ impl CloudFrame {
             payload,
             site_from_sensor,
             sent_unix_ns: 0,
+            oldest_queued_seq: 0,
         })
     }
 
@@ -94,6 +98,7 @@ impl From<&CloudFrame> for pb::CloudFrame {
             payload: f.payload.clone(),
             site_from_sensor: f.site_from_sensor.as_ref().map(pose_to_pb),
             sent_unix_ns: f.sent_unix_ns,
+            oldest_queued_seq: f.oldest_queued_seq,
         }
     }
 }
@@ -138,6 +143,7 @@ impl TryFrom<pb::CloudFrame> for CloudFrame {
             payload: m.payload,
             site_from_sensor,
             sent_unix_ns: m.sent_unix_ns,
+            oldest_queued_seq: m.oldest_queued_seq,
         })
     }
 }

@@ -3,10 +3,12 @@
 //! Each type implements [`crate::WireMessage`]. Geometry uses core types ([`sitetwin_core::Iso3`],
 //! [`sitetwin_core::PointCloud`]); times are ns since the Unix epoch in fields named `*_ns`.
 
+mod ack;
 mod analytics;
 mod edge;
 mod hub;
 
+pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
     ColumnProgress, GradingSample, Health, LoadingEvent, LoadingEventKind, Notification,
     ServiceState, Severity, SourceStats,

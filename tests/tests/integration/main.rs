@@ -1,3 +1,4 @@
 //! Workspace integration tests, compiled into one binary (as ripgrep does).
 
 mod multiprocess;
+mod store_forward;
