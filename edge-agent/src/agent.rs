@@ -1,7 +1,8 @@
 //! The edge agent's publishing loop.
 
 use crate::config::EdgeConfig;
-use crate::queue::{Push, QueueError};
+use crate::forward::{Encoded, Forward};
+use crate::queue::QueueError;
 use crate::selffilter::filter_frame;
 use crate::sender::{SendError, Sender};
 use crate::source::{range_filter, SimSource, SiteSource, Source, SourceFrame};
@@ -9,9 +10,7 @@ use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
 use sitetwin_proto::codec::CodecError;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
-use sitetwin_proto::msg::{
-    CloudFrame, FrameAck, Health, JointState, MachinePose, ServiceState, SourceStats,
-};
+use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceState, SourceStats};
 use sitetwin_proto::WireMessage;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -66,6 +65,10 @@ pub struct EdgeMetrics {
     pub queue_frames: AtomicU64,
     /// Bytes in the queue.
     pub queue_bytes: AtomicU64,
+    /// Torn or corrupt queue records found (and skipped).
+    pub corrupt_records: AtomicU64,
+    /// Every seq below this is acknowledged by the hub (or dropped).
+    pub acked_below_seq: AtomicU64,
     /// Frames the source produced that failed to encode (counted, skipped).
     pub encode_errors: AtomicU64,
     /// Points removed by the self-filter.
@@ -93,7 +96,6 @@ pub struct EdgeReport {
 }
 
 struct Publishers {
-    cloud: TypedPublisher<CloudFrame>,
     pose: TypedPublisher<MachinePose>,
     joints: TypedPublisher<JointState>,
     health: TypedPublisher<Health>,
@@ -146,14 +148,14 @@ impl EdgeAgent {
         let started = Instant::now();
         let cfg = &self.config;
         cfg.validate()?;
+        let cloud = self
+            .bus
+            .publisher::<CloudFrame>(
+                keys::edge(&cfg.site, &cfg.source, EdgeTopic::Cloud)?,
+                Qos::BULK,
+            )
+            .await?;
         let publishers = Publishers {
-            cloud: self
-                .bus
-                .publisher(
-                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Cloud)?,
-                    Qos::BULK,
-                )
-                .await?,
             pose: self
                 .bus
                 .publisher(
@@ -177,7 +179,7 @@ impl EdgeAgent {
                 .await?,
         };
         let wait = Duration::from_secs_f64(cfg.wait_for_subscribers_s.max(0.0));
-        if !publishers.cloud.wait_for_subscribers(wait).await {
+        if !cloud.wait_for_subscribers(wait).await {
             tracing::warn!(source = %cfg.source, "no subscriber for clouds after {wait:?}; publishing anyway");
         }
 
@@ -198,93 +200,62 @@ impl EdgeAgent {
                 reason: format!("cannot start its thread: {e}"),
             })?;
 
-        let mut sender = Sender::open(&cfg.queue)?;
-        let acks = self
-            .bus
-            .subscribe(&keys::hub_ack(&cfg.site, &cfg.source)?)
-            .await?;
+        let sender = Sender::open(&cfg.queue)?;
+        let mut next_seq = sender.next_seq();
+        let forward = Forward {
+            sender,
+            cloud,
+            acks: self
+                .bus
+                .subscribe(&keys::hub_ack(&cfg.site, &cfg.source)?)
+                .await?,
+            metrics: Arc::clone(&self.metrics),
+            source: cfg.source.clone(),
+        };
+        let (frames_tx, frames_rx) = mpsc::channel::<Encoded>(2);
+        let mut forward = tokio::spawn(forward.run(frames_rx, stop.clone()));
+
         let health_period = Duration::from_secs_f64(cfg.health_interval_s.max(0.1));
         let mut first_stamp: Option<(i64, Instant)> = None;
         let mut next_health_ns = i64::MIN;
-        let mut last_health = Instant::now();
         let mut last_stamp_ns = 0;
-        // An encoded frame that did not fit in the queue yet: the source waits until acks make room.
-        let mut waiting: Option<Encoded> = None;
-        let mut source_done = false;
         loop {
-            self.offer(&mut sender, &mut waiting)?;
-            let round = sender
-                .send_due(&publishers.cloud)
-                .await
-                .map_err(EdgeError::from)?;
-            self.metrics
-                .resent_frames
-                .fetch_add(round.resent, Ordering::Relaxed);
-            self.note_queue(&sender);
-            if source_done && waiting.is_none() && sender.is_drained() {
-                break;
-            }
-            let wake = sender
-                .next_resend()
-                .unwrap_or_else(|| Instant::now() + health_period)
-                .min(last_health + health_period);
-            tokio::select! {
-                frame = rx.recv(), if waiting.is_none() && !source_done => match frame {
-                    Some(frame) => {
-                        self.pace(&mut first_stamp, frame.stamp_ns).await;
-                        waiting = self.prepare_frame(&publishers, &frame, sender.next_seq()).await?;
-                        last_stamp_ns = frame.stamp_ns;
-                        if frame.stamp_ns >= next_health_ns {
-                            self.offer(&mut sender, &mut waiting)?;
-                            self.publish_health(&publishers.health, ServiceState::Running, frame.stamp_ns, &sender).await?;
-                            last_health = Instant::now();
-                            next_health_ns = frame.stamp_ns + (cfg.health_interval_s * 1e9) as i64;
-                        }
-                    }
-                    None => source_done = true,
-                },
-                sample = acks.recv_async() => {
-                    if let Ok(sample) = sample {
-                        self.apply_ack(&mut sender, &sample.payload().to_bytes())?;
-                    }
-                }
-                _ = tokio::time::sleep_until(wake.into()) => {
-                    // Frames arrive slowly or not at all (draining, a blocked source): health by wall clock.
-                    if last_health.elapsed() >= health_period {
-                        self.publish_health(&publishers.health, ServiceState::Running, last_stamp_ns, &sender).await?;
-                        last_health = Instant::now();
-                    }
-                }
+            let frame = tokio::select! {
+                frame = rx.recv() => match frame { Some(f) => f, None => break },
                 _ = stop.changed() => break,
+            };
+            self.pace(&mut first_stamp, frame.stamp_ns).await;
+            if let Some(encoded) = self.prepare_frame(&publishers, &frame, next_seq).await? {
+                next_seq += 1;
+                // Waits only while the queue is full of frames it may not drop.
+                if frames_tx.send(encoded).await.is_err() {
+                    break; // the forwarding task ended (stop, or an error it returns below)
+                }
+            }
+            last_stamp_ns = frame.stamp_ns;
+            if frame.stamp_ns >= next_health_ns {
+                self.publish_health(&publishers.health, ServiceState::Running, frame.stamp_ns)
+                    .await?;
+                next_health_ns = frame.stamp_ns + (cfg.health_interval_s * 1e9) as i64;
             }
         }
         drop(rx);
         let _ = producer.join();
-        if let Some(lost) = waiting {
-            self.metrics.dropped_frames.fetch_add(1, Ordering::Relaxed);
-            tracing::warn!(
-                seq = lost.seq,
-                "stopped with a frame the full queue could not take; dropped"
-            );
-        }
-        self.note_queue(&sender);
-        let left = sender.stats();
-        if left.frames > 0 {
-            tracing::warn!(
-                frames = left.frames,
-                bytes = left.bytes,
-                persistent = !cfg.queue.dir.as_os_str().is_empty(),
-                "stopping with frames the hub has not acknowledged"
-            );
-        }
-        self.publish_health(
-            &publishers.health,
-            ServiceState::Stopped,
-            last_stamp_ns,
-            &sender,
-        )
-        .await?;
-        sender.close()?;
+        drop(frames_tx);
+        // The source is done: wait for the hub to acknowledge the queue, with health by wall clock.
+        let mut tick = tokio::time::interval(health_period);
+        let forwarded = loop {
+            tokio::select! {
+                done = &mut forward => break done,
+                _ = tick.tick() => {
+                    self.publish_health(&publishers.health, ServiceState::Running, last_stamp_ns)
+                        .await?;
+                }
+            }
+        };
+        forwarded.map_err(|e| EdgeError::Config(format!("forwarding task failed: {e}")))??;
+        self.publish_health(&publishers.health, ServiceState::Stopped, last_stamp_ns)
+            .await?;
 
         let m = &self.metrics;
         Ok(EdgeReport {
@@ -296,63 +267,6 @@ impl EdgeAgent {
             self_filtered_points: m.self_filtered_points.load(Ordering::Relaxed),
             wall_s: started.elapsed().as_secs_f64(),
         })
-    }
-
-    /// Moves the waiting frame into the queue if it fits now.
-    fn offer(&self, sender: &mut Sender, waiting: &mut Option<Encoded>) -> Result<(), EdgeError> {
-        let Some(frame) = waiting.take() else {
-            return Ok(());
-        };
-        let dropped_before = sender.stats().dropped_frames;
-        match sender.push(&frame.bytes)? {
-            Push::Queued { seq } => {
-                let m = &self.metrics;
-                m.frames.fetch_add(1, Ordering::Relaxed);
-                m.points.fetch_add(frame.points, Ordering::Relaxed);
-                m.cloud_bytes
-                    .fetch_add(frame.bytes.len() as u64, Ordering::Relaxed);
-                let dropped = sender.stats().dropped_frames - dropped_before;
-                m.dropped_frames.fetch_add(dropped, Ordering::Relaxed);
-                tracing::trace!(
-                    seq,
-                    points = frame.points,
-                    bytes = frame.bytes.len(),
-                    "frame queued"
-                );
-            }
-            Push::Full => {
-                if !frame.blocked_logged {
-                    tracing::warn!(seq = frame.seq, "queue full of frames that may not be dropped; source blocked until the hub acknowledges");
-                }
-                *waiting = Some(Encoded {
-                    blocked_logged: true,
-                    ..frame
-                });
-            }
-        }
-        Ok(())
-    }
-
-    fn apply_ack(&self, sender: &mut Sender, bytes: &[u8]) -> Result<(), EdgeError> {
-        match FrameAck::decode(bytes) {
-            Ok(ack) if ack.source == self.config.source => {
-                let acked = sender.on_ack(&ack)?;
-                self.metrics
-                    .acked_frames
-                    .fetch_add(acked, Ordering::Relaxed);
-            }
-            Ok(ack) => {
-                tracing::warn!(source = %ack.source, "acknowledgement for another source; ignored")
-            }
-            Err(e) => tracing::warn!("cannot decode a frame acknowledgement: {e}"),
-        }
-        Ok(())
-    }
-
-    fn note_queue(&self, sender: &Sender) {
-        let s = sender.stats();
-        self.metrics.queue_frames.store(s.frames, Ordering::Relaxed);
-        self.metrics.queue_bytes.store(s.bytes, Ordering::Relaxed);
     }
 
     /// Sleeps so capture time advances at `speed_factor` × real time (no-op at 0).
@@ -443,7 +357,6 @@ impl EdgeAgent {
             seq,
             points: cloud.len() as u64,
             bytes: cloud_frame.encode(),
-            blocked_logged: false,
         }))
     }
 
@@ -452,11 +365,8 @@ impl EdgeAgent {
         publisher: &TypedPublisher<Health>,
         state: ServiceState,
         data_stamp_ns: i64,
-        sender: &Sender,
     ) -> Result<(), EdgeError> {
         let m = &self.metrics;
-        let next_seq = sender.next_seq();
-        let queue = sender.stats();
         let count = |c: &AtomicU64| c.load(Ordering::Relaxed) as f64;
         let encode_p50 = m
             .encode_ms
@@ -478,7 +388,7 @@ impl EdgeAgent {
                 bytes: m.cloud_bytes.load(Ordering::Relaxed),
                 decode_errors: m.encode_errors.load(Ordering::Relaxed),
                 gaps: 0,
-                last_seq: next_seq.saturating_sub(1),
+                last_seq: m.frames.load(Ordering::Relaxed).saturating_sub(1),
                 ..Default::default()
             }],
             data_stamp_ns,
@@ -489,43 +399,50 @@ impl EdgeAgent {
                     "self_filtered_points".to_string(),
                     m.self_filtered_points.load(Ordering::Relaxed) as f64,
                 ),
-                ("queue_frames".to_string(), queue.frames as f64),
-                ("queue_bytes".to_string(), queue.bytes as f64),
+                ("queue_frames".to_string(), count(&m.queue_frames)),
+                ("queue_bytes".to_string(), count(&m.queue_bytes)),
                 ("acked_frames".to_string(), count(&m.acked_frames)),
                 ("resent_frames".to_string(), count(&m.resent_frames)),
                 ("dropped_frames".to_string(), count(&m.dropped_frames)),
-                ("corrupt_records".to_string(), queue.corrupt_records as f64),
+                ("corrupt_records".to_string(), count(&m.corrupt_records)),
                 // Every seq below this is acknowledged (or dropped).
-                (
-                    "acked_below_seq".to_string(),
-                    sender.oldest_held_seq() as f64,
-                ),
+                ("acked_below_seq".to_string(), count(&m.acked_below_seq)),
             ]),
         };
         publisher.put(&health).await?;
-        if state == ServiceState::Stopped || queue.frames > 0 {
+        let level_info = state == ServiceState::Stopped;
+        let (frames, acked, queued) = (
+            m.frames.load(Ordering::Relaxed),
+            m.acked_frames.load(Ordering::Relaxed),
+            m.queue_frames.load(Ordering::Relaxed),
+        );
+        let (resent, dropped) = (
+            m.resent_frames.load(Ordering::Relaxed),
+            m.dropped_frames.load(Ordering::Relaxed),
+        );
+        if level_info {
             tracing::info!(
-                frames = m.frames.load(Ordering::Relaxed),
-                acked = m.acked_frames.load(Ordering::Relaxed),
-                queued = queue.frames,
-                queue_bytes = queue.bytes,
-                resent = m.resent_frames.load(Ordering::Relaxed),
-                dropped = m.dropped_frames.load(Ordering::Relaxed),
+                frames,
+                acked,
+                queued,
+                resent,
+                dropped,
+                encode_ms_p50 = encode_p50,
+                "edge stopped"
+            );
+        } else {
+            tracing::debug!(
+                frames,
+                acked,
+                queued,
+                resent,
+                dropped,
                 encode_ms_p50 = encode_p50,
                 "edge health"
             );
         }
         Ok(())
     }
-}
-
-/// An encoded frame on its way into the queue.
-struct Encoded {
-    seq: u64,
-    points: u64,
-    bytes: Vec<u8>,
-    /// Whether the WARN for a blocked source was logged for this frame.
-    blocked_logged: bool,
 }
 
 impl From<SendError> for EdgeError {

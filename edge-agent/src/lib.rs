@@ -18,6 +18,7 @@
 
 mod agent;
 mod config;
+mod forward;
 pub mod queue;
 pub mod selffilter;
 mod sender;
