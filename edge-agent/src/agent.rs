@@ -4,7 +4,7 @@ use crate::config::EdgeConfig;
 use crate::forward::{Encoded, Forward};
 use crate::queue::QueueError;
 use crate::selffilter::filter_frame;
-use crate::sender::{SendError, Sender};
+use crate::sender::{CloudOut, SendError, Sender};
 use crate::source::{range_filter, SimSource, SiteSource, Source, SourceFrame};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
@@ -204,7 +204,17 @@ impl EdgeAgent {
         let mut next_seq = sender.next_seq();
         let forward = Forward {
             sender,
-            cloud,
+            cloud: CloudOut {
+                whole: cloud,
+                chunks: self
+                    .bus
+                    .publisher(
+                        keys::edge(&cfg.site, &cfg.source, EdgeTopic::CloudChunk)?,
+                        Qos::BULK,
+                    )
+                    .await?,
+                chunk_bytes: cfg.queue.chunk_bytes as usize,
+            },
             acks: self
                 .bus
                 .subscribe(&keys::hub_ack(&cfg.site, &cfg.source)?)

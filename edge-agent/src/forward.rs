@@ -4,9 +4,8 @@
 
 use crate::agent::{EdgeError, EdgeMetrics};
 use crate::queue::Push;
-use crate::sender::Sender;
-use sitetwin_bus::TypedPublisher;
-use sitetwin_proto::msg::{CloudFrame, FrameAck};
+use crate::sender::{CloudOut, Sender};
+use sitetwin_proto::msg::FrameAck;
 use sitetwin_proto::WireMessage;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -29,7 +28,7 @@ pub(crate) struct Encoded {
 /// What the forwarding task works with.
 pub(crate) struct Forward {
     pub sender: Sender,
-    pub cloud: TypedPublisher<CloudFrame>,
+    pub cloud: CloudOut,
     pub acks: Subscriber<FifoChannelHandler<Sample>>,
     pub metrics: Arc<EdgeMetrics>,
     pub source: String,

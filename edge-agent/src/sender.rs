@@ -8,7 +8,7 @@
 
 use crate::queue::{FrameQueue, Push, QueueConfig, QueueError, QueueStats};
 use sitetwin_bus::{unix_now_ns, BusError, TypedPublisher};
-use sitetwin_proto::msg::{CloudFrame, FrameAck};
+use sitetwin_proto::msg::{split_frame, CloudChunk, CloudFrame, FrameAck};
 use sitetwin_proto::WireMessage;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -29,6 +29,40 @@ pub(crate) enum SendError {
     Queue(#[from] QueueError),
     #[error(transparent)]
     Bus(#[from] BusError),
+}
+
+/// Where clouds go: whole, or as chunks when larger than `chunk_bytes`.
+pub(crate) struct CloudOut {
+    pub whole: TypedPublisher<CloudFrame>,
+    pub chunks: TypedPublisher<CloudChunk>,
+    pub chunk_bytes: usize,
+}
+
+impl CloudOut {
+    async fn put(&self, frame: &CloudFrame) -> Result<(), BusError> {
+        let encoded = frame.encode();
+        if encoded.len() <= self.chunk_bytes {
+            self.whole.put(frame).await?;
+            return Ok(());
+        }
+        let chunks = split_frame(
+            &frame.site,
+            &frame.source,
+            frame.seq,
+            frame.sent_unix_ns,
+            &encoded,
+            self.chunk_bytes,
+        );
+        for chunk in &chunks {
+            self.chunks.put(chunk).await?;
+        }
+        tracing::trace!(
+            seq = frame.seq,
+            chunks = chunks.len(),
+            "frame sent in chunks"
+        );
+        Ok(())
+    }
 }
 
 pub(crate) struct Sender {
@@ -104,10 +138,7 @@ impl Sender {
     }
 
     /// Puts every frame of the window that was never sent or is due again, in seq order.
-    pub(crate) async fn send_due(
-        &mut self,
-        cloud: &TypedPublisher<CloudFrame>,
-    ) -> Result<Round, SendError> {
+    pub(crate) async fn send_due(&mut self, cloud: &CloudOut) -> Result<Round, SendError> {
         let floor = self.queue.oldest_held_seq();
         let limit = floor.saturating_add(self.window);
         let now = Instant::now();

@@ -1,5 +1,6 @@
 //! The hub's receive–fuse–publish loop.
 
+use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
 use crate::stats::HubMetrics;
@@ -7,7 +8,7 @@ use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::grid::ElevationMap;
 use sitetwin_core::transform_cloud;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError, ParsedKey};
-use sitetwin_proto::msg::{CloudFrame, FrameAck, Health, MapTile, ServiceState};
+use sitetwin_proto::msg::{CloudChunk, CloudFrame, FrameAck, Health, MapTile, ServiceState};
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
@@ -64,6 +65,8 @@ pub struct FusionHub {
     newest_stamp_ns: i64,
     /// Per source: frames waiting for an earlier seq, and what has been received.
     order: HashMap<String, InOrder<Received>>,
+    /// Frames arriving as chunks.
+    chunks: Reassembly,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -85,6 +88,7 @@ impl FusionHub {
             tiles_published: 0,
             newest_stamp_ns: 0,
             order: HashMap::new(),
+            chunks: Reassembly::default(),
         }
     }
 
@@ -110,6 +114,10 @@ impl FusionHub {
             .bus
             .subscribe(&keys::edge_all(&site, EdgeTopic::Cloud)?)
             .await?;
+        let chunks = self
+            .bus
+            .subscribe(&keys::edge_all(&site, EdgeTopic::CloudChunk)?)
+            .await?;
         self.publish_health(&health, ServiceState::Running).await?;
 
         let period = Duration::from_millis(self.config.publish_interval_ms.max(10));
@@ -131,6 +139,16 @@ impl FusionHub {
                     }
                     Err(_) => break,
                 },
+                sample = chunks.recv_async() => match sample {
+                    Ok(sample) => {
+                        if let Some(source) = self.handle_chunk(&sample) {
+                            self.publish_ack(&source).await?;
+                        }
+                        let next = *next_publish_ns.get_or_insert(self.newest_stamp_ns + period_ns);
+                        self.newest_stamp_ns >= next
+                    }
+                    Err(_) => break,
+                },
                 _ = tick.tick() => true,
                 _ = stop.changed() => break,
             };
@@ -143,6 +161,11 @@ impl FusionHub {
         }
         while let Ok(Some(sample)) = clouds.try_recv() {
             if let Some(source) = self.handle_cloud(&sample) {
+                self.publish_ack(&source).await?;
+            }
+        }
+        while let Ok(Some(sample)) = chunks.try_recv() {
+            if let Some(source) = self.handle_chunk(&sample) {
                 self.publish_ack(&source).await?;
             }
         }
@@ -168,19 +191,37 @@ impl FusionHub {
     /// the hub.
     fn handle_cloud(&mut self, sample: &Sample) -> Option<String> {
         let key = sample.key_expr().as_str();
-        let source = match keys::parse(key) {
-            Ok(ParsedKey::Edge { source, .. }) => source,
-            _ => {
-                tracing::warn!(key, "cloud on an unexpected key; ignored");
-                return None;
-            }
-        };
+        let source = edge_source(key)?;
         let bytes = sample.payload().to_bytes();
-        let frame = match CloudFrame::decode(&bytes) {
+        self.receive(source, &bytes)
+    }
+
+    /// Adds one chunk; when it completes its frame, receives the frame as [`Self::handle_cloud`] does.
+    fn handle_chunk(&mut self, sample: &Sample) -> Option<String> {
+        let key = sample.key_expr().as_str();
+        let source = edge_source(key)?;
+        let added = CloudChunk::decode(&sample.payload().to_bytes())
+            .map_err(|e| e.to_string())
+            .and_then(|chunk| self.chunks.add(chunk));
+        match added {
+            Ok(Some(frame)) => self.receive(source, &frame),
+            Ok(None) => None,
+            Err(reason) => {
+                self.metrics.update(&source, |c| c.decode_errors += 1);
+                tracing::warn!(%source, key, "bad cloud chunk: {reason}");
+                None
+            }
+        }
+    }
+
+    /// Decodes an encoded frame, drops it if it is a duplicate, and fuses every frame of its source that is
+    /// now in order. Returns the source to acknowledge.
+    fn receive(&mut self, source: String, bytes: &[u8]) -> Option<String> {
+        let frame = match CloudFrame::decode(bytes) {
             Ok(frame) => frame,
             Err(reason) => {
                 self.metrics.update(&source, |c| c.decode_errors += 1);
-                tracing::warn!(%source, key, "cannot decode cloud frame: {reason}");
+                tracing::warn!(%source, "cannot decode cloud frame: {reason}");
                 return None;
             }
         };
@@ -204,6 +245,9 @@ impl FusionHub {
         }
         for (_, received) in offered.ready {
             self.fuse(&source, received);
+        }
+        if let Some(order) = self.order.get(&source) {
+            self.chunks.forget_below(&source, order.ack().0);
         }
         Some(source)
     }
@@ -330,6 +374,11 @@ impl FusionHub {
                     "unregistered_frames".to_string(),
                     snapshot.values().map(|c| c.unregistered).sum::<u64>() as f64,
                 ),
+                ("reassembly_bytes".to_string(), self.chunks.bytes() as f64),
+                (
+                    "reassembly_evicted_frames".to_string(),
+                    self.chunks.evicted as f64,
+                ),
                 (
                     "duplicate_frames".to_string(),
                     snapshot.values().map(|c| c.duplicates).sum::<u64>() as f64,
@@ -338,5 +387,16 @@ impl FusionHub {
         };
         publisher.put(&health).await?;
         Ok(())
+    }
+}
+
+/// The source named by an edge key, or `None` (logged) for any other key.
+fn edge_source(key: &str) -> Option<String> {
+    match keys::parse(key) {
+        Ok(ParsedKey::Edge { source, .. }) => Some(source),
+        _ => {
+            tracing::warn!(key, "cloud on an unexpected key; ignored");
+            None
+        }
     }
 }

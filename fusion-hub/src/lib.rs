@@ -17,6 +17,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod chunks;
 mod config;
 mod hub;
 pub mod order;

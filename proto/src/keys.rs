@@ -12,6 +12,8 @@ pub const ROOT: &str = "sitetwin/v1";
 pub enum EdgeTopic {
     /// `CloudFrame`.
     Cloud,
+    /// `CloudChunk`: pieces of a `CloudFrame` too large to send whole.
+    CloudChunk,
     /// `MachinePose`.
     Pose,
     /// `JointState`.
@@ -27,6 +29,7 @@ impl EdgeTopic {
     pub fn as_str(self) -> &'static str {
         match self {
             EdgeTopic::Cloud => "cloud",
+            EdgeTopic::CloudChunk => "cloud_chunk",
             EdgeTopic::Pose => "pose",
             EdgeTopic::Joints => "joints",
             EdgeTopic::Calibration => "calibration",
@@ -37,6 +40,7 @@ impl EdgeTopic {
     fn parse(s: &str) -> Option<Self> {
         [
             Self::Cloud,
+            Self::CloudChunk,
             Self::Pose,
             Self::Joints,
             Self::Calibration,

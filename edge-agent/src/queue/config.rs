@@ -33,6 +33,9 @@ pub struct QueueConfig {
     pub resend_after_s: f64,
     /// At most this many frames beyond the oldest unacknowledged one are in flight.
     pub window_frames: u32,
+    /// Frames whose encoding is larger than this go out as `CloudChunk`s of at most this many bytes, so
+    /// one big frame is many bounded messages, bytes.
+    pub chunk_bytes: u32,
     /// fsync every append (survives power loss, costs a disk flush per frame). Off: records reach the OS at
     /// once (they survive a crash or kill of the agent) and a segment is fsynced when it is sealed.
     pub fsync_every_append: bool,
@@ -47,6 +50,7 @@ impl Default for QueueConfig {
             frames_are_critical: false,
             resend_after_s: 2.0,
             window_frames: 16,
+            chunk_bytes: 256 * 1024,
             fsync_every_append: false,
         }
     }
@@ -65,6 +69,12 @@ impl QueueConfig {
             return Err(format!(
                 "queue.resend_after_s = {} must be > 0",
                 self.resend_after_s
+            ));
+        }
+        if self.chunk_bytes < 1024 {
+            return Err(format!(
+                "queue.chunk_bytes = {} is below 1 KiB",
+                self.chunk_bytes
             ));
         }
         if self.window_frames == 0 {

@@ -5,6 +5,7 @@
 
 mod ack;
 mod analytics;
+mod chunk;
 mod edge;
 mod hub;
 
@@ -13,6 +14,7 @@ pub use analytics::{
     ColumnProgress, GradingSample, Health, LoadingEvent, LoadingEventKind, Notification,
     ServiceState, Severity, SourceStats,
 };
+pub use chunk::{split_frame, CloudChunk};
 pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};
 pub use hub::{LayerData, MapTile, TileLayer};
 

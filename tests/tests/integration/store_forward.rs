@@ -1,12 +1,13 @@
 //! Store-and-forward over a real link cut: edge → [`CutProxy`] → router ← hub, all real Zenoh sessions on
-//! TCP loopback. Every frame must reach the hub's map exactly once, in seq order, with its original stamp,
+//! TCP loopback (the cut test sends every frame in chunks, the restart test whole). Every frame must reach the hub's map exactly once, in seq order, with its original stamp,
 //! after the link comes back (30 s cut) and after the agent is killed with frames still queued.
 
 use sitetwin_bus::{Bus, ZenohConfig};
 use sitetwin_edge_agent::{EdgeAgent, EdgeConfig, EdgeMetrics, EdgeReport, QueueConfig};
+use sitetwin_fusion_hub::chunks::Reassembly;
 use sitetwin_fusion_hub::{FusionHub, HubConfig, HubMetrics, SourceCounters};
 use sitetwin_proto::keys::{self, EdgeTopic};
-use sitetwin_proto::msg::CloudFrame;
+use sitetwin_proto::msg::{CloudChunk, CloudFrame};
 use sitetwin_proto::WireMessage;
 use sitetwin_sim::{ScenarioConfig, SIM_EPOCH_NS};
 use sitetwin_tests::{free_port, CutProxy};
@@ -38,7 +39,8 @@ async fn wait_until(what: &str, mut done: impl FnMut() -> bool) -> anyhow::Resul
     Ok(())
 }
 
-/// Router, hub and a tap that records every copy of every cloud (seq → stamps) as the router sees it.
+/// Router, hub and a tap that records every complete copy of every cloud (seq → stamps), whole or
+/// reassembled from chunks, as the router sees it.
 struct Site {
     router_port: u16,
     buses: Vec<Bus>,
@@ -68,14 +70,30 @@ impl Site {
         let hub_metrics = hub.metrics();
         let (stop_hub, stop_rx) = watch::channel(false);
         let hub = tokio::spawn(hub.run(stop_rx));
-        let tap = tap_bus
+        let whole = tap_bus
             .subscribe(&keys::edge(SITE, SOURCE, EdgeTopic::Cloud)?)
+            .await?;
+        let chunks = tap_bus
+            .subscribe(&keys::edge(SITE, SOURCE, EdgeTopic::CloudChunk)?)
             .await?;
         let seen = Arc::new(Mutex::new(BTreeMap::<u64, Vec<i64>>::new()));
         let tap_seen = Arc::clone(&seen);
         tokio::spawn(async move {
-            while let Ok(sample) = tap.recv_async().await {
-                if let Ok(f) = CloudFrame::decode(&sample.payload().to_bytes()) {
+            let mut reassembly = Reassembly::default();
+            loop {
+                let frame = tokio::select! {
+                    s = whole.recv_async() => match s {
+                        Ok(s) => Some(s.payload().to_bytes().to_vec()),
+                        Err(_) => break,
+                    },
+                    s = chunks.recv_async() => match s {
+                        Ok(s) => CloudChunk::decode(&s.payload().to_bytes())
+                            .ok()
+                            .and_then(|c| reassembly.add(c).ok().flatten()),
+                        Err(_) => break,
+                    },
+                };
+                if let Some(f) = frame.and_then(|b| CloudFrame::decode(&b).ok()) {
                     let mut seen = tap_seen.lock().unwrap_or_else(|p| p.into_inner());
                     seen.entry(f.seq).or_default().push(f.stamp_ns);
                 }
@@ -190,12 +208,11 @@ async fn frames_produced_during_a_30_s_link_cut_all_arrive_in_order_after_it() -
     let site = Site::start().await?;
     let proxy = CutProxy::start(([127, 0, 0, 1], site.router_port).into())?;
     let queue = tempfile::tempdir()?;
-    // Real time, so frames keep coming while the link is down.
-    let agent = start_agent(
-        edge_config(proxy.port(), queue.path(), DURATION_S, 1.0),
-        || {},
-    )
-    .await?;
+    // Real time, so frames keep coming while the link is down; 2 KiB chunks, so every frame (≈5 kB) travels
+    // as several CloudChunks and a cut splits some of them.
+    let mut config = edge_config(proxy.port(), queue.path(), DURATION_S, 1.0);
+    config.queue.chunk_bytes = 2048;
+    let agent = start_agent(config, || {}).await?;
 
     wait_until("the hub to fuse the first frames", || {
         site.counters().frames >= 20
