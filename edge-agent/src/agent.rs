@@ -69,6 +69,8 @@ pub struct EdgeMetrics {
     pub corrupt_records: AtomicU64,
     /// Every seq below this is acknowledged by the hub (or dropped).
     pub acked_below_seq: AtomicU64,
+    /// The seq the next queued frame gets (it continues across restarts with an on-disk queue).
+    pub next_seq: AtomicU64,
     /// Frames the source produced that failed to encode (counted, skipped).
     pub encode_errors: AtomicU64,
     /// Points removed by the self-filter.
@@ -202,6 +204,7 @@ impl EdgeAgent {
 
         let sender = Sender::open(&cfg.queue)?;
         let mut next_seq = sender.next_seq();
+        self.metrics.next_seq.store(next_seq, Ordering::Relaxed);
         let forward = Forward {
             sender,
             cloud: CloudOut {
@@ -398,7 +401,7 @@ impl EdgeAgent {
                 bytes: m.cloud_bytes.load(Ordering::Relaxed),
                 decode_errors: m.encode_errors.load(Ordering::Relaxed),
                 gaps: 0,
-                last_seq: m.frames.load(Ordering::Relaxed).saturating_sub(1),
+                last_seq: m.next_seq.load(Ordering::Relaxed).saturating_sub(1),
                 ..Default::default()
             }],
             data_stamp_ns,

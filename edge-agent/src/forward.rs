@@ -161,5 +161,6 @@ impl Forward {
             .store(s.corrupt_records, Ordering::Relaxed);
         m.acked_below_seq
             .store(self.sender.oldest_held_seq(), Ordering::Relaxed);
+        m.next_seq.store(self.sender.next_seq(), Ordering::Relaxed);
     }
 }
