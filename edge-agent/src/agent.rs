@@ -63,8 +63,10 @@ pub struct EdgeMetrics {
     pub dropped_frames: AtomicU64,
     /// Frames waiting in the queue for an acknowledgement.
     pub queue_frames: AtomicU64,
-    /// Bytes in the queue.
+    /// Bytes of the frames waiting in the queue.
     pub queue_bytes: AtomicU64,
+    /// Bytes the queue occupies (segment files; what `queue.max_bytes` bounds).
+    pub queue_file_bytes: AtomicU64,
     /// Torn or corrupt queue records found (and skipped).
     pub corrupt_records: AtomicU64,
     /// Every seq below this is acknowledged by the hub (or dropped).
@@ -414,6 +416,7 @@ impl EdgeAgent {
                 ),
                 ("queue_frames".to_string(), count(&m.queue_frames)),
                 ("queue_bytes".to_string(), count(&m.queue_bytes)),
+                ("queue_file_bytes".to_string(), count(&m.queue_file_bytes)),
                 ("acked_frames".to_string(), count(&m.acked_frames)),
                 ("resent_frames".to_string(), count(&m.resent_frames)),
                 ("dropped_frames".to_string(), count(&m.dropped_frames)),

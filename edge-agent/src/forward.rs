@@ -157,6 +157,7 @@ impl Forward {
         let m = &self.metrics;
         m.queue_frames.store(s.frames, Ordering::Relaxed);
         m.queue_bytes.store(s.bytes, Ordering::Relaxed);
+        m.queue_file_bytes.store(s.file_bytes, Ordering::Relaxed);
         m.corrupt_records
             .store(s.corrupt_records, Ordering::Relaxed);
         m.acked_below_seq

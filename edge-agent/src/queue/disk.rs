@@ -106,6 +106,7 @@ impl FrameQueue {
                 info.live_critical_bytes += entry.record_len();
             }
         }
+        self.live_bytes += entry.record_len();
         self.entries.insert(found.seq, entry);
     }
 

@@ -65,8 +65,11 @@ pub enum Push {
 pub struct QueueStats {
     /// Frames held (not yet acknowledged).
     pub frames: u64,
-    /// Bytes held (segment files on disk, records in memory).
+    /// Bytes of the frames held (their records).
     pub bytes: u64,
+    /// Bytes the queue occupies, which [`QueueConfig::max_bytes`] bounds: the segment files on disk
+    /// (acknowledged records stay until their segment is deleted), the records in memory.
+    pub file_bytes: u64,
     /// Frames dropped under the policy since open.
     pub dropped_frames: u64,
     /// Torn or corrupt records and cursors found (and skipped) since open.
@@ -117,7 +120,7 @@ pub struct FrameQueue {
     entries: BTreeMap<u64, Entry>,
     next_seq: u64,
     disk: Option<DiskLog>,
-    memory_bytes: u64,
+    live_bytes: u64,
     stats: QueueStats,
 }
 
@@ -133,7 +136,7 @@ impl FrameQueue {
             entries: BTreeMap::new(),
             next_seq: 0,
             disk: None,
-            memory_bytes: 0,
+            live_bytes: 0,
             stats: QueueStats::default(),
         };
         if !config.dir.as_os_str().is_empty() {
@@ -171,7 +174,8 @@ impl FrameQueue {
     pub fn stats(&self) -> QueueStats {
         QueueStats {
             frames: self.entries.len() as u64,
-            bytes: self.bytes(),
+            bytes: self.live_bytes,
+            file_bytes: self.bytes(),
             ..self.stats
         }
     }
@@ -179,7 +183,7 @@ impl FrameQueue {
     fn bytes(&self) -> u64 {
         match &self.disk {
             Some(d) => d.segments.values().map(|s| s.len).sum(),
-            None => self.memory_bytes,
+            None => self.live_bytes,
         }
     }
 
@@ -267,9 +271,9 @@ impl FrameQueue {
             let (segment, offset) = self.append(seq, payload, critical)?;
             Loc::Disk { segment, offset }
         } else {
-            self.memory_bytes += HEADER + u64::from(payload_len);
             Loc::Memory(payload.to_vec())
         };
+        self.live_bytes += HEADER + u64::from(payload_len);
         self.entries.insert(
             seq,
             Entry {
@@ -283,8 +287,9 @@ impl FrameQueue {
 
     fn remove(&mut self, seq: u64) -> Option<Entry> {
         let entry = self.entries.remove(&seq)?;
+        self.live_bytes -= entry.record_len().min(self.live_bytes);
         match &entry.loc {
-            Loc::Memory(_) => self.memory_bytes -= entry.record_len(),
+            Loc::Memory(_) => {}
             Loc::Disk { segment, .. } => {
                 if let Some(info) = self.disk.as_mut().and_then(|d| d.segments.get_mut(segment)) {
                     info.live_frames = info.live_frames.saturating_sub(1);

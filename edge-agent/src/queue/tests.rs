@@ -49,6 +49,7 @@ fn frames_read_back_by_seq_until_acknowledged_in_memory_and_on_disk() -> Result<
         assert_eq!(q.ack(10, &[])?, 4);
         assert!(q.is_empty());
         assert_eq!((q.oldest_held_seq(), q.next_seq()), (10, 10));
+        assert_eq!(q.stats().bytes, 0, "nothing waits");
         assert_eq!(q.stats().acked_frames, 10);
     }
     Ok(())
@@ -177,7 +178,11 @@ fn when_full_the_oldest_mapping_frames_go_and_critical_ones_stay() -> Result<(),
                 push(&mut q, 1000, i % 5 == 0),
                 Push::Queued { .. }
             ));
-            assert!(q.stats().bytes <= 100_000, "bound holds: {:?}", q.stats());
+            assert!(
+                q.stats().file_bytes <= 100_000,
+                "bound holds: {:?}",
+                q.stats()
+            );
         }
         let kept = held(&q);
         assert!(kept.contains(&399) && kept.contains(&398), "newest kept");
@@ -236,7 +241,8 @@ fn a_queue_of_critical_frames_blocks_instead_of_dropping() -> Result<(), QueueEr
         assert_eq!(q.next_seq(), queued, "a refused frame takes no seq");
         q.ack(10, &[])?;
         assert!(
-            matches!(push(&mut q, 1000, critical), Push::Queued { .. }) || q.stats().bytes > 90_000
+            matches!(push(&mut q, 1000, critical), Push::Queued { .. })
+                || q.stats().file_bytes > 90_000
         );
     }
     Ok(())

@@ -7,7 +7,7 @@ use sitetwin_edge_agent::{EdgeAgent, EdgeConfig, EdgeMetrics, EdgeReport, QueueC
 use sitetwin_fusion_hub::chunks::Reassembly;
 use sitetwin_fusion_hub::{FusionHub, HubConfig, HubMetrics, SourceCounters};
 use sitetwin_proto::keys::{self, EdgeTopic};
-use sitetwin_proto::msg::{CloudChunk, CloudFrame};
+use sitetwin_proto::msg::{CloudChunk, CloudFrame, Health, ServiceState};
 use sitetwin_proto::WireMessage;
 use sitetwin_sim::{ScenarioConfig, SIM_EPOCH_NS};
 use sitetwin_tests::{free_port, CutProxy};
@@ -48,6 +48,8 @@ struct Site {
     stop_hub: watch::Sender<bool>,
     hub_metrics: Arc<HubMetrics>,
     seen: Arc<Mutex<BTreeMap<u64, Vec<i64>>>>,
+    /// The edge's last `Stopped` health.
+    edge_stopped: Arc<Mutex<Option<Health>>>,
 }
 
 impl Site {
@@ -76,6 +78,20 @@ impl Site {
         let chunks = tap_bus
             .subscribe(&keys::edge(SITE, SOURCE, EdgeTopic::CloudChunk)?)
             .await?;
+        let health = tap_bus
+            .subscribe(&keys::edge(SITE, SOURCE, EdgeTopic::Health)?)
+            .await?;
+        let edge_stopped = Arc::new(Mutex::new(None));
+        let tap_stopped = Arc::clone(&edge_stopped);
+        tokio::spawn(async move {
+            while let Ok(s) = health.recv_async().await {
+                if let Ok(h) = Health::decode(&s.payload().to_bytes()) {
+                    if h.state == ServiceState::Stopped {
+                        *tap_stopped.lock().unwrap_or_else(|p| p.into_inner()) = Some(h);
+                    }
+                }
+            }
+        });
         let seen = Arc::new(Mutex::new(BTreeMap::<u64, Vec<i64>>::new()));
         let tap_seen = Arc::clone(&seen);
         tokio::spawn(async move {
@@ -106,6 +122,7 @@ impl Site {
             stop_hub,
             hub_metrics,
             seen,
+            edge_stopped,
         })
     }
 
@@ -262,6 +279,30 @@ async fn frames_produced_during_a_30_s_link_cut_all_arrive_in_order_after_it() -
         site.counters().frames >= frames
     })
     .await?;
+    // The queue's metrics travel in the edge's Health.
+    wait_until("the edge's final health", || {
+        site.edge_stopped
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .is_some()
+    })
+    .await?;
+    let stopped = site
+        .edge_stopped
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .clone();
+    let gauge = |name: &str| {
+        stopped
+            .as_ref()
+            .and_then(|h| h.gauges.get(name).copied())
+            .unwrap_or(f64::NAN)
+    };
+    assert_eq!(gauge("acked_frames"), frames as f64);
+    assert_eq!((gauge("queue_frames"), gauge("queue_bytes")), (0.0, 0.0));
+    assert_eq!(gauge("dropped_frames"), 0.0);
+    assert!(gauge("resent_frames") > 0.0);
+    assert_eq!(gauge("acked_below_seq"), frames as f64);
     let expected: BTreeMap<u64, i64> = (0..frames).map(|s| (s, sim_stamp_ns(s))).collect();
     site.assert_seen(&expected);
     let counters = site.stop().await?;
