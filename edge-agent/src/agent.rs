@@ -1,8 +1,11 @@
 //! The edge agent's publishing loop.
 
 use crate::config::EdgeConfig;
+use crate::forward::{Encoded, Forward};
 use crate::input::InputKind;
+use crate::queue::QueueError;
 use crate::selffilter::filter_frame;
+use crate::sender::{CloudOut, SendError, Sender};
 use crate::source::{
     range_filter, BagSource, FileSource, InputStats, SimSource, SiteSource, Source, SourceError,
     SourceFrame,
@@ -12,6 +15,7 @@ use sitetwin_core::stats::LogHistogram;
 use sitetwin_proto::codec::CodecError;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
 use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceState, SourceStats};
+use sitetwin_proto::WireMessage;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -33,6 +37,9 @@ pub enum EdgeError {
     /// A setting is out of range.
     #[error("invalid edge config: {0}")]
     Config(String),
+    /// The store-and-forward queue's files failed.
+    #[error(transparent)]
+    Queue(#[from] QueueError),
     /// The source could not be started.
     #[error("source {source_name}: {reason}")]
     Source {
@@ -46,12 +53,30 @@ pub enum EdgeError {
 /// Live counters, readable while the agent runs.
 #[derive(Debug, Default)]
 pub struct EdgeMetrics {
-    /// Frames published.
+    /// Frames encoded and queued for the hub (each seq once, however often it is sent).
     pub frames: AtomicU64,
-    /// Points published.
+    /// Points of the queued frames.
     pub points: AtomicU64,
-    /// Encoded cloud bytes published.
+    /// Encoded bytes of the queued frames.
     pub cloud_bytes: AtomicU64,
+    /// Frames the hub has acknowledged.
+    pub acked_frames: AtomicU64,
+    /// Frames put again because no acknowledgement came in time.
+    pub resent_frames: AtomicU64,
+    /// Frames dropped by the queue's policy when full (logged at WARN).
+    pub dropped_frames: AtomicU64,
+    /// Frames waiting in the queue for an acknowledgement.
+    pub queue_frames: AtomicU64,
+    /// Bytes of the frames waiting in the queue.
+    pub queue_bytes: AtomicU64,
+    /// Bytes the queue occupies (segment files; what `queue.max_bytes` bounds).
+    pub queue_file_bytes: AtomicU64,
+    /// Torn or corrupt queue records found (and skipped).
+    pub corrupt_records: AtomicU64,
+    /// Every seq below this is acknowledged by the hub (or dropped).
+    pub acked_below_seq: AtomicU64,
+    /// The seq the next queued frame gets (it continues across restarts with an on-disk queue).
+    pub next_seq: AtomicU64,
     /// Frames the source produced that failed to encode (counted, skipped).
     pub encode_errors: AtomicU64,
     /// Points removed by the self-filter.
@@ -66,9 +91,9 @@ pub struct EdgeMetrics {
 /// What a finished run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EdgeReport {
-    /// Frames published.
+    /// Frames queued for the hub (after a normal end: all acknowledged).
     pub frames: u64,
-    /// Points published.
+    /// Points of those frames.
     pub points: u64,
     /// All bytes this agent put on the wire (clouds, poses, joints, health).
     pub bytes_on_wire: u64,
@@ -87,7 +112,6 @@ pub struct EdgeReport {
 }
 
 struct Publishers {
-    cloud: TypedPublisher<CloudFrame>,
     pose: TypedPublisher<MachinePose>,
     joints: TypedPublisher<JointState>,
     health: TypedPublisher<Health>,
@@ -158,14 +182,14 @@ impl EdgeAgent {
         let started = Instant::now();
         let cfg = &self.config;
         cfg.validate()?;
+        let cloud = self
+            .bus
+            .publisher::<CloudFrame>(
+                keys::edge(&cfg.site, &cfg.source, EdgeTopic::Cloud)?,
+                Qos::BULK,
+            )
+            .await?;
         let publishers = Publishers {
-            cloud: self
-                .bus
-                .publisher(
-                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Cloud)?,
-                    Qos::BULK,
-                )
-                .await?,
             pose: self
                 .bus
                 .publisher(
@@ -189,7 +213,7 @@ impl EdgeAgent {
                 .await?,
         };
         let wait = Duration::from_secs_f64(cfg.wait_for_subscribers_s.max(0.0));
-        if !publishers.cloud.wait_for_subscribers(wait).await {
+        if !cloud.wait_for_subscribers(wait).await {
             tracing::warn!(source = %cfg.source, "no subscriber for clouds after {wait:?}; publishing anyway");
         }
 
@@ -214,7 +238,33 @@ impl EdgeAgent {
 
         let mut pose = crate::PoseEstimator::new(cfg.pose.clone())
             .map_err(|e| EdgeError::Config(e.to_string()))?;
-        let mut seq = 0u64;
+        let sender = Sender::open(&cfg.queue)?;
+        let mut next_seq = sender.next_seq();
+        self.metrics.next_seq.store(next_seq, Ordering::Relaxed);
+        let forward = Forward {
+            sender,
+            cloud: CloudOut {
+                whole: cloud,
+                chunks: self
+                    .bus
+                    .publisher(
+                        keys::edge(&cfg.site, &cfg.source, EdgeTopic::CloudChunk)?,
+                        Qos::BULK,
+                    )
+                    .await?,
+                chunk_bytes: cfg.queue.chunk_bytes as usize,
+            },
+            acks: self
+                .bus
+                .subscribe(&keys::hub_ack(&cfg.site, &cfg.source)?)
+                .await?,
+            metrics: Arc::clone(&self.metrics),
+            source: cfg.source.clone(),
+        };
+        let (frames_tx, frames_rx) = mpsc::channel::<Encoded>(2);
+        let mut forward = tokio::spawn(forward.run(frames_rx, stop.clone()));
+
+        let health_period = Duration::from_secs_f64(cfg.health_interval_s.max(0.1));
         let mut first_stamp: Option<(i64, Instant)> = None;
         let mut next_health_ns = i64::MIN;
         let mut last_stamp_ns = 0;
@@ -226,29 +276,37 @@ impl EdgeAgent {
             let mut frame = frame;
             self.estimate_pose(&mut pose, &mut frame);
             self.pace(&mut first_stamp, frame.stamp_ns).await;
-            self.publish_frame(&publishers, &frame, seq).await?;
-            seq += 1;
+            if let Some(encoded) = self.prepare_frame(&publishers, &frame, next_seq).await? {
+                next_seq += 1;
+                // Waits only while the queue is full of frames it may not drop.
+                if frames_tx.send(encoded).await.is_err() {
+                    break; // the forwarding task ended (stop, or an error it returns below)
+                }
+            }
             last_stamp_ns = frame.stamp_ns;
             if frame.stamp_ns >= next_health_ns {
-                self.publish_health(
-                    &publishers.health,
-                    ServiceState::Running,
-                    frame.stamp_ns,
-                    seq,
-                )
-                .await?;
+                self.publish_health(&publishers.health, ServiceState::Running, frame.stamp_ns)
+                    .await?;
                 next_health_ns = frame.stamp_ns + (cfg.health_interval_s * 1e9) as i64;
             }
         }
         drop(rx);
         let _ = producer.join();
-        self.publish_health(
-            &publishers.health,
-            ServiceState::Stopped,
-            last_stamp_ns,
-            seq,
-        )
-        .await?;
+        drop(frames_tx);
+        // The source is done: wait for the hub to acknowledge the queue, with health by wall clock.
+        let mut tick = tokio::time::interval(health_period);
+        let forwarded = loop {
+            tokio::select! {
+                done = &mut forward => break done,
+                _ = tick.tick() => {
+                    self.publish_health(&publishers.health, ServiceState::Running, last_stamp_ns)
+                        .await?;
+                }
+            }
+        };
+        forwarded.map_err(|e| EdgeError::Config(format!("forwarding task failed: {e}")))??;
+        self.publish_health(&publishers.health, ServiceState::Stopped, last_stamp_ns)
+            .await?;
 
         let m = &self.metrics;
         Ok(EdgeReport {
@@ -325,12 +383,14 @@ impl EdgeAgent {
         tokio::time::sleep_until((wall0 + due).into()).await;
     }
 
-    async fn publish_frame(
+    /// Publishes the frame's pose and joints (live, higher priority) and encodes its cloud under `seq`;
+    /// `None` when the cloud does not encode (counted).
+    async fn prepare_frame(
         &self,
         p: &Publishers,
         frame: &SourceFrame,
         seq: u64,
-    ) -> Result<(), EdgeError> {
+    ) -> Result<Option<Encoded>, EdgeError> {
         let cfg = &self.config;
         if let Some(site_from_machine) = frame.site_from_machine {
             p.pose
@@ -382,25 +442,22 @@ impl EdgeAgent {
             cfg.codec.spec(),
             site_from_sensor,
         );
-        let mut cloud_frame = match encoded {
+        let cloud_frame = match encoded {
             Ok(f) => f,
             Err(e) => {
                 self.metrics.encode_errors.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!(source = %cfg.source, seq, "frame not encoded: {e}");
-                return Ok(());
+                return Ok(None);
             }
         };
         if let Ok(mut h) = self.metrics.encode_ms.lock() {
             h.record(encode_started.elapsed().as_secs_f64() * 1e3);
         }
-        cloud_frame.sent_unix_ns = unix_now_ns();
-        let bytes = p.cloud.put(&cloud_frame).await?;
-        let m = &self.metrics;
-        m.frames.fetch_add(1, Ordering::Relaxed);
-        m.points.fetch_add(cloud.len() as u64, Ordering::Relaxed);
-        m.cloud_bytes.fetch_add(bytes as u64, Ordering::Relaxed);
-        tracing::trace!(seq, points = cloud.len(), bytes, "frame published");
-        Ok(())
+        Ok(Some(Encoded {
+            seq,
+            points: cloud.len() as u64,
+            bytes: cloud_frame.encode(),
+        }))
     }
 
     async fn publish_health(
@@ -408,9 +465,9 @@ impl EdgeAgent {
         publisher: &TypedPublisher<Health>,
         state: ServiceState,
         data_stamp_ns: i64,
-        next_seq: u64,
     ) -> Result<(), EdgeError> {
         let m = &self.metrics;
+        let count = |c: &AtomicU64| c.load(Ordering::Relaxed) as f64;
         let encode_p50 = m
             .encode_ms
             .lock()
@@ -431,7 +488,7 @@ impl EdgeAgent {
                 bytes: m.cloud_bytes.load(Ordering::Relaxed),
                 decode_errors: m.encode_errors.load(Ordering::Relaxed),
                 gaps: 0,
-                last_seq: next_seq.saturating_sub(1),
+                last_seq: m.next_seq.load(Ordering::Relaxed).saturating_sub(1),
                 ..Default::default()
             }],
             data_stamp_ns,
@@ -454,9 +511,58 @@ impl EdgeAgent {
                     "deskew_errors".to_string(),
                     m.deskew_errors.load(Ordering::Relaxed) as f64,
                 ),
+                ("queue_frames".to_string(), count(&m.queue_frames)),
+                ("queue_bytes".to_string(), count(&m.queue_bytes)),
+                ("queue_file_bytes".to_string(), count(&m.queue_file_bytes)),
+                ("acked_frames".to_string(), count(&m.acked_frames)),
+                ("resent_frames".to_string(), count(&m.resent_frames)),
+                ("dropped_frames".to_string(), count(&m.dropped_frames)),
+                ("corrupt_records".to_string(), count(&m.corrupt_records)),
+                // Every seq below this is acknowledged (or dropped).
+                ("acked_below_seq".to_string(), count(&m.acked_below_seq)),
             ]),
         };
         publisher.put(&health).await?;
+        let level_info = state == ServiceState::Stopped;
+        let (frames, acked, queued) = (
+            m.frames.load(Ordering::Relaxed),
+            m.acked_frames.load(Ordering::Relaxed),
+            m.queue_frames.load(Ordering::Relaxed),
+        );
+        let (resent, dropped) = (
+            m.resent_frames.load(Ordering::Relaxed),
+            m.dropped_frames.load(Ordering::Relaxed),
+        );
+        if level_info {
+            tracing::info!(
+                frames,
+                acked,
+                queued,
+                resent,
+                dropped,
+                encode_ms_p50 = encode_p50,
+                "edge stopped"
+            );
+        } else {
+            tracing::debug!(
+                frames,
+                acked,
+                queued,
+                resent,
+                dropped,
+                encode_ms_p50 = encode_p50,
+                "edge health"
+            );
+        }
         Ok(())
+    }
+}
+
+impl From<SendError> for EdgeError {
+    fn from(e: SendError) -> Self {
+        match e {
+            SendError::Queue(e) => EdgeError::Queue(e),
+            SendError::Bus(e) => EdgeError::Bus(e),
+        }
     }
 }

@@ -18,13 +18,17 @@
 
 mod agent;
 mod config;
+mod forward;
 mod input;
 pub mod pose;
+pub mod queue;
 pub mod selffilter;
+mod sender;
 pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
 pub use input::{InputConfig, InputKind};
 pub use pose::{PoseConfig, PoseError, PoseEstimator, PoseMetrics, PoseMode};
+pub use queue::{FullPolicy, QueueConfig};
 pub use selffilter::SelfFilterConfig;

@@ -3,14 +3,18 @@
 //! Each type implements [`crate::WireMessage`]. Geometry uses core types ([`sitetwin_core::Iso3`],
 //! [`sitetwin_core::PointCloud`]); times are ns since the Unix epoch in fields named `*_ns`.
 
+mod ack;
 mod analytics;
+mod chunk;
 mod edge;
 mod hub;
 
+pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
     ColumnProgress, GradingSample, Health, LoadingEvent, LoadingEventKind, Notification,
     ServiceState, Severity, SourceStats,
 };
+pub use chunk::{split_frame, CloudChunk};
 pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};
 pub use hub::{LayerData, MapTile, TileLayer};
 
