@@ -33,6 +33,7 @@ pub mod kinematics;
 pub mod raycast;
 pub mod selffilter;
 pub mod stats;
+pub mod voxel;
 
 pub use cloud::{transform_cloud, PointCloud};
 

@@ -4,11 +4,9 @@ use crate::config::EdgeConfig;
 use crate::forward::{Encoded, Forward};
 use crate::input::InputKind;
 use crate::queue::QueueError;
-use crate::selffilter::filter_frame;
 use crate::sender::{CloudOut, SendError, Sender};
 use crate::source::{
-    range_filter, BagSource, FileSource, InputStats, SimSource, SiteSource, Source, SourceError,
-    SourceFrame,
+    BagSource, FileSource, InputStats, SimSource, SiteSource, Source, SourceError, SourceFrame,
 };
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
@@ -79,8 +77,14 @@ pub struct EdgeMetrics {
     pub next_seq: AtomicU64,
     /// Frames the source produced that failed to encode (counted, skipped).
     pub encode_errors: AtomicU64,
+    /// Points the sources produced (before any filter).
+    pub points_in: AtomicU64,
     /// Points removed by the self-filter.
     pub self_filtered_points: AtomicU64,
+    /// Points thinned by the voxel grid.
+    pub voxel_removed_points: AtomicU64,
+    /// Points outside the range window or not finite.
+    pub range_removed_points: AtomicU64,
     /// Frames published before any pose was known (no MachinePose, no site_from_sensor).
     pub frames_without_pose: AtomicU64,
     /// Frames with per-point times that could not be de-skewed (published as captured).
@@ -123,19 +127,19 @@ pub struct EdgeAgent {
     bus: Bus,
     metrics: Arc<EdgeMetrics>,
     source_stats: Arc<InputStats>,
-    self_filter_model: Option<sitetwin_sim::ExcavatorModel>,
+    filter: crate::process::FrameFilter,
 }
 
 impl EdgeAgent {
     /// An agent for `config` on `bus`.
     pub fn new(config: EdgeConfig, bus: Bus) -> Self {
-        let self_filter_model = config.self_filter.model().ok();
+        let filter = crate::process::FrameFilter::new(&config);
         Self {
             config,
             bus,
             metrics: Arc::default(),
             source_stats: Arc::default(),
-            self_filter_model,
+            filter,
         }
     }
 
@@ -416,18 +420,17 @@ impl EdgeAgent {
                 .await?;
         }
 
-        let mut ranged = frame.clone();
-        range_filter(&mut ranged, cfg.filter.min_range_m, cfg.filter.max_range_m);
-        let cloud = match (&self.self_filter_model, cfg.self_filter.enabled) {
-            (Some(model), true) => {
-                let (kept, removed) = filter_frame(&ranged, model, cfg.self_filter.padding_m);
-                self.metrics
-                    .self_filtered_points
-                    .fetch_add(removed, Ordering::Relaxed);
-                kept
-            }
-            _ => ranged.cloud,
-        };
+        let filtered = self.filter.apply(frame);
+        let m = &self.metrics;
+        m.points_in
+            .fetch_add(frame.cloud.len() as u64, Ordering::Relaxed);
+        m.self_filtered_points
+            .fetch_add(filtered.self_filtered, Ordering::Relaxed);
+        m.voxel_removed_points
+            .fetch_add(filtered.voxel_removed, Ordering::Relaxed);
+        m.range_removed_points
+            .fetch_add(filtered.range_removed, Ordering::Relaxed);
+        let cloud = filtered.cloud;
         let encode_started = Instant::now();
         let site_from_sensor = frame
             .site_from_machine
@@ -498,6 +501,15 @@ impl EdgeAgent {
                 (
                     "self_filtered_points".to_string(),
                     m.self_filtered_points.load(Ordering::Relaxed) as f64,
+                ),
+                ("points_in".to_string(), count(&m.points_in)),
+                (
+                    "voxel_removed_points".to_string(),
+                    count(&m.voxel_removed_points),
+                ),
+                (
+                    "range_removed_points".to_string(),
+                    count(&m.range_removed_points),
                 ),
                 (
                     "input_decode_errors".to_string(),

@@ -81,6 +81,12 @@ impl EdgeConfig {
         if !self.scenario.is_empty() && self.input.kind == crate::InputKind::Sim {
             crate::source::SiteSource::new(&self.scenario, &self.source, &self.sim)?;
         }
+        if !(self.filter.voxel_m.is_finite() && self.filter.voxel_m >= 0.0) {
+            return Err(crate::EdgeError::Config(format!(
+                "filter.voxel_m must be ≥ 0, got {}",
+                self.filter.voxel_m
+            )));
+        }
         if !(self.filter.min_range_m >= 0.0 && self.filter.max_range_m > self.filter.min_range_m) {
             return Err(crate::EdgeError::Config(format!(
                 "filter range [{}, {}] m is empty",
@@ -99,6 +105,9 @@ pub struct FilterConfig {
     pub min_range_m: f64,
     /// Points farther than this are dropped, m.
     pub max_range_m: f64,
+    /// Voxel downsampling: one point per cube of this side, m; 0 keeps every point. A mapping
+    /// stream at a 10 cm map cell needs one point per few cm; a column-progress stream keeps all.
+    pub voxel_m: f64,
 }
 
 impl Default for FilterConfig {
@@ -106,6 +115,7 @@ impl Default for FilterConfig {
         Self {
             min_range_m: 0.5,
             max_range_m: 120.0,
+            voxel_m: 0.0,
         }
     }
 }

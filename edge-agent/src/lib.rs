@@ -21,6 +21,7 @@ mod config;
 mod forward;
 mod input;
 pub mod pose;
+pub mod process;
 pub mod queue;
 pub mod selffilter;
 mod sender;

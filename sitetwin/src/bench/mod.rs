@@ -2,6 +2,7 @@
 //! JSON object as its last line.
 
 mod codec;
+mod edge;
 mod raycast;
 
 /// The benchmarks.
@@ -9,6 +10,8 @@ mod raycast;
 pub enum BenchCommand {
     /// Point-cloud codec: size, error and speed on a real file.
     Codec(codec::CodecArgs),
+    /// The edge pipeline (de-skew, filters, voxel grid, encode) on one core, and its wire rate.
+    Edge(edge::EdgeArgs),
     /// Simulator raycasts per second on a site scene.
     Raycast(raycast::RaycastArgs),
 }
@@ -17,6 +20,7 @@ pub enum BenchCommand {
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Codec(args) => codec::run(&args),
+        BenchCommand::Edge(args) => edge::run(&args),
         BenchCommand::Raycast(args) => raycast::run(&args),
     }
 }

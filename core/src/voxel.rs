@@ -1,0 +1,123 @@
+//! Voxel-grid downsampling: keep one point per occupied cube of side `voxel_m`.
+//!
+//! The kept point is the first one in the frame's order that falls in its voxel — a measured point,
+//! not a centroid, so intensity and per-point time stay those of a real return and no surface is
+//! blurred by averaging. (PCL's `VoxelGrid` keeps the centroid; its `ApproximateVoxelGrid` and
+//! kiss-icp's `VoxelDownsample` keep one point per voxel, as here.)
+
+use std::collections::HashSet;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// Bits per axis in a packed voxel key: ±2²⁰ voxels (±10 km at 1 cm).
+const AXIS_BITS: u32 = 21;
+const AXIS_LIMIT: i64 = 1 << (AXIS_BITS - 1);
+
+/// The voxel of `p`, packed into one `u64`; `None` outside the key's range or for non-finite input.
+fn voxel_key(p: &[f32; 3], inv_voxel_m: f64) -> Option<u64> {
+    let mut key = 0u64;
+    for v in p {
+        let i = (f64::from(*v) * inv_voxel_m).floor();
+        if !(i.is_finite() && (-(AXIS_LIMIT as f64)..AXIS_LIMIT as f64).contains(&i)) {
+            return None;
+        }
+        key = (key << AXIS_BITS) | ((i as i64 + AXIS_LIMIT) as u64);
+    }
+    Some(key)
+}
+
+/// A multiplicative hash for packed voxel keys (Fx-style): one multiply, the keys already mix all
+/// three axes, and SipHash's DoS resistance buys nothing on sensor data.
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 =
+                (self.0.rotate_left(5) ^ u64::from(*b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        // Folded multiply: the high and low halves of the 128-bit product, so both the bucket
+        // index (low bits) and hashbrown's control byte (top bits) get entropy from every axis.
+        let m = u128::from(v) * 0x9e37_79b9_7f4a_7c15;
+        self.0 = (m as u64) ^ ((m >> 64) as u64);
+    }
+}
+
+/// Which points to keep: the first of each occupied voxel of side `voxel_m` (points outside ±10⁶
+/// voxels of the origin or non-finite are dropped). `voxel_m ≤ 0` keeps every point.
+pub fn voxel_keep(xyz: &[[f32; 3]], voxel_m: f64) -> Vec<bool> {
+    let mut keep = vec![true; xyz.len()];
+    voxel_thin(xyz, voxel_m, &mut keep);
+    keep
+}
+
+/// Clears `keep[i]` for every point that is not the first kept point of its voxel; points already
+/// cleared are skipped and take no voxel. `voxel_m ≤ 0` changes nothing.
+pub fn voxel_thin(xyz: &[[f32; 3]], voxel_m: f64, keep: &mut [bool]) {
+    if !(voxel_m.is_finite() && voxel_m > 0.0) {
+        return;
+    }
+    let inv = 1.0 / voxel_m;
+    let mut seen: HashSet<u64, BuildHasherDefault<KeyHasher>> =
+        HashSet::with_capacity_and_hasher(xyz.len() / 4, BuildHasherDefault::default());
+    // Scan order puts neighbours next to each other: most repeats are the previous point's voxel.
+    let mut previous = None;
+    for (p, k) in xyz.iter().zip(keep.iter_mut()) {
+        if !*k {
+            continue;
+        }
+        let key = voxel_key(p, inv);
+        *k = match key {
+            None => false,
+            Some(key) if previous == Some(key) => false,
+            Some(key) => seen.insert(key),
+        };
+        if key.is_some() {
+            previous = key;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_point_per_voxel_the_first_one() {
+        let xyz = [
+            [0.01, 0.01, 0.01],
+            [0.09, 0.02, 0.05], // same 10 cm voxel as the first
+            [0.11, 0.0, 0.0],   // next voxel in x
+            [-0.01, 0.0, 0.0],  // negative side: its own voxel
+            [f32::NAN, 0.0, 0.0],
+            [1e9, 0.0, 0.0], // outside the key range
+            [0.11, 0.05, 0.05],
+        ];
+        assert_eq!(
+            voxel_keep(&xyz, 0.1),
+            [true, false, true, true, false, false, false]
+        );
+        assert_eq!(voxel_keep(&xyz, 0.0), [true; 7]);
+    }
+
+    #[test]
+    fn a_dense_plane_thins_to_its_voxel_count() {
+        // 100 × 100 points 1 cm apart on a 1 m² plane: 10 cm voxels leave 10 × 10.
+        let xyz: Vec<[f32; 3]> = (0..10_000)
+            .map(|i| {
+                [
+                    (i % 100) as f32 * 0.01 + 0.005,
+                    (i / 100) as f32 * 0.01 + 0.005,
+                    0.5,
+                ]
+            })
+            .collect();
+        let kept = voxel_keep(&xyz, 0.1).iter().filter(|k| **k).count();
+        assert_eq!(kept, 100);
+    }
+}

@@ -1,0 +1,158 @@
+//! The per-frame point pipeline before encoding: range and NaN filter, the kinematic self-filter,
+//! voxel downsampling — one keep mask, one gather, so a frame is copied once.
+
+use crate::config::{EdgeConfig, FilterConfig};
+use crate::source::SourceFrame;
+use sitetwin_core::selffilter::{excavator_links, self_filter};
+use sitetwin_core::voxel::voxel_thin;
+use sitetwin_core::PointCloud;
+use sitetwin_sim::{ExcavatorModel, JOINT_NAMES};
+
+/// The filters of one agent.
+#[derive(Debug, Clone)]
+pub struct FrameFilter {
+    filter: FilterConfig,
+    self_filter: Option<(ExcavatorModel, f64)>,
+}
+
+/// A frame's points after filtering, with what each filter removed.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Filtered {
+    /// The points kept, sensor frame.
+    pub cloud: PointCloud,
+    /// Points outside the range window or not finite.
+    pub range_removed: u64,
+    /// Points on the machine's boom, arm or bucket.
+    pub self_filtered: u64,
+    /// Points thinned by the voxel grid.
+    pub voxel_removed: u64,
+}
+
+impl FrameFilter {
+    /// The filters `config` asks for (the self-filter only with a known machine model).
+    pub fn new(config: &EdgeConfig) -> Self {
+        let self_filter = match config.self_filter.enabled {
+            true => config
+                .self_filter
+                .model()
+                .ok()
+                .map(|m| (m, config.self_filter.padding_m)),
+            false => None,
+        };
+        Self {
+            filter: config.filter,
+            self_filter,
+        }
+    }
+
+    /// Filters `frame`'s cloud. The self-filter needs all four joint readings (a mast has none and
+    /// passes unchanged); voxels are taken over the points that survived the other filters.
+    pub fn apply(&self, frame: &SourceFrame) -> Filtered {
+        let (min_r, max_r) = (self.filter.min_range_m, self.filter.max_range_m);
+        let (min2, max2) = (min_r * min_r, max_r * max_r);
+        let mut keep: Vec<bool> = frame
+            .cloud
+            .xyz
+            .iter()
+            .map(|p| {
+                let r2 = p.iter().map(|v| f64::from(*v) * f64::from(*v)).sum::<f64>();
+                r2.is_finite() && r2 >= min2 && r2 <= max2
+            })
+            .collect();
+        let range_removed = keep.iter().filter(|k| !**k).count() as u64;
+        let mut self_filtered = 0;
+        if let Some(links) = self.links(frame) {
+            let result = self_filter(&frame.cloud, &frame.machine_from_sensor, &links.0, links.1);
+            for (k, on_machine) in keep.iter_mut().zip(result.keep.iter().map(|k| !k)) {
+                if *k && on_machine {
+                    *k = false;
+                    self_filtered += 1;
+                }
+            }
+        }
+        let before = keep.iter().filter(|k| **k).count();
+        voxel_thin(&frame.cloud.xyz, self.filter.voxel_m, &mut keep);
+        let voxel_removed = (before - keep.iter().filter(|k| **k).count()) as u64;
+        let gather = |v: &[f32]| -> Vec<f32> {
+            v.iter()
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(x, _)| *x)
+                .collect()
+        };
+        Filtered {
+            cloud: PointCloud {
+                xyz: frame
+                    .cloud
+                    .xyz
+                    .iter()
+                    .zip(&keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(p, _)| *p)
+                    .collect(),
+                intensity: frame.cloud.intensity.as_deref().map(gather),
+            },
+            range_removed,
+            self_filtered,
+            voxel_removed,
+        }
+    }
+
+    /// The padded link shapes at the frame's joint angles, if the self-filter applies.
+    fn links(
+        &self,
+        frame: &SourceFrame,
+    ) -> Option<([sitetwin_core::selffilter::FilterShape; 3], f64)> {
+        let (model, padding_m) = self.self_filter.as_ref()?;
+        let angle = |name: &str| {
+            frame
+                .joints
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, a)| *a)
+        };
+        let q: Vec<f64> = JOINT_NAMES
+            .iter()
+            .map(|n| angle(n))
+            .collect::<Option<_>>()?;
+        let q: [f64; 4] = q.try_into().ok()?;
+        let links = excavator_links(&model.machine_from_links(q), &model.link_radius_m);
+        Some((links, *padding_m))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_then_voxel_each_counted() {
+        let config = EdgeConfig {
+            filter: FilterConfig {
+                voxel_m: 0.5,
+                ..FilterConfig::default()
+            },
+            ..EdgeConfig::default()
+        };
+        let frame = SourceFrame {
+            cloud: PointCloud {
+                xyz: vec![
+                    [0.1, 0.0, 0.0],      // too near
+                    [5.0, 0.0, 0.0],      // kept
+                    [5.1, 0.1, 0.0],      // same 0.5 m voxel
+                    [f32::NAN, 0.0, 0.0], // not finite
+                    [7.0, 0.0, 0.0],      // kept
+                ],
+                intensity: Some(vec![1.0, 2.0, 3.0, 4.0, 5.0]),
+            },
+            ..SourceFrame::default()
+        };
+        let out = FrameFilter::new(&config).apply(&frame);
+        assert_eq!(out.cloud.xyz, vec![[5.0, 0.0, 0.0], [7.0, 0.0, 0.0]]);
+        assert_eq!(out.cloud.intensity, Some(vec![2.0, 5.0]));
+        assert_eq!(
+            (out.range_removed, out.self_filtered, out.voxel_removed),
+            (2, 0, 1)
+        );
+    }
+}
