@@ -4,8 +4,8 @@ use crate::config::EdgeConfig;
 use crate::input::InputKind;
 use crate::selffilter::filter_frame;
 use crate::source::{
-    range_filter, BagSource, FileSource, InputStats, SimSource, SiteSource, Source, SourceError,
-    SourceFrame,
+    range_filter, BagSource, FileSource, InputStats, Ros2LiveSource, SimSource, SiteSource, Source,
+    SourceError, SourceFrame,
 };
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
@@ -135,6 +135,10 @@ impl EdgeAgent {
             }
             InputKind::Files => {
                 let source = FileSource::open(input).map_err(source_error)?;
+                self.run_source(source, stop).await
+            }
+            InputKind::Ros2 => {
+                let source = Ros2LiveSource::new(input).map_err(source_error)?;
                 self.run_source(source, stop).await
             }
             InputKind::Sim if self.config.scenario.is_empty() => {

@@ -1,6 +1,7 @@
-//! `[input]`: which data an edge agent reads — the simulator, a ROS 2 bag or point-cloud files —
-//! and, for a bag, which topic plays which role.
+//! `[input]`: which data an edge agent reads — the simulator, a ROS 2 bag, live ROS 2 topics over
+//! rmw_zenoh or point-cloud files — and, for ROS 2, which topic plays which role.
 
+use sitetwin_bus::ZenohConfig;
 use std::path::PathBuf;
 
 /// The kinds of input.
@@ -14,28 +15,30 @@ pub enum InputKind {
     Bag,
     /// LAS/LAZ, PLY or PCD files: one file, or a directory of them in name order, one frame each.
     Files,
+    /// Live ROS 2 topics of a robot running `rmw_zenoh`, subscribed over Zenoh.
+    Ros2,
 }
 
 /// Where an agent's frames come from. Defaults: the simulator.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InputConfig {
-    /// `sim`, `bag` or `files`.
+    /// `sim`, `bag`, `ros2` or `files`.
     pub kind: InputKind,
-    /// The bag file (`bag`), or a point-cloud file or directory (`files`).
+    /// The bag file (`bag`, `ros2`), or a point-cloud file or directory (`files`).
     pub path: PathBuf,
-    /// `sensor_msgs/msg/PointCloud2` topic of this source's clouds (`bag`).
+    /// `sensor_msgs/msg/PointCloud2` topic of this source's clouds (`bag`, `ros2`).
     pub points_topic: String,
     /// The machine's localisation, `geometry_msgs/msg/PoseStamped` or `nav_msgs/msg/Odometry` in
-    /// the site frame; passed through when set (`bag`).
+    /// the site frame; passed through when set (`bag`, `ros2`).
     pub pose_topic: String,
-    /// `sensor_msgs/msg/Imu` topic (`bag`; empty: none).
+    /// `sensor_msgs/msg/Imu` topic (`bag`, `ros2`; empty: none).
     pub imu_topic: String,
-    /// `sensor_msgs/msg/NavSatFix` topic (`bag`; empty: none).
+    /// `sensor_msgs/msg/NavSatFix` topic (`bag`, `ros2`; empty: none).
     pub gnss_topic: String,
-    /// `sensor_msgs/msg/JointState` topic (`bag`; empty: none).
+    /// `sensor_msgs/msg/JointState` topic (`bag`, `ros2`; empty: none).
     pub joints_topic: String,
-    /// The site frame's id in poses and `/tf` (`bag`).
+    /// The site frame's id in poses and `/tf` (`bag`, `ros2`).
     pub site_frame_id: String,
     /// The machine (or mast) body frame. The sensor mount is `/tf_static`'s base ← cloud frame;
     /// without a pose topic, the site's `/tf` or `/tf_static` chain site ← base gives the pose.
@@ -58,6 +61,17 @@ pub struct InputConfig {
     pub files_frame_hz: f64,
     /// Capture time of the first file (`files`), ns since the Unix epoch; 0 is now.
     pub files_start_unix_ns: i64,
+    /// The ROS domain (`ROS_DOMAIN_ID`) of the robot's topics (`ros2`). Default 0.
+    pub ros_domain_id: u32,
+    /// How the source joins the robot's Zenoh network (`ros2`), on its own session: by default
+    /// a client of the `rmw_zenohd` router on `tcp/127.0.0.1:7447`.
+    pub ros_zenoh: ZenohConfig,
+    /// The longest a cloud waits for the pose stream to pass its stamp before it goes out with
+    /// the track's newest pose held (`ros2`), ms. Default 200.
+    pub live_latency_ms: u64,
+    /// The source ends after this long without any sample (`ros2`), s; 0 waits forever.
+    /// Default 0.
+    pub live_idle_timeout_s: f64,
 }
 
 impl Default for InputConfig {
@@ -79,6 +93,10 @@ impl Default for InputConfig {
             intensity_field: String::new(),
             files_frame_hz: 10.0,
             files_start_unix_ns: 0,
+            ros_domain_id: 0,
+            ros_zenoh: ZenohConfig::default(),
+            live_latency_ms: 200,
+            live_idle_timeout_s: 0.0,
         }
     }
 }
@@ -94,8 +112,16 @@ impl InputConfig {
         }
         match self.kind {
             InputKind::Sim => Ok(()),
-            InputKind::Bag if self.points_topic.is_empty() => {
-                Err("input.points_topic must name the clouds' topic for a bag".into())
+            InputKind::Bag | InputKind::Ros2 if self.points_topic.is_empty() => {
+                Err("input.points_topic must name the clouds' topic for a bag or ros2".into())
+            }
+            InputKind::Ros2
+                if !(self.live_idle_timeout_s.is_finite() && self.live_idle_timeout_s >= 0.0) =>
+            {
+                Err(format!(
+                    "input.live_idle_timeout_s must be 0 or positive, got {}",
+                    self.live_idle_timeout_s
+                ))
             }
             InputKind::Bag | InputKind::Files if self.path.as_os_str().is_empty() => {
                 Err("input.path must name the bag or point-cloud files".into())
@@ -130,5 +156,36 @@ impl InputConfig {
         options.time_unit =
             sitetwin_formats::ros2::TimeUnit::from_name(&self.time_unit).unwrap_or_default();
         options
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ros2_input_parses_with_its_own_zenoh_link_and_defaults() {
+        let text = r#"
+            kind = "ros2"
+            points_topic = "/excavator/lidar/points"
+            ros_domain_id = 3
+            [ros_zenoh]
+            connect = ["tcp/10.0.0.7:7447"]
+        "#;
+        let input: InputConfig = toml::from_str(text).expect("parses");
+        assert_eq!(input.kind, InputKind::Ros2);
+        assert_eq!(input.ros_domain_id, 3);
+        assert_eq!(
+            input.ros_zenoh.connect,
+            vec!["tcp/10.0.0.7:7447".to_string()]
+        );
+        assert_eq!(input.live_latency_ms, 200);
+        assert_eq!(input.live_idle_timeout_s, 0.0);
+        assert_eq!(input.validate(), Ok(()));
+        let no_topic = InputConfig {
+            kind: InputKind::Ros2,
+            ..InputConfig::default()
+        };
+        assert!(no_topic.validate().is_err());
     }
 }

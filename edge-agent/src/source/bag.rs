@@ -6,11 +6,11 @@
 //! samples those series at each cloud's stamp, so a pose recorded just after a cloud still serves
 //! it. A message that does not decode is counted and skipped.
 
+use super::assemble::FrameAssembler;
 use super::ros2::MachineStreams;
 use super::{InputStats, Source, SourceError, SourceFrame};
 use crate::input::InputConfig;
-use sitetwin_core::{Iso3, PointCloud};
-use sitetwin_formats::ros2::{BagReader, PointCloud2, PointOptions, Ros2Message};
+use sitetwin_formats::ros2::{BagReader, PointCloud2, Ros2Message};
 use std::ops::ControlFlow;
 use std::sync::atomic::Ordering;
 
@@ -22,7 +22,7 @@ pub struct BagSource {
     config: InputConfig,
     reader: BagReader,
     clouds: u64,
-    arm: Option<sitetwin_sim::ExcavatorModel>,
+    assembler: FrameAssembler,
 }
 
 impl BagSource {
@@ -65,18 +65,12 @@ impl BagSource {
             .ok()
             .and_then(|counts| counts.get(&config.points_topic).copied())
             .unwrap_or(0);
-        let arm =
-            match config.arm_model.as_str() {
-                "" => None,
-                name => Some(sitetwin_sim::ExcavatorModel::preset(name).ok_or_else(|| {
-                    SourceError::Config(format!("unknown excavator model {name:?}"))
-                })?),
-            };
+        let assembler = FrameAssembler::new(config)?;
         Ok(Self {
             config: config.clone(),
             reader,
             clouds,
-            arm,
+            assembler,
         })
     }
 
@@ -88,7 +82,7 @@ impl BagSource {
         let wanted = |topic: &str| {
             roles.iter().any(|r| !r.is_empty() && r.as_str() == topic) || TF_TOPICS.contains(&topic)
         };
-        let base = self.base_frame();
+        let base = self.assembler.base_frame();
         self.reader
             .for_each(wanted, |m| {
                 let result = match m.topic.as_str() {
@@ -115,92 +109,6 @@ impl BagSource {
             path: self.config.path.display().to_string(),
             reason: e.to_string(),
         }
-    }
-
-    fn base_frame(&self) -> String {
-        self.config.base_frame_id.trim_start_matches('/').to_owned()
-    }
-
-    /// The mount at `stamp_ns`: base ← cloud frame, through the arm's kinematics when configured.
-    fn machine_from_sensor(
-        &self,
-        streams: &MachineStreams,
-        frame_id: &str,
-        joints: &[(String, f64)],
-    ) -> Option<Iso3> {
-        let base = self.base_frame();
-        match &self.arm {
-            Some(model) => {
-                let arm_from_sensor = streams.tf.lookup(&self.config.arm_frame_id, frame_id)?;
-                let q: Vec<f64> = joints.iter().map(|(_, a)| *a).collect();
-                let q: [f64; 4] = q.try_into().ok()?;
-                Some(model.machine_from_arm(q) * arm_from_sensor)
-            }
-            None if base.is_empty() || base == frame_id => Some(Iso3::identity()),
-            None => streams.tf.lookup(&base, frame_id),
-        }
-    }
-
-    /// The machine's pose at `stamp_ns`: the pose topic, else the site's `/tf`, else a static
-    /// site ← base chain (a mast).
-    fn site_from_machine(&self, streams: &MachineStreams, stamp_ns: i64) -> Option<Iso3> {
-        if !self.config.pose_topic.is_empty() {
-            return streams.poses.at(stamp_ns);
-        }
-        if !streams.tf_poses.is_empty() {
-            return streams.tf_poses.at(stamp_ns);
-        }
-        let base = self.base_frame();
-        match base.is_empty() {
-            true => None,
-            false => streams.tf.lookup(&self.config.site_frame_id, &base),
-        }
-    }
-
-    fn frame(
-        &self,
-        streams: &MachineStreams,
-        msg: &PointCloud2,
-        options: &PointOptions,
-        since_ns: i64,
-    ) -> Result<SourceFrame, String> {
-        let points = msg.to_points(options).map_err(|e| e.to_string())?;
-        let stamp_ns = msg.header.stamp_ns;
-        let frame_id = msg.header.frame_id.trim_start_matches('/').to_owned();
-        let joints = streams.joints.at(stamp_ns);
-        let machine_from_sensor = self
-            .machine_from_sensor(streams, &frame_id, &joints)
-            .ok_or_else(|| {
-                format!(
-                    "no transform from {frame_id:?} to the machine frame {:?} in /tf_static",
-                    self.config.base_frame_id
-                )
-            })?;
-        let within = |t: i64| t > since_ns && t <= stamp_ns;
-        Ok(SourceFrame {
-            stamp_ns,
-            site_from_machine: self.site_from_machine(streams, stamp_ns),
-            machine_from_sensor,
-            joints,
-            cloud: PointCloud {
-                xyz: points.xyz,
-                intensity: points.intensity,
-            },
-            time_offset_s: points.time_offset_s,
-            imu: streams
-                .imu
-                .iter()
-                .filter(|s| within(s.stamp_ns))
-                .copied()
-                .collect(),
-            gnss: streams
-                .gnss
-                .iter()
-                .filter(|s| within(s.stamp_ns))
-                .copied()
-                .collect(),
-            frame_id,
-        })
     }
 }
 
@@ -234,7 +142,6 @@ impl Source for BagSource {
         sink: &mut dyn FnMut(SourceFrame) -> bool,
     ) -> Result<(), SourceError> {
         let streams = self.read_streams(stats)?;
-        let options = self.config.point_options();
         let topic = self.config.points_topic.clone();
         let mut since_ns = i64::MIN;
         self.reader
@@ -243,7 +150,7 @@ impl Source for BagSource {
                 |m| {
                     let frame = PointCloud2::decode_cdr(&m.data)
                         .map_err(|e| e.to_string())
-                        .and_then(|msg| self.frame(&streams, &msg, &options, since_ns));
+                        .and_then(|msg| self.assembler.frame(&streams, &msg, since_ns));
                     match frame {
                         Ok(frame) => {
                             since_ns = frame.stamp_ns;

@@ -3,12 +3,15 @@
 //! - [`sim`]: the embedded simulator (the foundation loop or one sensor of a named site scenario).
 //! - [`bag`]: a ROS 2 bag (MCAP, CDR) replayed with the site config's topic → role mapping.
 //! - [`files`]: LAS/LAZ, PLY and PCD files, one frame per file.
+//! - [`rmw_zenoh`]: live ROS 2 topics of robots running `rmw_zenoh`, read off Zenoh.
 //!
 //! Each source runs on its own thread and hands [`SourceFrame`]s, in capture order, to a sink; a
 //! message it cannot read is counted in [`InputStats`] and skipped, never a panic.
 
+mod assemble;
 pub mod bag;
 pub mod files;
+pub mod rmw_zenoh;
 mod ros2;
 pub mod sim;
 mod tf;
@@ -16,6 +19,7 @@ mod track;
 
 pub use bag::BagSource;
 pub use files::FileSource;
+pub use rmw_zenoh::Ros2LiveSource;
 pub use sim::{SimSource, SiteSource};
 pub use tf::TfTree;
 pub use track::{JointTrack, PoseTrack};
@@ -63,6 +67,14 @@ pub enum SourceError {
     /// The configuration names something the input does not have.
     #[error("{0}")]
     Config(String),
+    /// A network input could not be joined or read.
+    #[error("{what}: {reason}")]
+    Link {
+        /// The endpoint, key or setting concerned.
+        what: String,
+        /// What failed.
+        reason: String,
+    },
 }
 
 /// Counters a source keeps while it runs (read by the agent for Health).
@@ -74,6 +86,8 @@ pub struct InputStats {
     pub decode_errors: AtomicU64,
     /// Frames produced without a machine pose at their time.
     pub frames_without_pose: AtomicU64,
+    /// Messages a live publisher numbered that never arrived (jumps in its sequence numbers).
+    pub seq_gaps: AtomicU64,
 }
 
 impl InputStats {

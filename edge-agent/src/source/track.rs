@@ -1,4 +1,5 @@
-//! Time series of poses and joint angles read from a bag, sampled at a cloud's capture time.
+//! Time series of poses and joint angles read from a bag or a live stream, sampled at a cloud's
+//! capture time.
 
 use sitetwin_core::Iso3;
 
@@ -33,6 +34,18 @@ impl PoseTrack {
     /// True without samples.
     pub fn is_empty(&self) -> bool {
         self.samples.is_empty()
+    }
+
+    /// The newest sample's stamp.
+    pub fn last_stamp_ns(&self) -> Option<i64> {
+        self.samples.last().map(|(t, _)| *t)
+    }
+
+    /// Drops samples older than `stamp_ns` except the newest of them, which still brackets a
+    /// time at or after `stamp_ns` (a live source's memory bound).
+    pub fn forget_before(&mut self, stamp_ns: i64) {
+        let older = self.samples.partition_point(|(t, _)| *t < stamp_ns);
+        self.samples.drain(..older.saturating_sub(1));
     }
 
     /// The pose at `stamp_ns`: translation interpolated linearly and rotation by SLERP between the
@@ -95,6 +108,13 @@ impl JointTrack {
         self.samples.is_empty()
     }
 
+    /// Drops readings older than `stamp_ns` except the newest of them (see
+    /// [`PoseTrack::forget_before`]).
+    pub fn forget_before(&mut self, stamp_ns: i64) {
+        let older = self.samples.partition_point(|(t, _)| *t < stamp_ns);
+        self.samples.drain(..older.saturating_sub(1));
+    }
+
     /// Joint names and angles at `stamp_ns`, interpolated linearly between the readings around
     /// it (the nearest within [`MAX_HOLD_NS`] outside them); empty when there is none.
     pub fn at(&self, stamp_ns: i64) -> Vec<(String, f64)> {
@@ -135,6 +155,15 @@ mod tests {
         assert!(track.at(2_100_000_000).is_some());
         assert!(track.at(2_300_000_000).is_none());
         assert!(track.at(700_000_000).is_none());
+        track.forget_before(1_900_000_000);
+        assert_eq!(
+            track.len(),
+            2,
+            "the sample before the cut still brackets it"
+        );
+        track.forget_before(2_500_000_000);
+        assert_eq!(track.len(), 1);
+        assert_eq!(track.last_stamp_ns(), Some(2_000_000_000));
     }
 
     #[test]

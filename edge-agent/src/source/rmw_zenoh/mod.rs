@@ -1,0 +1,169 @@
+//! Live ROS 2 input from robots running `rmw_zenoh` (`RMW_IMPLEMENTATION=rmw_zenoh_cpp`), read
+//! straight off Zenoh with no ROS installation.
+//!
+//! What rmw_zenoh puts on the wire (from its sources, `github.com/ros2/rmw_zenoh`,
+//! `rmw_zenoh_cpp/src/detail/`):
+//! - **Key**: `<domain_id>/<topic>/<dds type>/<type hash>` ([`keys`], from
+//!   `liveliness_utils.cpp`); Humble writes `TypeHashNotSupported` for the hash, Jazzy
+//!   `RIHS01_<sha256 hex>`. We subscribe with `*` for type and hash, so both match.
+//! - **Payload**: the message in CDR, 4-byte encapsulation header first (`00 01 00 00`), as
+//!   rosbag2 stores it, decoded by `sitetwin_formats::ros2`.
+//! - **Attachment**: sequence number, source timestamp and publisher GID ([`attachment`], from
+//!   `attachment_helpers.cpp`), zenoh-ext serialised. A jump in a publisher's sequence number
+//!   is counted in [`InputStats::seq_gaps`].
+//! - Pre-1.0 rmw_zenoh (the 0.1/0.2 series on Zenoh 0.11) wrote a different attachment and
+//!   talked an incompatible Zenoh protocol; it is not supported.
+//! - Transient-local topics (`/tf_static`) are served by rmw_zenoh 0.2+ from an advanced
+//!   publisher's cache, which a plain subscriber does not query: start this source before the
+//!   robot's static transform publishers, or have them republish (see `docs/ros2-live.md`).
+//!
+//! Each topic's subscriber callback forwards samples over a channel to the source's thread,
+//! which assembles frames with [`live::LiveAssembler`].
+
+pub mod attachment;
+pub mod keys;
+mod live;
+
+use super::assemble::FrameAssembler;
+use super::{InputStats, Source, SourceError, SourceFrame};
+use crate::input::InputConfig;
+use live::{Incoming, LiveAssembler, Role};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// How often the source looks at its waiting clouds without new data.
+const TICK: Duration = Duration::from_millis(20);
+
+/// A live ROS 2 source: the clouds of `input.points_topic` with the machine's streams, from
+/// rmw_zenoh publishers on `input.ros_domain_id`.
+pub struct Ros2LiveSource {
+    config: InputConfig,
+    assembler: FrameAssembler,
+}
+
+impl Ros2LiveSource {
+    /// A source for `config` (nothing is opened until [`Source::produce`]).
+    ///
+    /// # Errors
+    /// [`SourceError::Config`] when no points topic is named or the arm model is unknown.
+    pub fn new(config: &InputConfig) -> Result<Self, SourceError> {
+        if config.points_topic.is_empty() {
+            return Err(SourceError::Config(
+                "input.points_topic must name the clouds' topic".into(),
+            ));
+        }
+        Ok(Self {
+            config: config.clone(),
+            assembler: FrameAssembler::new(config)?,
+        })
+    }
+
+    /// The subscribed topics and their roles.
+    fn topics(&self) -> Vec<(Role, &str)> {
+        let c = &self.config;
+        [
+            (Role::Points, c.points_topic.as_str()),
+            (Role::Pose, c.pose_topic.as_str()),
+            (Role::Imu, c.imu_topic.as_str()),
+            (Role::Gnss, c.gnss_topic.as_str()),
+            (Role::Joints, c.joints_topic.as_str()),
+            (Role::Tf, "/tf"),
+            (Role::TfStatic, "/tf_static"),
+        ]
+        .into_iter()
+        .filter(|(_, t)| !t.is_empty())
+        .collect()
+    }
+}
+
+fn link_error(what: &str, e: impl std::fmt::Display) -> SourceError {
+    SourceError::Link {
+        what: what.to_owned(),
+        reason: e.to_string(),
+    }
+}
+
+impl Source for Ros2LiveSource {
+    fn produce(
+        &mut self,
+        stats: &InputStats,
+        sink: &mut dyn FnMut(SourceFrame) -> bool,
+    ) -> Result<(), SourceError> {
+        let zenoh_config = self
+            .config
+            .ros_zenoh
+            .to_zenoh()
+            .map_err(|e| link_error("input.ros_zenoh", e))?;
+        let session = zenoh::open(zenoh_config)
+            .wait()
+            .map_err(|e| link_error("the rmw_zenoh network", e))?;
+        let (tx, rx) = mpsc::channel::<Incoming>();
+        let mut subscribers = Vec::new();
+        for (role, topic) in self.topics() {
+            let key = keys::subscription_key(self.config.ros_domain_id, topic);
+            let tx = tx.clone();
+            let subscriber = session
+                .declare_subscriber(&key)
+                .callback(move |sample| {
+                    let _ = tx.send(Incoming {
+                        role,
+                        key: sample.key_expr().as_str().to_owned(),
+                        payload: sample.payload().to_bytes().into_owned(),
+                        attachment: sample.attachment().map(|a| a.to_bytes().into_owned()),
+                    });
+                })
+                .wait()
+                .map_err(|e| link_error(&key, e))?;
+            tracing::info!("subscribed to {key}");
+            subscribers.push(subscriber);
+        }
+        drop(tx);
+
+        let latency = Duration::from_millis(self.config.live_latency_ms);
+        let idle_limit = (self.config.live_idle_timeout_s > 0.0)
+            .then(|| Duration::from_secs_f64(self.config.live_idle_timeout_s));
+        let mut live =
+            LiveAssembler::new(self.assembler.clone(), &self.config.site_frame_id, latency);
+        let mut last_data = Instant::now();
+        let ended = 'receive: loop {
+            match rx.recv_timeout(TICK) {
+                Ok(sample) => {
+                    last_data = Instant::now();
+                    live.on_sample(stats, sample, last_data);
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => break true,
+            }
+            for frame in live.take_ready(stats, Instant::now()) {
+                if !sink(frame) {
+                    break 'receive false;
+                }
+            }
+            if idle_limit.is_some_and(|limit| last_data.elapsed() >= limit) {
+                tracing::info!(
+                    "no rmw_zenoh data for {:?}; ending with {} cloud(s) waiting",
+                    idle_limit.unwrap_or_default(),
+                    live.pending()
+                );
+                break 'receive true;
+            }
+        };
+        if ended {
+            for frame in live.flush(stats) {
+                if !sink(frame) {
+                    break;
+                }
+            }
+        }
+        drop(subscribers);
+        session
+            .close()
+            .wait()
+            .map_err(|e| link_error("closing the rmw_zenoh session", e))
+    }
+
+    fn len_hint(&self) -> Option<u64> {
+        None
+    }
+}
