@@ -11,8 +11,8 @@
 //! - **Attachment**: sequence number, source timestamp and publisher GID ([`attachment`], from
 //!   `attachment_helpers.cpp`), zenoh-ext serialised. A jump in a publisher's sequence number
 //!   is counted in [`InputStats::seq_gaps`].
-//! - Pre-1.0 rmw_zenoh (the 0.1/0.2 series on Zenoh 0.11) wrote a different attachment and
-//!   talked an incompatible Zenoh protocol; it is not supported.
+//! - Development snapshots of rmw_zenoh on Zenoh 0.x wrote a different attachment and talked
+//!   an incompatible Zenoh protocol; they are not supported.
 //! - Transient-local topics (`/tf_static`) are served by rmw_zenoh 0.2+ from an advanced
 //!   publisher's cache, which a plain subscriber does not query: start this source before the
 //!   robot's static transform publishers, or have them republish (see `docs/ros2-live.md`).
