@@ -1,8 +1,9 @@
 //! The live ROS 2 source against a publisher that writes exactly what `rmw_zenoh` writes: keys
 //! `<domain>/<topic>/<dds type>/<hash>` (Humble's `TypeHashNotSupported` on the clouds and
 //! `/tf_static`, a Jazzy `RIHS01_…` hash on the odometry), CDR payloads with their encapsulation
-//! header, and the zenoh-ext serialised attachment. Real Zenoh sessions on loopback: a router
-//! and two clients.
+//! header, and the zenoh-ext serialised attachment; `/tf_static` only from a transient-local
+//! publisher's cache, as for an agent started after the robot. Real Zenoh sessions on loopback:
+//! a router and three clients.
 
 use sitetwin_bus::ZenohConfig;
 use sitetwin_edge_agent::source::{InputStats, Ros2LiveSource, Source, SourceFrame};
@@ -132,6 +133,49 @@ fn rmw_zenoh_clouds_get_their_interpolated_pose_mount_and_gaps_are_counted() {
         .expect("config");
     let _router = zenoh::open(router_config).wait().expect("router");
 
+    let client_config = ZenohConfig::client_of(&endpoint)
+        .to_zenoh()
+        .expect("config");
+    let robot = zenoh::open(client_config.clone())
+        .wait()
+        .expect("robot session");
+    // Humble's GIDs are 24 bytes, Jazzy's 16.
+    let (humble_gid, jazzy_gid) = ([0xa1; 24], [0xb2; 16]);
+
+    // /tf_static went out before the agent started: only rmw_zenoh's transient-local cache (a
+    // zenoh-ext AdvancedPublisher's queryable on `<key>/@adv/pub/<zid>/<eid>/_`) still has it.
+    let tf_static_key = "7/tf_static/tf2_msgs::msg::dds_::TFMessage_/TypeHashNotSupported";
+    let cache_key = format!("{tf_static_key}/@adv/pub/{}/1/_", robot.zid());
+    let (asked_tx, asked) = std::sync::mpsc::channel::<String>();
+    let _cache = robot
+        .declare_queryable(&cache_key)
+        .callback(move |query| {
+            let reply = query
+                .reply(tf_static_key, mount().encode_cdr())
+                .attachment(rmw_attachment(1, T0_NS, &humble_gid))
+                .wait();
+            assert!(reply.is_ok(), "{reply:?}");
+            let _ = asked_tx.send(query.key_expr().as_str().to_owned());
+        })
+        .wait()
+        .expect("cache queryable");
+    // Known to the router before the source starts (a probe through it gets an answer).
+    let probe = zenoh::open(client_config).wait().expect("probe session");
+    let start = Instant::now();
+    while asked.try_recv().is_err() {
+        assert!(start.elapsed() < DEADLINE, "the cache never answered");
+        let _ = probe
+            .get(format!("{tf_static_key}/@adv/**"))
+            .accept_replies(zenoh::query::ReplyKeyExpr::Any)
+            .wait()
+            .map(|replies| {
+                while replies
+                    .recv_timeout(Duration::from_millis(100))
+                    .is_ok_and(|r| r.is_some())
+                {}
+            });
+    }
+
     let config = InputConfig {
         kind: InputKind::Ros2,
         points_topic: "/excavator/lidar/points".into(),
@@ -157,38 +201,32 @@ fn rmw_zenoh_clouds_get_their_interpolated_pose_mount_and_gaps_are_counted() {
         (result, frames)
     });
 
-    let client_config = ZenohConfig::client_of(&endpoint)
-        .to_zenoh()
-        .expect("config");
-    let robot = zenoh::open(client_config).wait().expect("robot session");
+    // The source's own cache query, answered before any cloud goes out.
+    // The probe's questions name the type and hash; the source's asks for any, as rmw_zenoh's
+    // AdvancedSubscriber would.
+    let source_query = "7/tf_static/*/*/@adv/**";
+    while asked
+        .recv_timeout(DEADLINE)
+        .expect("the source asks the /tf_static cache")
+        != source_query
+    {}
+
     let jazzy_hash = format!("RIHS01_{}", "3c".repeat(32));
     let points_key =
         "7/excavator/lidar/points/sensor_msgs::msg::dds_::PointCloud2_/TypeHashNotSupported";
     let odom_key = format!("7/excavator/odom/nav_msgs::msg::dds_::Odometry_/{jazzy_hash}");
-    let tf_static_key = "7/tf_static/tf2_msgs::msg::dds_::TFMessage_/TypeHashNotSupported";
     let points = robot
         .declare_publisher(points_key)
         .wait()
         .expect("publisher");
     let odom = robot.declare_publisher(odom_key).wait().expect("publisher");
-    let tf_static = robot
-        .declare_publisher(tf_static_key)
-        .wait()
-        .expect("publisher");
-    for p in [&points, &odom, &tf_static] {
+    for p in [&points, &odom] {
         wait_for_match(p);
     }
-    // Humble's GIDs are 24 bytes, Jazzy's 16.
-    let (humble_gid, jazzy_gid) = ([0xa1; 24], [0xb2; 16]);
 
     let put = |p: &zenoh::pubsub::Publisher<'_>, payload: Vec<u8>, attachment: Vec<u8>| {
         p.put(payload).attachment(attachment).wait().expect("put");
     };
-    put(
-        &tf_static,
-        mount().encode_cdr(),
-        rmw_attachment(1, T0_NS, &humble_gid),
-    );
     let mut odom_seq = 0;
     let mut next_pose_ns = T0_NS;
     let mut publish_poses_until = |until_ns: i64| {

@@ -61,6 +61,14 @@ impl FrameAssembler {
         }
     }
 
+    /// True when the mount of `msg`'s frame can be computed from what has arrived.
+    pub fn mount_known(&self, streams: &MachineStreams, msg: &PointCloud2) -> bool {
+        let frame_id = msg.header.frame_id.trim_start_matches('/');
+        let joints = streams.joints.at(msg.header.stamp_ns);
+        self.machine_from_sensor(streams, frame_id, &joints)
+            .is_some()
+    }
+
     /// The newest stamp of the series the pose comes from, if any.
     pub fn pose_horizon_ns(&self, streams: &MachineStreams) -> Option<i64> {
         match self.config.pose_topic.is_empty() {

@@ -63,6 +63,14 @@ pub fn subscription_key(domain_id: u32, topic: &str) -> String {
     format!("{domain_id}/{}/*/*", key_topic(topic))
 }
 
+/// The key expression a late joiner queries for the samples rmw_zenoh's transient-local
+/// publishers keep: zenoh-ext's `AdvancedPublisher` cache answers on
+/// `<topic key>/@adv/pub/<zid>/<eid>/<meta>`, and its `AdvancedSubscriber` asks
+/// `<subscription key>/@adv/**` (`zenoh-ext/src/advanced_cache.rs`, `advanced_subscriber.rs`).
+pub fn cache_query_key(domain_id: u32, topic: &str) -> String {
+    format!("{}/@adv/**", subscription_key(domain_id, topic))
+}
+
 /// Splits a data key; `None` when it is not of rmw_zenoh's form.
 pub fn parse_key(key: &str) -> Option<TopicKey> {
     let (domain, rest) = key.split_once('/')?;
@@ -105,6 +113,7 @@ mod tests {
             })
         );
         assert_eq!(subscription_key(0, "/tf_static"), "0/tf_static/*/*");
+        assert_eq!(cache_query_key(0, "/tf_static"), "0/tf_static/*/*/@adv/**");
     }
 
     #[test]

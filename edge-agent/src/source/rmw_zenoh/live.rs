@@ -1,9 +1,11 @@
 //! Live assembly: samples arrive in any order across topics, so each cloud waits until the pose
-//! stream passes its stamp (then the pose is interpolated) or the configured latency elapses
-//! (then the track's nearest end is held, within `track::MAX_HOLD_NS`).
+//! stream passes its stamp and its mount is known (then the pose is interpolated), or until the
+//! configured latency elapses (then the track's nearest end is held, within
+//! `track::MAX_HOLD_NS`).
 
 use super::attachment::{Attachment, AttachmentError, MAX_GID_LEN};
 use super::keys::{parse_key, TopicKey};
+use super::{Incoming, Role};
 use crate::source::assemble::FrameAssembler;
 use crate::source::ros2::MachineStreams;
 use crate::source::{InputStats, SourceFrame};
@@ -11,38 +13,6 @@ use sitetwin_formats::ros2::{PointCloud2, Ros2Message};
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
-
-/// What a subscribed topic is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Role {
-    /// `sensor_msgs/msg/PointCloud2`, the frames.
-    Points,
-    /// `PoseStamped` or `Odometry`, the machine's localisation.
-    Pose,
-    /// `sensor_msgs/msg/Imu`.
-    Imu,
-    /// `sensor_msgs/msg/NavSatFix`.
-    Gnss,
-    /// `sensor_msgs/msg/JointState`.
-    Joints,
-    /// `/tf`.
-    Tf,
-    /// `/tf_static`.
-    TfStatic,
-}
-
-/// One sample as the subscriber callback hands it over.
-#[derive(Debug, Clone)]
-pub struct Incoming {
-    /// The topic's role.
-    pub role: Role,
-    /// The sample's key expression.
-    pub key: String,
-    /// CDR bytes, encapsulation header first.
-    pub payload: Vec<u8>,
-    /// The rmw_zenoh attachment, when present.
-    pub attachment: Option<Vec<u8>>,
-}
 
 /// IMU samples or GNSS fixes kept at most while no cloud consumes them.
 const MAX_UNCONSUMED: usize = 10_000;
@@ -133,9 +103,15 @@ impl LiveAssembler {
 
     /// Counts the messages a publisher numbered but that never came.
     fn count_gap(&mut self, stats: &InputStats, role: Role, key: &TopicKey, a: &Attachment) {
-        let previous = self.last_seq.insert((role, a.gid), a.sequence_number);
-        if let Some(previous) = previous {
-            let missed = a.sequence_number.saturating_sub(previous).saturating_sub(1);
+        let previous = self
+            .last_seq
+            .entry((role, a.gid))
+            .or_insert(a.sequence_number);
+        // An older or repeated number is a replay from a publisher's cache: neither a gap nor
+        // the new reference.
+        if a.sequence_number > *previous {
+            let missed = a.sequence_number - *previous - 1;
+            *previous = a.sequence_number;
             if missed > 0 {
                 stats.seq_gaps.fetch_add(missed as u64, Ordering::Relaxed);
                 tracing::warn!(
@@ -153,7 +129,8 @@ impl LiveAssembler {
         let horizon = self.assembler.pose_horizon_ns(&self.streams);
         let mut out = Vec::new();
         while let Some((arrived, msg)) = self.pending.front() {
-            let passed = horizon.is_some_and(|h| h >= msg.header.stamp_ns);
+            let passed = horizon.is_some_and(|h| h >= msg.header.stamp_ns)
+                && self.assembler.mount_known(&self.streams, msg);
             if !passed && now.duration_since(*arrived) < self.latency {
                 break;
             }
@@ -288,6 +265,9 @@ mod tests {
         assert_eq!(frames.len(), 1);
         let x = frames[0].site_from_machine.map(|p| p.translation.x);
         assert_eq!(x, Some(150.0));
+        // A cache's replay of an older message is no gap, and not the new reference either.
+        live.on_sample(&stats, pose(100, 1), now);
+        live.on_sample(&stats, pose(250, 3), now);
         assert_eq!(stats.seq_gaps.load(Ordering::Relaxed), 0);
     }
 

@@ -13,9 +13,10 @@
 //!   is counted in [`InputStats::seq_gaps`].
 //! - Development snapshots of rmw_zenoh on Zenoh 0.x wrote a different attachment and talked
 //!   an incompatible Zenoh protocol; they are not supported.
-//! - Transient-local topics (`/tf_static`) are served by rmw_zenoh 0.2+ from an advanced
-//!   publisher's cache, which a plain subscriber does not query: start this source before the
-//!   robot's static transform publishers, or have them republish (see `docs/ros2-live.md`).
+//! - Transient-local publishers (`/tf_static`) are zenoh-ext `AdvancedPublisher`s with a cache
+//!   (`rmw_publisher_data.cpp`); at start the source queries those caches
+//!   ([`keys::cache_query_key`]) as zenoh-ext's `AdvancedSubscriber` does, so a mount published
+//!   before the agent started still arrives.
 //!
 //! Each topic's subscriber callback forwards samples over a channel to the source's thread,
 //! which assembles frames with [`live::LiveAssembler`].
@@ -27,10 +28,43 @@ mod live;
 use super::assemble::FrameAssembler;
 use super::{InputStats, Source, SourceError, SourceFrame};
 use crate::input::InputConfig;
-use live::{Incoming, LiveAssembler, Role};
+use live::LiveAssembler;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+use zenoh::query::{ConsolidationMode, QueryTarget, ReplyKeyExpr};
 use zenoh::Wait;
+
+/// What a subscribed topic is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// `sensor_msgs/msg/PointCloud2`, the frames.
+    Points,
+    /// `PoseStamped` or `Odometry`, the machine's localisation.
+    Pose,
+    /// `sensor_msgs/msg/Imu`.
+    Imu,
+    /// `sensor_msgs/msg/NavSatFix`.
+    Gnss,
+    /// `sensor_msgs/msg/JointState`.
+    Joints,
+    /// `/tf`.
+    Tf,
+    /// `/tf_static`.
+    TfStatic,
+}
+
+/// One sample as the subscriber callback hands it over.
+#[derive(Debug, Clone)]
+pub struct Incoming {
+    /// The topic's role.
+    pub role: Role,
+    /// The sample's key expression.
+    pub key: String,
+    /// CDR bytes, encapsulation header first.
+    pub payload: Vec<u8>,
+    /// The rmw_zenoh attachment, when present.
+    pub attachment: Option<Vec<u8>>,
+}
 
 /// How often the source looks at its waiting clouds without new data.
 const TICK: Duration = Duration::from_millis(20);
@@ -77,6 +111,15 @@ impl Ros2LiveSource {
     }
 }
 
+fn incoming(role: Role, sample: &zenoh::sample::Sample) -> Incoming {
+    Incoming {
+        role,
+        key: sample.key_expr().as_str().to_owned(),
+        payload: sample.payload().to_bytes().into_owned(),
+        attachment: sample.attachment().map(|a| a.to_bytes().into_owned()),
+    }
+}
+
 fn link_error(what: &str, e: impl std::fmt::Display) -> SourceError {
     SourceError::Link {
         what: what.to_owned(),
@@ -106,18 +149,30 @@ impl Source for Ros2LiveSource {
             let subscriber = session
                 .declare_subscriber(&key)
                 .callback(move |sample| {
-                    let _ = tx.send(Incoming {
-                        role,
-                        key: sample.key_expr().as_str().to_owned(),
-                        payload: sample.payload().to_bytes().into_owned(),
-                        attachment: sample.attachment().map(|a| a.to_bytes().into_owned()),
-                    });
+                    let _ = tx.send(incoming(role, &sample));
                 })
                 .wait()
                 .map_err(|e| link_error(&key, e))?;
             tracing::info!("subscribed to {key}");
             subscribers.push(subscriber);
         }
+        // `/tf_static` is transient-local: ask the publishers' caches for what they sent before
+        // we joined, as zenoh-ext's AdvancedSubscriber does.
+        let cache_key = keys::cache_query_key(self.config.ros_domain_id, "/tf_static");
+        let replies = tx.clone();
+        session
+            .get(&cache_key)
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .accept_replies(ReplyKeyExpr::Any)
+            .callback(move |reply| match reply.result() {
+                Ok(sample) => {
+                    let _ = replies.send(incoming(Role::TfStatic, sample));
+                }
+                Err(_) => tracing::debug!("a /tf_static cache answered with an error"),
+            })
+            .wait()
+            .map_err(|e| link_error(&cache_key, e))?;
         drop(tx);
 
         let latency = Duration::from_millis(self.config.live_latency_ms);
