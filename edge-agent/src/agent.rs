@@ -13,7 +13,7 @@ use sitetwin_proto::codec::CodecError;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
 use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceState, SourceStats};
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -201,10 +201,12 @@ impl EdgeAgent {
         let (tx, mut rx) = mpsc::channel::<SourceFrame>(4);
         let stats = Arc::clone(&self.source_stats);
         let source_name = cfg.source.clone();
+        let stop_source = Arc::new(AtomicBool::new(false));
+        let mut source = source;
+        source.set_stop_flag(Arc::clone(&stop_source));
         let producer = std::thread::Builder::new()
             .name(format!("source-{}", cfg.source))
             .spawn(move || {
-                let mut source = source;
                 let mut sink = |frame| tx.blocking_send(frame).is_ok();
                 if let Err(e) = source.produce(stats.as_ref(), &mut sink) {
                     tracing::error!(source = %source_name, "source stopped: {e}");
@@ -245,6 +247,7 @@ impl EdgeAgent {
             }
         }
         drop(rx);
+        stop_source.store(true, Ordering::Relaxed);
         let _ = producer.join();
         self.publish_health(
             &publishers.health,

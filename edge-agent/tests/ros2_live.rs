@@ -12,7 +12,7 @@ use sitetwin_formats::ros2::{
     Header, Odometry, Point, PointCloud2, Pose, Quaternion, Ros2Message, TFMessage, Transform,
     TransformStamped, Vector3,
 };
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -307,4 +307,37 @@ fn rmw_zenoh_clouds_get_their_interpolated_pose_mount_and_gaps_are_counted() {
         "the garbled attachment and the malformed cloud"
     );
     assert_eq!(stats.frames_without_pose.load(Ordering::Relaxed), 0);
+}
+
+#[test]
+fn a_silent_robot_does_not_keep_a_stopped_source_running() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let router_config = ZenohConfig::router_on(&endpoint)
+        .to_zenoh()
+        .expect("config");
+    let _router = zenoh::open(router_config).wait().expect("router");
+    let config = InputConfig {
+        kind: InputKind::Ros2,
+        points_topic: "/points".into(),
+        ros_zenoh: ZenohConfig::client_of(&endpoint),
+        live_idle_timeout_s: 0.0,
+        ..InputConfig::default()
+    };
+    let mut source = Ros2LiveSource::new(&config).expect("source");
+    let stop = Arc::new(AtomicBool::new(false));
+    source.set_stop_flag(Arc::clone(&stop));
+    let stats = Arc::new(InputStats::default());
+    let source_stats = Arc::clone(&stats);
+    let running = std::thread::spawn(move || source.produce(&source_stats, &mut |_| true));
+    stop.store(true, Ordering::Relaxed);
+    let start = Instant::now();
+    while !running.is_finished() {
+        assert!(
+            start.elapsed() < DEADLINE,
+            "the source ignored its stop flag"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    running.join().expect("source thread").expect("source");
+    assert_eq!(stats.frames.load(Ordering::Relaxed), 0);
 }

@@ -26,7 +26,8 @@ pub use track::{JointTrack, PoseTrack};
 
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_sim::{GnssFix, ImuSample};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// One sensor frame with the machine state at its capture time.
 #[derive(Debug, Clone, Default)]
@@ -112,6 +113,13 @@ pub trait Source: Send + 'static {
 
     /// Total frames, when known in advance.
     fn len_hint(&self) -> Option<u64>;
+
+    /// Hands over a flag the agent raises to stop the source. A source that can wait without
+    /// producing (a live input) checks it; the others need not, their sink returning false
+    /// stops them.
+    fn set_stop_flag(&mut self, stop: Arc<AtomicBool>) {
+        let _ = stop;
+    }
 }
 
 /// Keeps points whose range from the sensor is within `[min_range_m, max_range_m]` and finite

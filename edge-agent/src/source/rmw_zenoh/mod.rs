@@ -29,7 +29,8 @@ use super::assemble::FrameAssembler;
 use super::{InputStats, Source, SourceError, SourceFrame};
 use crate::input::InputConfig;
 use live::LiveAssembler;
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 use zenoh::query::{ConsolidationMode, QueryTarget, ReplyKeyExpr};
 use zenoh::Wait;
@@ -74,6 +75,7 @@ const TICK: Duration = Duration::from_millis(20);
 pub struct Ros2LiveSource {
     config: InputConfig,
     assembler: FrameAssembler,
+    stop: Arc<AtomicBool>,
 }
 
 impl Ros2LiveSource {
@@ -90,6 +92,7 @@ impl Ros2LiveSource {
         Ok(Self {
             config: config.clone(),
             assembler: FrameAssembler::new(config)?,
+            stop: Arc::default(),
         })
     }
 
@@ -195,6 +198,10 @@ impl Source for Ros2LiveSource {
                     break 'receive false;
                 }
             }
+            if self.stop.load(Ordering::Relaxed) {
+                tracing::info!("stopped with {} cloud(s) waiting", live.pending());
+                break 'receive false;
+            }
             if idle_limit.is_some_and(|limit| last_data.elapsed() >= limit) {
                 tracing::info!(
                     "no rmw_zenoh data for {:?}; ending with {} cloud(s) waiting",
@@ -220,5 +227,9 @@ impl Source for Ros2LiveSource {
 
     fn len_hint(&self) -> Option<u64> {
         None
+    }
+
+    fn set_stop_flag(&mut self, stop: Arc<AtomicBool>) {
+        self.stop = stop;
     }
 }
