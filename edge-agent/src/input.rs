@@ -188,4 +188,18 @@ mod tests {
         };
         assert!(no_topic.validate().is_err());
     }
+
+    #[test]
+    fn the_example_in_docs_ros2_live_parses() {
+        let doc = include_str!("../../docs/ros2-live.md");
+        let example = doc
+            .split("```toml\n")
+            .nth(1)
+            .and_then(|rest| rest.split("```").next())
+            .expect("a toml block");
+        let config: crate::EdgeConfig = toml::from_str(example).expect("parses");
+        assert_eq!(config.input.kind, InputKind::Ros2);
+        assert_eq!(config.input.live_latency_ms, 200);
+        assert_eq!(config.input.validate(), Ok(()));
+    }
 }
