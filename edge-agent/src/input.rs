@@ -25,7 +25,7 @@ pub enum InputKind {
 pub struct InputConfig {
     /// `sim`, `bag`, `ros2` or `files`.
     pub kind: InputKind,
-    /// The bag file (`bag`, `ros2`), or a point-cloud file or directory (`files`).
+    /// The bag file (`bag`), or a point-cloud file or directory (`files`).
     pub path: PathBuf,
     /// `sensor_msgs/msg/PointCloud2` topic of this source's clouds (`bag`, `ros2`).
     pub points_topic: String,
