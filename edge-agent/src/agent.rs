@@ -6,7 +6,8 @@ use crate::input::InputKind;
 use crate::queue::QueueError;
 use crate::sender::{CloudOut, SendError, Sender};
 use crate::source::{
-    BagSource, FileSource, InputStats, SimSource, SiteSource, Source, SourceError, SourceFrame,
+    BagSource, FileSource, InputStats, Ros2LiveSource, SimSource, SiteSource, Source, SourceError,
+    SourceFrame,
 };
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::stats::LogHistogram;
@@ -15,7 +16,7 @@ use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
 use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceState, SourceStats};
 use sitetwin_proto::WireMessage;
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -165,6 +166,10 @@ impl EdgeAgent {
                 let source = FileSource::open(input).map_err(source_error)?;
                 self.run_source(source, stop).await
             }
+            InputKind::Ros2 => {
+                let source = Ros2LiveSource::new(input).map_err(source_error)?;
+                self.run_source(source, stop).await
+            }
             InputKind::Sim if self.config.scenario.is_empty() => {
                 let source = SimSource::new(self.config.sim.clone());
                 self.run_source(source, stop).await
@@ -225,10 +230,12 @@ impl EdgeAgent {
         let (tx, mut rx) = mpsc::channel::<SourceFrame>(4);
         let stats = Arc::clone(&self.source_stats);
         let source_name = cfg.source.clone();
+        let stop_source = Arc::new(AtomicBool::new(false));
+        let mut source = source;
+        source.set_stop_flag(Arc::clone(&stop_source));
         let producer = std::thread::Builder::new()
             .name(format!("source-{}", cfg.source))
             .spawn(move || {
-                let mut source = source;
                 let mut sink = |frame| tx.blocking_send(frame).is_ok();
                 if let Err(e) = source.produce(stats.as_ref(), &mut sink) {
                     tracing::error!(source = %source_name, "source stopped: {e}");
@@ -295,6 +302,7 @@ impl EdgeAgent {
             }
         }
         drop(rx);
+        stop_source.store(true, Ordering::Relaxed);
         let _ = producer.join();
         drop(frames_tx);
         // The source is done: wait for the hub to acknowledge the queue, with health by wall clock.

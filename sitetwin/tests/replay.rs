@@ -229,11 +229,15 @@ fn replay_refuses_bad_input_with_a_clear_message() {
         "[[sources]]\nsource = \"lidar\"\ntopic = \"/nope\"\n",
     )
     .expect("write");
+    // Every run writes into the temporary directory, never the crate's own.
+    let out = dir.path().join("archive").display().to_string();
     let missing = sitetwin(&[
         "replay",
         "/no/such.mcap",
         "--site",
         &site.display().to_string(),
+        "--out",
+        &out,
     ]);
     assert!(!missing.status.success());
     let stderr = String::from_utf8_lossy(&missing.stderr);
@@ -241,7 +245,8 @@ fn replay_refuses_bad_input_with_a_clear_message() {
 
     record_loading(dir.path());
     let bag = dir.path().join("loading.mcap").display().to_string();
-    let wrong = sitetwin(&["replay", &bag, "--site", &site.display().to_string()]);
+    let site = site.display().to_string();
+    let wrong = sitetwin(&["replay", &bag, "--site", &site, "--out", &out]);
     assert!(!wrong.status.success());
     let stderr = String::from_utf8_lossy(&wrong.stderr);
     assert!(

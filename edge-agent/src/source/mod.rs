@@ -3,12 +3,15 @@
 //! - [`sim`]: the embedded simulator (the foundation loop or one sensor of a named site scenario).
 //! - [`bag`]: a ROS 2 bag (MCAP, CDR) replayed with the site config's topic → role mapping.
 //! - [`files`]: LAS/LAZ, PLY and PCD files, one frame per file.
+//! - [`rmw_zenoh`]: live ROS 2 topics of robots running `rmw_zenoh`, read off Zenoh.
 //!
 //! Each source runs on its own thread and hands [`SourceFrame`]s, in capture order, to a sink; a
 //! message it cannot read is counted in [`InputStats`] and skipped, never a panic.
 
+mod assemble;
 pub mod bag;
 pub mod files;
+pub mod rmw_zenoh;
 mod ros2;
 pub mod sim;
 mod tf;
@@ -16,13 +19,15 @@ mod track;
 
 pub use bag::BagSource;
 pub use files::FileSource;
+pub use rmw_zenoh::Ros2LiveSource;
 pub use sim::{SimSource, SiteSource};
 pub use tf::TfTree;
 pub use track::{JointTrack, PoseTrack};
 
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_sim::{GnssFix, ImuSample};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// One sensor frame with the machine state at its capture time.
 #[derive(Debug, Clone, Default)]
@@ -63,6 +68,14 @@ pub enum SourceError {
     /// The configuration names something the input does not have.
     #[error("{0}")]
     Config(String),
+    /// A network input could not be joined or read.
+    #[error("{what}: {reason}")]
+    Link {
+        /// The endpoint, key or setting concerned.
+        what: String,
+        /// What failed.
+        reason: String,
+    },
 }
 
 /// Counters a source keeps while it runs (read by the agent for Health).
@@ -74,6 +87,8 @@ pub struct InputStats {
     pub decode_errors: AtomicU64,
     /// Frames produced without a machine pose at their time.
     pub frames_without_pose: AtomicU64,
+    /// Messages a live publisher numbered that never arrived (jumps in its sequence numbers).
+    pub seq_gaps: AtomicU64,
 }
 
 impl InputStats {
@@ -98,4 +113,11 @@ pub trait Source: Send + 'static {
 
     /// Total frames, when known in advance.
     fn len_hint(&self) -> Option<u64>;
+
+    /// Hands over a flag the agent raises to stop the source. A source that can wait without
+    /// producing (a live input) checks it; the others need not, their sink returning false
+    /// stops them.
+    fn set_stop_flag(&mut self, stop: Arc<AtomicBool>) {
+        let _ = stop;
+    }
 }
