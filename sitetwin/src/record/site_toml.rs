@@ -25,6 +25,10 @@ pub struct SiteToml {
     pub bag: String,
     /// The truth tables' directory.
     pub truth_dir: String,
+    /// Whether the clouds' per-point times describe a moving sensor's sweep. False here: the
+    /// simulator casts each frame's rays from one pose, so a replay must not de-skew them.
+    #[serde(default = "motion_skewed_default")]
+    pub motion_skewed: bool,
     /// The WGS 84 point of the site frame's ENU origin.
     pub site_origin: SiteOrigin,
     /// LiDAR sources.
@@ -41,6 +45,10 @@ pub struct SiteToml {
     /// The truck template and stand, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trucks: Option<Trucks>,
+}
+
+fn motion_skewed_default() -> bool {
+    true
 }
 
 /// The site frame's origin: east-north-up axes at this point.
@@ -253,6 +261,7 @@ impl SiteToml {
             seconds_per_day: config.seconds_per_day,
             bag: bag.into(),
             truth_dir: "truth".into(),
+            motion_skewed: false,
             site_origin: SiteOrigin {
                 lat_deg: o.lat_deg,
                 lon_deg: o.lon_deg,

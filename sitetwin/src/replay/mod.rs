@@ -42,14 +42,15 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
     );
     let site = site::ReplaySite::read(&args.site)?;
     let mut edge_cfgs = Vec::new();
-    for (source, input, self_filter) in site.inputs(&args.bag)? {
-        if !args.source.is_empty() && !args.source.contains(&source) {
+    for r in site.inputs(&args.bag)? {
+        if !args.source.is_empty() && !args.source.contains(&r.source) {
             continue;
         }
         let cfg = EdgeConfig {
-            source,
-            input,
-            self_filter,
+            source: r.source,
+            input: r.input,
+            self_filter: r.self_filter,
+            pose: r.pose,
             speed_factor: args.speed,
             ..EdgeConfig::default()
         };

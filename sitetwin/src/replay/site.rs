@@ -3,7 +3,19 @@
 //! hand-written ones for bags from elsewhere; keys a replay does not need are ignored.
 
 use serde::Deserialize;
-use sitetwin_edge_agent::{InputConfig, InputKind, SelfFilterConfig};
+use sitetwin_edge_agent::{InputConfig, InputKind, PoseConfig, PoseMode, SelfFilterConfig};
+
+/// What one source of the site file becomes in its edge agent.
+pub struct ReplayInput {
+    /// Source name.
+    pub source: String,
+    /// `[input]`.
+    pub input: InputConfig,
+    /// `[self_filter]`.
+    pub self_filter: SelfFilterConfig,
+    /// `[pose]`.
+    pub pose: PoseConfig,
+}
 use std::path::Path;
 
 /// The site file, as far as replay reads it.
@@ -16,6 +28,10 @@ pub struct ReplaySite {
     pub sources: Vec<ReplaySource>,
     /// Excavators (or any machine with its own topics).
     pub machines: Vec<ReplayMachine>,
+    /// The site frame's WGS 84 origin, for GNSS fixes.
+    pub site_origin: Option<sitetwin_core::geodesy::Geodetic>,
+    /// False when the clouds' per-point times carry no motion smear (the simulator's): no de-skew.
+    pub motion_skewed: Option<bool>,
 }
 
 /// One LiDAR.
@@ -73,11 +89,10 @@ impl ReplaySite {
         Ok(site)
     }
 
-    /// The input and self-filter of each source, reading `bag`.
-    pub fn inputs(
-        &self,
-        bag: &Path,
-    ) -> anyhow::Result<Vec<(String, InputConfig, SelfFilterConfig)>> {
+    /// Each source's input, self-filter and pose settings, reading `bag`: a machine with a pose
+    /// topic passes its poses through (it already fuses); otherwise the EKF runs on its GNSS and
+    /// IMU at the file's site origin.
+    pub fn inputs(&self, bag: &Path) -> anyhow::Result<Vec<ReplayInput>> {
         self.sources
             .iter()
             .map(|s| {
@@ -122,7 +137,25 @@ impl ReplaySite {
                         };
                     }
                 }
-                Ok((s.source.clone(), input, self_filter))
+                let mut pose = PoseConfig {
+                    mode: match input.pose_topic.is_empty() {
+                        true => PoseMode::Ekf,
+                        false => PoseMode::Source,
+                    },
+                    ..PoseConfig::default()
+                };
+                if let Some(origin) = self.site_origin {
+                    pose.site_origin = origin;
+                }
+                if self.motion_skewed == Some(false) {
+                    pose.deskew_knot_ms = 0.0;
+                }
+                Ok(ReplayInput {
+                    source: s.source.clone(),
+                    input,
+                    self_filter,
+                    pose,
+                })
             })
             .collect()
     }
