@@ -192,34 +192,12 @@ impl EdgeAgent {
         let cfg = &self.config;
         cfg.validate()?;
         let cloud = self
-            .bus
-            .publisher::<CloudFrame>(
-                keys::edge(&cfg.site, &cfg.source, EdgeTopic::Cloud)?,
-                Qos::BULK,
-            )
+            .publisher::<CloudFrame>(EdgeTopic::Cloud, Qos::BULK)
             .await?;
         let publishers = Publishers {
-            pose: self
-                .bus
-                .publisher(
-                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Pose)?,
-                    Qos::STATE,
-                )
-                .await?,
-            joints: self
-                .bus
-                .publisher(
-                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Joints)?,
-                    Qos::STATE,
-                )
-                .await?,
-            health: self
-                .bus
-                .publisher(
-                    keys::edge(&cfg.site, &cfg.source, EdgeTopic::Health)?,
-                    Qos::HEALTH,
-                )
-                .await?,
+            pose: self.publisher(EdgeTopic::Pose, Qos::STATE).await?,
+            joints: self.publisher(EdgeTopic::Joints, Qos::STATE).await?,
+            health: self.publisher(EdgeTopic::Health, Qos::HEALTH).await?,
         };
         let wait = Duration::from_secs_f64(cfg.wait_for_subscribers_s.max(0.0));
         if !cloud.wait_for_subscribers(wait).await {
@@ -256,13 +234,7 @@ impl EdgeAgent {
             sender,
             cloud: CloudOut {
                 whole: cloud,
-                chunks: self
-                    .bus
-                    .publisher(
-                        keys::edge(&cfg.site, &cfg.source, EdgeTopic::CloudChunk)?,
-                        Qos::BULK,
-                    )
-                    .await?,
+                chunks: self.publisher(EdgeTopic::CloudChunk, Qos::BULK).await?,
                 chunk_bytes: cfg.queue.chunk_bytes as usize,
             },
             acks: self
@@ -332,6 +304,16 @@ impl EdgeAgent {
             frames_without_pose: m.frames_without_pose.load(Ordering::Relaxed),
             wall_s: started.elapsed().as_secs_f64(),
         })
+    }
+
+    /// A publisher on this source's `topic`.
+    async fn publisher<M: sitetwin_proto::WireMessage>(
+        &self,
+        topic: EdgeTopic,
+        qos: Qos,
+    ) -> Result<TypedPublisher<M>, EdgeError> {
+        let key = keys::edge(&self.config.site, &self.config.source, topic)?;
+        Ok(self.bus.publisher(key, qos).await?)
     }
 
     /// Replaces the frame's pose with the estimator's at its capture time (the EKF on its GNSS and

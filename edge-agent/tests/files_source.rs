@@ -22,15 +22,7 @@ fn frames(path: &Path) -> (Vec<SourceFrame>, InputStats) {
         ..InputConfig::default()
     };
     let mut source = FileSource::open(&input).unwrap_or_else(|e| panic!("{e}"));
-    let stats = InputStats::default();
-    let mut out = Vec::new();
-    source
-        .produce(&stats, &mut |f| {
-            out.push(f);
-            true
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
-    (out, stats)
+    source.collect_frames().unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]

@@ -34,15 +34,9 @@ fn record_loading(dir: &Path) {
 
 fn bag_frames(input: &InputConfig) -> (Vec<SourceFrame>, InputStats) {
     let mut source = BagSource::open(input).unwrap_or_else(|e| panic!("open: {e}"));
-    let stats = InputStats::default();
-    let mut frames = Vec::new();
     source
-        .produce(&stats, &mut |f| {
-            frames.push(f);
-            true
-        })
-        .unwrap_or_else(|e| panic!("produce: {e}"));
-    (frames, stats)
+        .collect_frames()
+        .unwrap_or_else(|e| panic!("produce: {e}"))
 }
 
 fn max_abs(a: &sitetwin_core::Iso3, b: &sitetwin_core::Iso3) -> (f64, f64) {

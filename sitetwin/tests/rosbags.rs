@@ -83,15 +83,7 @@ fn read(bag: &Path, topic: &str) -> (Vec<SourceFrame>, InputStats) {
     };
     let mut source = BagSource::open(&input).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(source.len_hint(), Some(10));
-    let stats = InputStats::default();
-    let mut frames = Vec::new();
-    source
-        .produce(&stats, &mut |f| {
-            frames.push(f);
-            true
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
-    (frames, stats)
+    source.collect_frames().unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]

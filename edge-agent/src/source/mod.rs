@@ -114,6 +114,21 @@ pub trait Source: Send + 'static {
     /// Total frames, when known in advance.
     fn len_hint(&self) -> Option<u64>;
 
+    /// Every frame to the end, with the counters (for tools and tests; a live source must end
+    /// by itself, e.g. through `live_idle_timeout_s`).
+    ///
+    /// # Errors
+    /// As [`Source::produce`].
+    fn collect_frames(&mut self) -> Result<(Vec<SourceFrame>, InputStats), SourceError> {
+        let stats = InputStats::default();
+        let mut frames = Vec::new();
+        self.produce(&stats, &mut |f| {
+            frames.push(f);
+            true
+        })?;
+        Ok((frames, stats))
+    }
+
     /// Hands over a flag the agent raises to stop the source. A source that can wait without
     /// producing (a live input) checks it; the others need not, their sink returning false
     /// stops them.

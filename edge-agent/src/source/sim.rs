@@ -1,7 +1,7 @@
 //! The embedded simulator as a source: the foundation loop, or one sensor of a named site scenario.
 
 use super::{InputStats, Source, SourceError, SourceFrame};
-use sitetwin_sim::site::SiteSim;
+use sitetwin_sim::site::{SensorFrame, SiteSim};
 use sitetwin_sim::{Scenario, ScenarioConfig, JOINT_NAMES, LIDAR_FRAME_ID};
 use std::sync::atomic::Ordering;
 
@@ -38,32 +38,38 @@ impl SimSource {
     }
 }
 
-/// Runs `next` to its end, counting frames.
-fn drain(
-    stats: &InputStats,
-    sink: &mut dyn FnMut(SourceFrame) -> bool,
-    mut next: impl FnMut() -> Option<SourceFrame>,
-) {
-    while let Some(frame) = next() {
-        stats.frames.fetch_add(1, Ordering::Relaxed);
-        if !sink(frame) {
-            break;
-        }
-    }
+/// A simulator that yields frames one at a time.
+trait Simulated: Send + 'static {
+    fn next(&mut self) -> Option<SourceFrame>;
+    fn total(&self) -> u64;
 }
 
-impl Source for SimSource {
+impl<T: Simulated> Source for T {
     fn produce(
         &mut self,
         stats: &InputStats,
         sink: &mut dyn FnMut(SourceFrame) -> bool,
     ) -> Result<(), SourceError> {
-        drain(stats, sink, || self.next_frame());
+        while let Some(frame) = self.next() {
+            stats.frames.fetch_add(1, Ordering::Relaxed);
+            if !sink(frame) {
+                break;
+            }
+        }
         Ok(())
     }
 
     fn len_hint(&self) -> Option<u64> {
-        Some(self.scenario.frame_count())
+        Some(self.total())
+    }
+}
+
+impl Simulated for SimSource {
+    fn next(&mut self) -> Option<SourceFrame> {
+        self.next_frame()
+    }
+    fn total(&self) -> u64 {
+        self.scenario.frame_count()
     }
 }
 
@@ -102,9 +108,16 @@ impl SiteSource {
     /// The next frame, or `None` at the end of the scenario.
     pub fn next_frame(&mut self) -> Option<SourceFrame> {
         let f = self.sim.next_frame()?;
-        Some(SourceFrame {
+        Some(Self::frame(f, self.frame_id.clone()).0)
+    }
+
+    /// A simulator frame as the agent sees it, and its per-point times apart: the simulator casts
+    /// a frame's rays from one pose, so those times carry no motion smear and de-skewing with them
+    /// would add one; the source leaves them out on purpose.
+    pub fn frame(f: SensorFrame, frame_id: String) -> (SourceFrame, Vec<f32>) {
+        let frame = SourceFrame {
             stamp_ns: f.stamp_ns,
-            frame_id: self.frame_id.clone(),
+            frame_id,
             // A mast's pose is its surveyed position until the hub registers it (issue #5).
             site_from_machine: Some(f.site_from_machine),
             // What the machine knows: its nominal mount (through FK of the measured joints on the arm).
@@ -117,26 +130,19 @@ impl SiteSource {
                     .collect()
             }),
             cloud: f.cloud,
-            // The simulator casts a frame's rays from one pose: its per-point times carry no
-            // motion smear, and de-skewing with them would add one. Left out on purpose.
             time_offset_s: None,
             imu: f.imu,
             gnss: f.gnss,
-        })
+        };
+        (frame, f.time_offset_s)
     }
 }
 
-impl Source for SiteSource {
-    fn produce(
-        &mut self,
-        stats: &InputStats,
-        sink: &mut dyn FnMut(SourceFrame) -> bool,
-    ) -> Result<(), SourceError> {
-        drain(stats, sink, || self.next_frame());
-        Ok(())
+impl Simulated for SiteSource {
+    fn next(&mut self) -> Option<SourceFrame> {
+        self.next_frame()
     }
-
-    fn len_hint(&self) -> Option<u64> {
-        Some(self.sim.frame_count())
+    fn total(&self) -> u64 {
+        self.sim.frame_count()
     }
 }

@@ -4,13 +4,12 @@
 //! wire rate that stream needs at its sensor's real frame rate.
 
 use sitetwin_edge_agent::process::FrameFilter;
-use sitetwin_edge_agent::source::SourceFrame;
+use sitetwin_edge_agent::source::{SiteSource, SourceFrame};
 use sitetwin_edge_agent::{
     EdgeConfig, FilterConfig, PoseConfig, PoseEstimator, PoseMode, SelfFilterConfig,
 };
 use sitetwin_proto::codec;
 use sitetwin_sim::site::SiteSim;
-use sitetwin_sim::JOINT_NAMES;
 use std::time::Instant;
 
 /// Arguments of the edge benchmark.
@@ -72,21 +71,10 @@ pub fn run(args: &EdgeArgs) -> anyhow::Result<()> {
         if ((f.stamp_ns - sitetwin_sim::SIM_EPOCH_NS) as f64) * 1e-9 < args.from_s {
             continue;
         }
-        frames.push(SourceFrame {
-            stamp_ns: f.stamp_ns,
-            site_from_machine: Some(f.site_from_machine),
-            machine_from_sensor: f.machine_from_sensor_nominal,
-            joints: f.joints.last().map_or_else(Vec::new, |j| {
-                JOINT_NAMES
-                    .iter()
-                    .zip(j.measured_rad)
-                    .map(|(n, a)| (n.to_string(), a))
-                    .collect()
-            }),
-            cloud: f.cloud,
-            time_offset_s: Some(f.time_offset_s),
-            ..SourceFrame::default()
-        });
+        let (mut frame, times) = SiteSource::frame(f, args.source.clone());
+        // Timed here as if the sensor had moved through the sweep (the simulator casts from one pose).
+        frame.time_offset_s = Some(times);
+        frames.push(frame);
     }
     anyhow::ensure!(
         !frames.is_empty(),
