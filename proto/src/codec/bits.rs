@@ -1,11 +1,13 @@
 //! LSB-first bit packing with a 64-bit accumulator (the layout of DEFLATE, RFC 1951 §3.1.1).
 //!
-//! The writer flushes 32 bits at a time; the reader refills whole bytes into a 64-bit window so a code of up to
+//! The (test) writer flushes 32 bits at a time; the reader refills whole bytes into a 64-bit window so a code of up to
 //! 32 bits can be peeked without a branch per bit (the "bit buffer" of Fabian Giesen's *Reading bits in far too
 //! many ways*, variant 4). Reading past the end yields zero bits and is reported by [`BitReader::overran`], so a
 //! truncated payload is an error, never a panic.
 
-/// Appends bit fields, least significant bit first.
+/// Appends bit fields, least significant bit first (the reference writer of the tests; the encoder's own is
+/// in `fused.rs`).
+#[cfg(test)]
 #[derive(Debug, Default)]
 pub struct BitWriter {
     out: Vec<u8>,
@@ -13,16 +15,8 @@ pub struct BitWriter {
     used: u32,
 }
 
+#[cfg(test)]
 impl BitWriter {
-    /// A writer with room for `bytes` bytes.
-    pub fn with_capacity(bytes: usize) -> Self {
-        Self {
-            out: Vec::with_capacity(bytes),
-            acc: 0,
-            used: 0,
-        }
-    }
-
     /// Appends the low `count` bits of `bits`; `count ≤ 32` and `bits < 2^count`.
     #[inline(always)]
     pub fn put(&mut self, bits: u64, count: u32) {

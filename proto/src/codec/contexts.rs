@@ -26,9 +26,11 @@ pub const FINE_CONTEXTS_MIN_POINTS: usize = 32_768;
 /// What the next symbols' tables depend on.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct ContextState {
-    /// Ignore the previous-point (secondary) contexts and the level before last.
-    coarse: bool,
+    /// `usize::MAX` with fine contexts, 0 with coarse ones (drops the secondary contexts and the level before
+    /// last without a branch).
+    fine: usize,
     x: usize,
+    /// Secondary contexts of the next y and z residuals, already halved and masked.
     y: usize,
     z: usize,
     level1: u8,
@@ -39,7 +41,7 @@ impl ContextState {
     /// The initial state; `coarse` drops the secondary contexts.
     pub fn new(coarse: bool) -> Self {
         Self {
-            coarse,
+            fine: if coarse { 0 } else { usize::MAX },
             ..Self::default()
         }
     }
@@ -53,37 +55,52 @@ impl ContextState {
     /// Table of the y residual after an x residual `vx`.
     #[inline(always)]
     pub fn y_table(&self, vx: u64) -> usize {
-        X_TABLES + context_of(vx) * SECONDARY + self.secondary(self.y)
+        self.y_table_of(context_of(vx))
+    }
+
+    /// [`Self::y_table`] from the x residual's context `context_of(vx)`.
+    #[inline(always)]
+    pub fn y_table_of(&self, cx: usize) -> usize {
+        X_TABLES + cx * SECONDARY + self.y
     }
 
     /// Table of the z residual after `vx`, `vy`.
     #[inline(always)]
     pub fn z_table(&self, vx: u64, vy: u64) -> usize {
-        X_TABLES + YZ_TABLES + context_of(vx.max(vy)) * SECONDARY + self.secondary(self.z)
+        self.z_table_of(context_of(vx.max(vy)))
+    }
+
+    /// [`Self::z_table`] from `context_of(max(vx, vy))`, which is the larger of the two contexts.
+    #[inline(always)]
+    pub fn z_table_of(&self, cxy: usize) -> usize {
+        X_TABLES + YZ_TABLES + cxy * SECONDARY + self.z
     }
 
     /// Table of the next intensity level, numbered after the residual tables.
     #[inline(always)]
     pub fn intensity_table(&self) -> usize {
-        let before_last = if self.coarse { 0 } else { self.level2 >> 5 };
-        XYZ_TABLES + usize::from(self.level1 >> 4) * 8 + usize::from(before_last)
+        XYZ_TABLES + self.intensity_index()
     }
 
+    /// [`Self::intensity_table`] counted from the first intensity table.
     #[inline(always)]
-    fn secondary(&self, context: usize) -> usize {
-        if self.coarse {
-            0
-        } else {
-            context / 2
-        }
+    pub fn intensity_index(&self) -> usize {
+        let before_last = usize::from(self.level2 >> 5) & self.fine;
+        usize::from(self.level1 >> 4) * 8 + before_last
     }
 
     /// Advances past a point's zigzag residuals.
     #[inline(always)]
     pub fn after_point(&mut self, v: [u64; 3]) {
-        self.x = context_of(v[0]);
-        self.y = context_of(v[1]);
-        self.z = context_of(v[2]);
+        self.after_contexts([context_of(v[0]), context_of(v[1]), context_of(v[2])]);
+    }
+
+    /// [`Self::after_point`] from the residuals' contexts.
+    #[inline(always)]
+    pub fn after_contexts(&mut self, c: [usize; 3]) {
+        self.x = c[0];
+        self.y = (c[1] / 2) & self.fine;
+        self.z = (c[2] / 2) & self.fine;
     }
 
     /// Advances past an intensity level.

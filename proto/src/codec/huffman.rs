@@ -12,47 +12,85 @@ use super::CodecError;
 /// Longest code, bits; bounds the decode table at 4096 entries.
 pub const MAX_CODE_LEN: u32 = 12;
 
-/// One context's code: per symbol `(reversed code, length)`, and its decode table.
+/// One context's decode table.
 #[derive(Debug, Clone)]
 pub struct HuffmanTable {
-    /// `code | len << 16` per symbol; length 0 marks an unused symbol.
-    encode: Vec<u32>,
     /// Indexed by the next `table_bits` bits: `symbol << 4 | len`, or 0 for a bit pattern no code starts with.
     decode: Vec<u16>,
     table_bits: u32,
 }
 
 /// Code lengths for `counts` (0 for unused symbols), each at most [`MAX_CODE_LEN`].
+#[cfg(test)]
 pub fn code_lengths(counts: &[u32]) -> Vec<u8> {
     let mut lengths = vec![0u8; counts.len()];
-    let mut scaled: Vec<u32> = counts.to_vec();
-    loop {
-        let mut order: Vec<(u32, usize)> = scaled
-            .iter()
-            .enumerate()
-            .filter(|(_, &c)| c > 0)
-            .map(|(s, &c)| (c, s))
-            .collect();
-        match order.len() {
-            0 => return lengths,
-            1 => {
-                lengths[order[0].1] = 1;
-                return lengths;
+    LengthBuilder::default().build(counts, &mut lengths);
+    lengths
+}
+
+/// Builds code lengths for many tables with reused scratch (no allocation per table once warm).
+#[derive(Debug, Default)]
+pub struct LengthBuilder {
+    /// `count << 16 | symbol` of the used symbols; sorting it sorts by count, then symbol.
+    order: Vec<u64>,
+    work: Vec<u32>,
+}
+
+impl LengthBuilder {
+    /// Writes the code length of every symbol of `counts` (≤ 65 536 symbols) into `lengths`: Moffat–Katajainen
+    /// on the used symbols sorted by count, and while the longest code exceeds [`MAX_CODE_LEN`] the counts are
+    /// halved (keeping every used symbol at least 1) and the lengths rebuilt.
+    pub fn build(&mut self, counts: &[u32], lengths: &mut [u8]) {
+        lengths.fill(0);
+        self.order.clear();
+        let used = counts.iter().enumerate().filter(|(_, &c)| c > 0);
+        self.order
+            .extend(used.map(|(s, &c)| u64::from(c) << 16 | s as u64));
+        match self.order.as_slice() {
+            [] => return,
+            [only] => {
+                lengths[(only & 0xffff) as usize] = 1;
+                return;
             }
             _ => {}
         }
-        order.sort_unstable();
-        let mut work: Vec<u32> = order.iter().map(|&(c, _)| c).collect();
-        minimum_redundancy_in_place(&mut work);
-        if work.iter().all(|&l| l <= MAX_CODE_LEN) {
-            for (&(_, symbol), &len) in order.iter().zip(&work) {
-                lengths[symbol] = len as u8;
+        loop {
+            self.order.sort_unstable();
+            self.work.clear();
+            self.work
+                .extend(self.order.iter().map(|&e| (e >> 16) as u32));
+            minimum_redundancy_in_place(&mut self.work);
+            if self.work.iter().all(|&l| l <= MAX_CODE_LEN) {
+                for (&e, &len) in self.order.iter().zip(&self.work) {
+                    lengths[(e & 0xffff) as usize] = len as u8;
+                }
+                return;
             }
-            return lengths;
+            for e in self.order.iter_mut() {
+                let count = ((*e >> 16) >> 1).max(1);
+                *e = count << 16 | (*e & 0xffff);
+            }
         }
-        for c in scaled.iter_mut().filter(|c| **c > 0) {
-            *c = (*c >> 1).max(1);
-        }
+    }
+}
+
+/// The canonical code (RFC 1951 §3.2.2) of code lengths built by [`LengthBuilder`], bit-reversed for the
+/// LSB-first writer: calls `put(symbol, reversed code, length)` for every used symbol, in symbol order.
+pub fn canonical_codes(lengths: &[u8], mut put: impl FnMut(usize, u32, u32)) {
+    let mut per_len = [0u32; MAX_CODE_LEN as usize + 2];
+    for &l in lengths {
+        per_len[usize::from(l).min(MAX_CODE_LEN as usize + 1)] += 1;
+    }
+    per_len[0] = 0;
+    let mut next_code = [0u32; MAX_CODE_LEN as usize + 2];
+    for l in 1..=MAX_CODE_LEN as usize {
+        next_code[l + 1] = (next_code[l] + per_len[l]) << 1;
+    }
+    for (symbol, &len) in lengths.iter().enumerate().filter(|(_, &l)| l > 0) {
+        let len = u32::from(len).min(MAX_CODE_LEN);
+        let code = next_code[len as usize];
+        next_code[len as usize] += 1;
+        put(symbol, code.reverse_bits() >> (32 - len), len);
     }
 }
 
@@ -126,14 +164,12 @@ impl HuffmanTable {
             next_code[l + 1] = (next_code[l] + per_len[l]) << 1;
         }
         let table_bits = max_len;
-        let mut encode = vec![0u32; lengths.len()];
         let mut decode = vec![0u16; 1usize << table_bits];
         for (symbol, &len) in lengths.iter().enumerate().filter(|(_, &l)| l > 0) {
             let len = u32::from(len);
             let code = next_code[len as usize];
             next_code[len as usize] += 1;
             let reversed = code.reverse_bits() >> (32 - len);
-            encode[symbol] = reversed | len << 16;
             let entry = (symbol as u16) << 4 | len as u16;
             let mut slot = reversed as usize;
             while slot < decode.len() {
@@ -141,16 +177,7 @@ impl HuffmanTable {
                 slot += 1 << len;
             }
         }
-        Ok(Self {
-            encode,
-            decode,
-            table_bits,
-        })
-    }
-
-    /// Per symbol `reversed code | length << 16` (length 0: unused), for a caller's flat code array.
-    pub fn codes(&self) -> &[u32] {
-        &self.encode
+        Ok(Self { decode, table_bits })
     }
 
     /// Reads one symbol; a bit pattern that starts no code is corruption.
@@ -167,24 +194,26 @@ impl HuffmanTable {
     }
 }
 
-/// Appends a family of tables over one alphabet: a bitmap of the symbols any table uses, then per table the
-/// 4-bit lengths of those symbols only (unused levels of an 8-bit intensity cost nothing per table).
-pub fn write_family(out: &mut Vec<u8>, family: &[Vec<u8>], alphabet: usize) {
-    let present: Vec<bool> = (0..alphabet)
-        .map(|s| family.iter().any(|t| t[s] > 0))
-        .collect();
+/// Appends a family of tables over one alphabet, given as their code lengths laid end to end (`alphabet` per
+/// table): a bitmap of the symbols any table uses, then per table the 4-bit lengths of those symbols only
+/// (unused levels of an 8-bit intensity cost nothing per table).
+pub fn write_family(out: &mut Vec<u8>, family: &[u8], alphabet: usize) {
+    let mut present = vec![false; alphabet];
+    for table in family.chunks_exact(alphabet) {
+        for (p, &l) in present.iter_mut().zip(table) {
+            *p |= l > 0;
+        }
+    }
     let mut mask = vec![0u8; alphabet.div_ceil(8)];
     for s in (0..alphabet).filter(|&s| present[s]) {
         mask[s / 8] |= 1 << (s % 8);
     }
     out.extend(&mask);
-    for lengths in family {
-        let used: Vec<u8> = (0..alphabet)
-            .filter(|&s| present[s])
-            .map(|s| lengths[s])
-            .collect();
+    let used: Vec<usize> = (0..alphabet).filter(|&s| present[s]).collect();
+    for table in family.chunks_exact(alphabet) {
         for pair in used.chunks(2) {
-            out.push(pair[0] | pair.get(1).copied().unwrap_or(0) << 4);
+            let high = pair.get(1).map_or(0, |&s| table[s]);
+            out.push(table[pair[0]] | high << 4);
         }
     }
 }
@@ -243,15 +272,16 @@ mod tests {
         let lengths = code_lengths(&counts);
         let family = vec![lengths.clone(), vec![0; 76], lengths.clone()];
         let mut packed = Vec::new();
-        write_family(&mut packed, &family, 76);
+        write_family(&mut packed, &family.concat(), 76);
         let mut cursor = packed.as_slice();
         assert_eq!(read_family(&mut cursor, 3, 76).ok(), Some(family));
         assert!(cursor.is_empty());
         let table = HuffmanTable::from_lengths(&lengths).expect("valid lengths");
+        let mut codes = vec![(0, 0); 76];
+        canonical_codes(&lengths, |s, code, len| codes[s] = (code, len));
         let mut writer = BitWriter::default();
-        for s in 0..76 {
-            let code = table.codes()[s];
-            writer.put(u64::from(code & 0xffff), code >> 16);
+        for &(code, len) in &codes {
+            writer.put(u64::from(code), len);
         }
         let bytes = writer.finish();
         let mut reader = BitReader::new(&bytes);

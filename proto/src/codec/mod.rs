@@ -5,6 +5,7 @@
 
 mod bits;
 mod contexts;
+mod fused;
 mod huffman;
 mod predict;
 mod predict_huffman;

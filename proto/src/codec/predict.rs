@@ -124,8 +124,9 @@ pub fn context_of(v: u64) -> usize {
     (bit_length(v) as usize).min(CONTEXTS - 1)
 }
 
-/// `(symbol, raw bits, raw bit count)` of a zigzag residual.
-#[inline(always)]
+/// `(symbol, raw bits, raw bit count)` of a zigzag residual (the reference split; the encoder's fused form is
+/// in `fused.rs`).
+#[cfg(test)]
 pub fn split_residual(v: u64) -> (usize, u64, u32) {
     if v < DIRECT {
         return (v as usize, 0, 0);

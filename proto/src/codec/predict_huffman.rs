@@ -12,16 +12,18 @@
 //! [128 intensity code tables]) | bit stream`; each family of tables is a bitmap of the symbols in use, then
 //! the 4-bit code lengths of those symbols per table.
 
-use super::bits::{BitReader, BitWriter};
+use super::bits::BitReader;
 use super::contexts::{ContextState, FINE_CONTEXTS_MIN_POINTS, INTENSITY_TABLES, XYZ_TABLES};
-use super::huffman::{code_lengths, read_family, write_family, HuffmanTable};
-use super::predict::{
-    join_residual, raw_bits_after, round_to_i64, split_residual, unzigzag, zigzag, SpinPredictor,
-    RESIDUAL_SYMBOLS,
+use super::fused::{
+    self, emit, intensity_levels, pack_code, quantise, Symbols, INTENSITY_BASE, INTENSITY_SYMBOLS,
+    SLOTS, SLOT_SPACE,
 };
-use super::quant_delta::{bitmap, intensity_range, read_f32, read_u32, MAX_Q};
+use super::huffman::{canonical_codes, read_family, write_family, HuffmanTable, LengthBuilder};
+use super::predict::{join_residual, raw_bits_after, unzigzag, SpinPredictor, RESIDUAL_SYMBOLS};
+use super::quant_delta::{bitmap, read_f32, read_u32, MAX_Q};
 use super::{CodecError, CodecSpec};
 use sitetwin_core::PointCloud;
+use std::cell::RefCell;
 
 const PAYLOAD_VERSION: u8 = 1;
 const FLAG_MASK: u8 = 1;
@@ -30,9 +32,6 @@ const FLAG_INTENSITY: u8 = 2;
 const FLAG_COARSE: u8 = 4;
 /// zstd level of the code-table block (a few kB of nibbles; level 3 is fast and near the best ratio here).
 const TABLE_ZSTD_LEVEL: i32 = 3;
-const INTENSITY_SYMBOLS: usize = 256;
-/// Every table is laid out with this stride in the flat count and code arrays.
-const STRIDE: usize = INTENSITY_SYMBOLS;
 /// Residual tables, then intensity tables.
 const TABLES: usize = XYZ_TABLES + INTENSITY_TABLES;
 /// Largest serialised table block: every table full.
@@ -42,64 +41,52 @@ const MAX_TABLE_BYTES: usize = RESIDUAL_SYMBOLS / 8
     + INTENSITY_SYMBOLS / 8
     + INTENSITY_TABLES * INTENSITY_SYMBOLS / 2;
 
-fn alphabet(table: usize) -> usize {
-    if table < XYZ_TABLES {
-        RESIDUAL_SYMBOLS
-    } else {
-        INTENSITY_SYMBOLS
-    }
+/// Buffers of the encoder, kept per thread between frames: a fresh multi-megabyte allocation per frame costs a
+/// page fault per 4 kB (measured: ≈900 faults per 115 k-point frame, more time than the coding itself).
+#[derive(Default)]
+struct Scratch {
+    q: Vec<[i64; 3]>,
+    levels: Vec<u8>,
+    symbols: Symbols,
+    codes: Vec<u32>,
+    lengths: Vec<u8>,
+    builder: LengthBuilder,
+    table_bytes: Vec<u8>,
+    zstd: Option<zstd::bulk::Compressor<'static>>,
 }
 
-/// `round(x / r)` as in the foundation codec (same bound `|q·r − x| ≤ r/2`, same out-of-range rule), with a
-/// libm-free rounding (ties to even instead of away from zero, which the bound does not care about).
-fn quantize(x: f32, resolution_m: f64, index: usize) -> Result<i64, CodecError> {
-    let v = f64::from(x) / resolution_m;
-    if v.is_nan() || v.abs() > MAX_Q {
-        return Err(CodecError::OutOfRange {
-            index,
-            value: f64::from(x),
-            resolution_m,
-        });
-    }
-    Ok(round_to_i64(v))
+/// Frames above this many points do not keep their buffers (bounds the memory a thread holds on to).
+const SCRATCH_MAX_POINTS: usize = 1 << 21;
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
-/// The 8-bit level of `x` on `lo + k·step`; non-finite values map to level 0 (as in the foundation codec).
-fn intensity_level(x: f32, lo: f32, step: f32) -> u8 {
-    if !x.is_finite() || step <= 0.0 {
-        return 0;
-    }
-    round_to_i64(f64::from((x - lo) / step)).clamp(0, 255) as u8
-}
-
-/// Encodes `cloud` (see the module docs for the layout).
+/// Encodes `cloud` (see the module docs for the layout) in the passes of [`super::fused`].
 pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecError> {
-    let n = cloud.len();
-    let valid: Vec<bool> = cloud
-        .xyz
-        .iter()
-        .map(|p| p.iter().all(|c| c.is_finite()))
-        .collect();
-    let mut q = Vec::with_capacity(n);
-    for (i, p) in cloud.xyz.iter().enumerate().filter(|(i, _)| valid[*i]) {
-        let r = spec.resolution_m;
-        q.push([
-            quantize(p[0], r, i)?,
-            quantize(p[1], r, i)?,
-            quantize(p[2], r, i)?,
-        ]);
+    if cloud.len() > SCRATCH_MAX_POINTS {
+        return encode_with(cloud, spec, &mut Scratch::default());
     }
+    SCRATCH.with(|scratch| match scratch.try_borrow_mut() {
+        Ok(mut scratch) => encode_with(cloud, spec, &mut scratch),
+        Err(_) => encode_with(cloud, spec, &mut Scratch::default()),
+    })
+}
+
+fn encode_with(
+    cloud: &PointCloud,
+    spec: &CodecSpec,
+    scratch: &mut Scratch,
+) -> Result<Vec<u8>, CodecError> {
+    let n = cloud.len();
+    let q = &mut scratch.q;
+    let valid = quantise(&cloud.xyz, spec.resolution_m, q)?;
     let intensity = match (&cloud.intensity, spec.intensity_bits) {
-        (Some(values), 8) if values.len() == n => {
-            let (lo, step) = intensity_range(values, &valid);
-            let levels: Vec<u8> = values
-                .iter()
-                .zip(&valid)
-                .filter(|(_, &v)| v)
-                .map(|(&x, _)| intensity_level(x, lo, step))
-                .collect();
-            Some((lo, step, levels))
-        }
+        (Some(values), 8) if values.len() == n => Some(intensity_levels(
+            values,
+            valid.as_deref(),
+            &mut scratch.levels,
+        )),
         (Some(values), 8) => {
             return Err(CodecError::Corrupt(format!(
                 "intensity has {} values for {n} points",
@@ -108,19 +95,20 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
         }
         _ => None,
     };
-    let spin = SpinPredictor::fit(&q);
-    let levels = intensity.as_ref().map(|(_, _, l)| l.as_slice());
-
+    let spin = SpinPredictor::fit(q);
     let coarse = q.len() < FINE_CONTEXTS_MIN_POINTS;
-    let v = residuals(&q, spin);
-    let mut counts = vec![0u32; TABLES * STRIDE];
-    walk(&v, levels, coarse, |slot, _, _| counts[slot] += 1);
+    let symbols = &mut scratch.symbols;
+    match intensity {
+        Some(_) => fused::symbols::<4>(q, &scratch.levels, spin, coarse, symbols),
+        None => fused::symbols::<3>(q, &[], spin, coarse, symbols),
+    }
 
-    let mut out = vec![PAYLOAD_VERSION, 0];
+    let mut out = Vec::with_capacity(q.len() * 2 + 4096);
+    out.extend([PAYLOAD_VERSION, 0]);
     out.extend(spin.cos.to_le_bytes());
     out.extend(spin.sin.to_le_bytes());
     let mut flags = 0;
-    if let Some((lo, step, _)) = &intensity {
+    if let Some((lo, step)) = intensity {
         flags |= FLAG_INTENSITY;
         out.extend(lo.to_le_bytes());
         out.extend(step.to_le_bytes());
@@ -128,80 +116,94 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
     if coarse {
         flags |= FLAG_COARSE;
     }
-    if q.len() < n {
+    if let Some(valid) = &valid {
         flags |= FLAG_MASK;
-        out.extend(bitmap(&valid));
+        out.extend(bitmap(valid));
     }
     out[1] = flags;
-    let used_tables = if levels.is_some() { TABLES } else { XYZ_TABLES };
-    let mut codes = vec![0u32; TABLES * STRIDE];
-    let mut all_lengths = Vec::with_capacity(used_tables);
-    for t in 0..used_tables {
-        let alphabet = alphabet(t);
-        let lengths = code_lengths(&counts[t * STRIDE..t * STRIDE + alphabet]);
-        let table = HuffmanTable::from_lengths(&lengths)?;
-        codes[t * STRIDE..t * STRIDE + alphabet].copy_from_slice(table.codes());
-        all_lengths.push(lengths);
+
+    let used_slots = if intensity.is_some() {
+        SLOTS
+    } else {
+        INTENSITY_BASE
+    };
+    let total_bits = build_codes(
+        &symbols.counts[..used_slots],
+        &mut scratch.codes,
+        &mut scratch.lengths,
+        &mut scratch.builder,
+    );
+    let table_bytes = &mut scratch.table_bytes;
+    table_bytes.clear();
+    write_family(
+        table_bytes,
+        &scratch.lengths[..INTENSITY_BASE],
+        RESIDUAL_SYMBOLS,
+    );
+    if intensity.is_some() {
+        write_family(
+            table_bytes,
+            &scratch.lengths[INTENSITY_BASE..],
+            INTENSITY_SYMBOLS,
+        );
     }
-    let mut table_bytes = Vec::with_capacity(MAX_TABLE_BYTES);
-    let (xyz_lengths, intensity_lengths) = all_lengths.split_at(XYZ_TABLES);
-    write_family(&mut table_bytes, xyz_lengths, RESIDUAL_SYMBOLS);
-    if !intensity_lengths.is_empty() {
-        write_family(&mut table_bytes, intensity_lengths, INTENSITY_SYMBOLS);
-    }
-    let packed = zstd::bulk::compress(&table_bytes, TABLE_ZSTD_LEVEL)
-        .map_err(|e| CodecError::Corrupt(format!("zstd compression failed: {e}")))?;
+    let zstd_error =
+        |e: std::io::Error| CodecError::Corrupt(format!("zstd compression failed: {e}"));
+    let compressor = match &mut scratch.zstd {
+        Some(c) => c,
+        slot => slot.insert(zstd::bulk::Compressor::new(TABLE_ZSTD_LEVEL).map_err(zstd_error)?),
+    };
+    let packed = compressor.compress(table_bytes).map_err(zstd_error)?;
     out.extend((packed.len() as u32).to_le_bytes());
     out.extend((table_bytes.len() as u32).to_le_bytes());
     out.extend(packed);
-
-    let mut bits = BitWriter::with_capacity(q.len() * 2 + 64);
-    walk(&v, levels, coarse, |slot, raw, raw_count| {
-        let code = codes[slot];
-        bits.put(u64::from(code & 0xffff), code >> 16);
-        bits.put_long(raw, raw_count);
-    });
-    out.extend(bits.finish());
+    match intensity {
+        Some(_) => emit::<4>(&mut out, symbols, &scratch.codes, total_bits),
+        None => emit::<3>(&mut out, symbols, &scratch.codes, total_bits),
+    }
     Ok(out)
 }
 
-/// Zigzag residuals of every valid point against the spin prediction from the previous one.
-fn residuals(q: &[[i64; 3]], spin: SpinPredictor) -> Vec<[u64; 3]> {
-    let mut prev = [0i64; 3];
-    q.iter()
-        .map(|&point| {
-            let pred = spin.predict(prev);
-            prev = point;
-            [0, 1, 2].map(|k| zigzag(point[k].wrapping_sub(pred[k])))
-        })
-        .collect()
-}
-
-/// Visits every code of the stream in order as `(table · STRIDE + symbol, raw bits, raw count)`.
-#[inline(always)]
-fn walk(
-    residuals: &[[u64; 3]],
-    levels: Option<&[u8]>,
-    coarse: bool,
-    mut emit: impl FnMut(usize, u64, u32),
-) {
-    let mut state = ContextState::new(coarse);
-    for (i, &v) in residuals.iter().enumerate() {
-        let tables = [
-            state.x_table(),
-            state.y_table(v[0]),
-            state.z_table(v[0], v[1]),
-        ];
-        for k in 0..3 {
-            let (symbol, raw, raw_count) = split_residual(v[k]);
-            emit(tables[k] * STRIDE + symbol, raw, raw_count);
+/// Per slot the packed code ([`pack_code`]) and code length of every table of `counts` (residual tables, then
+/// intensity tables if present), into the scratch; returns the exact bit length of the stream they give.
+fn build_codes(
+    counts: &[u32],
+    codes: &mut Vec<u32>,
+    lengths: &mut Vec<u8>,
+    builder: &mut LengthBuilder,
+) -> u64 {
+    codes.clear();
+    codes.resize(SLOT_SPACE, 0);
+    lengths.clear();
+    lengths.resize(counts.len(), 0);
+    let mut total_bits = 0u64;
+    let tables = counts
+        .chunks_exact(RESIDUAL_SYMBOLS)
+        .take(XYZ_TABLES)
+        .map(|c| (c, true))
+        .chain(
+            counts[INTENSITY_BASE.min(counts.len())..]
+                .chunks_exact(INTENSITY_SYMBOLS)
+                .map(|c| (c, false)),
+        );
+    let mut start = 0;
+    for (table_counts, residual) in tables {
+        let end = start + table_counts.len();
+        if table_counts.iter().all(|&c| c == 0) {
+            start = end;
+            continue;
         }
-        state.after_point(v);
-        if let Some(level) = levels.and_then(|l| l.get(i)).copied() {
-            emit(state.intensity_table() * STRIDE + usize::from(level), 0, 0);
-            state.after_level(level);
-        }
+        let table_lengths = &mut lengths[start..end];
+        builder.build(table_counts, table_lengths);
+        let table_codes = &mut codes[start..end];
+        canonical_codes(table_lengths, |symbol, reversed, len| {
+            let raw = if residual { raw_bits_after(symbol) } else { 0 };
+            table_codes[symbol] = pack_code(reversed, len, raw);
+            total_bits += u64::from(table_counts[symbol]) * u64::from(len + raw);
+        });
+        start = end;
     }
+    total_bits
 }
 
 /// Decodes a payload of `n` points.

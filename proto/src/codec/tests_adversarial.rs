@@ -164,6 +164,24 @@ fn beats_the_previous_point_delta(cloud: &PointCloud) {
     round_trip(&cloud, &CodecSpec::default());
 }
 
+#[test]
+fn reused_encoder_buffers_leave_no_trace_between_frames() {
+    // The encoder keeps its buffers per thread: a large, a small and an XYZ-only frame in between must not
+    // change the bytes of a frame encoded again.
+    let big = synthetic_rings(40_960);
+    let small = synthetic_rings(300);
+    let spec = CodecSpec::default();
+    let first = encode(&big, &spec).unwrap();
+    encode(&small, &spec).unwrap();
+    let xyz_only = CodecSpec {
+        intensity_bits: 0,
+        ..spec
+    };
+    encode(&big, &xyz_only).unwrap();
+    assert_eq!(encode(&big, &spec).unwrap(), first);
+    round_trip(&small, &spec);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(128))]
 
