@@ -6,7 +6,7 @@
 //! on the same axis (a noisy stretch stays noisy). Intensity is chosen by the bands of the two previous levels.
 //! Encoder and decoder share this one state machine, so they cannot disagree.
 
-use super::predict::{context_of, CONTEXTS};
+use super::predict::CONTEXTS;
 
 /// Values of a secondary (previous-point) context: the capped bit length halved.
 const SECONDARY: usize = CONTEXTS.div_ceil(2);
@@ -52,25 +52,14 @@ impl ContextState {
         self.x
     }
 
-    /// Table of the y residual after an x residual `vx`.
-    #[inline(always)]
-    pub fn y_table(&self, vx: u64) -> usize {
-        self.y_table_of(context_of(vx))
-    }
-
-    /// [`Self::y_table`] from the x residual's context `context_of(vx)`.
+    /// Table of the y residual after an x residual of context `cx = context_of(vx)`.
     #[inline(always)]
     pub fn y_table_of(&self, cx: usize) -> usize {
         X_TABLES + cx * SECONDARY + self.y
     }
 
-    /// Table of the z residual after `vx`, `vy`.
-    #[inline(always)]
-    pub fn z_table(&self, vx: u64, vy: u64) -> usize {
-        self.z_table_of(context_of(vx.max(vy)))
-    }
-
-    /// [`Self::z_table`] from `context_of(max(vx, vy))`, which is the larger of the two contexts.
+    /// Table of the z residual after `vx`, `vy`, from `cxy = context_of(max(vx, vy))` (the larger of their two
+    /// contexts).
     #[inline(always)]
     pub fn z_table_of(&self, cxy: usize) -> usize {
         X_TABLES + YZ_TABLES + cxy * SECONDARY + self.z
@@ -89,13 +78,7 @@ impl ContextState {
         usize::from(self.level1 >> 4) * 8 + before_last
     }
 
-    /// Advances past a point's zigzag residuals.
-    #[inline(always)]
-    pub fn after_point(&mut self, v: [u64; 3]) {
-        self.after_contexts([context_of(v[0]), context_of(v[1]), context_of(v[2])]);
-    }
-
-    /// [`Self::after_point`] from the residuals' contexts.
+    /// Advances past a point whose residuals have contexts `c` (`context_of` of each).
     #[inline(always)]
     pub fn after_contexts(&mut self, c: [usize; 3]) {
         self.x = c[0];
@@ -114,16 +97,18 @@ impl ContextState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::codec::predict::context_of;
 
     #[test]
     fn tables_are_in_range_and_disjoint_by_family() {
         let mut state = ContextState::new(false);
-        state.after_point([u64::MAX; 3]);
+        state.after_contexts([context_of(u64::MAX); 3]);
         state.after_level(255);
         state.after_level(255);
         assert!(state.x_table() < X_TABLES);
-        assert!((X_TABLES..X_TABLES + YZ_TABLES).contains(&state.y_table(u64::MAX)));
-        assert!((X_TABLES + YZ_TABLES..XYZ_TABLES).contains(&state.z_table(u64::MAX, 0)));
+        let top = context_of(u64::MAX);
+        assert!((X_TABLES..X_TABLES + YZ_TABLES).contains(&state.y_table_of(top)));
+        assert!((X_TABLES + YZ_TABLES..XYZ_TABLES).contains(&state.z_table_of(top)));
         assert_eq!(state.intensity_table(), XYZ_TABLES + INTENSITY_TABLES - 1);
     }
 }

@@ -12,14 +12,6 @@ use super::CodecError;
 /// Longest code, bits; bounds the decode table at 4096 entries.
 pub const MAX_CODE_LEN: u32 = 12;
 
-/// One context's decode table.
-#[derive(Debug, Clone)]
-pub struct HuffmanTable {
-    /// Indexed by the next `table_bits` bits: `symbol << 4 | len`, or 0 for a bit pattern no code starts with.
-    decode: Vec<u16>,
-    table_bits: u32,
-}
-
 /// Code lengths for `counts` (0 for unused symbols), each at most [`MAX_CODE_LEN`].
 #[cfg(test)]
 pub fn code_lengths(counts: &[u32]) -> Vec<u8> {
@@ -142,9 +134,20 @@ fn minimum_redundancy_in_place(a: &mut [u32]) {
     }
 }
 
-impl HuffmanTable {
-    /// Builds the canonical code for `lengths`; rejects an over-subscribed set (Kraft sum above 1).
-    pub fn from_lengths(lengths: &[u8]) -> Result<Self, CodecError> {
+/// Every context's decode table in one flat array: one allocation per frame and one indirection per symbol.
+/// A table of longest code `L` has `2^L` entries indexed by the next `L` bits, each `symbol << 4 | length`, or 0
+/// for a bit pattern no code starts with.
+#[derive(Debug, Default)]
+pub struct DecodeTables {
+    entries: Vec<u16>,
+    /// Per table: offset of its first entry and `2^L − 1`.
+    info: Vec<(u32, u32)>,
+}
+
+impl DecodeTables {
+    /// Appends the canonical code of `lengths` as the next table; rejects a length above [`MAX_CODE_LEN`] and an
+    /// over-subscribed set (Kraft sum above 1).
+    pub fn push(&mut self, lengths: &[u8]) -> Result<(), CodecError> {
         let max_len = u32::from(lengths.iter().copied().max().unwrap_or(0));
         if max_len > MAX_CODE_LEN {
             return Err(CodecError::Corrupt(format!("code length {max_len}")));
@@ -159,35 +162,34 @@ impl HuffmanTable {
         if kraft > 1u64 << MAX_CODE_LEN {
             return Err(CodecError::Corrupt("over-subscribed code lengths".into()));
         }
-        let mut next_code = [0u32; MAX_CODE_LEN as usize + 2];
-        for l in 1..=max_len as usize {
-            next_code[l + 1] = (next_code[l] + per_len[l]) << 1;
-        }
-        let table_bits = max_len;
-        let mut decode = vec![0u16; 1usize << table_bits];
-        for (symbol, &len) in lengths.iter().enumerate().filter(|(_, &l)| l > 0) {
-            let len = u32::from(len);
-            let code = next_code[len as usize];
-            next_code[len as usize] += 1;
-            let reversed = code.reverse_bits() >> (32 - len);
+        let offset = self.entries.len();
+        let size = 1usize << max_len;
+        self.info.push((offset as u32, size as u32 - 1));
+        self.entries.resize(offset + size, 0);
+        let table = &mut self.entries[offset..];
+        canonical_codes(lengths, |symbol, reversed, len| {
             let entry = (symbol as u16) << 4 | len as u16;
-            let mut slot = reversed as usize;
-            while slot < decode.len() {
-                decode[slot] = entry;
-                slot += 1 << len;
+            for slot in table.iter_mut().skip(reversed as usize).step_by(1 << len) {
+                *slot = entry;
             }
-        }
-        Ok(Self { decode, table_bits })
+        });
+        Ok(())
     }
 
-    /// Reads one symbol; a bit pattern that starts no code is corruption.
+    /// Reads one symbol of table `table`; a bit pattern that starts no code is corruption.
     #[inline(always)]
-    pub fn get(&self, input: &mut BitReader) -> Result<usize, CodecError> {
-        let bits = input.peek(self.table_bits) as usize;
-        let entry = self.decode.get(bits).copied().unwrap_or(0);
+    pub fn get(&self, table: usize, input: &mut BitReader) -> Result<usize, CodecError> {
+        let invalid = || CodecError::Corrupt("invalid Huffman code".into());
+        let &(offset, mask) = self.info.get(table).ok_or_else(invalid)?;
+        let bits = input.peek(MAX_CODE_LEN) as u32 & mask;
+        let entry = self
+            .entries
+            .get((offset + bits) as usize)
+            .copied()
+            .unwrap_or(0);
         let len = u32::from(entry & 0xf);
         if len == 0 {
-            return Err(CodecError::Corrupt("invalid Huffman code".into()));
+            return Err(invalid());
         }
         input.consume(len);
         Ok(usize::from(entry >> 4))
@@ -263,7 +265,7 @@ mod tests {
         assert!(lengths
             .iter()
             .all(|&l| (1..=MAX_CODE_LEN as u8).contains(&l)));
-        assert!(HuffmanTable::from_lengths(&lengths).is_ok());
+        assert!(DecodeTables::default().push(&lengths).is_ok());
     }
 
     #[test]
@@ -276,7 +278,9 @@ mod tests {
         let mut cursor = packed.as_slice();
         assert_eq!(read_family(&mut cursor, 3, 76).ok(), Some(family));
         assert!(cursor.is_empty());
-        let table = HuffmanTable::from_lengths(&lengths).expect("valid lengths");
+        let mut tables = DecodeTables::default();
+        tables.push(&[1, 2]).unwrap_or_default();
+        assert!(tables.push(&lengths).is_ok());
         let mut codes = vec![(0, 0); 76];
         canonical_codes(&lengths, |s, code, len| codes[s] = (code, len));
         let mut writer = BitWriter::default();
@@ -286,11 +290,9 @@ mod tests {
         let bytes = writer.finish();
         let mut reader = BitReader::new(&bytes);
         for s in 0..76 {
-            assert_eq!(table.get(&mut reader).ok(), Some(s));
+            assert_eq!(tables.get(1, &mut reader).ok(), Some(s));
         }
-        assert!(
-            HuffmanTable::from_lengths(&[1, 1, 1]).is_err(),
-            "Kraft sum 1.5"
-        );
+        assert!(tables.push(&[1, 1, 1]).is_err(), "Kraft sum 1.5");
+        assert!(tables.push(&[13, 1]).is_err(), "too long");
     }
 }

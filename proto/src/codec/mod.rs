@@ -9,6 +9,7 @@ mod fused;
 mod huffman;
 mod predict;
 mod predict_huffman;
+mod predict_huffman_decode;
 mod quant_delta;
 mod varint;
 
@@ -112,7 +113,7 @@ pub fn decode(
     }
     match spec.id {
         CodecId::QuantDeltaZstd => quant_delta::decode(payload, spec, point_count),
-        CodecId::QuantPredictHuffman => predict_huffman::decode(payload, spec, point_count),
+        CodecId::QuantPredictHuffman => predict_huffman_decode::decode(payload, spec, point_count),
     }
 }
 

@@ -12,30 +12,27 @@
 //! [128 intensity code tables]) | bit stream`; each family of tables is a bitmap of the symbols in use, then
 //! the 4-bit code lengths of those symbols per table.
 
-use super::bits::BitReader;
-use super::contexts::{ContextState, FINE_CONTEXTS_MIN_POINTS, INTENSITY_TABLES, XYZ_TABLES};
+use super::contexts::{FINE_CONTEXTS_MIN_POINTS, INTENSITY_TABLES, XYZ_TABLES};
 use super::fused::{
     self, emit, intensity_levels, pack_code, quantise, Symbols, INTENSITY_BASE, INTENSITY_SYMBOLS,
     SLOTS, SLOT_SPACE,
 };
-use super::huffman::{canonical_codes, read_family, write_family, HuffmanTable, LengthBuilder};
-use super::predict::{join_residual, raw_bits_after, unzigzag, SpinPredictor, RESIDUAL_SYMBOLS};
-use super::quant_delta::{bitmap, read_f32, read_u32, MAX_Q};
+use super::huffman::{canonical_codes, write_family, LengthBuilder};
+use super::predict::{raw_bits_after, SpinPredictor, RESIDUAL_SYMBOLS};
+use super::quant_delta::bitmap;
 use super::{CodecError, CodecSpec};
 use sitetwin_core::PointCloud;
 use std::cell::RefCell;
 
-const PAYLOAD_VERSION: u8 = 1;
-const FLAG_MASK: u8 = 1;
-const FLAG_INTENSITY: u8 = 2;
+pub(super) const PAYLOAD_VERSION: u8 = 1;
+pub(super) const FLAG_MASK: u8 = 1;
+pub(super) const FLAG_INTENSITY: u8 = 2;
 /// Set when the frame uses coarse contexts ([`FINE_CONTEXTS_MIN_POINTS`]).
-const FLAG_COARSE: u8 = 4;
+pub(super) const FLAG_COARSE: u8 = 4;
 /// zstd level of the code-table block (a few kB of nibbles; level 3 is fast and near the best ratio here).
 const TABLE_ZSTD_LEVEL: i32 = 3;
-/// Residual tables, then intensity tables.
-const TABLES: usize = XYZ_TABLES + INTENSITY_TABLES;
 /// Largest serialised table block: every table full.
-const MAX_TABLE_BYTES: usize = RESIDUAL_SYMBOLS / 8
+pub(super) const MAX_TABLE_BYTES: usize = RESIDUAL_SYMBOLS / 8
     + 1
     + XYZ_TABLES * RESIDUAL_SYMBOLS / 2
     + INTENSITY_SYMBOLS / 8
@@ -204,133 +201,4 @@ fn build_codes(
         start = end;
     }
     total_bits
-}
-
-/// Decodes a payload of `n` points.
-pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, CodecError> {
-    let corrupt = |what: &str| CodecError::Corrupt(what.to_string());
-    let (&version, rest) = payload
-        .split_first()
-        .ok_or_else(|| corrupt("empty payload"))?;
-    if version != PAYLOAD_VERSION {
-        return Err(CodecError::UnsupportedPayloadVersion(version));
-    }
-    let (&flags, mut rest) = rest.split_first().ok_or_else(|| corrupt("missing flags"))?;
-    if flags & !(FLAG_MASK | FLAG_INTENSITY | FLAG_COARSE) != 0 {
-        return Err(corrupt("unknown flags"));
-    }
-    let spin = SpinPredictor {
-        cos: read_f64(&mut rest).ok_or_else(|| corrupt("truncated predictor"))?,
-        sin: read_f64(&mut rest).ok_or_else(|| corrupt("truncated predictor"))?,
-    };
-    if ![spin.cos, spin.sin]
-        .iter()
-        .all(|c| (-1.0..=1.0).contains(c))
-    {
-        return Err(corrupt("predictor rotation out of range"));
-    }
-    let intensity_params = if flags & FLAG_INTENSITY != 0 {
-        let lo = read_f32(&mut rest).ok_or_else(|| corrupt("truncated intensity range"))?;
-        let step = read_f32(&mut rest).ok_or_else(|| corrupt("truncated intensity range"))?;
-        Some((lo, step))
-    } else {
-        None
-    };
-    let valid: Vec<bool> = if flags & FLAG_MASK != 0 {
-        let bytes = rest
-            .get(..n.div_ceil(8))
-            .ok_or_else(|| corrupt("truncated validity mask"))?;
-        rest = &rest[bytes.len()..];
-        (0..n).map(|i| bytes[i / 8] & (1 << (i % 8)) != 0).collect()
-    } else {
-        // Every point costs at least three code bits: reject a count the payload cannot hold before allocating.
-        if n > rest.len().saturating_mul(8) / 3 {
-            return Err(corrupt("point count exceeds what the payload can hold"));
-        }
-        vec![true; n]
-    };
-    let packed_len = read_u32(&mut rest).ok_or_else(|| corrupt("truncated table block"))? as usize;
-    let raw_len = read_u32(&mut rest).ok_or_else(|| corrupt("truncated table block"))? as usize;
-    if raw_len > MAX_TABLE_BYTES {
-        return Err(corrupt("table block larger than every table full"));
-    }
-    let packed = rest
-        .get(..packed_len)
-        .ok_or_else(|| corrupt("truncated table block"))?;
-    rest = &rest[packed_len..];
-    let table_bytes = zstd::bulk::decompress(packed, raw_len)
-        .map_err(|e| CodecError::Corrupt(format!("zstd: {e}")))?;
-    let mut cursor = table_bytes.as_slice();
-    let mut tables = Vec::with_capacity(TABLES);
-    let used_tables = if intensity_params.is_some() {
-        TABLES
-    } else {
-        XYZ_TABLES
-    };
-    let mut families = read_family(&mut cursor, XYZ_TABLES, RESIDUAL_SYMBOLS)?;
-    if used_tables > XYZ_TABLES {
-        families.extend(read_family(
-            &mut cursor,
-            INTENSITY_TABLES,
-            INTENSITY_SYMBOLS,
-        )?);
-    }
-    for lengths in &families {
-        tables.push(HuffmanTable::from_lengths(lengths)?);
-    }
-    if !cursor.is_empty() {
-        return Err(corrupt("trailing bytes in the table block"));
-    }
-    let n_valid = valid.iter().filter(|&&v| v).count();
-    if n_valid > rest.len().saturating_mul(8) / 3 {
-        return Err(corrupt("point count exceeds what the payload can hold"));
-    }
-
-    let mut input = BitReader::new(rest);
-    let mut xyz = vec![[f32::NAN; 3]; n];
-    let mut intensity = intensity_params.map(|_| vec![f32::NAN; n]);
-    let (lo, step) = intensity_params.unwrap_or((0.0, 0.0));
-    let mut prev = [0i64; 3];
-    let mut state = ContextState::new(flags & FLAG_COARSE != 0);
-    for i in (0..n).filter(|&i| valid[i]) {
-        let pred = spin.predict(prev);
-        let vx = read_residual(&tables[state.x_table()], &mut input)?;
-        let vy = read_residual(&tables[state.y_table(vx)], &mut input)?;
-        let vz = read_residual(&tables[state.z_table(vx, vy)], &mut input)?;
-        let mut point = [0i64; 3];
-        for (k, v) in [vx, vy, vz].into_iter().enumerate() {
-            point[k] = pred[k]
-                .checked_add(unzigzag(v))
-                .filter(|c| (*c as f64).abs() <= MAX_Q)
-                .ok_or_else(|| corrupt("coordinate out of range"))?;
-            xyz[i][k] = (point[k] as f64 * spec.resolution_m) as f32;
-        }
-        state.after_point([vx, vy, vz]);
-        prev = point;
-        if let Some(out) = intensity.as_mut() {
-            let level = tables[state.intensity_table()].get(&mut input)? as u8;
-            out[i] = lo + f32::from(level) * step;
-            state.after_level(level);
-        }
-        if input.overran() {
-            return Err(corrupt("truncated bit stream"));
-        }
-    }
-    if input.overran() || input.bytes_left() > 0 {
-        return Err(corrupt("bit stream length does not match the points"));
-    }
-    Ok(PointCloud { xyz, intensity })
-}
-
-#[inline(always)]
-fn read_residual(table: &HuffmanTable, input: &mut BitReader) -> Result<u64, CodecError> {
-    let symbol = table.get(input)?;
-    let raw = input.get(raw_bits_after(symbol));
-    Ok(join_residual(symbol, raw))
-}
-
-fn read_f64(buf: &mut &[u8]) -> Option<f64> {
-    let (head, tail) = buf.split_first_chunk::<8>()?;
-    *buf = tail;
-    Some(f64::from_le_bytes(*head))
 }
