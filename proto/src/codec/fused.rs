@@ -71,13 +71,26 @@ pub fn intensity_levels(
     valid: Option<&[bool]>,
     levels: &mut Vec<u8>,
 ) -> (f32, f32) {
-    let is_valid = |i: usize| valid.is_none_or(|v| v[i]);
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    for (i, &x) in values.iter().enumerate() {
-        if x.is_finite() && is_valid(i) {
-            lo = lo.min(x);
-            hi = hi.max(x);
+    let mut widen = |x: f32| {
+        // `x` is finite here, so plain comparisons give `f32::min`/`max` without their NaN handling.
+        if x < lo {
+            lo = x;
         }
+        if x > hi {
+            hi = x;
+        }
+    };
+    match valid {
+        None => values
+            .iter()
+            .filter(|x| x.is_finite())
+            .for_each(|&x| widen(x)),
+        Some(v) => values
+            .iter()
+            .zip(v)
+            .filter(|(x, &ok)| ok && x.is_finite())
+            .for_each(|(&x, _)| widen(x)),
     }
     let (lo, step) = if lo > hi {
         (0.0, 0.0)
