@@ -49,7 +49,7 @@ impl BitWriter {
     }
 }
 
-/// Reads bit fields written by [`BitWriter`].
+/// Reads LSB-first bit fields (as written by the encoder in `fused.rs`).
 #[derive(Debug)]
 pub struct BitReader<'a> {
     buf: &'a [u8],

@@ -19,8 +19,8 @@ pub const XYZ_TABLES: usize = X_TABLES + 2 * YZ_TABLES;
 /// Intensity tables: top 4 bits of the previous level times top 3 bits of the one before.
 pub const INTENSITY_TABLES: usize = 16 * 8;
 
-/// Frames with fewer valid points than this use [`ContextState::coarse`]: their symbols would spread too
-/// thinly over the fine contexts for the tables to pay for themselves.
+/// Frames with fewer valid points than this use coarse contexts ([`ContextState::new`]): their symbols would
+/// spread too thinly over the fine contexts for the tables to pay for themselves.
 pub const FINE_CONTEXTS_MIN_POINTS: usize = 32_768;
 
 /// What the next symbols' tables depend on.

@@ -2,9 +2,10 @@
 //!
 //! 1. Quantise each coordinate to `q = round(x / r)` (so `|q·r − x| ≤ r/2`), exactly as the foundation codec.
 //! 2. Predict each valid point from the previous one with the [`SpinPredictor`] and zigzag the residual.
-//! 3. Code residual symbols (see [`split_residual`]) and 8-bit intensity levels (quantised as in the foundation
-//!    codec) with one static Huffman table per context ([`ContextState`]).
-//! 4. Two passes: count symbols, build the tables ([`code_lengths`]), then write one LSB-first bit stream.
+//! 3. Code residual symbols (see [`super::predict`]) and 8-bit intensity levels (quantised as in the foundation
+//!    codec) with one static Huffman table per context ([`super::contexts`]).
+//! 4. Count the symbols, build the tables ([`LengthBuilder`]), then write one LSB-first bit stream; the passes
+//!    are in [`super::fused`], the decoder in [`super::predict_huffman_decode`].
 //!
 //! Payload layout (little endian):
 //! `version u8 = 1 | flags u8 (bit0 mask, bit1 intensity, bit2 coarse contexts) | cos f64 | sin f64 | [intensity_min f32,
@@ -52,8 +53,9 @@ struct Scratch {
     zstd: Option<zstd::bulk::Compressor<'static>>,
 }
 
-/// Frames above this many points do not keep their buffers (bounds the memory a thread holds on to).
-const SCRATCH_MAX_POINTS: usize = 1 << 21;
+/// Frames above this many points do not keep their buffers: the scratch holds ≈ 56 bytes per point (grid
+/// points, residuals, slots) plus ≈ 0.5 MB of tables, so a thread keeps at most ≈ 60 MB.
+const SCRATCH_MAX_POINTS: usize = 1 << 20;
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
