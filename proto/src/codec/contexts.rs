@@ -6,7 +6,7 @@
 //! on the same axis (a noisy stretch stays noisy). Intensity is chosen by the bands of the two previous levels.
 //! Encoder and decoder share this one state machine, so they cannot disagree.
 
-use super::predict::{context_of, CONTEXTS};
+use super::predict::CONTEXTS;
 
 /// Values of a secondary (previous-point) context: the capped bit length halved.
 const SECONDARY: usize = CONTEXTS.div_ceil(2);
@@ -19,16 +19,18 @@ pub const XYZ_TABLES: usize = X_TABLES + 2 * YZ_TABLES;
 /// Intensity tables: top 4 bits of the previous level times top 3 bits of the one before.
 pub const INTENSITY_TABLES: usize = 16 * 8;
 
-/// Frames with fewer valid points than this use [`ContextState::coarse`]: their symbols would spread too
-/// thinly over the fine contexts for the tables to pay for themselves.
+/// Frames with fewer valid points than this use coarse contexts ([`ContextState::new`]): their symbols would
+/// spread too thinly over the fine contexts for the tables to pay for themselves.
 pub const FINE_CONTEXTS_MIN_POINTS: usize = 32_768;
 
 /// What the next symbols' tables depend on.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct ContextState {
-    /// Ignore the previous-point (secondary) contexts and the level before last.
-    coarse: bool,
+    /// `usize::MAX` with fine contexts, 0 with coarse ones (drops the secondary contexts and the level before
+    /// last without a branch).
+    fine: usize,
     x: usize,
+    /// Secondary contexts of the next y and z residuals, already halved and masked.
     y: usize,
     z: usize,
     level1: u8,
@@ -39,7 +41,7 @@ impl ContextState {
     /// The initial state; `coarse` drops the secondary contexts.
     pub fn new(coarse: bool) -> Self {
         Self {
-            coarse,
+            fine: if coarse { 0 } else { usize::MAX },
             ..Self::default()
         }
     }
@@ -50,40 +52,38 @@ impl ContextState {
         self.x
     }
 
-    /// Table of the y residual after an x residual `vx`.
+    /// Table of the y residual after an x residual of context `cx = context_of(vx)`.
     #[inline(always)]
-    pub fn y_table(&self, vx: u64) -> usize {
-        X_TABLES + context_of(vx) * SECONDARY + self.secondary(self.y)
+    pub fn y_table_of(&self, cx: usize) -> usize {
+        X_TABLES + cx * SECONDARY + self.y
     }
 
-    /// Table of the z residual after `vx`, `vy`.
+    /// Table of the z residual after `vx`, `vy`, from `cxy = context_of(max(vx, vy))` (the larger of their two
+    /// contexts).
     #[inline(always)]
-    pub fn z_table(&self, vx: u64, vy: u64) -> usize {
-        X_TABLES + YZ_TABLES + context_of(vx.max(vy)) * SECONDARY + self.secondary(self.z)
+    pub fn z_table_of(&self, cxy: usize) -> usize {
+        X_TABLES + YZ_TABLES + cxy * SECONDARY + self.z
     }
 
     /// Table of the next intensity level, numbered after the residual tables.
     #[inline(always)]
     pub fn intensity_table(&self) -> usize {
-        let before_last = if self.coarse { 0 } else { self.level2 >> 5 };
-        XYZ_TABLES + usize::from(self.level1 >> 4) * 8 + usize::from(before_last)
+        XYZ_TABLES + self.intensity_index()
     }
 
+    /// [`Self::intensity_table`] counted from the first intensity table.
     #[inline(always)]
-    fn secondary(&self, context: usize) -> usize {
-        if self.coarse {
-            0
-        } else {
-            context / 2
-        }
+    pub fn intensity_index(&self) -> usize {
+        let before_last = usize::from(self.level2 >> 5) & self.fine;
+        usize::from(self.level1 >> 4) * 8 + before_last
     }
 
-    /// Advances past a point's zigzag residuals.
+    /// Advances past a point whose residuals have contexts `c` (`context_of` of each).
     #[inline(always)]
-    pub fn after_point(&mut self, v: [u64; 3]) {
-        self.x = context_of(v[0]);
-        self.y = context_of(v[1]);
-        self.z = context_of(v[2]);
+    pub fn after_contexts(&mut self, c: [usize; 3]) {
+        self.x = c[0];
+        self.y = (c[1] / 2) & self.fine;
+        self.z = (c[2] / 2) & self.fine;
     }
 
     /// Advances past an intensity level.
@@ -97,16 +97,18 @@ impl ContextState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::codec::predict::context_of;
 
     #[test]
     fn tables_are_in_range_and_disjoint_by_family() {
         let mut state = ContextState::new(false);
-        state.after_point([u64::MAX; 3]);
+        state.after_contexts([context_of(u64::MAX); 3]);
         state.after_level(255);
         state.after_level(255);
         assert!(state.x_table() < X_TABLES);
-        assert!((X_TABLES..X_TABLES + YZ_TABLES).contains(&state.y_table(u64::MAX)));
-        assert!((X_TABLES + YZ_TABLES..XYZ_TABLES).contains(&state.z_table(u64::MAX, 0)));
+        let top = context_of(u64::MAX);
+        assert!((X_TABLES..X_TABLES + YZ_TABLES).contains(&state.y_table_of(top)));
+        assert!((X_TABLES + YZ_TABLES..XYZ_TABLES).contains(&state.z_table_of(top)));
         assert_eq!(state.intensity_table(), XYZ_TABLES + INTENSITY_TABLES - 1);
     }
 }

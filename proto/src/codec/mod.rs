@@ -5,9 +5,11 @@
 
 mod bits;
 mod contexts;
+mod fused;
 mod huffman;
 mod predict;
 mod predict_huffman;
+mod predict_huffman_decode;
 mod quant_delta;
 mod varint;
 
@@ -111,7 +113,7 @@ pub fn decode(
     }
     match spec.id {
         CodecId::QuantDeltaZstd => quant_delta::decode(payload, spec, point_count),
-        CodecId::QuantPredictHuffman => predict_huffman::decode(payload, spec, point_count),
+        CodecId::QuantPredictHuffman => predict_huffman_decode::decode(payload, spec, point_count),
     }
 }
 
