@@ -336,7 +336,13 @@ impl EdgeAgent {
             pose.ingest_source_pose(frame.stamp_ns, p);
         }
         match pose.site_from_machine_at(frame.stamp_ns) {
-            Ok(p) => frame.site_from_machine = Some(p),
+            Ok(p) => {
+                frame.site_from_machine = Some(p);
+                frame.pose_covariance = match self.config.pose.mode {
+                    crate::PoseMode::Ekf => pose.pose_covariance(),
+                    _ => None,
+                };
+            }
             Err(e) => {
                 if self
                     .metrics
@@ -393,7 +399,7 @@ impl EdgeAgent {
                     source: cfg.source.clone(),
                     stamp_ns: frame.stamp_ns,
                     site_from_machine,
-                    covariance: None,
+                    covariance: frame.pose_covariance,
                 })
                 .await?;
         }

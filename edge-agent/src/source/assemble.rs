@@ -139,6 +139,7 @@ impl FrameAssembler {
                 .copied()
                 .collect(),
             frame_id,
+            pose_covariance: None,
         })
     }
 }

@@ -52,6 +52,9 @@ pub struct SourceFrame {
     pub imu: Vec<ImuSample>,
     /// GNSS fixes since the previous frame.
     pub gnss: Vec<GnssFix>,
+    /// Covariance of `site_from_machine` over (x, y, z, roll, pitch, yaw) when an estimator
+    /// produced it (set by the agent's EKF; sources leave it empty).
+    pub pose_covariance: Option<[f64; 36]>,
 }
 
 /// Why a source could not start or stopped early.

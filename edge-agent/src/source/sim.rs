@@ -133,6 +133,7 @@ impl SiteSource {
             time_offset_s: None,
             imu: f.imu,
             gnss: f.gnss,
+            pose_covariance: None,
         };
         (frame, f.time_offset_s)
     }
