@@ -511,6 +511,16 @@ impl EdgeAgent {
                     "input_decode_errors".to_string(),
                     self.source_stats.decode_errors.load(Ordering::Relaxed) as f64,
                 ),
+                // Messages a live ROS 2 publisher numbered but that never arrived.
+                (
+                    "input_seq_gaps".to_string(),
+                    count(&self.source_stats.seq_gaps),
+                ),
+                // Frames whose source gave no pose (the EKF may still give one).
+                (
+                    "input_frames_without_pose".to_string(),
+                    count(&self.source_stats.frames_without_pose),
+                ),
                 (
                     "frames_without_pose".to_string(),
                     m.frames_without_pose.load(Ordering::Relaxed) as f64,
