@@ -15,23 +15,15 @@ use super::predict::{
 use super::predict_huffman::{
     FLAG_COARSE, FLAG_INTENSITY, FLAG_MASK, MAX_TABLE_BYTES, PAYLOAD_VERSION,
 };
-use super::quant_delta::{read_f32, read_u32, MAX_Q};
+use super::quant_delta::{read_intensity_range, read_u32, read_version_and_flags, MAX_Q};
 use super::{CodecError, CodecSpec};
 use sitetwin_core::PointCloud;
 
 /// Decodes a payload of `n` points.
 pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, CodecError> {
     let corrupt = |what: &str| CodecError::Corrupt(what.to_string());
-    let (&version, rest) = payload
-        .split_first()
-        .ok_or_else(|| corrupt("empty payload"))?;
-    if version != PAYLOAD_VERSION {
-        return Err(CodecError::UnsupportedPayloadVersion(version));
-    }
-    let (&flags, mut rest) = rest.split_first().ok_or_else(|| corrupt("missing flags"))?;
-    if flags & !(FLAG_MASK | FLAG_INTENSITY | FLAG_COARSE) != 0 {
-        return Err(corrupt("unknown flags"));
-    }
+    let known = FLAG_MASK | FLAG_INTENSITY | FLAG_COARSE;
+    let (flags, mut rest) = read_version_and_flags(payload, PAYLOAD_VERSION, known)?;
     let spin = SpinPredictor {
         cos: read_f64(&mut rest).ok_or_else(|| corrupt("truncated predictor"))?,
         sin: read_f64(&mut rest).ok_or_else(|| corrupt("truncated predictor"))?,
@@ -42,13 +34,7 @@ pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, 
     {
         return Err(corrupt("predictor rotation out of range"));
     }
-    let intensity_params = if flags & FLAG_INTENSITY != 0 {
-        let lo = read_f32(&mut rest).ok_or_else(|| corrupt("truncated intensity range"))?;
-        let step = read_f32(&mut rest).ok_or_else(|| corrupt("truncated intensity range"))?;
-        Some((lo, step))
-    } else {
-        None
-    };
+    let intensity_params = read_intensity_range(flags & FLAG_INTENSITY != 0, &mut rest)?;
     let mask = if flags & FLAG_MASK != 0 {
         let bytes = rest
             .get(..n.div_ceil(8))

@@ -78,23 +78,9 @@ pub fn encode(cloud: &PointCloud, spec: &CodecSpec) -> Result<Vec<u8>, CodecErro
 
 pub fn decode(payload: &[u8], spec: &CodecSpec, n: usize) -> Result<PointCloud, CodecError> {
     let corrupt = |what: &str| CodecError::Corrupt(what.to_string());
-    let (&version, rest) = payload
-        .split_first()
-        .ok_or_else(|| corrupt("empty payload"))?;
-    if version != PAYLOAD_VERSION {
-        return Err(CodecError::UnsupportedPayloadVersion(version));
-    }
-    let (&flags, mut rest) = rest.split_first().ok_or_else(|| corrupt("missing flags"))?;
-    if flags & !(FLAG_MASK | FLAG_INTENSITY) != 0 {
-        return Err(corrupt("unknown flags"));
-    }
-    let intensity_params = if flags & FLAG_INTENSITY != 0 {
-        let lo = read_f32(&mut rest).ok_or_else(|| corrupt("truncated intensity range"))?;
-        let step = read_f32(&mut rest).ok_or_else(|| corrupt("truncated intensity range"))?;
-        Some((lo, step))
-    } else {
-        None
-    };
+    let (flags, mut rest) =
+        read_version_and_flags(payload, PAYLOAD_VERSION, FLAG_MASK | FLAG_INTENSITY)?;
+    let intensity_params = read_intensity_range(flags & FLAG_INTENSITY != 0, &mut rest)?;
     let body_len = read_u32(&mut rest).ok_or_else(|| corrupt("truncated body length"))? as usize;
     // Each valid point takes at most 3 × 10 varint bytes plus one intensity byte.
     let bound = n.div_ceil(8) + n * 31;
@@ -191,6 +177,41 @@ fn intensity_code(x: f32, lo: f32, step: f32) -> u8 {
         return 0;
     }
     ((x - lo) / step).round().clamp(0.0, 255.0) as u8
+}
+
+/// The first two bytes every payload of codecs 1 and 2 starts with: the codec's format `version`
+/// and flags, none outside `known_flags`. Returns the flags and the bytes after them.
+pub(super) fn read_version_and_flags(
+    payload: &[u8],
+    version: u8,
+    known_flags: u8,
+) -> Result<(u8, &[u8]), CodecError> {
+    let corrupt = |what: &str| CodecError::Corrupt(what.to_string());
+    let (&found, rest) = payload
+        .split_first()
+        .ok_or_else(|| corrupt("empty payload"))?;
+    if found != version {
+        return Err(CodecError::UnsupportedPayloadVersion(found));
+    }
+    let (&flags, rest) = rest.split_first().ok_or_else(|| corrupt("missing flags"))?;
+    if flags & !known_flags != 0 {
+        return Err(corrupt("unknown flags"));
+    }
+    Ok((flags, rest))
+}
+
+/// The intensity quantisation `(lo, step)` that follows the flags when the payload has intensity.
+pub(super) fn read_intensity_range(
+    has_intensity: bool,
+    rest: &mut &[u8],
+) -> Result<Option<(f32, f32)>, CodecError> {
+    if !has_intensity {
+        return Ok(None);
+    }
+    let truncated = || CodecError::Corrupt("truncated intensity range".into());
+    let lo = read_f32(rest).ok_or_else(truncated)?;
+    let step = read_f32(rest).ok_or_else(truncated)?;
+    Ok(Some((lo, step)))
 }
 
 pub(super) fn read_f32(buf: &mut &[u8]) -> Option<f32> {
