@@ -1,17 +1,9 @@
 //! The CLI as users run it: exit codes, JSON output contracts, and errors on bad input.
 
+mod common;
+use common::sitetwin;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn sitetwin(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .args(args)
-        .output()
-    {
-        Ok(out) => out,
-        Err(e) => panic!("cannot run sitetwin: {e}"),
-    }
-}
+use std::process::Output;
 
 /// `shared/data/real/<file>` in the nearest ancestor that has it (`../shared` of the main checkout, further up
 /// from a worktree).

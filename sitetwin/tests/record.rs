@@ -1,21 +1,13 @@
 //! `sitetwin sim record` and `sim frame` as users run them: the bag is deterministic, decodes as the
 //! ROS 2 types it claims, its clouds are the simulator's points, and bad input is a clear error.
 
+mod common;
+use common::sitetwin;
 use sitetwin_formats::ros2::{BagReader, JointState, PointCloud2, Ros2Message, TFMessage};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 type TestResult = Result<(), Box<dyn std::error::Error>>;
-
-fn sitetwin(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .args(args)
-        .output()
-    {
-        Ok(out) => out,
-        Err(e) => panic!("cannot run sitetwin: {e}"),
-    }
-}
 
 fn succeed(args: &[&str]) -> Output {
     let out = sitetwin(args);

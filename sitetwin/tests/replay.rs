@@ -2,24 +2,15 @@
 //! with the simulator's points, per-point times, stamps, true pose and mount, and the CLI pushes
 //! every frame through edge, hub and analytics. Bad input is a clear error.
 
+mod common;
+use common::sitetwin;
 use sitetwin_edge_agent::source::{BagSource, InputStats, Source, SourceFrame};
 use sitetwin_edge_agent::{InputConfig, InputKind};
 use sitetwin_sim::site::SiteSim;
 use std::path::Path;
-use std::process::{Command, Output};
 
 const SEED: &str = "3";
 const DURATION_S: &str = "3";
-
-fn sitetwin(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .args(args)
-        .output()
-    {
-        Ok(out) => out,
-        Err(e) => panic!("cannot run sitetwin: {e}"),
-    }
-}
 
 fn record_loading(dir: &Path) {
     let out = dir.display().to_string();
