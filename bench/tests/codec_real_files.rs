@@ -4,7 +4,7 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use sitetwin_core::PointCloud;
-use sitetwin_proto::codec::{decode, encode, max_error_bound_m, CodecId, CodecSpec};
+use sitetwin_proto::codec::{decode, encode, error_bound_violation, CodecId, CodecSpec};
 use std::path::{Path, PathBuf};
 
 const FILES: [&str; 6] = [
@@ -29,20 +29,8 @@ fn real_dir() -> PathBuf {
 fn check(file: &str, cloud: &PointCloud, spec: &CodecSpec) -> usize {
     let payload = encode(cloud, spec).unwrap();
     let decoded = decode(&payload, spec, cloud.len()).unwrap();
-    assert_eq!(decoded.len(), cloud.len());
-    for (i, (a, b)) in cloud.xyz.iter().zip(&decoded.xyz).enumerate() {
-        if !cloud.is_valid(i) {
-            assert!(!decoded.is_valid(i), "{file} point {i} must stay invalid");
-            continue;
-        }
-        for k in 0..3 {
-            let err = (f64::from(a[k]) - f64::from(b[k])).abs();
-            let bound = max_error_bound_m(spec, f64::from(a[k]).abs());
-            assert!(
-                err <= bound,
-                "{file} {spec:?} point {i} axis {k}: error {err} > {bound}"
-            );
-        }
+    if let Some(violation) = error_bound_violation(cloud, &decoded, spec) {
+        panic!("{file} {spec:?}: {violation}");
     }
     if let (Some(original), Some(levels), 8) =
         (&cloud.intensity, &decoded.intensity, spec.intensity_bits)

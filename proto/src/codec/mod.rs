@@ -125,6 +125,42 @@ pub fn max_error_bound_m(spec: &CodecSpec, abs_m: f64) -> f64 {
     spec.resolution_m * 0.5 * (1.0 + 1e-12) + half_ulp
 }
 
+/// Where `decoded` breaks the codec's guarantee for `original`: a point count that differs, an
+/// invalid point that came back valid, or a coordinate off by more than [`max_error_bound_m`].
+/// `None` when the guarantee holds (for tests and benchmarks of every codec).
+pub fn error_bound_violation(
+    original: &PointCloud,
+    decoded: &PointCloud,
+    spec: &CodecSpec,
+) -> Option<String> {
+    if original.len() != decoded.len() {
+        return Some(format!(
+            "{} points came back as {}",
+            original.len(),
+            decoded.len()
+        ));
+    }
+    for (i, (a, b)) in original.xyz.iter().zip(&decoded.xyz).enumerate() {
+        if !original.is_valid(i) {
+            if decoded.is_valid(i) {
+                return Some(format!("invalid point {i} came back valid"));
+            }
+            continue;
+        }
+        for k in 0..3 {
+            let err = (f64::from(a[k]) - f64::from(b[k])).abs();
+            let bound = max_error_bound_m(spec, f64::from(a[k]).abs());
+            if err.is_nan() || err > bound {
+                return Some(format!(
+                    "point {i} axis {k}: {} → {} err {err} > {bound}",
+                    a[k], b[k]
+                ));
+            }
+        }
+    }
+    None
+}
+
 fn validate(spec: &CodecSpec) -> Result<(), CodecError> {
     if !(spec.resolution_m.is_finite() && spec.resolution_m > 0.0) {
         return Err(CodecError::BadResolution(spec.resolution_m));

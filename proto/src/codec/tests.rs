@@ -5,22 +5,8 @@ use super::*;
 use proptest::prelude::*;
 
 pub(super) fn assert_within_bound(original: &PointCloud, decoded: &PointCloud, spec: &CodecSpec) {
-    assert_eq!(original.len(), decoded.len());
-    for (i, (a, b)) in original.xyz.iter().zip(&decoded.xyz).enumerate() {
-        if !original.is_valid(i) {
-            assert!(!decoded.is_valid(i), "invalid point {i} must stay invalid");
-            continue;
-        }
-        for k in 0..3 {
-            let err = (f64::from(a[k]) - f64::from(b[k])).abs();
-            let bound = max_error_bound_m(spec, f64::from(a[k]).abs());
-            assert!(
-                err <= bound,
-                "point {i} axis {k}: {} → {} err {err} > {bound}",
-                a[k],
-                b[k]
-            );
-        }
+    if let Some(violation) = error_bound_violation(original, decoded, spec) {
+        panic!("{violation}");
     }
 }
 
