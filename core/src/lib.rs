@@ -31,6 +31,7 @@ pub mod grading;
 pub mod grid;
 pub mod kinematics;
 pub mod raycast;
+pub mod registration;
 pub mod selffilter;
 pub mod stats;
 pub mod voxel;
