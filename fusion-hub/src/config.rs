@@ -1,5 +1,6 @@
 //! Hub configuration (`sitetwin hub --config hub.toml`); see `deploy/hub.toml`.
 
+use crate::calibration::CalibrationConfig;
 use sitetwin_bus::ZenohConfig;
 use sitetwin_core::grid::GridSpec;
 
@@ -16,6 +17,8 @@ pub struct HubConfig {
     pub publish_interval_ms: u64,
     /// How long to wait at start for a subscriber of the hub's output before subscribing to edges, s.
     pub wait_for_subscribers_s: f64,
+    /// Sphere registration of fixed LiDARs (`[calibration]`; default: none).
+    pub calibration: CalibrationConfig,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
 }
@@ -27,6 +30,7 @@ impl Default for HubConfig {
             grid: GridSpec::default(),
             publish_interval_ms: 1000,
             wait_for_subscribers_s: 5.0,
+            calibration: CalibrationConfig::default(),
             zenoh: ZenohConfig::default(),
         }
     }

@@ -1,14 +1,18 @@
 //! The hub's receive–fuse–publish loop.
 
+use crate::calibration::{Calibrator, SourceCalibration, Step};
 use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::grid::ElevationMap;
-use sitetwin_core::transform_cloud;
+use sitetwin_core::{transform_cloud, Iso3, PointCloud};
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError, ParsedKey};
-use sitetwin_proto::msg::{CloudChunk, CloudFrame, FrameAck, Health, MapTile, ServiceState};
+use sitetwin_proto::msg::{
+    CalibrationParent, CloudChunk, CloudFrame, FrameAck, Health, MapTile, SensorCalibration,
+    ServiceState,
+};
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
@@ -50,6 +54,8 @@ pub struct HubReport {
     pub tiles_published: u64,
     /// Bytes the hub put on the wire.
     pub bytes_on_wire: u64,
+    /// How each sphere-registered source came out, by source name.
+    pub calibrations: Vec<SourceCalibration>,
     /// The map as fused at the end of the run.
     pub map: ElevationMap,
 }
@@ -67,6 +73,12 @@ pub struct FusionHub {
     order: HashMap<String, InOrder<Received>>,
     /// Frames arriving as chunks.
     chunks: Reassembly,
+    /// Sphere registration of fixed sources.
+    calibrator: Calibrator,
+    /// Frames held while their source is registered, per source.
+    held: HashMap<String, Vec<Decoded>>,
+    /// Registrations not yet published.
+    to_publish: Vec<SourceCalibration>,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -76,11 +88,20 @@ struct Received {
     wire_bytes: usize,
 }
 
+/// A frame whose points are decoded, waiting for its source's registration.
+#[derive(Debug)]
+struct Decoded {
+    frame: CloudFrame,
+    points: PointCloud,
+    wire_bytes: usize,
+}
+
 impl FusionHub {
     /// A hub for `config` on `bus`.
     pub fn new(config: HubConfig, bus: Bus) -> Self {
         Self {
             map: ElevationMap::new(config.grid),
+            calibrator: Calibrator::new(config.calibration.clone()),
             config,
             bus,
             metrics: Arc::default(),
@@ -89,6 +110,8 @@ impl FusionHub {
             newest_stamp_ns: 0,
             order: HashMap::new(),
             chunks: Reassembly::default(),
+            held: HashMap::new(),
+            to_publish: Vec::new(),
         }
     }
 
@@ -170,6 +193,8 @@ impl FusionHub {
             }
         }
         self.drain_held();
+        self.release_held();
+        self.publish_calibrations().await?;
         self.publish_dirty_tiles().await?;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
@@ -182,6 +207,7 @@ impl FusionHub {
             tiles: self.map.tile_count(),
             tiles_published: self.tiles_published,
             bytes_on_wire: self.bus.bytes_out(),
+            calibrations: self.calibrator.results(),
             map: self.map,
         })
     }
@@ -284,12 +310,61 @@ impl FusionHub {
                 return;
             }
         };
-        let Some(site_from_sensor) = frame.site_from_sensor else {
+        let Some(nominal) = frame.site_from_sensor else {
             self.metrics.update(source, |c| c.unregistered += 1);
             tracing::debug!(%source, seq = frame.seq, "frame without site pose; not fused");
             return;
         };
-        let site_points = transform_cloud(&site_from_sensor, &points);
+        let decoded = Decoded {
+            frame,
+            points,
+            wire_bytes,
+        };
+        match self
+            .calibrator
+            .observe(source, &nominal, &decoded.points.xyz)
+        {
+            Step::Fuse(site_from_sensor) => self.fuse_points(source, decoded, &site_from_sensor),
+            Step::Hold => self
+                .held
+                .entry(source.to_string())
+                .or_default()
+                .push(decoded),
+            Step::Resolved(calibration) => {
+                let site_from_sensor = calibration.site_from_lidar();
+                self.to_publish.push(calibration);
+                for held in self.held.remove(source).unwrap_or_default() {
+                    self.fuse_points(source, held, &site_from_sensor);
+                }
+                self.fuse_points(source, decoded, &site_from_sensor);
+            }
+        }
+        tracing::trace!(%source, us = started.elapsed().as_micros() as u64, "received");
+    }
+
+    /// Fuses the frames still held for a registration that never ended, with their nominal extrinsic.
+    fn release_held(&mut self) {
+        self.to_publish.extend(self.calibrator.finish());
+        let held: Vec<(String, Vec<Decoded>)> = self.held.drain().collect();
+        for (source, frames) in held {
+            for decoded in frames {
+                let nominal = decoded
+                    .frame
+                    .site_from_sensor
+                    .unwrap_or_else(Iso3::identity);
+                self.fuse_points(&source, decoded, &nominal);
+            }
+        }
+    }
+
+    /// Fuses a decoded frame's points into the map with `site_from_sensor`.
+    fn fuse_points(&mut self, source: &str, decoded: Decoded, site_from_sensor: &Iso3) {
+        let Decoded {
+            frame,
+            points,
+            wire_bytes,
+        } = decoded;
+        let site_points = transform_cloud(site_from_sensor, &points);
         let fused = self.map.insert_points(&site_points.xyz, frame.stamp_ns);
         self.newest_stamp_ns = self.newest_stamp_ns.max(frame.stamp_ns);
         let latency_ms = (unix_now_ns() - frame.sent_unix_ns) as f64 / 1e6;
@@ -299,11 +374,37 @@ impl FusionHub {
             c.bytes += wire_bytes as u64;
             c.latency_ms.record(latency_ms);
         });
-        tracing::trace!(%source, seq = frame.seq, fused, us = started.elapsed().as_micros() as u64, "fused");
+        tracing::trace!(%source, seq = frame.seq, fused, "fused");
     }
 
-    /// Tells `source`'s edge what has been received, so it can delete those frames from its queue.
-    async fn publish_ack(&self, source: &str) -> Result<(), HubError> {
+    /// Publishes each ended registration as the source's `SensorCalibration` (parent: site), so its edge
+    /// and anyone else can use it.
+    async fn publish_calibrations(&mut self) -> Result<(), HubError> {
+        for done in std::mem::take(&mut self.to_publish) {
+            let Ok(reg) = &done.outcome else {
+                continue;
+            };
+            let calibration = SensorCalibration {
+                site: self.config.site.clone(),
+                source: done.source.clone(),
+                sensor_frame_id: format!("{}/lidar", done.source),
+                stamp_ns: unix_now_ns(),
+                parent: CalibrationParent::Site,
+                parent_from_sensor: reg.site_from_lidar,
+                covariance: None,
+                method: "spheres".into(),
+                residual_m: reg.rms_m,
+            };
+            let key = keys::edge(&self.config.site, &done.source, EdgeTopic::Calibration)?;
+            self.bus.put(&key, &calibration, Qos::STATE).await?;
+        }
+        Ok(())
+    }
+
+    /// Tells `source`'s edge what has been received, so it can delete those frames from its queue, and
+    /// publishes the registrations that ended since the last call.
+    async fn publish_ack(&mut self, source: &str) -> Result<(), HubError> {
+        self.publish_calibrations().await?;
         let Some(order) = self.order.get(source) else {
             return Ok(());
         };

@@ -256,4 +256,4 @@ pub fn refine(
 
 #[cfg(test)]
 #[path = "sphere_tests.rs"]
-mod tests;
+pub(crate) mod tests;

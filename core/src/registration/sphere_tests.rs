@@ -1,7 +1,7 @@
 use super::*;
 
 /// Standard normals by Box–Muller on SplitMix64.
-fn normal(rng: &mut SplitMix64) -> f64 {
+pub(crate) fn normal(rng: &mut SplitMix64) -> f64 {
     let u = |rng: &mut SplitMix64| ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
     let (a, b) = (u(rng), u(rng));
     (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
@@ -9,7 +9,7 @@ fn normal(rng: &mut SplitMix64) -> f64 {
 
 /// What a LiDAR at `sensor` sees of a sphere: rays on a grid of `step_rad` that hit it, each range
 /// perturbed by `range_sigma_m` along its ray; plus a pole below the sphere.
-fn scan_sphere(
+pub(crate) fn scan_sphere(
     sensor: Point3<f64>,
     center: Point3<f64>,
     radius: f64,

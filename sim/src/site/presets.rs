@@ -3,7 +3,7 @@
 //! - `grading`: seed 000's experiment. A 2 m × 4 m target, 10 cm grid and tolerance, design 50 cm below the
 //!   initial flat ground, one PC138US-class excavator with a cab LiDAR grading it in lanes and layers.
 //! - `loading`: seed 002's use case. A ZX200-class excavator digs a mound and loads trucks arriving in
-//!   sequence; two mast LiDARs over the pit, three over the truck stand, four calibration spheres.
+//!   sequence; two mast LiDARs over the pit, three over the truck stand, seven calibration spheres.
 //! - `columns`: seed 003's use case. A 4 × 3 grid of columns rising over six project days, three mast
 //!   LiDARs scanning once an hour, some columns behind or ahead of plan, workers among them.
 //! - `site`: all of these on one site, with the column schedule compressed (one project day per 120 s).
@@ -164,6 +164,11 @@ fn loading() -> SiteConfig {
             sphere("S2", 13.0, 5.0),
             sphere("S3", -5.0, 11.0),
             sphere("S4", 7.0, 12.0),
+            // West of the excavator's swing, so every mast sees three or more.
+            sphere("S5", -10.0, 0.0),
+            sphere("S6", -12.0, 4.0),
+            // In front of the stand's sparse Mid-360, off the line of S2, S5 and S6 it otherwise sees.
+            sphere("S7", -9.0, 7.0),
         ],
         excavators: vec![loading_machine("excavator1", [0.0, 0.0], [7.2, 0.0])],
         masts: vec![

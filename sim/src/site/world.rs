@@ -172,6 +172,22 @@ impl World {
         &self.config
     }
 
+    /// The spheres' centres as the site's total-station survey reports them: truth plus the config's
+    /// `survey_noise_m`, drawn from the seed (the same survey every time, for the recorder, the demo's hub
+    /// and tests alike). Pairs of (sphere, surveyed centre).
+    pub fn survey(&self) -> Vec<(crate::scene::CalibrationSphere, Point3<f64>)> {
+        use rand::SeedableRng;
+        let mut rng =
+            rand_chacha::ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x5u64.rotate_left(40));
+        let surveyed = self.scene.survey(self.config.survey_noise_m, &mut rng);
+        self.scene
+            .spheres
+            .iter()
+            .cloned()
+            .zip(surveyed.into_iter().map(|(_, p)| p))
+            .collect()
+    }
+
     /// Current time, s.
     pub fn t_s(&self) -> f64 {
         self.steps as f64 / PHYSICS_HZ

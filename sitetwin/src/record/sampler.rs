@@ -10,8 +10,6 @@
 use super::truth::{
     mount_kind, CellRow, ExtrinsicRow, GradingRow, PoseRow, SphereRow, TruthRows, ValueRow,
 };
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use sitetwin_sim::site::{stamp_ns, Mount, SensorFrame, SensorInfo, World};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,11 +43,10 @@ pub struct TruthSampler {
 }
 
 impl TruthSampler {
-    /// Starts the streams the world has, with the static rows (spheres surveyed with the site's
-    /// `survey_noise_m` from the seed, as the simulator's own survey does; sensor extrinsics).
+    /// Starts the streams the world has, with the static rows (spheres as
+    /// [`World::survey`] reports them; sensor extrinsics).
     pub fn new(world: &mut World, sensors: &[SensorInfo]) -> Self {
         let t0 = stamp_ns(0.0);
-        let (seed, sigma_m) = (world.config().seed, world.config().survey_noise_m);
         let hour_s = world.config().seconds_per_day / 24.0;
         let mut streams = Vec::new();
         if !world.designs.is_empty() {
@@ -72,20 +69,13 @@ impl TruthSampler {
                 k: 0,
             })
             .collect();
-        let scene = world.scene();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5u64.rotate_left(40));
-        let surveyed = scene.survey(sigma_m, &mut rng);
-        let spheres = scene
-            .spheres
-            .iter()
-            .zip(surveyed)
-            .map(|(s, (_, p))| SphereRow {
-                time_ns: t0,
-                id: s.id.clone(),
-                true_m: s.center_m.coords.into(),
-                surveyed_m: p.coords.into(),
-                radius_m: s.radius_m,
-            });
+        let spheres = world.survey().into_iter().map(|(s, p)| SphereRow {
+            time_ns: t0,
+            id: s.id.clone(),
+            true_m: s.center_m.coords.into(),
+            surveyed_m: p.coords.into(),
+            radius_m: s.radius_m,
+        });
         let extrinsics = sensors.iter().map(|s| ExtrinsicRow {
             time_ns: t0,
             source: s.source.clone(),
