@@ -69,7 +69,15 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             ..EdgeConfig::default()
         })
         .collect();
-    let outcome = pipeline::run(SITE, edge_cfgs, &args.out, plan.frames, args.json).await?;
+    let outcome = pipeline::run(
+        SITE,
+        edge_cfgs,
+        plan.calibration.clone(),
+        &args.out,
+        plan.frames,
+        args.json,
+    )
+    .await?;
     let truth = plan.truth()?;
     let summary = summary::Summary::new(
         &args,

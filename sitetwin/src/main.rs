@@ -6,6 +6,7 @@ mod config;
 mod demo;
 mod pipeline;
 mod record;
+mod registration;
 mod replay;
 mod services;
 

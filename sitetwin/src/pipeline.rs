@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sitetwin_analytics::{Analytics, AnalyticsConfig, AnalyticsReport};
 use sitetwin_bus::{Bus, ZenohConfig};
 use sitetwin_edge_agent::{EdgeAgent, EdgeConfig, EdgeReport};
+use sitetwin_fusion_hub::calibration::CalibrationConfig;
 use sitetwin_fusion_hub::{FusionHub, HubConfig, HubReport};
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -55,12 +56,13 @@ async fn wait_until(
     Ok(())
 }
 
-/// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub and analytics
-/// archiving to `out` until every edge has finished its input. `expected_frames` sizes the
-/// progress bar (0: unknown); `quiet` hides it.
+/// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub (registering the
+/// sources `calibration` names from its spheres) and analytics archiving to `out` until every edge has
+/// finished its input. `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
 pub async fn run(
     site: &str,
     mut edge_cfgs: Vec<EdgeConfig>,
+    calibration: CalibrationConfig,
     out: &Path,
     expected_frames: u64,
     quiet: bool,
@@ -80,6 +82,7 @@ pub async fn run(
         site: site.into(),
         zenoh: client.clone(),
         wait_for_subscribers_s: 30.0,
+        calibration,
         ..HubConfig::default()
     };
     for cfg in &mut edge_cfgs {

@@ -2,7 +2,10 @@
 //! per sensor), and the ground truth its summary is checked against.
 
 use super::DemoArgs;
+use sitetwin_core::registration::targets::SurveyedSphere;
+use sitetwin_core::Iso3;
 use sitetwin_edge_agent::SelfFilterConfig;
+use sitetwin_fusion_hub::calibration::CalibrationConfig;
 use sitetwin_sim::site::{preset, sensors_of, Mount, SiteSim, World, SCENARIO_NAMES};
 use sitetwin_sim::{Scenario, ScenarioConfig, Terrain};
 
@@ -23,6 +26,10 @@ pub struct Plan {
     pub self_filters: Vec<SelfFilterConfig>,
     /// Frames all sources produce.
     pub frames: u64,
+    /// The hub's sphere registration: every mast, from the site's surveyed spheres.
+    pub calibration: CalibrationConfig,
+    /// Each mast's true `site_from_lidar`, to report the registrations' error against.
+    pub mast_truth: Vec<(String, Iso3)>,
 }
 
 impl Plan {
@@ -46,6 +53,8 @@ impl Plan {
                     sources: vec![LOOP_SOURCE.to_string()],
                     // The loop renders no machine: nothing to filter.
                     self_filters: vec![SelfFilterConfig::default()],
+                    calibration: CalibrationConfig::default(),
+                    mast_truth: Vec::new(),
                 })
             }
             Some(name) => {
@@ -61,6 +70,7 @@ impl Plan {
                 config.validate()?;
                 let duration_s = config.duration_s;
                 let sensors = sensors_of(&config);
+                let (calibration, mast_truth) = sphere_registration(&SiteSim::new(config.clone())?);
                 Ok(Self {
                     scenario: Some(name.clone()),
                     duration_s,
@@ -82,6 +92,8 @@ impl Plan {
                         })
                         .collect(),
                     frames: sensors.iter().map(|s| s.frame_count(duration_s)).sum(),
+                    calibration,
+                    mast_truth,
                 })
             }
         }
@@ -105,6 +117,35 @@ impl Plan {
             }
         }
     }
+}
+
+/// The masts of `sim` registered from its surveyed spheres (none with fewer than three spheres), and
+/// their true poses.
+fn sphere_registration(sim: &SiteSim) -> (CalibrationConfig, Vec<(String, Iso3)>) {
+    let survey = sim.world().survey();
+    if survey.len() < 3 {
+        return (CalibrationConfig::default(), Vec::new());
+    }
+    let masts: Vec<(String, Iso3)> = sim
+        .sensors()
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| matches!(s.mount, Mount::Mast { .. }))
+        .filter_map(|(k, s)| Some((s.source.clone(), sim.site_from_sensor(k)?)))
+        .collect();
+    let calibration = CalibrationConfig {
+        sphere_sources: masts.iter().map(|(s, _)| s.clone()).collect(),
+        spheres: survey
+            .into_iter()
+            .map(|(s, p)| SurveyedSphere {
+                id: s.id,
+                site_m: p.coords.into(),
+                radius_m: s.radius_m,
+            })
+            .collect(),
+        ..CalibrationConfig::default()
+    };
+    (calibration, masts)
 }
 
 /// Ground truth at the end of a run.

@@ -87,6 +87,8 @@ pub struct Summary {
     files: usize,
     bytes_on_wire: u64,
     map_error: MapError,
+    registration: serde_json::Value,
+    registration_lines: String,
 }
 
 impl Summary {
@@ -122,6 +124,22 @@ impl Summary {
             files: analytics.files.len(),
             bytes_on_wire,
             map_error: map_error(&hub.map, &truth.terrain),
+            registration: crate::registration::to_json(
+                &hub.calibrations,
+                &plan.calibration.spheres,
+                &plan.mast_truth,
+            ),
+            registration_lines: {
+                let mut lines = String::new();
+                // Writing to a String cannot fail.
+                let _ = crate::registration::write_lines(
+                    &mut lines,
+                    &hub.calibrations,
+                    &plan.calibration.spheres,
+                    &plan.mast_truth,
+                );
+                lines
+            },
         }
     }
 
@@ -150,6 +168,7 @@ impl Summary {
             "bytes_on_wire": self.bytes_on_wire,
             "map_rms_error_m": self.map_error.rms_m,
             "map_p95_error_m": self.map_error.p95_m,
+            "registration": self.registration,
             "out": self.out,
         })
         .to_string()
@@ -200,6 +219,7 @@ impl fmt::Display for Summary {
                 " (vs the final terrain; the plain-mean map also holds machines, trucks and columns)"
             }
         )?;
+        f.write_str(&self.registration_lines)?;
         writeln!(
             f,
             "  analytics  {} rows written to {} Parquet files under {}",

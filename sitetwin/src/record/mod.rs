@@ -13,7 +13,7 @@ mod designs;
 mod messages;
 mod recorder;
 mod sampler;
-mod site_toml;
+pub mod site_toml;
 mod tables;
 mod truth;
 

@@ -59,7 +59,15 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
     }
     anyhow::ensure!(!edge_cfgs.is_empty(), "no source of the site file selected");
     let sources: Vec<String> = edge_cfgs.iter().map(|c| c.source.clone()).collect();
-    let outcome = pipeline::run("replay", edge_cfgs, &args.out, 0, args.json).await?;
+    let outcome = pipeline::run(
+        "replay",
+        edge_cfgs,
+        site.calibration(&sources),
+        &args.out,
+        0,
+        args.json,
+    )
+    .await?;
     let wall_s = started.elapsed().as_secs_f64();
     let per_source: Vec<serde_json::Value> = sources
         .iter()

@@ -2,8 +2,11 @@
 //! is mounted, and each machine's topics. Reads the files `sitetwin sim record` writes and
 //! hand-written ones for bags from elsewhere; keys a replay does not need are ignored.
 
+use crate::record::site_toml::Sphere;
 use serde::Deserialize;
+use sitetwin_core::registration::targets::SurveyedSphere;
 use sitetwin_edge_agent::{InputConfig, InputKind, PoseConfig, PoseMode, SelfFilterConfig};
+use sitetwin_fusion_hub::calibration::CalibrationConfig;
 
 /// What one source of the site file becomes in its edge agent.
 pub struct ReplayInput {
@@ -32,6 +35,8 @@ pub struct ReplaySite {
     pub site_origin: Option<sitetwin_core::geodesy::Geodetic>,
     /// False when the clouds' per-point times carry no motion smear (the simulator's): no de-skew.
     pub motion_skewed: Option<bool>,
+    /// Calibration spheres as surveyed: the hub registers the masts from them.
+    pub spheres: Vec<Sphere>,
 }
 
 /// One LiDAR.
@@ -75,6 +80,32 @@ pub struct ReplayMachine {
 }
 
 impl ReplaySite {
+    /// The hub's sphere registration: every selected mast source, from the surveyed spheres (none
+    /// when the file lists fewer than three).
+    pub fn calibration(&self, selected: &[String]) -> CalibrationConfig {
+        if self.spheres.len() < 3 {
+            return CalibrationConfig::default();
+        }
+        CalibrationConfig {
+            sphere_sources: self
+                .sources
+                .iter()
+                .filter(|s| s.kind == "mast" && selected.contains(&s.source))
+                .map(|s| s.source.clone())
+                .collect(),
+            spheres: self
+                .spheres
+                .iter()
+                .map(|s| SurveyedSphere {
+                    id: s.id.clone(),
+                    site_m: [s.x_m, s.y_m, s.z_m],
+                    radius_m: s.radius_m,
+                })
+                .collect(),
+            ..CalibrationConfig::default()
+        }
+    }
+
     /// Reads the file at `path`.
     pub fn read(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
