@@ -5,7 +5,7 @@
 //! blurred by averaging. (PCL's `VoxelGrid` keeps the centroid; its `ApproximateVoxelGrid` and
 //! kiss-icp's `VoxelDownsample` keep one point per voxel, as here.)
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::hash::{BuildHasherDefault, Hasher};
 
 /// Bits per axis in a packed voxel key: ±2²⁰ voxels (±10 km at 1 cm).
@@ -83,6 +83,43 @@ pub fn voxel_thin(xyz: &[[f32; 3]], voxel_m: f64, keep: &mut [bool]) {
     }
 }
 
+/// The centroid of the points in each occupied voxel of side `voxel_m`, in first-seen voxel order, in
+/// f64 (small_gicp's `voxelgrid_sampling`, which registration mirrors so both see the same cloud).
+/// Non-finite points and points outside the key range are dropped; `voxel_m ≤ 0` keeps every finite point.
+pub fn voxel_centroids(xyz: &[[f32; 3]], voxel_m: f64) -> Vec<[f64; 3]> {
+    let finite = xyz.iter().filter(|p| p.iter().all(|c| c.is_finite()));
+    let as_f64 = |p: &[f32; 3]| p.map(f64::from);
+    if !(voxel_m.is_finite() && voxel_m > 0.0) {
+        return finite.map(as_f64).collect();
+    }
+    let inv = 1.0 / voxel_m;
+    let mut slot: HashMap<u64, u32, BuildHasherDefault<KeyHasher>> =
+        HashMap::with_capacity_and_hasher(xyz.len() / 4, BuildHasherDefault::default());
+    let mut sums: Vec<([f64; 3], u32)> = Vec::with_capacity(xyz.len() / 4);
+    let mut previous: Option<(u64, usize)> = None;
+    for p in finite {
+        let Some(key) = voxel_key(p, inv) else {
+            continue;
+        };
+        let i = match previous {
+            Some((k, i)) if k == key => i,
+            _ => *slot.entry(key).or_insert_with(|| {
+                sums.push(([0.0; 3], 0));
+                (sums.len() - 1) as u32
+            }) as usize,
+        };
+        previous = Some((key, i));
+        let (sum, n) = &mut sums[i];
+        for k in 0..3 {
+            sum[k] += f64::from(p[k]);
+        }
+        *n += 1;
+    }
+    sums.into_iter()
+        .map(|(sum, n)| sum.map(|v| v / f64::from(n)))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,5 +156,21 @@ mod tests {
             .collect();
         let kept = voxel_keep(&xyz, 0.1).iter().filter(|k| **k).count();
         assert_eq!(kept, 100);
+    }
+
+    #[test]
+    fn centroids_average_each_voxel() {
+        let xyz = [
+            [0.01, 0.01, 0.01],
+            [0.11, 0.0, 0.0],
+            [0.09, 0.03, 0.05], // back in the first voxel: averaged with the first point
+            [f32::NAN, 0.0, 0.0],
+        ];
+        let c = voxel_centroids(&xyz, 0.1);
+        assert_eq!(c.len(), 2);
+        let expect = [0.05, 0.02, 0.03];
+        assert!((0..3).all(|k| (c[0][k] - expect[k]).abs() < 1e-7), "{c:?}");
+        assert!((c[1][0] - 0.11).abs() < 1e-7);
+        assert_eq!(voxel_centroids(&xyz, 0.0).len(), 3);
     }
 }

@@ -5,8 +5,25 @@
 //!   with a report of the configuration's degeneracies and the per-pair residuals.
 //! - [`jacobi`]: the symmetric 3 × 3 eigen-solver `rigid` rests on.
 //! - [`rng`]: a small deterministic generator, so RANSAC results repeat for the same seed.
+//! - Fine registration (issue #5): [`icp`] (point-to-plane) and [`gicp`] (Segal et al. 2009), both
+//!   `align(source, target, initial, &IcpConfig) -> Result<RegistrationResult, RegistrationError>`;
+//!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (kiddo), [`optimize`]
+//!   (Gauss–Newton on SE(3), kernels, convergence, degenerate directions), [`result`], [`parallel`].
 
+pub mod covariance;
+pub mod gicp;
+pub mod icp;
 pub mod jacobi;
+pub mod kdtree;
+pub mod optimize;
+pub mod parallel;
+pub mod result;
 pub mod rigid;
 pub mod rng;
 pub mod sphere;
+#[cfg(test)]
+mod test_support;
+
+pub use icp::IcpConfig;
+pub use optimize::{Convergence, RobustKernel};
+pub use result::{RegistrationError, RegistrationResult};
