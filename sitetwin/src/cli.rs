@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::{bench, demo, record, replay, services};
+use crate::{align, bench, demo, record, replay, services};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -29,6 +29,8 @@ pub enum Command {
     Router(services::RouterArgs),
     /// Replay a ROS 2 bag (MCAP) through edge agents, hub and analytics into a Parquet archive.
     Replay(replay::ReplayArgs),
+    /// Fine registration of two point-cloud files: prints target_from_source, fitness, RMSE and time.
+    Align(align::AlignArgs),
     /// Measure speed and size on your hardware.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -46,6 +48,7 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Analytics(args) => services::analytics(args).await,
         Command::Router(args) => services::router(args).await,
         Command::Replay(args) => replay::run(args).await,
+        Command::Align(args) => align::run(&args),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Sim(cmd) => record::run(cmd),
     }

@@ -1,5 +1,6 @@
 //! `sitetwin`: the one command-line interface of the system.
 
+mod align;
 mod bench;
 mod cli;
 mod config;

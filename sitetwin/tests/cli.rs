@@ -232,3 +232,61 @@ fn bench_raycast_json_reports_rays_rate_and_threads() {
     let hits = v["hit_share"].as_f64().unwrap_or(0.0);
     assert!((0.5..=1.0).contains(&hits), "hit share {hits}");
 }
+
+#[test]
+fn align_json_on_the_small_gicp_pair_has_the_contract_keys_and_lands_on_the_truth() {
+    let source = real("small_gicp_source.ply").display().to_string();
+    let target = real("small_gicp_target.ply").display().to_string();
+    for method in ["gicp", "icp"] {
+        let v = sitetwin_json(&["align", &source, &target, "--method", method, "--json"]);
+        let keys = [
+            "target_from_source",
+            "fitness",
+            "rmse_m",
+            "iterations",
+            "converged",
+            "time_ms",
+        ];
+        let object = v.as_object().expect("one JSON object");
+        assert_eq!(object.len(), keys.len(), "{v}");
+        let m: Vec<f64> = v["target_from_source"]
+            .as_array()
+            .expect("an array")
+            .iter()
+            .filter_map(|x| x.as_f64())
+            .collect();
+        assert_eq!(m.len(), 16, "{v}");
+        // Row-major: the last row is 0 0 0 1 and the translation is the last column; the small_gicp
+        // ground truth has t ≈ (0.489, 0.121, −0.025) m, coarse to 0.2 m.
+        assert_eq!(&m[12..], &[0.0, 0.0, 0.0, 1.0]);
+        let truth = [0.488882, 0.121214, -0.0253342];
+        let t_err =
+            ((m[3] - truth[0]).powi(2) + (m[7] - truth[1]).powi(2) + (m[11] - truth[2]).powi(2))
+                .sqrt();
+        assert!(t_err < 0.2, "{method}: {t_err} m from the truth: {v}");
+        assert_eq!(v["converged"], true, "{v}");
+        assert!(
+            v["fitness"].as_f64().is_some_and(|f| f > 0.8 && f <= 1.0),
+            "{v}"
+        );
+        assert!(
+            v["rmse_m"].as_f64().is_some_and(|r| r > 0.0 && r < 1.0),
+            "{v}"
+        );
+        assert!(v["iterations"].as_u64().is_some_and(|i| i >= 1), "{v}");
+        assert!(v["time_ms"].as_f64().is_some_and(|t| t > 0.0), "{v}");
+    }
+}
+
+#[test]
+fn align_refuses_ransac_until_it_lands_and_names_a_bad_file() {
+    let source = real("small_gicp_source.ply").display().to_string();
+    let out = sitetwin(&["align", &source, &source, "--method", "ransac"]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("ransac lands with template registration")
+    );
+    let out = sitetwin(&["align", &source, "/nonexistent/target.ply"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/target.ply"));
+}
