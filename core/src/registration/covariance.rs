@@ -45,9 +45,43 @@ pub fn neighbourhood_normal(points: impl Iterator<Item = [f64; 3]>) -> Vector3<f
         return Vector3::z();
     }
     let mean = sum / n;
-    let covariance = sum_outer / n - mean * mean.transpose();
-    let (_, vectors) = symmetric_eigen3(&covariance);
-    vectors.column(2).into_owned()
+    smallest_eigenvector(&(sum_outer / n - mean * mean.transpose()))
+}
+
+/// The unit eigenvector of a symmetric positive semi-definite 3 × 3 matrix's smallest eigenvalue, in
+/// closed form: the eigenvalue by Smith's trigonometric formula (Smith 1961, "Eigenvalues of a symmetric
+/// 3 × 3 matrix"), the vector as the largest cross product of two rows of `A − λI` (as Eigen's
+/// `computeDirect`, which small_gicp uses). Falls back to Jacobi ([`symmetric_eigen3`]) when the two
+/// smallest eigenvalues coincide (a line-like neighbourhood) and the cross products vanish.
+pub fn smallest_eigenvector(a: &Matrix3<f64>) -> Vector3<f64> {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+    if !(p2 > 0.0 && p2.is_finite()) {
+        return Vector3::z(); // a multiple of the identity: every direction is an eigenvector
+    }
+    let p = (p2 / 6.0).sqrt();
+    let b = (a - Matrix3::identity() * q) / p;
+    let phi = (b.determinant() / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let m = a - Matrix3::identity() * smallest;
+    let (r0, r1, r2) = (
+        m.row(0).transpose(),
+        m.row(1).transpose(),
+        m.row(2).transpose(),
+    );
+    let candidates = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = candidates
+        .iter()
+        .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))
+        .copied()
+        .unwrap_or_else(Vector3::z);
+    let scale = p * p;
+    if best.norm_squared() <= 1e-20 * scale * scale {
+        let (_, vectors) = symmetric_eigen3(a);
+        return vectors.column(2).into_owned();
+    }
+    best.normalize()
 }
 
 /// The plane-like covariance `R diag(ε, 1, 1) Rᵀ = I − (1 − ε) n nᵀ` of a point with unit normal `n`.
@@ -118,6 +152,35 @@ mod tests {
             .normals
             .iter()
             .all(|m| m.dot(&expect).abs() > 0.999));
+    }
+
+    #[test]
+    fn closed_form_smallest_eigenvector_matches_jacobi() {
+        let mut rng = crate::registration::rng::SplitMix64::new(9);
+        let mut u = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        for i in 0..2000 {
+            // Flat-ish scatters (as neighbourhoods on surfaces are) and general ones.
+            let flat = if i % 2 == 0 { 1e-3 } else { 1.0 };
+            let x = nalgebra::Matrix3x4::from_fn(|r, _| u() * if r == 2 { flat } else { 1.0 });
+            let rotation = nalgebra::Rotation3::from_euler_angles(u() * 6.0, u() * 6.0, u() * 6.0);
+            let pts = rotation * x;
+            let a = pts * pts.transpose();
+            let (values, vectors) = symmetric_eigen3(&a);
+            let got = smallest_eigenvector(&a);
+            let expect = vectors.column(2).into_owned();
+            let gap = (values[1] - values[2]) / values[0];
+            if gap > 1e-6 {
+                assert!(
+                    got.dot(&expect).abs() > 1.0 - 1e-9 / gap,
+                    "{a} → {got} vs {expect}"
+                );
+            }
+            assert!((got.norm() - 1.0).abs() < 1e-12);
+        }
+        // A line: the two smallest eigenvalues coincide; any unit normal to it will do.
+        let line = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        assert!(smallest_eigenvector(&line).x.abs() < 1e-12);
+        assert_eq!(smallest_eigenvector(&Matrix3::identity()), Vector3::z());
     }
 
     #[test]

@@ -7,13 +7,15 @@
 //! inverse held fixed within one linearisation, as small_gicp's `GICPFactor` does. `bᵢ` is the nearest
 //! target point to `T aᵢ` within the maximum correspondence distance.
 
+use super::covariance::PLANE_EPSILON;
 use super::covariance::{prepare_cloud, PreparedCloud};
 use super::icp::{downsample_inputs, IcpConfig};
 use super::optimize::{gauss_newton, LinearSystem};
 use super::parallel::map_reduce;
 use super::result::{fitness_and_rmse, RegistrationError, RegistrationResult};
 use crate::{Iso3, PointCloud};
-use nalgebra::{Matrix3, Matrix3x6, Point3};
+use nalgebra::{Matrix3, Point3, Vector6};
+use std::ops::AddAssign;
 
 /// Refines `initial` (target_from_source) by GICP of `source` against `target`
 /// (use [`IcpConfig::gicp`] for small_gicp's settings).
@@ -92,6 +94,10 @@ struct Correspondence<'a> {
 
 impl Correspondence<'_> {
     /// Adds source point `i`'s eq. 2 term `dᵀ M d`, `M = (C_B + R C_A Rᵀ)⁻¹`, to `system`.
+    ///
+    /// Worked in the source frame, where the plane covariances make it cheap: with `n' = Rᵀ n_B`,
+    /// `M' = Rᵀ M R = (2I − (1 − ε)(n' n'ᵀ + n_A n_Aᵀ))⁻¹` and `r' = Rᵀ d`, the blocks of `Jᵀ M J` are
+    /// `H_tt = M'`, `H_rt = [a]× M'`, `H_rr = −[a]× M' [a]×`, and `Jᵀ M d = (−a × M' r', −M' r')`.
     fn accumulate(&self, i: usize, max_d2: f64, config: &IcpConfig, system: &mut LinearSystem) {
         let a = Point3::from(self.source.points_m[i]);
         let moved = self.target_from_source * a;
@@ -99,23 +105,35 @@ impl Correspondence<'_> {
         if d2 > max_d2 {
             return;
         }
-        let r = self.rotation;
-        let combined = self.target.covariances[j] + r * self.source.covariances[i] * r.transpose();
+        let rt = self.rotation.transpose();
+        let n_target = rt * self.target.normals[j];
+        let n_source = self.source.normals[i];
+        let k = 1.0 - PLANE_EPSILON;
+        let combined = Matrix3::identity() * 2.0
+            - k * (n_target * n_target.transpose() + n_source * n_source.transpose());
         let Some(m) = combined.try_inverse() else {
             return;
         };
         let d = Point3::from(self.target.points_m[j]) - moved;
         let w = config.kernel.weight(d.norm());
-        let mut jac = Matrix3x6::zeros();
-        jac.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(r * a.coords.cross_matrix()));
-        jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r));
-        let jt_m = jac.transpose() * (w * m);
-        system.h += jt_m * jac;
-        system.g += jt_m * d;
-        system.cost += w * d.dot(&(m * d));
+        let m = m * w;
+        let r = rt * d;
+        let v = m * r;
+        let a = a.coords;
+        let am = a.cross_matrix() * m; // [a]× M'
+        let h_rr = -am * a.cross_matrix();
+        system.h.fixed_view_mut::<3, 3>(0, 0).add_assign(&h_rr);
+        system.h.fixed_view_mut::<3, 3>(0, 3).add_assign(&am);
+        system
+            .h
+            .fixed_view_mut::<3, 3>(3, 0)
+            .add_assign(&am.transpose());
+        system.h.fixed_view_mut::<3, 3>(3, 3).add_assign(&m);
+        let g_r = -a.cross(&v);
+        system.g += Vector6::new(g_r.x, g_r.y, g_r.z, -v.x, -v.y, -v.z);
+        system.cost += r.dot(&v);
         system.correspondences += 1;
-        system.sum_radius2_m2 += a.coords.norm_squared();
+        system.sum_radius2_m2 += a.norm_squared();
     }
 }
 

@@ -191,3 +191,50 @@ fn threads_give_the_same_transform() {
     assert!(rot_deg < 1e-6 && trans_m < 1e-8, "{rot_deg}° {trans_m} m");
     assert_eq!(one.iterations, three.iterations);
 }
+
+#[test]
+fn the_source_frame_normal_equations_equal_segal_eq_2_written_out() {
+    // One correspondence, H and g from J = [R [a]×, −R] and M = (C_B + R C_A Rᵀ)⁻¹ directly.
+    let cloud = |seed| {
+        crate::registration::covariance::prepare_cloud(
+            crate::voxel::voxel_centroids(&terrain_scene(3_000, true, seed).xyz, 0.25),
+            10,
+            1,
+            "test",
+        )
+        .unwrap()
+    };
+    let (source, target) = (cloud(61), cloud(62));
+    let target_from_source = known_target_from_source();
+    let rotation = target_from_source
+        .rotation
+        .to_rotation_matrix()
+        .into_inner();
+    let term = Correspondence {
+        source: &source,
+        target: &target,
+        target_from_source: &target_from_source,
+        rotation: &rotation,
+    };
+    let config = IcpConfig::gicp();
+    for i in [0, 17, 400] {
+        let mut fast = LinearSystem::zero();
+        term.accumulate(i, 1e6, &config, &mut fast);
+        let a = Point3::from(source.points_m[i]);
+        let moved = target_from_source * a;
+        let (j, _) = target.tree.nearest(&[moved.x, moved.y, moved.z]);
+        let m = (target.covariances[j] + rotation * source.covariances[i] * rotation.transpose())
+            .try_inverse()
+            .unwrap();
+        let d = Point3::from(target.points_m[j]) - moved;
+        let mut jac = nalgebra::Matrix3x6::zeros();
+        jac.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(rotation * a.coords.cross_matrix()));
+        jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-rotation));
+        let h = jac.transpose() * m * jac;
+        let g = jac.transpose() * m * d;
+        assert!((fast.h - h).norm() < 1e-9 * h.norm(), "{} vs {}", fast.h, h);
+        assert!((fast.g - g).norm() < 1e-9 * g.norm().max(1e-12));
+        assert!((fast.cost - d.dot(&(m * d))).abs() < 1e-9 * fast.cost.max(1e-12));
+    }
+}

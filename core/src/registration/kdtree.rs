@@ -4,12 +4,20 @@
 //! `f32` coordinates halve the tree's memory against `f64` and keep more of it in cache; the queries
 //! only pick neighbours, every residual is then computed in `f64` from the caller's own points.
 
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use kiddo::{Eytzinger, SquaredEuclidean, VecOfArenas};
 use std::num::NonZeroUsize;
+
+/// Points per leaf bucket. kiddo's `ImmutableKdTree` alias uses 32; on voxel-downsampled clouds (≈6 000
+/// points, queries at or near stored points) 8 makes k-NN (k = 10) 1.8× and nearest-point queries 1.6×
+/// faster (`examples/align_cost.rs`), with Eytzinger and Donnelly stems alike.
+const BUCKET: usize = 8;
+
+/// kiddo's immutable layout (Eytzinger stems, arena leaves) with [`BUCKET`]-point leaves.
+type Tree = kiddo::KdTree<f32, u32, Eytzinger, VecOfArenas<f32, u32, 3, BUCKET>, 3, BUCKET>;
 
 /// An immutable k-d tree; items are indices into the slice it was built from.
 pub struct KdTree3 {
-    tree: ImmutableKdTree<f32, 3>,
+    tree: Tree,
     len: usize,
 }
 
@@ -27,7 +35,7 @@ impl KdTree3 {
             return None;
         }
         let points: Vec<[f32; 3]> = points_m.iter().map(|p| p.map(|v| v as f32)).collect();
-        let tree = ImmutableKdTree::new_from_slice(&points).ok()?;
+        let tree = Tree::new_from_slice(&points).ok()?;
         Some(Self {
             tree,
             len: points.len(),
