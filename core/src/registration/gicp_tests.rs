@@ -80,9 +80,8 @@ fn exact_truth_pair_with_noise_and_partial_overlap_within_a_hundredth_degree_and
     let scan = read_ply_xyz(&real("small_gicp_source.ply"));
     let truth = known_target_from_source();
     // Source: the part of the scan left of x = 5 m; target: the part right of x = −5 m, moved by the
-    // truth, 5 mm noise per axis on both. Two thirds of the source overlaps the target. (small_gicp's
-    // GICP on this construction, with numpy noise: 0.007° / 2.4 mm at a ±3 m crop, where we get
-    // 0.008° / 2.3 mm; the crop's edges bias both alike.)
+    // truth, 5 mm noise per axis on both. Two thirds of the source overlaps the target. small_gicp's GICP
+    // on the same construction (numpy noise, three draws): 0.003–0.012° / 0.9–1.3 mm.
     let source = moved_noisy(&scan, &Iso3::identity(), 0.005, 1, |p| p[0] < 5.0);
     let target = moved_noisy(&scan, &truth, 0.005, 2, |p| p[0] > -5.0);
     let result = align(&source, &target, Iso3::identity(), &IcpConfig::gicp()).unwrap();
