@@ -5,7 +5,9 @@
 //!   with a report of the configuration's degeneracies and the per-pair residuals.
 //! - [`jacobi`]: the symmetric 3 × 3 eigen-solver `rigid` rests on.
 //! - [`rng`]: a small deterministic generator, so RANSAC results repeat for the same seed.
+//! - [`features`]: normals by PCA and FPFH descriptors (Rusu et al. 2009), matched in feature space.
 
+pub mod features;
 pub mod jacobi;
 pub mod rigid;
 pub mod rng;
