@@ -59,6 +59,19 @@ pub(crate) fn neighbours(
         .collect()
 }
 
+/// Index and distance (m) of the point of `tree` nearest to `p`, if it is within `max_distance_m`.
+pub(crate) fn nearest_within(
+    tree: &PointTree,
+    p: &Point3<f64>,
+    max_distance_m: f64,
+) -> Option<(usize, f64)> {
+    let r = tree
+        .query(&[p.x, p.y, p.z])
+        .nearest_one::<SquaredEuclidean<f64>>()
+        .execute();
+    (r.distance <= max_distance_m * max_distance_m).then(|| (r.item as usize, r.distance.sqrt()))
+}
+
 /// Which of the two signs of a PCA normal is kept.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum NormalOrientation {
