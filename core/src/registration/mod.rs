@@ -10,8 +10,12 @@
 //!   `align(source, target, initial, &IcpConfig) -> Result<RegistrationResult, RegistrationError>`;
 //!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (kiddo), [`optimize`]
 //!   (Gauss–Newton on SE(3), kernels, convergence, degenerate directions), [`result`], [`parallel`].
+//! - [`features`]: normals by PCA and FPFH descriptors (Rusu et al. 2009), matched in feature space.
+//! - [`template`]: finding a known object (the empty truck) in a live cloud (seed 002 §2.3.3): RANSAC on
+//!   three feature correspondences, then ICP, with the pose and its fitness.
 
 pub mod covariance;
+pub mod features;
 pub mod gicp;
 pub mod icp;
 pub mod jacobi;
@@ -23,6 +27,7 @@ pub mod rigid;
 pub mod rng;
 pub mod sphere;
 pub mod targets;
+pub mod template;
 #[cfg(test)]
 mod test_support;
 
