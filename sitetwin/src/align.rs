@@ -2,6 +2,9 @@
 //! fine registration of two point-cloud files (PLY, PCD, LAS, LAZ), printing `target_from_source`.
 
 use anyhow::Context;
+use nalgebra::Point3;
+use sitetwin_core::registration::features::NormalOrientation;
+use sitetwin_core::registration::template::{TemplateConfig, TemplateModel};
 use sitetwin_core::registration::{gicp, icp, IcpConfig, RegistrationResult};
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_edge_agent::source::files::metres_per_unit;
@@ -15,7 +18,7 @@ pub enum Method {
     Icp,
     /// Generalized-ICP with plane-like covariances (small_gicp's settings).
     Gicp,
-    /// Global registration (FPFH + RANSAC). TODO: lands with template registration (other branch).
+    /// Global registration: FPFH + RANSAC (normals toward each file's origin, its sensor), then GICP.
     Ransac,
 }
 
@@ -26,7 +29,7 @@ pub struct AlignArgs {
     pub source: PathBuf,
     /// The cloud to align it to.
     pub target: PathBuf,
-    /// Registration method. `ransac` is not wired yet (TODO: lands with template registration).
+    /// Registration method: `icp` and `gicp` refine from the identity, `ransac` needs no initial guess.
     #[arg(long, value_enum, default_value_t = Method::Gicp)]
     pub method: Method,
     /// Voxel size of the centroid downsampling applied to both clouds, m (0: none).
@@ -65,11 +68,11 @@ fn register(
 ) -> anyhow::Result<RegistrationResult> {
     let base = match args.method {
         Method::Icp => IcpConfig::default(),
-        Method::Gicp => IcpConfig::gicp(),
-        // TODO(issue #5, template registration branch): wire FPFH + RANSAC here on merge.
-        Method::Ransac => anyhow::bail!(
-            "--method ransac lands with template registration (not merged yet); use icp or gicp"
-        ),
+        Method::Gicp | Method::Ransac => IcpConfig::gicp(),
+    };
+    let initial = match args.method {
+        Method::Ransac => global_guess(args, source, target)?,
+        _ => Iso3::identity(),
     };
     let config = IcpConfig {
         voxel_m: args.voxel_m,
@@ -77,10 +80,43 @@ fn register(
         ..base
     };
     let result = match args.method {
-        Method::Icp => icp::align(source, target, Iso3::identity(), &config),
-        _ => gicp::align(source, target, Iso3::identity(), &config),
+        Method::Icp => icp::align(source, target, initial, &config),
+        _ => gicp::align(source, target, initial, &config),
     };
     result.with_context(|| format!("{:?} registration", args.method))
+}
+
+/// FPFH + RANSAC on the two scans (template registration's search, with the source as the template),
+/// at the `--voxel-m` resolution (0: the template default).
+fn global_guess(
+    args: &AlignArgs,
+    source: &PointCloud,
+    target: &PointCloud,
+) -> anyhow::Result<Iso3> {
+    let defaults = TemplateConfig::default();
+    let config = if args.voxel_m > 0.0 {
+        let k = args.voxel_m / defaults.voxel_m;
+        TemplateConfig {
+            voxel_m: args.voxel_m,
+            normal_radius_m: defaults.normal_radius_m * k,
+            feature_radius_m: defaults.feature_radius_m * k,
+            inlier_distance_m: defaults.inlier_distance_m * k,
+            ..defaults
+        }
+    } else {
+        defaults
+    };
+    let toward_sensor = NormalOrientation::TowardViewpoint(Point3::origin());
+    let found = TemplateModel::from_scan(&source.xyz, toward_sensor, &config)
+        .and_then(|model| model.find(&target.xyz, toward_sensor))
+        .context("FPFH + RANSAC")?;
+    tracing::info!(
+        fitness = found.fitness,
+        correspondences = found.correspondences,
+        ransac_iterations = found.ransac_iterations,
+        "global guess"
+    );
+    Ok(found.target_from_template)
 }
 
 /// Loads both files, registers them and prints the result.

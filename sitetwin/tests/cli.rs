@@ -279,14 +279,66 @@ fn align_json_on_the_small_gicp_pair_has_the_contract_keys_and_lands_on_the_trut
 }
 
 #[test]
-fn align_refuses_ransac_until_it_lands_and_names_a_bad_file() {
+fn align_names_a_bad_file() {
     let source = real("small_gicp_source.ply").display().to_string();
-    let out = sitetwin(&["align", &source, &source, "--method", "ransac"]);
-    assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("ransac lands with template registration")
-    );
     let out = sitetwin(&["align", &source, "/nonexistent/target.ply"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/target.ply"));
+}
+
+/// `--method ransac` needs no initial guess: the small_gicp target turned by 120° and moved 6 m is found
+/// from the identity (FPFH + RANSAC, then GICP), within the truth file's coarse tolerance.
+#[test]
+fn align_ransac_finds_a_pair_turned_far_from_the_identity() {
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+    let source = real("small_gicp_source.ply");
+    let target = sitetwin_formats::read_cloud(&real("small_gicp_target.ply")).expect("target");
+    let moved_from_target = Isometry3::from_parts(
+        Translation3::new(5.0, -3.0, 0.5),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, 120f64.to_radians()),
+    );
+    let mut moved = target.cloud.clone();
+    for p in &mut moved.xyz {
+        let q = moved_from_target * Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+        *p = [q.x as f32, q.y as f32, q.z as f32];
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let moved_path = dir.path().join("moved.ply");
+    std::fs::write(&moved_path, sitetwin_formats::write_ply_binary(&moved)).expect("write");
+    let v = sitetwin_json(&[
+        "align",
+        &source.display().to_string(),
+        &moved_path.display().to_string(),
+        "--method",
+        "ransac",
+        "--voxel-m",
+        "0.5",
+        "--json",
+    ]);
+    let m: Vec<f64> = v["target_from_source"]
+        .as_array()
+        .expect("an array")
+        .iter()
+        .filter_map(|x| x.as_f64())
+        .collect();
+    let found = nalgebra::Matrix4::from_row_slice(&m);
+    // The truth file's target_from_source, then the move.
+    let file = std::fs::read_to_string(real("small_gicp_T_target_source.txt")).expect("truth");
+    let numbers: Vec<f64> = file
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(numbers.len(), 16, "{file}");
+    let truth = moved_from_target.to_homogeneous() * nalgebra::Matrix4::from_row_slice(&numbers);
+    let dt = (found.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm();
+    let dr = found.fixed_view::<3, 3>(0, 0).transpose() * truth.fixed_view::<3, 3>(0, 0);
+    let angle_deg = ((dr.trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    assert!(
+        dt < 0.2 && angle_deg < 2.5,
+        "{dt} m, {angle_deg}° from the truth: {v}"
+    );
+    assert_eq!(v["converged"], true, "{v}");
 }

@@ -159,6 +159,22 @@ impl TemplateModel {
         })
     }
 
+    /// Describes a scan as the template (normals turned by `orientation`, e.g. toward its sensor), for
+    /// aligning one scan to another globally (`sitetwin align --method ransac`).
+    pub fn from_scan(
+        scan: &[[f32; 3]],
+        orientation: NormalOrientation,
+        config: &TemplateConfig,
+    ) -> Result<Self, TemplateError> {
+        validate(config)?;
+        let (points, fpfh) = describe(scan, Some(orientation), config, "template")?;
+        Ok(Self {
+            config: *config,
+            points,
+            fpfh,
+        })
+    }
+
     /// Downsampled template points with a normal (the denominator of [`TemplateMatch::fitness`]).
     pub fn points(&self) -> &[Point3<f64>] {
         &self.points
