@@ -4,10 +4,8 @@
 //! time a point lands in it, so memory grows with what was observed, not with the site's extent.
 //! Per-cell layers are stored as parallel arrays (row-major, `row = y`, `col = x`).
 //!
-//! This module holds the layout and the plain-mean height rule; the Bayesian rule (seed 000 eqs 4–5)
-//! plugs in as another `fuse_*` function over the same layers.
-
-use std::collections::{BTreeSet, HashMap};
+//! This module holds the layout (geometry, tile keys, the per-layer tile of the wire); the map and its
+//! Bayesian fusion rules (seed 000 eqs 4–5) are in [`crate::elevation`].
 
 /// Geometry of the grid: cell size and tile size.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -36,13 +34,27 @@ impl GridSpec {
 
     /// The tile and the cell index inside it that contain site position `(x_m, y_m)`.
     ///
-    /// Float arithmetic with an exact fix-up instead of integer `div_euclid` (four integer divisions per
-    /// point dominated fusion).
+    /// A shift and a mask for tiles of 2^k cells (the default 64), else float arithmetic with an exact fix-up,
+    /// instead of integer `div_euclid` (four integer divisions per point dominated fusion); [`floor_fast`]
+    /// instead of `f64::floor` (a libm call on baseline x86-64).
+    #[inline]
     pub fn locate(&self, x_m: f64, y_m: f64) -> (TileKey, usize) {
         let n = f64::from(self.tile_cells);
+        let inv_n = 1.0 / n;
+        let shift = self.tile_cells.trailing_zeros();
+        let power_of_two = self.tile_cells.is_power_of_two();
         let split = |v: f64| {
-            let g = (v / self.cell_size_m).floor();
-            let mut t = (g / n).floor();
+            let g = floor_fast(v / self.cell_size_m);
+            if power_of_two && g.abs() < 2_147_483_648.0 {
+                // Tiles of 2^k cells: an arithmetic shift is the floor division, the mask the remainder.
+                let g = g as i64;
+                return (
+                    (g >> shift) as i32,
+                    (g & i64::from(self.tile_cells - 1)) as usize,
+                );
+            }
+            // g is an integer: a product by 1/n is off by at most one tile, which the fix-up corrects.
+            let mut t = floor_fast(g * inv_n);
             let mut l = g - t * n;
             if l >= n {
                 t += 1.0;
@@ -75,6 +87,22 @@ impl GridSpec {
     }
 }
 
+/// `v.floor()` by truncation and a fix-up, exact for every `f64` up to the sign of zero (values of magnitude ≥ 2⁵² are integers
+/// already and returned as they are; NaN stays NaN).
+#[inline]
+pub fn floor_fast(v: f64) -> f64 {
+    const INTEGRAL: f64 = 4_503_599_627_370_496.0; // 2⁵²
+    if v.is_nan() || v.abs() >= INTEGRAL {
+        return v;
+    }
+    let t = v as i64 as f64;
+    if t > v {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Index of a tile in the site plane.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct TileKey {
@@ -84,19 +112,29 @@ pub struct TileKey {
     pub iy: i32,
 }
 
-/// The layers of one tile. A cell with `count == 0` has never been observed and holds NaN heights.
+/// The layers of one tile as per-layer arrays: the wire's form of an [`crate::elevation::ElevationMap`]
+/// tile (see [`crate::elevation::ElevationMap::export_tile`]). A cell with `count == 0` has never been
+/// observed and holds NaN heights.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tile {
     /// Fused height, metres (NaN where unobserved).
     pub height_m: Vec<f32>,
+    /// Variance of the fused height as of its last update, m² (NaN where unobserved).
+    pub variance_m2: Vec<f32>,
     /// Lowest observed height, metres.
     pub min_m: Vec<f32>,
     /// Highest observed height, metres.
     pub max_m: Vec<f32>,
-    /// Number of points fused.
+    /// Number of points in the fused height.
     pub count: Vec<u32>,
     /// Capture time of the newest fused point, ns since the Unix epoch (0 where unobserved).
     pub last_update_ns: Vec<i64>,
+    /// Mean intensity of the fused points (NaN without intensity).
+    pub intensity: Vec<f32>,
+    /// Source of the newest fused point, an index into `source_names`.
+    pub last_source: Vec<u16>,
+    /// Names of the sources `last_source` refers to.
+    pub source_names: Vec<String>,
 }
 
 impl Tile {
@@ -104,127 +142,20 @@ impl Tile {
     pub fn empty(cells: usize) -> Self {
         Self {
             height_m: vec![f32::NAN; cells],
+            variance_m2: vec![f32::NAN; cells],
             min_m: vec![f32::NAN; cells],
             max_m: vec![f32::NAN; cells],
             count: vec![0; cells],
             last_update_ns: vec![0; cells],
+            intensity: vec![f32::NAN; cells],
+            last_source: vec![0; cells],
+            source_names: Vec::new(),
         }
     }
 
     /// Number of cells observed at least once.
     pub fn observed_cells(&self) -> usize {
         self.count.iter().filter(|&&c| c > 0).count()
-    }
-}
-
-/// Fuses one height into a cell as a running mean: `h_n = h_{n-1} + (z − h_{n-1}) / n`.
-///
-/// The plain-mean rule of the foundation; O(1) per point.
-pub fn fuse_mean(tile: &mut Tile, cell: usize, z_m: f32, stamp_ns: i64) {
-    let n = tile.count[cell] + 1;
-    tile.count[cell] = n;
-    if n == 1 {
-        tile.height_m[cell] = z_m;
-        tile.min_m[cell] = z_m;
-        tile.max_m[cell] = z_m;
-    } else {
-        tile.height_m[cell] += (z_m - tile.height_m[cell]) / n as f32;
-        tile.min_m[cell] = tile.min_m[cell].min(z_m);
-        tile.max_m[cell] = tile.max_m[cell].max(z_m);
-    }
-    tile.last_update_ns[cell] = tile.last_update_ns[cell].max(stamp_ns);
-}
-
-/// A sparse tiled elevation map in the site frame.
-#[derive(Debug, Clone, Default)]
-pub struct ElevationMap {
-    spec: GridSpec,
-    tiles: HashMap<TileKey, Tile>,
-    dirty: BTreeSet<TileKey>,
-}
-
-impl ElevationMap {
-    /// An empty map with the given geometry.
-    pub fn new(spec: GridSpec) -> Self {
-        Self {
-            spec,
-            tiles: HashMap::new(),
-            dirty: BTreeSet::new(),
-        }
-    }
-
-    /// The grid geometry.
-    pub fn spec(&self) -> GridSpec {
-        self.spec
-    }
-
-    /// Fuses site-frame points captured at `stamp_ns`; non-finite points are skipped.
-    /// Returns how many points were fused.
-    ///
-    /// O(1) per point; consecutive points in the same tile (the usual case for a scan) reuse its lookup.
-    pub fn insert_points(&mut self, site_xyz: &[[f32; 3]], stamp_ns: i64) -> usize {
-        let cells = (self.spec.tile_cells * self.spec.tile_cells) as usize;
-        let spec = self.spec;
-        let locate = |p: &[f32; 3]| {
-            p.iter()
-                .all(|c| c.is_finite())
-                .then(|| spec.locate(f64::from(p[0]), f64::from(p[1])))
-        };
-        let mut fused = 0;
-        let mut i = 0;
-        while i < site_xyz.len() {
-            let Some((key, _)) = locate(&site_xyz[i]) else {
-                i += 1;
-                continue;
-            };
-            self.dirty.insert(key);
-            let tile = self.tiles.entry(key).or_insert_with(|| Tile::empty(cells));
-            // The run of points that stay in this tile.
-            while let Some(p) = site_xyz.get(i) {
-                match locate(p) {
-                    Some((k, cell)) if k == key => {
-                        fuse_mean(tile, cell, p[2], stamp_ns);
-                        fused += 1;
-                    }
-                    Some(_) => break,
-                    None => {}
-                }
-                i += 1;
-            }
-        }
-        fused
-    }
-
-    /// The tile at `key`, if it was ever observed.
-    pub fn tile(&self, key: TileKey) -> Option<&Tile> {
-        self.tiles.get(&key)
-    }
-
-    /// Every allocated tile, in no particular order.
-    pub fn tiles(&self) -> impl Iterator<Item = (TileKey, &Tile)> {
-        self.tiles.iter().map(|(k, t)| (*k, t))
-    }
-
-    /// Number of allocated tiles.
-    pub fn tile_count(&self) -> usize {
-        self.tiles.len()
-    }
-
-    /// Number of cells observed at least once, over all tiles.
-    pub fn observed_cells(&self) -> usize {
-        self.tiles.values().map(Tile::observed_cells).sum()
-    }
-
-    /// Returns the tiles changed since the last call, in key order, and clears the set.
-    pub fn take_dirty(&mut self) -> Vec<TileKey> {
-        std::mem::take(&mut self.dirty).into_iter().collect()
-    }
-
-    /// Height at a site position, if that cell was observed.
-    pub fn height_at(&self, x_m: f64, y_m: f64) -> Option<f32> {
-        let (key, cell) = self.spec.locate(x_m, y_m);
-        let tile = self.tiles.get(&key)?;
-        (tile.count[cell] > 0).then(|| tile.height_m[cell])
     }
 }
 
@@ -242,6 +173,10 @@ mod tests {
             GridSpec {
                 cell_size_m: 0.1,
                 tile_cells: 100,
+            },
+            GridSpec {
+                cell_size_m: 0.25,
+                tile_cells: 1,
             },
         ] {
             let n = i64::from(spec.tile_cells);
@@ -264,6 +199,32 @@ mod tests {
     }
 
     #[test]
+    fn floor_fast_equals_floor() {
+        let specials = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            -1e-300,
+            4.5e15,
+            -4.5e15,
+            1e300,
+            f64::INFINITY,
+        ];
+        let mut v = -1e6;
+        let steps = std::iter::from_fn(|| {
+            v += 0.123_456_789;
+            (v < 1e6).then_some(v)
+        });
+        for v in specials.into_iter().chain(steps.step_by(997)) {
+            assert_eq!(floor_fast(v), v.floor(), "{v}");
+        }
+        assert!(floor_fast(f64::NAN).is_nan());
+    }
+
+    #[test]
     fn locate_handles_negative_coordinates() {
         let spec = GridSpec {
             cell_size_m: 0.5,
@@ -277,67 +238,5 @@ mod tests {
         );
         let (cx, cy) = spec.cell_center_m(key, cell);
         assert_eq!((cx, cy), (-0.25, -0.25));
-    }
-
-    #[test]
-    fn mean_rule_matches_arithmetic_mean() {
-        let mut map = ElevationMap::new(GridSpec::default());
-        let pts = [[0.01, 0.01, 1.0], [0.02, 0.02, 2.0], [0.03, 0.01, 6.0]];
-        assert_eq!(map.insert_points(&pts, 10), 3);
-        assert_eq!(map.height_at(0.02, 0.02), Some(3.0));
-        let (key, cell) = map.spec().locate(0.02, 0.02);
-        let tile = map.tile(key).expect("tile allocated");
-        assert_eq!(
-            (tile.min_m[cell], tile.max_m[cell], tile.count[cell]),
-            (1.0, 6.0, 3)
-        );
-        assert_eq!(map.observed_cells(), 1);
-    }
-
-    #[test]
-    fn batch_insert_equals_point_by_point_insert_across_tiles() {
-        let spec = GridSpec {
-            cell_size_m: 0.5,
-            tile_cells: 2,
-        };
-        // Points hopping between tiles, with invalid ones in the runs.
-        let pts: Vec<[f32; 3]> = (0..200)
-            .map(|i| {
-                let f = i as f32;
-                if i % 17 == 0 {
-                    [f32::NAN, 0.0, 0.0]
-                } else {
-                    [(f * 0.37).sin() * 3.0, (f * 0.11).cos() * 3.0, f * 0.01]
-                }
-            })
-            .collect();
-        let mut batch = ElevationMap::new(spec);
-        let mut single = ElevationMap::new(spec);
-        assert_eq!(batch.insert_points(&pts, 5), 188);
-        for p in &pts {
-            single.insert_points(std::slice::from_ref(p), 5);
-        }
-        assert_eq!(batch.tile_count(), single.tile_count());
-        // Compared as bits: unobserved cells are NaN.
-        let bits = |t: &Tile| {
-            (
-                t.count.clone(),
-                t.height_m.iter().map(|h| h.to_bits()).collect::<Vec<_>>(),
-            )
-        };
-        for (key, tile) in single.tiles() {
-            assert_eq!(batch.tile(key).map(bits), Some(bits(tile)));
-        }
-        assert_eq!(batch.take_dirty(), single.take_dirty());
-    }
-
-    #[test]
-    fn tiles_are_allocated_only_where_observed_and_reported_dirty_once() {
-        let mut map = ElevationMap::new(GridSpec::default());
-        map.insert_points(&[[100.0, -50.0, 0.0], [f32::NAN, 0.0, 0.0]], 1);
-        assert_eq!(map.tile_count(), 1);
-        assert_eq!(map.take_dirty().len(), 1);
-        assert!(map.take_dirty().is_empty());
-        assert_eq!(map.height_at(0.0, 0.0), None);
     }
 }

@@ -4,7 +4,8 @@
 //! - [`PointCloud`]: points in one frame, struct-of-arrays, `f32` metres.
 //! - Transforms are [`Iso3`] (`nalgebra::Isometry3<f64>`), named by their frames, target first:
 //!   `site_from_sensor = site_from_machine * machine_from_sensor`.
-//! - [`grid::ElevationMap`]: a sparse tiled 2.5D grid in the site frame.
+//! - [`grid`]: the layout of the sparse tiled 2.5D grid in the site frame.
+//! - [`elevation::ElevationMap`]: the Bayesian, forgetting elevation map on that grid (seed 000 eqs 4–5).
 //! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (seed 000 eqs 6–7).
 //! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
 //! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
@@ -26,6 +27,7 @@
 pub mod cloud;
 pub mod deskew;
 pub mod ekf;
+pub mod elevation;
 pub mod geodesy;
 pub mod grading;
 pub mod grid;

@@ -1,6 +1,7 @@
 //! Hub configuration (`sitetwin hub --config hub.toml`); see `deploy/hub.toml`.
 
 use sitetwin_bus::ZenohConfig;
+use sitetwin_core::elevation::FusionConfig;
 use sitetwin_core::grid::GridSpec;
 
 /// Everything the hub needs. Every field has a documented default; no file means defaults.
@@ -11,6 +12,9 @@ pub struct HubConfig {
     pub site: String,
     /// Elevation grid geometry (default 5 cm cells, 64 × 64-cell tiles).
     pub grid: GridSpec,
+    /// The Bayesian fusion rules: sensor noise, forgetting, variance bound, gate and terrain change
+    /// (`[fusion]`; defaults in `sitetwin_core::elevation::FusionConfig`).
+    pub fusion: FusionConfig,
     /// Changed tiles and health are published each time capture time advances this much, and at least
     /// this often in wall time while data flows slowly, ms.
     pub publish_interval_ms: u64,
@@ -25,6 +29,7 @@ impl Default for HubConfig {
         Self {
             site: "demo".into(),
             grid: GridSpec::default(),
+            fusion: FusionConfig::default(),
             publish_interval_ms: 1000,
             wait_for_subscribers_s: 5.0,
             zenoh: ZenohConfig::default(),
@@ -33,7 +38,7 @@ impl Default for HubConfig {
 }
 
 impl HubConfig {
-    /// Checks the site name and the grid geometry.
+    /// Checks the site name, the grid geometry and the fusion settings.
     pub fn validate(&self) -> Result<(), crate::HubError> {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         let g = self.grid;
@@ -45,6 +50,26 @@ impl HubConfig {
                 g.cell_size_m, g.tile_cells
             )));
         }
-        Ok(())
+        self.fusion
+            .validate()
+            .map_err(|e| crate::HubError::Config(e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_fusion_setting_is_a_config_error_naming_it() {
+        assert!(HubConfig::default().validate().is_ok());
+        let mut config = HubConfig::default();
+        config.fusion.max_variance_m2 = -1.0;
+        let err = config
+            .validate()
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("max_variance_m2"), "{err}");
     }
 }

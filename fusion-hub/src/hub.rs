@@ -5,7 +5,7 @@ use crate::config::HubConfig;
 use crate::order::InOrder;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
-use sitetwin_core::grid::ElevationMap;
+use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
 use sitetwin_core::transform_cloud;
 use sitetwin_proto::keys::{self, EdgeTopic, KeyError, ParsedKey};
 use sitetwin_proto::msg::{CloudChunk, CloudFrame, FrameAck, Health, MapTile, ServiceState};
@@ -38,8 +38,10 @@ pub enum HubError {
 pub struct HubReport {
     /// Frames fused, all sources.
     pub frames: u64,
-    /// Points fused, all sources.
+    /// Points given to the map's rules, all sources (finite, registered); `fusion` says what became of them.
     pub points: u64,
+    /// What the fusion rules did with those points.
+    pub fusion: FuseStats,
     /// Messages that failed to decode.
     pub decode_errors: u64,
     /// Cells observed at least once.
@@ -60,6 +62,7 @@ pub struct FusionHub {
     bus: Bus,
     metrics: Arc<HubMetrics>,
     map: ElevationMap,
+    fusion: FuseStats,
     revisions: HashMap<sitetwin_core::grid::TileKey, u64>,
     tiles_published: u64,
     newest_stamp_ns: i64,
@@ -80,7 +83,8 @@ impl FusionHub {
     /// A hub for `config` on `bus`.
     pub fn new(config: HubConfig, bus: Bus) -> Self {
         Self {
-            map: ElevationMap::new(config.grid),
+            map: ElevationMap::new(config.grid, &config.fusion),
+            fusion: FuseStats::default(),
             config,
             bus,
             metrics: Arc::default(),
@@ -178,6 +182,7 @@ impl FusionHub {
             frames: snapshot.values().map(|c| c.frames).sum(),
             points: snapshot.values().map(|c| c.points).sum(),
             decode_errors: snapshot.values().map(|c| c.decode_errors).sum(),
+            fusion: self.fusion,
             observed_cells: self.map.observed_cells(),
             tiles: self.map.tile_count(),
             tiles_published: self.tiles_published,
@@ -290,7 +295,25 @@ impl FusionHub {
             return;
         };
         let site_points = transform_cloud(&site_from_sensor, &points);
-        let fused = self.map.insert_points(&site_points.xyz, frame.stamp_ns);
+        // The edge removes self-filtered points before sending, so every received point may be fused.
+        let t = site_from_sensor.translation.vector;
+        let stats = self.map.source_id(source).and_then(|id| {
+            let scan = ScanFrame {
+                intensity: site_points.intensity.as_deref(),
+                ..ScanFrame::new(&site_points.xyz, [t.x, t.y, t.z], frame.stamp_ns, id)
+            };
+            self.map.insert_frame(&scan)
+        });
+        let stats = match stats {
+            Ok(stats) => stats,
+            Err(reason) => {
+                self.metrics.update(source, |c| c.decode_errors += 1);
+                tracing::warn!(%source, seq = frame.seq, "cannot fuse frame: {reason}");
+                return;
+            }
+        };
+        self.fusion.add(&stats);
+        let fused = stats.points;
         self.newest_stamp_ns = self.newest_stamp_ns.max(frame.stamp_ns);
         let latency_ms = (unix_now_ns() - frame.sent_unix_ns) as f64 / 1e6;
         self.metrics.update(source, |c| {
@@ -324,7 +347,7 @@ impl FusionHub {
     async fn publish_dirty_tiles(&mut self) -> Result<(), HubError> {
         let site = self.config.site.clone();
         for key in self.map.take_dirty() {
-            let Some(tile) = self.map.tile(key) else {
+            let Some(tile) = self.map.export_tile(key) else {
                 continue;
             };
             let revision = self.revisions.entry(key).or_insert(0);
@@ -334,7 +357,7 @@ impl FusionHub {
                 ELEVATION_LAYER,
                 key,
                 self.map.spec(),
-                tile,
+                &tile,
                 *revision,
             );
             self.bus
@@ -378,6 +401,24 @@ impl FusionHub {
                 (
                     "reassembly_evicted_frames".to_string(),
                     self.chunks.evicted as f64,
+                ),
+                ("fused_points".to_string(), self.fusion.fused as f64),
+                (
+                    "late_fused_points".to_string(),
+                    self.fusion.stale_fused as f64,
+                ),
+                (
+                    "variance_rejected_points".to_string(),
+                    self.fusion.rejected_variance as f64,
+                ),
+                ("gated_points".to_string(), self.fusion.gated as f64),
+                (
+                    "late_gated_points".to_string(),
+                    self.fusion.stale_gated as f64,
+                ),
+                (
+                    "terrain_changed_cells".to_string(),
+                    self.fusion.changed as f64,
                 ),
                 (
                     "duplicate_frames".to_string(),

@@ -3,7 +3,7 @@
 //!
 //! Data path: `sitetwin/v1/<site>/edge/*/cloud` → decode → in seq order per source, duplicates dropped
 //! ([`order`]; each frame acknowledged on `sitetwin/v1/<site>/hub/ack/<source>`) → `site_from_sensor` → fuse into
-//! [`sitetwin_core::grid::ElevationMap`] → every `publish_interval_ms`, changed tiles to
+//! [`sitetwin_core::elevation::ElevationMap`] (Bayesian fusion by capture time, `[fusion]` in [`HubConfig`]) → every `publish_interval_ms`, changed tiles to
 //! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`.
 //!
 //! ```no_run

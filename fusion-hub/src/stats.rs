@@ -10,7 +10,7 @@ use std::sync::Mutex;
 pub struct SourceCounters {
     /// Frames fused.
     pub frames: u64,
-    /// Points fused.
+    /// Points given to the fusion rules (finite, registered; see the hub's fusion gauges for their outcome).
     pub points: u64,
     /// Encoded bytes received.
     pub bytes: u64,

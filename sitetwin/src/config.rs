@@ -53,6 +53,12 @@ mod tests {
             (hub.grid.cell_size_m, hub.grid.tile_cells),
             (0.1, HubConfig::default().grid.tile_cells)
         );
+        let hub: HubConfig = toml::from_str("[fusion.noise]\nangular_sigma_rad = 0.002\n")?;
+        assert_eq!(hub.fusion.noise.angular_sigma_rad, 0.002);
+        assert_eq!(
+            hub.fusion.gate_sigma,
+            HubConfig::default().fusion.gate_sigma
+        );
         let edge: EdgeConfig =
             toml::from_str("[sim.lidar]\nrange_noise_m = 0.01\n[zenoh]\nmode = \"peer\"\n")?;
         assert_eq!(

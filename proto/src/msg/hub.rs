@@ -30,7 +30,8 @@ impl LayerData {
 /// A named layer of a tile.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TileLayer {
-    /// Layer name ("height_m", "min_m", "max_m", "count", "last_update_ns").
+    /// Layer name ("height_m", "variance_m2", "min_m", "max_m", "count", "last_update_ns", "intensity",
+    /// "last_source").
     pub name: String,
     /// Cell values.
     pub data: LayerData,
@@ -53,6 +54,8 @@ pub struct MapTile {
     pub revision: u64,
     /// Per-cell layers.
     pub layers: Vec<TileLayer>,
+    /// Names of the sources the `last_source` layer indexes.
+    pub source_names: Vec<String>,
 }
 
 impl MapTile {
@@ -79,6 +82,7 @@ impl MapTile {
             revision,
             layers: vec![
                 f32_layer("height_m", &tile.height_m),
+                f32_layer("variance_m2", &tile.variance_m2),
                 f32_layer("min_m", &tile.min_m),
                 f32_layer("max_m", &tile.max_m),
                 TileLayer {
@@ -89,7 +93,13 @@ impl MapTile {
                     name: "last_update_ns".into(),
                     data: LayerData::I64(tile.last_update_ns.clone()),
                 },
+                f32_layer("intensity", &tile.intensity),
+                TileLayer {
+                    name: "last_source".into(),
+                    data: LayerData::U32(tile.last_source.iter().map(|&s| u32::from(s)).collect()),
+                },
             ],
+            source_names: tile.source_names.clone(),
         }
     }
 
@@ -187,6 +197,7 @@ impl From<&MapTile> for pb::MapTile {
             stamp_ns: t.stamp_ns,
             revision: t.revision,
             layers: t.layers.iter().map(pb::TileLayer::from).collect(),
+            source_names: t.source_names.clone(),
         }
     }
 }
@@ -232,6 +243,7 @@ impl TryFrom<pb::MapTile> for MapTile {
             stamp_ns: m.stamp_ns,
             revision: m.revision,
             layers,
+            source_names: m.source_names,
         })
     }
 }

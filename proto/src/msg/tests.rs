@@ -86,6 +86,10 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
     tile.height_m[3] = 1.25;
     tile.count[3] = 4;
     tile.last_update_ns[3] = 77;
+    tile.variance_m2[3] = 2.5e-5;
+    tile.intensity[3] = 41.0;
+    tile.last_source[3] = 1;
+    tile.source_names = vec!["cab".into(), "mast1".into()];
     let spec = GridSpec {
         cell_size_m: 0.1,
         tile_cells: 4,
@@ -93,6 +97,17 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
     let map_tile = MapTile::from_tile("s", "elevation", TileKey { ix: -1, iy: 2 }, spec, &tile, 3);
     assert_eq!(map_tile.stamp_ns, 77);
     round_trip(&map_tile);
+    // Schema 1.2 layers survive the wire, and last_source names its source.
+    let decoded = MapTile::decode(&map_tile.encode()).unwrap();
+    let f32_at = |name: &str| match decoded.layer(name) {
+        Some(LayerData::F32(v)) => v[3],
+        other => panic!("{name}: {other:?}"),
+    };
+    assert_eq!((f32_at("variance_m2"), f32_at("intensity")), (2.5e-5, 41.0));
+    match decoded.layer("last_source") {
+        Some(LayerData::U32(v)) => assert_eq!(decoded.source_names[v[3] as usize], "mast1"),
+        other => panic!("last_source: {other:?}"),
+    }
     round_trip(&GradingSample {
         site: "s".into(),
         design_id: "pad".into(),

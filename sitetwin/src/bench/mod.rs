@@ -3,6 +3,7 @@
 
 mod codec;
 mod edge;
+mod fuse;
 mod raycast;
 
 /// The benchmarks.
@@ -12,6 +13,8 @@ pub enum BenchCommand {
     Codec(codec::CodecArgs),
     /// The edge pipeline (de-skew, filters, voxel grid, encode) on one core, and its wire rate.
     Edge(edge::EdgeArgs),
+    /// Points per second fused into the Bayesian elevation map (issue #5).
+    Fuse(fuse::FuseArgs),
     /// Simulator raycasts per second on a site scene.
     Raycast(raycast::RaycastArgs),
 }
@@ -21,6 +24,7 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Codec(args) => codec::run(&args),
         BenchCommand::Edge(args) => edge::run(&args),
+        BenchCommand::Fuse(args) => fuse::run(&args),
         BenchCommand::Raycast(args) => raycast::run(&args),
     }
 }

@@ -3,7 +3,7 @@
 use super::plan::{Plan, Truth};
 use super::DemoArgs;
 use sitetwin_analytics::AnalyticsReport;
-use sitetwin_core::grid::ElevationMap;
+use sitetwin_core::elevation::ElevationMap;
 use sitetwin_edge_agent::EdgeReport;
 use sitetwin_fusion_hub::HubReport;
 use sitetwin_sim::Terrain;
@@ -25,10 +25,12 @@ pub fn map_error(map: &ElevationMap, terrain: &Terrain) -> MapError {
     let spec = map.spec();
     let mut errors: Vec<f64> = map
         .tiles()
-        .flat_map(|(key, tile)| {
-            (0..tile.count.len())
-                .filter(|&c| tile.count[c] > 0)
-                .map(move |c| (key, c, f64::from(tile.height_m[c])))
+        .flat_map(|(key, cells)| {
+            cells
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.is_observed())
+                .map(move |(i, c)| (key, i, f64::from(c.height_m)))
         })
         .map(|(key, c, h)| {
             let (x, y) = spec.cell_center_m(key, c);

@@ -1,0 +1,355 @@
+//! The sparse tiled map of [`Cell`]s: tile allocation, the source table, and fusing a frame point by point.
+
+use super::cell::{update_cell, Cell, CellParams, Observation, Outcome, OUTCOMES};
+use super::noise::{measurement_variance, NoiseParams};
+use super::rules::within_variance_bound;
+use super::{ElevationError, FusionConfig};
+use crate::grid::{GridSpec, Tile, TileKey};
+use std::collections::HashMap;
+
+/// Points farther than this from the site origin in x or y are skipped (far beyond any site, and beyond
+/// where [`GridSpec::locate`] is exact), m.
+pub const MAX_HORIZONTAL_M: f32 = 1.0e7;
+
+/// Index of a source in the map's source table (see [`ElevationMap::source_id`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SourceId(pub u16);
+
+/// One registered frame to fuse: site-frame points with what the rules need about them.
+#[derive(Debug, Clone, Copy)]
+pub struct ScanFrame<'a> {
+    /// Points in the site frame, m. Non-finite points are skipped.
+    pub site_xyz: &'a [[f32; 3]],
+    /// Per-point intensity, if the source has it.
+    pub intensity: Option<&'a [f32]>,
+    /// Per-point keep mask; `false` (for example a point the edge's self-filter flagged) is never fused.
+    pub keep: Option<&'a [bool]>,
+    /// The sensor's origin in the site frame (the translation of `site_from_sensor`), for range and
+    /// incidence, m.
+    pub sensor_origin_m: [f64; 3],
+    /// Capture time of the frame, ns since the Unix epoch (not its arrival time).
+    pub stamp_ns: i64,
+    /// Who measured it.
+    pub source: SourceId,
+}
+
+impl<'a> ScanFrame<'a> {
+    /// A frame of positions only, every point kept.
+    pub fn new(
+        site_xyz: &'a [[f32; 3]],
+        sensor_origin_m: [f64; 3],
+        stamp_ns: i64,
+        source: SourceId,
+    ) -> Self {
+        Self {
+            site_xyz,
+            intensity: None,
+            keep: None,
+            sensor_origin_m,
+            stamp_ns,
+            source,
+        }
+    }
+}
+
+/// What fusing one frame did, point by point.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FuseStats {
+    /// Points given to the rules (finite, kept, on the site).
+    pub points: u64,
+    /// Points not considered: non-finite, masked out, or off the site.
+    pub skipped: u64,
+    /// Fused in capture order.
+    pub fused: u64,
+    /// Fused late, with an age-inflated variance.
+    pub stale_fused: u64,
+    /// Rejected by the variance bound.
+    pub rejected_variance: u64,
+    /// Outside the gate (candidate terrain change).
+    pub gated: u64,
+    /// Late and outside the gate: dropped.
+    pub stale_gated: u64,
+    /// Cells reset by a terrain change.
+    pub changed: u64,
+}
+
+impl FuseStats {
+    fn from_outcomes(counts: &[u64; OUTCOMES], skipped: u64) -> Self {
+        Self {
+            points: counts.iter().sum(),
+            skipped,
+            fused: counts[Outcome::Fused as usize],
+            stale_fused: counts[Outcome::FusedStale as usize],
+            rejected_variance: counts[Outcome::RejectedVariance as usize],
+            gated: counts[Outcome::Gated as usize],
+            stale_gated: counts[Outcome::StaleGated as usize],
+            changed: counts[Outcome::Changed as usize],
+        }
+    }
+
+    /// Adds another frame's counts.
+    pub fn add(&mut self, o: &FuseStats) {
+        self.points += o.points;
+        self.skipped += o.skipped;
+        self.fused += o.fused;
+        self.stale_fused += o.stale_fused;
+        self.rejected_variance += o.rejected_variance;
+        self.gated += o.gated;
+        self.stale_gated += o.stale_gated;
+        self.changed += o.changed;
+    }
+}
+
+#[derive(Debug, Clone)]
+struct CellTile {
+    key: TileKey,
+    cells: Box<[Cell]>,
+    dirty: bool,
+}
+
+/// Points located ahead of their update (see [`ElevationMap::insert_frame`]).
+const BLOCK: usize = 64;
+
+/// A point of the current block that passed the variance bound, located in its tile.
+#[derive(Debug, Clone, Copy, Default)]
+struct Located {
+    point: u32,
+    tile: u32,
+    cell: u32,
+    variance_m2: f32,
+}
+
+/// The site's Bayesian elevation map: sparse tiles of [`Cell`]s in the site frame.
+#[derive(Debug, Clone)]
+pub struct ElevationMap {
+    spec: GridSpec,
+    config: FusionConfig,
+    params: CellParams,
+    noise: NoiseParams,
+    /// Tiles in allocation order; `index` finds them by key.
+    tiles: Vec<CellTile>,
+    index: HashMap<TileKey, u32>,
+    dirty: Vec<TileKey>,
+    sources: Vec<String>,
+}
+
+impl Default for ElevationMap {
+    fn default() -> Self {
+        Self::new(GridSpec::default(), &FusionConfig::default())
+    }
+}
+
+impl ElevationMap {
+    /// An empty map. `config` should have passed [`FusionConfig::validate`].
+    pub fn new(spec: GridSpec, config: &FusionConfig) -> Self {
+        Self {
+            spec,
+            config: *config,
+            params: config.cell_params(),
+            noise: NoiseParams::from(&config.noise),
+            tiles: Vec::new(),
+            index: HashMap::new(),
+            dirty: Vec::new(),
+            sources: Vec::new(),
+        }
+    }
+
+    /// The grid geometry.
+    pub fn spec(&self) -> GridSpec {
+        self.spec
+    }
+
+    /// The fusion settings.
+    pub fn config(&self) -> &FusionConfig {
+        &self.config
+    }
+
+    /// The id of source `name`, added to the table on first use.
+    pub fn source_id(&mut self, name: &str) -> Result<SourceId, ElevationError> {
+        if let Some(i) = self.sources.iter().position(|s| s == name) {
+            return Ok(SourceId(i as u16));
+        }
+        let id = u16::try_from(self.sources.len()).map_err(|_| ElevationError::TooManySources {
+            name: name.to_string(),
+            max: usize::from(u16::MAX) + 1,
+        })?;
+        self.sources.push(name.to_string());
+        Ok(SourceId(id))
+    }
+
+    /// Source names, indexed by [`SourceId`] (and by [`Cell::last_source`]).
+    pub fn source_names(&self) -> &[String] {
+        &self.sources
+    }
+
+    /// Fuses one frame by its capture time. O(1) per point (see the module doc); points in a run within
+    /// one tile share its lookup. Points are handled in blocks of 64: located first, then updated in order,
+    /// which gives the same result as one at a time.
+    pub fn insert_frame(&mut self, frame: &ScanFrame) -> Result<FuseStats, ElevationError> {
+        let n = frame.site_xyz.len();
+        for (field, len) in [
+            ("intensity", frame.intensity.map(<[f32]>::len)),
+            ("keep", frame.keep.map(<[bool]>::len)),
+        ] {
+            if let Some(len) = len.filter(|&len| len != n) {
+                return Err(ElevationError::LengthMismatch {
+                    field,
+                    len,
+                    points: n,
+                });
+            }
+        }
+        if usize::from(frame.source.0) >= self.sources.len() {
+            return Err(ElevationError::UnknownSource(frame.source.0));
+        }
+        let (params, noise) = (self.params, self.noise);
+        let o = frame.sensor_origin_m;
+        let origin_m = [o[0] as f32, o[1] as f32, o[2] as f32];
+        let mut counts = [0u64; OUTCOMES];
+        let mut skipped = 0u64;
+        let mut block = [Located::default(); BLOCK];
+        let mut current: Option<(TileKey, u32)> = None;
+        for (b, points) in frame.site_xyz.chunks(BLOCK).enumerate() {
+            // Pass 1: validity, the noise model, the variance bound, the tile (one hash lookup per run of
+            // points in the same tile) and the cell.
+            let mut located = 0;
+            for (j, p) in points.iter().enumerate() {
+                let i = b * BLOCK + j;
+                let usable = p[2].is_finite()
+                    && p[0].abs() <= MAX_HORIZONTAL_M
+                    && p[1].abs() <= MAX_HORIZONTAL_M
+                    && frame.keep.is_none_or(|k| k[i]);
+                if !usable {
+                    skipped += 1;
+                    continue;
+                }
+                let variance_m2 = measurement_variance(&noise, origin_m, *p);
+                // Checked before a tile is allocated: a rejected point costs no memory.
+                if !within_variance_bound(variance_m2, params.max_variance_m2) {
+                    counts[Outcome::RejectedVariance as usize] += 1;
+                    continue;
+                }
+                let (key, cell) = self.spec.locate(f64::from(p[0]), f64::from(p[1]));
+                let tile = match current {
+                    Some((k, t)) if k == key => t,
+                    _ => {
+                        let t = self.tile_index(key);
+                        current = Some((key, t));
+                        t
+                    }
+                };
+                block[located] = Located {
+                    point: i as u32,
+                    tile,
+                    cell: cell as u32,
+                    variance_m2,
+                };
+                located += 1;
+            }
+            // Pass 2: touch every located cell in a tight loop, so their cache misses overlap.
+            for l in &block[..located] {
+                std::hint::black_box(self.tiles[l.tile as usize].cells[l.cell as usize].count);
+            }
+            // Pass 3: the rules, in point order.
+            for l in &block[..located] {
+                let i = l.point as usize;
+                let p = frame.site_xyz[i];
+                let obs = Observation {
+                    z_m: p[2],
+                    variance_m2: l.variance_m2,
+                    intensity: frame.intensity.map_or(f32::NAN, |v| v[i]),
+                    stamp_ns: frame.stamp_ns,
+                    source: frame.source.0,
+                };
+                let cell = &mut self.tiles[l.tile as usize].cells[l.cell as usize];
+                counts[update_cell(cell, &obs, &params) as usize] += 1;
+            }
+        }
+        Ok(FuseStats::from_outcomes(&counts, skipped))
+    }
+
+    /// The index of the tile at `key`, allocated on first use and marked dirty.
+    fn tile_index(&mut self, key: TileKey) -> u32 {
+        let next = self.tiles.len() as u32;
+        let t = *self.index.entry(key).or_insert(next);
+        if t == next {
+            let cells = (self.spec.tile_cells * self.spec.tile_cells) as usize;
+            self.tiles.push(CellTile {
+                key,
+                cells: vec![Cell::EMPTY; cells].into_boxed_slice(),
+                dirty: false,
+            });
+        }
+        let tile = &mut self.tiles[t as usize];
+        if !tile.dirty {
+            tile.dirty = true;
+            self.dirty.push(key);
+        }
+        t
+    }
+
+    /// The cells of the tile at `key` (row-major), if it was ever observed.
+    pub fn tile_cells(&self, key: TileKey) -> Option<&[Cell]> {
+        let t = *self.index.get(&key)?;
+        self.tiles.get(t as usize).map(|t| &t.cells[..])
+    }
+
+    /// Every allocated tile with its cells, in no particular order.
+    pub fn tiles(&self) -> impl Iterator<Item = (TileKey, &[Cell])> {
+        self.tiles.iter().map(|t| (t.key, &t.cells[..]))
+    }
+
+    /// The tile at `key` as per-layer arrays (the wire's form), with the source table.
+    pub fn export_tile(&self, key: TileKey) -> Option<Tile> {
+        let cells = self.tile_cells(key)?;
+        let layer = |f: fn(&Cell) -> f32| cells.iter().map(f).collect::<Vec<f32>>();
+        Some(Tile {
+            height_m: layer(|c| c.height_m),
+            variance_m2: layer(|c| c.variance_m2),
+            min_m: layer(|c| c.min_m),
+            max_m: layer(|c| c.max_m),
+            count: cells.iter().map(|c| c.count).collect(),
+            last_update_ns: cells.iter().map(|c| c.last_update_ns).collect(),
+            intensity: layer(|c| c.intensity),
+            last_source: cells.iter().map(|c| c.last_source).collect(),
+            source_names: self.sources.clone(),
+        })
+    }
+
+    /// Number of allocated tiles.
+    pub fn tile_count(&self) -> usize {
+        self.tiles.len()
+    }
+
+    /// Number of cells observed at least once, over all tiles.
+    pub fn observed_cells(&self) -> usize {
+        self.tiles
+            .iter()
+            .map(|t| t.cells.iter().filter(|c| c.is_observed()).count())
+            .sum()
+    }
+
+    /// Returns the tiles changed since the last call, in key order, and clears the set.
+    pub fn take_dirty(&mut self) -> Vec<TileKey> {
+        let mut keys = std::mem::take(&mut self.dirty);
+        for key in &keys {
+            if let Some(&t) = self.index.get(key) {
+                self.tiles[t as usize].dirty = false;
+            }
+        }
+        keys.sort_unstable();
+        keys
+    }
+
+    /// The cell at a site position, if it was observed.
+    pub fn cell_at(&self, x_m: f64, y_m: f64) -> Option<&Cell> {
+        let (key, cell) = self.spec.locate(x_m, y_m);
+        let cell = self.tile_cells(key)?.get(cell)?;
+        cell.is_observed().then_some(cell)
+    }
+
+    /// Fused height at a site position, if that cell was observed.
+    pub fn height_at(&self, x_m: f64, y_m: f64) -> Option<f32> {
+        self.cell_at(x_m, y_m).map(|c| c.height_m)
+    }
+}
