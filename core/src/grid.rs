@@ -37,7 +37,8 @@ impl GridSpec {
     /// A shift and a mask for tiles of 2^k cells (the default 64), else float arithmetic with an exact fix-up,
     /// instead of integer `div_euclid` (four integer divisions per point dominated fusion); [`floor_fast`]
     /// instead of `f64::floor` (a libm call on baseline x86-64).
-    #[inline]
+    // Always inlined: fusion calls it once per point, and as a call it cost a quarter of fusion's time.
+    #[inline(always)]
     pub fn locate(&self, x_m: f64, y_m: f64) -> (TileKey, usize) {
         let n = f64::from(self.tile_cells);
         let inv_n = 1.0 / n;

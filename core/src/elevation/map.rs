@@ -11,6 +11,33 @@ use std::collections::HashMap;
 /// where [`GridSpec::locate`] is exact), m.
 pub const MAX_HORIZONTAL_M: f32 = 1.0e7;
 
+/// A multiply-rotate hasher for tile keys (two `i32`s): SipHash's flood resistance is not needed for keys
+/// derived from registered sources' points, and its cost showed in fusion profiles.
+#[derive(Debug, Clone, Copy, Default)]
+struct TileKeyHasher(u64);
+
+impl std::hash::Hasher for TileKeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u32(u32::from(b));
+        }
+    }
+
+    fn write_u32(&mut self, v: u32) {
+        self.0 = (self.0.rotate_left(5) ^ u64::from(v)).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+
+    fn write_i32(&mut self, v: i32) {
+        self.write_u32(v as u32);
+    }
+}
+
+type TileIndex = HashMap<TileKey, u32, std::hash::BuildHasherDefault<TileKeyHasher>>;
+
 /// Index of a source in the map's source table (see [`ElevationMap::source_id`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SourceId(pub u16);
@@ -49,6 +76,59 @@ impl<'a> ScanFrame<'a> {
             stamp_ns,
             source,
         }
+    }
+}
+
+/// Cells of a tile are stored in 8 × 8-cell blocks of 4 KiB (one memory page each) when the tile edge is a
+/// multiple of 8, so the points of a scan, which move in 2D, touch few pages; the wire and every accessor use
+/// row-major order.
+const BLOCK_EDGE: usize = 8;
+
+/// Where the cell at row-major index `i` of a tile of `n × n` cells is stored.
+#[inline]
+fn storage_index(n: usize, i: usize) -> usize {
+    if !n.is_multiple_of(BLOCK_EDGE) {
+        return i;
+    }
+    // A shift and a mask for 2^k-cell tiles (the default 64): an integer division per point cost 5 %.
+    let (row, col) = if n.is_power_of_two() {
+        (i >> n.trailing_zeros(), i & (n - 1))
+    } else {
+        (i / n, i % n)
+    };
+    let block = (row / BLOCK_EDGE) * (n / BLOCK_EDGE) + col / BLOCK_EDGE;
+    block * BLOCK_EDGE * BLOCK_EDGE + (row % BLOCK_EDGE) * BLOCK_EDGE + col % BLOCK_EDGE
+}
+
+/// The cells of one tile, read in row-major order (`row = y`, `col = x`, as [`GridSpec::cell_center_m`]).
+#[derive(Debug, Clone, Copy)]
+pub struct TileCells<'a> {
+    cells: &'a [Cell],
+    edge: usize,
+}
+
+impl<'a> TileCells<'a> {
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// True for a tile of no cells (never: tiles have at least one).
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// The cell at row-major index `i`.
+    pub fn get(&self, i: usize) -> Option<&'a Cell> {
+        (i < self.cells.len())
+            .then(|| self.cells.get(storage_index(self.edge, i)))
+            .flatten()
+    }
+
+    /// Every cell in row-major order.
+    pub fn iter(&self) -> impl Iterator<Item = &'a Cell> + 'a {
+        let (cells, edge) = (self.cells, self.edge);
+        (0..cells.len()).filter_map(move |i| cells.get(storage_index(edge, i)))
     }
 }
 
@@ -108,7 +188,7 @@ struct CellTile {
 }
 
 /// Points located ahead of their update (see [`ElevationMap::insert_frame`]).
-const BLOCK: usize = 64;
+const BLOCK: usize = 128;
 
 /// A point of the current block that passed the variance bound, located in its tile.
 #[derive(Debug, Clone, Copy, Default)]
@@ -128,7 +208,7 @@ pub struct ElevationMap {
     noise: NoiseParams,
     /// Tiles in allocation order; `index` finds them by key.
     tiles: Vec<CellTile>,
-    index: HashMap<TileKey, u32>,
+    index: TileIndex,
     dirty: Vec<TileKey>,
     sources: Vec<String>,
 }
@@ -148,7 +228,7 @@ impl ElevationMap {
             params: config.cell_params(),
             noise: NoiseParams::from(&config.noise),
             tiles: Vec::new(),
-            index: HashMap::new(),
+            index: TileIndex::default(),
             dirty: Vec::new(),
             sources: Vec::new(),
         }
@@ -183,7 +263,8 @@ impl ElevationMap {
     }
 
     /// Fuses one frame by its capture time. O(1) per point (see the module doc); points in a run within
-    /// one tile share its lookup. Points are handled in blocks of 64: located first, then updated in order,
+    /// one tile share its lookup. Points are handled in blocks of 128: located, their cells loaded in a
+    /// tight loop (so the cache misses of a block overlap; 64 and 256 were slower), then updated in order,
     /// which gives the same result as one at a time.
     pub fn insert_frame(&mut self, frame: &ScanFrame) -> Result<FuseStats, ElevationError> {
         let n = frame.site_xyz.len();
@@ -230,6 +311,7 @@ impl ElevationMap {
                     continue;
                 }
                 let (key, cell) = self.spec.locate(f64::from(p[0]), f64::from(p[1]));
+                let cell = storage_index(self.spec.tile_cells as usize, cell);
                 let tile = match current {
                     Some((k, t)) if k == key => t,
                     _ => {
@@ -270,6 +352,14 @@ impl ElevationMap {
 
     /// The index of the tile at `key`, allocated on first use and marked dirty.
     fn tile_index(&mut self, key: TileKey) -> u32 {
+        if let Some(&t) = self.index.get(&key) {
+            let tile = &mut self.tiles[t as usize];
+            if !tile.dirty {
+                tile.dirty = true;
+                self.dirty.push(key);
+            }
+            return t;
+        }
         let next = self.tiles.len() as u32;
         let t = *self.index.entry(key).or_insert(next);
         if t == next {
@@ -288,15 +378,26 @@ impl ElevationMap {
         t
     }
 
-    /// The cells of the tile at `key` (row-major), if it was ever observed.
-    pub fn tile_cells(&self, key: TileKey) -> Option<&[Cell]> {
+    /// The cells of the tile at `key`, if it was ever observed.
+    pub fn tile_cells(&self, key: TileKey) -> Option<TileCells<'_>> {
         let t = *self.index.get(&key)?;
-        self.tiles.get(t as usize).map(|t| &t.cells[..])
+        let tile = self.tiles.get(t as usize)?;
+        Some(TileCells {
+            cells: &tile.cells,
+            edge: self.spec.tile_cells as usize,
+        })
     }
 
     /// Every allocated tile with its cells, in no particular order.
-    pub fn tiles(&self) -> impl Iterator<Item = (TileKey, &[Cell])> {
-        self.tiles.iter().map(|t| (t.key, &t.cells[..]))
+    pub fn tiles(&self) -> impl Iterator<Item = (TileKey, TileCells<'_>)> {
+        let edge = self.spec.tile_cells as usize;
+        self.tiles.iter().map(move |t| {
+            let cells = TileCells {
+                cells: &t.cells,
+                edge,
+            };
+            (t.key, cells)
+        })
     }
 
     /// The tile at `key` as per-layer arrays (the wire's form), with the source table.
@@ -351,5 +452,27 @@ impl ElevationMap {
     /// Fused height at a site position, if that cell was observed.
     pub fn height_at(&self, x_m: f64, y_m: f64) -> Option<f32> {
         self.cell_at(x_m, y_m).map(|c| c.height_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_blocked_layout_is_a_permutation_keeping_8_by_8_blocks_in_one_page() {
+        for n in [1usize, 4, 8, 64, 100] {
+            let mut seen = vec![false; n * n];
+            for i in 0..n * n {
+                let s = storage_index(n, i);
+                assert!(!seen[s], "n {n}: {i} → {s} twice");
+                seen[s] = true;
+            }
+        }
+        // Cells (row 0..8, col 8..16) of a 64-cell tile: the second 4 KiB block.
+        let block: Vec<usize> = (0..8)
+            .flat_map(|r| (8..16).map(move |c| storage_index(64, r * 64 + c)))
+            .collect();
+        assert!(block.iter().all(|&s| (64..128).contains(&s)), "{block:?}");
     }
 }

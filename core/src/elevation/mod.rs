@@ -16,9 +16,10 @@
 //!    `change_min_points` points spanning `change_persist_s`, no agreeing point after it began) is a terrain
 //!    change and resets the cell to the candidate.
 //!
-//! Cost per point: O(1) — the noise model (one division), a tile lookup amortised over the run of
-//! consecutive points in the same tile (one hash lookup per run), and the cell update (at most three
-//! divisions), touching one cache line of cell state.
+//! Cost per point: O(1) — the noise model (one division), the cell's place (two divisions, a shift and a
+//! mask), a tile lookup amortised over the run of consecutive points in the same tile (one hash lookup per
+//! run), and the cell update (at most three divisions), touching one cache line of cell state. Memory: 64
+//! bytes a cell, tiles stored in 8 × 8-cell blocks of 4 KiB so a scan touches few pages.
 //!
 //! ```
 //! use sitetwin_core::elevation::{ElevationMap, FusionConfig, ScanFrame};
@@ -41,7 +42,7 @@ pub mod rules;
 mod tests;
 
 pub use cell::{update_cell, Cell, CellParams, Observation, Outcome};
-pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId};
+pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId, TileCells};
 pub use noise::{measurement_variance, NoiseParams, SensorNoise};
 
 /// Why a map operation was refused.

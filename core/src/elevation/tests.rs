@@ -107,7 +107,7 @@ fn noisy_plane_fuses_to_truth_with_error_sigma_over_sqrt_n_and_matching_variance
         "RMS error {rms_m} m, expected 5 mm ± 5 %"
     );
     // Reported variance: σ_m²/count (equal variances), and the gate let through all but a few points.
-    for c in cells {
+    for c in cells.iter() {
         let expected = 0.0004 / c.count as f32;
         assert!(
             (c.variance_m2 / expected - 1.0).abs() < 1e-3,
@@ -324,7 +324,10 @@ fn capture_order_and_late_scrambled_arrival_give_the_same_heights() {
     // (A cell's newest point may have been gated, so a few cells end one frame earlier.)
     let newest_ns = 29 * S / 10 + 7_000_000;
     for m in [&a, &b] {
-        let cells = m.tile_cells(key).unwrap_or_default();
+        let cells: Vec<Cell> = m
+            .tile_cells(key)
+            .map(|c| c.iter().copied().collect())
+            .unwrap_or_default();
         let at_newest = cells
             .iter()
             .filter(|c| c.last_update_ns == newest_ns)
@@ -513,7 +516,7 @@ fn batch_insert_equals_point_by_point_insert_across_tiles() {
     }
     assert_eq!(batch.tile_count(), single.tile_count());
     for (key, cells) in single.tiles() {
-        let bits = |c: &[Cell]| {
+        let bits = |c: TileCells| {
             c.iter()
                 .map(|c| (c.count, c.height_m.to_bits()))
                 .collect::<Vec<_>>()

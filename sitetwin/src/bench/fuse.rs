@@ -55,7 +55,8 @@ fn workload(frames: u64) -> anyhow::Result<Vec<Frame>> {
     Ok(out)
 }
 
-/// Fuses laps of `frames` until `points` have been given to the map; returns (stats, seconds, cells).
+/// Fuses laps of `frames` until `points` valid points have been given to the map (invalid returns are
+/// skipped, not counted); returns (stats, seconds, cells).
 fn fuse(frames: &[Frame], points: u64) -> anyhow::Result<(FuseStats, f64, usize)> {
     let mut map = ElevationMap::new(GridSpec::default(), &FusionConfig::default());
     let source: SourceId = map.source_id("cab")?;
@@ -63,7 +64,7 @@ fn fuse(frames: &[Frame], points: u64) -> anyhow::Result<(FuseStats, f64, usize)
     let mut total = FuseStats::default();
     let started = Instant::now();
     let mut lap = 0i64;
-    while total.points + total.skipped < points {
+    while total.points < points {
         for f in frames {
             let scan = ScanFrame {
                 intensity: f.cloud.intensity.as_deref(),
@@ -96,7 +97,7 @@ fn fuse_parallel(
             .collect::<anyhow::Result<Vec<_>>>()
     })?;
     let wall_s = started.elapsed().as_secs_f64();
-    let fused = results.iter().map(|(s, _, _)| s.points + s.skipped).sum();
+    let fused = results.iter().map(|(s, _, _)| s.points).sum();
     Ok((fused, wall_s, results.first().map_or(0, |r| r.2)))
 }
 
@@ -109,7 +110,7 @@ pub fn run(args: &FuseArgs) -> anyhow::Result<()> {
     let frames = workload(args.frames.max(1))?;
     let points = args.points.max(1);
     let (stats, one_s, cells) = fuse(&frames, points)?;
-    let one_points = stats.points + stats.skipped;
+    let one_points = stats.points;
     let (all_points, all_s, _) = if threads == 1 {
         (one_points, one_s, cells)
     } else {
