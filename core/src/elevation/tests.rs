@@ -546,3 +546,25 @@ fn the_config_is_validated_field_by_field() {
     };
     assert!(bad.validate().is_err());
 }
+
+#[test]
+fn exported_tiles_and_cell_reads_are_row_major_whatever_the_storage_order() {
+    let spec = GridSpec::default();
+    let mut map = ElevationMap::default();
+    let src = map.source_id("cab").expect("source");
+    // Cell (row 9, col 17) of tile (0, 0), in the middle of a storage block.
+    let (x, y) = spec.cell_center_m(TileKey { ix: 0, iy: 0 }, 9 * 64 + 17);
+    let pts = [[x as f32, y as f32, 0.42]];
+    map.insert_frame(&ScanFrame::new(&pts, [x, y, 5.0], S, src))
+        .expect("frame");
+    let tile = map.export_tile(TileKey { ix: 0, iy: 0 }).expect("tile");
+    let observed: Vec<usize> = (0..tile.count.len())
+        .filter(|&i| tile.count[i] > 0)
+        .collect();
+    assert_eq!(observed, vec![9 * 64 + 17]);
+    assert_eq!(tile.height_m[9 * 64 + 17], 0.42);
+    let cells = map.tile_cells(TileKey { ix: 0, iy: 0 }).expect("cells");
+    assert_eq!(cells.get(9 * 64 + 17).map(|c| c.count), Some(1));
+    assert_eq!(cells.iter().position(Cell::is_observed), Some(9 * 64 + 17));
+    assert_eq!(map.height_at(x, y), Some(0.42));
+}
