@@ -330,15 +330,18 @@ impl FusionHub {
             .observe(source, &nominal, &decoded.points.xyz)
         {
             Step::Fuse(site_from_sensor) => self.fuse_points(source, decoded, &site_from_sensor),
-            Step::Hold => self
-                .held
-                .entry(source.to_string())
-                .or_default()
-                .push(decoded),
+            Step::Hold => {
+                self.metrics.update(source, |c| c.held += 1);
+                self.held
+                    .entry(source.to_string())
+                    .or_default()
+                    .push(decoded);
+            }
             Step::Resolved(calibration) => {
                 let site_from_sensor = calibration.site_from_lidar();
                 self.to_publish.push(calibration);
                 for held in self.held.remove(source).unwrap_or_default() {
+                    self.metrics.update(source, |c| c.held -= 1);
                     self.fuse_points(source, held, &site_from_sensor);
                 }
                 self.fuse_points(source, decoded, &site_from_sensor);
@@ -353,6 +356,7 @@ impl FusionHub {
         let held: Vec<(String, Vec<Decoded>)> = self.held.drain().collect();
         for (source, frames) in held {
             for decoded in frames {
+                self.metrics.update(&source, |c| c.held -= 1);
                 let nominal = decoded
                     .frame
                     .site_from_sensor
@@ -494,6 +498,10 @@ impl FusionHub {
                 ),
                 ("tiles".to_string(), self.map.tile_count() as f64),
                 ("tiles_published".to_string(), self.tiles_published as f64),
+                (
+                    "registration_held_frames".to_string(),
+                    snapshot.values().map(|c| c.held).sum::<u64>() as f64,
+                ),
                 (
                     "unregistered_frames".to_string(),
                     snapshot.values().map(|c| c.unregistered).sum::<u64>() as f64,

@@ -18,6 +18,8 @@ pub struct SourceCounters {
     pub decode_errors: u64,
     /// Frames without a site pose (not fused until registered).
     pub unregistered: u64,
+    /// Frames held now while their source is registered from spheres (fused once it is).
+    pub held: u64,
     /// Frames missing for good by sequence number (never received, and no longer held by the edge).
     pub gaps: u64,
     /// Frames received again (resends of frames already fused or held); acknowledged, not fused.

@@ -144,10 +144,11 @@ pub async fn run(
     wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
         let fused = hub_metrics.snapshot();
         sources.iter().zip(&edges).all(|(source, report)| {
-            // Every frame sent is fused, refused as undecodable, or held back without a pose.
+            // Every frame sent is fused, refused as undecodable, held back without a pose, or held
+            // while its source is registered from spheres (fused when the hub stops at the latest).
             let seen = fused
                 .get(source)
-                .map_or(0, |c| c.frames + c.decode_errors + c.unregistered);
+                .map_or(0, |c| c.frames + c.decode_errors + c.unregistered + c.held);
             seen >= report.frames
         })
     })

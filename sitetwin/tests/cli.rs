@@ -166,6 +166,16 @@ fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::R
         assert_eq!(v["hub_frames"], frames, "{scenario}: every frame is fused");
         assert_eq!(v["decode_errors"], 0);
         assert!(v["truth"].is_object(), "{v}");
+        // Every mast is registered from the spheres or reported with the reason it was not (1.5 s of
+        // loading is one scan each: too few frames, so the nominal extrinsic is used).
+        let registration = v["registration"].as_array().expect("a registration array");
+        let masts = ["loading", "columns", "site"].contains(&scenario);
+        assert_eq!(registration.is_empty(), !masts, "{scenario}: {v}");
+        for r in registration {
+            assert!(r["source"].as_str().is_some_and(|s| s.starts_with("mast")), "{r}");
+            assert!(r["registered"].as_bool().is_some(), "{r}");
+            assert!(r["registered"] == true || r["reason"].is_string(), "{r}");
+        }
         // Cab LiDARs see their own parked arm during the drive-in; the self-filter removes it.
         let filtered = v["self_filtered_points"].as_u64().unwrap_or(0);
         if scenario != "columns" {
