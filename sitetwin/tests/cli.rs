@@ -172,7 +172,10 @@ fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::R
         let masts = ["loading", "columns", "site"].contains(&scenario);
         assert_eq!(registration.is_empty(), !masts, "{scenario}: {v}");
         for r in registration {
-            assert!(r["source"].as_str().is_some_and(|s| s.starts_with("mast")), "{r}");
+            assert!(
+                r["source"].as_str().is_some_and(|s| s.starts_with("mast")),
+                "{r}"
+            );
             assert!(r["registered"].as_bool().is_some(), "{r}");
             assert!(r["registered"] == true || r["reason"].is_string(), "{r}");
         }
@@ -243,6 +246,16 @@ fn bench_raycast_json_reports_rays_rate_and_threads() {
     assert!((0.5..=1.0).contains(&hits), "hit share {hits}");
 }
 
+/// `target_from_source` of an `align --json` object: its numbers, row-major.
+fn row_major(v: &serde_json::Value) -> Vec<f64> {
+    v["target_from_source"]
+        .as_array()
+        .expect("an array")
+        .iter()
+        .filter_map(|x| x.as_f64())
+        .collect()
+}
+
 #[test]
 fn align_json_on_the_small_gicp_pair_has_the_contract_keys_and_lands_on_the_truth() {
     let source = real("small_gicp_source.ply").display().to_string();
@@ -259,12 +272,7 @@ fn align_json_on_the_small_gicp_pair_has_the_contract_keys_and_lands_on_the_trut
         ];
         let object = v.as_object().expect("one JSON object");
         assert_eq!(object.len(), keys.len(), "{v}");
-        let m: Vec<f64> = v["target_from_source"]
-            .as_array()
-            .expect("an array")
-            .iter()
-            .filter_map(|x| x.as_f64())
-            .collect();
+        let m = row_major(&v);
         assert_eq!(m.len(), 16, "{v}");
         // Row-major: the last row is 0 0 0 1 and the translation is the last column; the small_gicp
         // ground truth has t ≈ (0.489, 0.121, −0.025) m, coarse to 0.2 m.
@@ -325,12 +333,7 @@ fn align_ransac_finds_a_pair_turned_far_from_the_identity() {
         "0.5",
         "--json",
     ]);
-    let m: Vec<f64> = v["target_from_source"]
-        .as_array()
-        .expect("an array")
-        .iter()
-        .filter_map(|x| x.as_f64())
-        .collect();
+    let m = row_major(&v);
     let found = nalgebra::Matrix4::from_row_slice(&m);
     // The truth file's target_from_source, then the move.
     let file = std::fs::read_to_string(real("small_gicp_T_target_source.txt")).expect("truth");

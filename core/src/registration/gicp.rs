@@ -12,7 +12,7 @@ use super::covariance::{prepare_cloud, PreparedCloud};
 use super::icp::{downsample_inputs, IcpConfig};
 use super::optimize::{gauss_newton, LinearSystem};
 use super::parallel::map_reduce;
-use super::result::{fitness_and_rmse, RegistrationError, RegistrationResult};
+use super::result::{RegistrationError, RegistrationResult};
 use crate::{Iso3, PointCloud};
 use nalgebra::{Matrix3, Point3, Vector6};
 use std::ops::AddAssign;
@@ -67,21 +67,13 @@ pub fn align_prepared(
             LinearSystem::merge,
         )
     });
-    let (fitness, rmse_m) = fitness_and_rmse(
+    RegistrationResult::scored(
+        &solution,
         &source.points_m,
         &target.tree,
-        &solution.target_from_source,
         config.max_correspondence_m,
         config.threads,
-    );
-    RegistrationResult {
-        target_from_source: solution.target_from_source,
-        fitness,
-        rmse_m,
-        iterations: solution.iterations,
-        converged: solution.converged,
-        degenerate_dofs: solution.degenerate_dofs,
-    }
+    )
 }
 
 /// What one linearisation needs to add a source point's term.

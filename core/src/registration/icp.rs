@@ -8,7 +8,7 @@
 use super::covariance::{prepare_cloud, PreparedCloud};
 use super::optimize::{gauss_newton, Convergence, LinearSystem, RobustKernel};
 use super::parallel::map_reduce;
-use super::result::{fitness_and_rmse, RegistrationError, RegistrationResult};
+use super::result::{RegistrationError, RegistrationResult};
 use crate::voxel::voxel_centroids;
 use crate::{Iso3, PointCloud};
 use nalgebra::{Point3, Vector6};
@@ -148,21 +148,13 @@ pub fn align_prepared(
             LinearSystem::merge,
         )
     });
-    let (fitness, rmse_m) = fitness_and_rmse(
+    RegistrationResult::scored(
+        &solution,
         source_m,
         &target.tree,
-        &solution.target_from_source,
         config.max_correspondence_m,
         config.threads,
-    );
-    RegistrationResult {
-        target_from_source: solution.target_from_source,
-        fitness,
-        rmse_m,
-        iterations: solution.iterations,
-        converged: solution.converged,
-        degenerate_dofs: solution.degenerate_dofs,
-    }
+    )
 }
 
 /// Adds source point `p`'s point-to-plane term: `r = nᵀ (q − T p)`, `J = nᵀ [R [p]×, −R]`

@@ -5,6 +5,7 @@
 //! for input that gives nothing to register.
 
 use super::kdtree::KdTree3;
+use super::optimize::Solution;
 use super::parallel::map_reduce;
 use crate::Iso3;
 
@@ -52,6 +53,34 @@ pub struct RegistrationResult {
     /// Directions of SE(3) the data did not constrain in the last iteration (0–6): the estimate kept the
     /// initial guess along them instead of sliding (a flat plane leaves 3: two translations and yaw).
     pub degenerate_dofs: usize,
+}
+
+impl RegistrationResult {
+    /// The result of a finished optimisation, scored on the source points against the target's tree
+    /// (fitness and inlier RMSE within `max_distance_m`).
+    pub fn scored(
+        solution: &Solution,
+        source_m: &[[f64; 3]],
+        target_tree: &KdTree3,
+        max_distance_m: f64,
+        threads: usize,
+    ) -> Self {
+        let (fitness, rmse_m) = fitness_and_rmse(
+            source_m,
+            target_tree,
+            &solution.target_from_source,
+            max_distance_m,
+            threads,
+        );
+        Self {
+            target_from_source: solution.target_from_source,
+            fitness,
+            rmse_m,
+            iterations: solution.iterations,
+            converged: solution.converged,
+            degenerate_dofs: solution.degenerate_dofs,
+        }
+    }
 }
 
 /// Fitness and inlier RMSE of `target_from_source`: each source point's nearest target point, counted
