@@ -152,7 +152,7 @@ fn a_loading_recording_is_deterministic_decodes_and_carries_the_simulators_point
         topics.contains(&"/excavator1_arm/points") && topics.len() == 7,
         "{topics:?}"
     );
-    assert_eq!(site["spheres"].as_array().map(Vec::len), Some(4));
+    assert_eq!(site["spheres"].as_array().map(Vec::len), Some(7));
     assert_eq!(summary["truth_rows"]["poses"].as_u64(), Some(15 + 5));
     assert_eq!(summary["truth_rows"]["extrinsics"].as_u64(), Some(7));
     Ok(())
