@@ -35,6 +35,7 @@
 //! ```
 
 pub mod cell;
+pub mod crop;
 pub mod map;
 pub mod noise;
 pub mod rules;
@@ -42,6 +43,7 @@ pub mod rules;
 mod tests;
 
 pub use cell::{update_cell, Cell, CellParams, Observation, Outcome};
+pub use crop::{crop_map, Crop, CropError, SiteRect};
 pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId, TileCells};
 pub use noise::{measurement_variance, NoiseParams, SensorNoise};
 
