@@ -65,6 +65,14 @@ pub enum KeyError {
     /// The key is not one sitetwin publishes.
     #[error("not a sitetwin v1 key: {0:?}")]
     Unknown(String),
+    /// The name would make the key match another key family's wildcard.
+    #[error("{what} name {name:?} is reserved in this key (it would match `**/{name}`)")]
+    Reserved {
+        /// Which chunk.
+        what: &'static str,
+        /// The offending name.
+        name: String,
+    },
 }
 
 /// Checks that `name` can be one key chunk.
@@ -110,6 +118,34 @@ pub fn hub_map_tile(site: &str, layer: &str, tile: TileKey) -> Result<String, Ke
 pub fn hub_map_all(site: &str) -> Result<String, KeyError> {
     check_name("site", site)?;
     Ok(format!("{ROOT}/{site}/hub/map/*/*"))
+}
+
+/// `sitetwin/v1/<site>/hub/map/query`: the hub's queryable answering a [`crate::msg::MapQuery`] with a
+/// [`crate::msg::MapQueryReply`] (or an error reply).
+pub fn hub_map_query(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/hub/map/query"))
+}
+
+/// `sitetwin/v1/<site>/hub/cloud/<source>`: `<source>`'s registered, voxel-filtered clouds in the site frame
+/// (`CloudFrame` with `frame_id` "site"). The source `health` is refused: its key would match
+/// [`health_all`].
+pub fn hub_site_cloud(site: &str, source: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("source", source)?;
+    if source == "health" {
+        return Err(KeyError::Reserved {
+            what: "source",
+            name: source.to_string(),
+        });
+    }
+    Ok(format!("{ROOT}/{site}/hub/cloud/{source}"))
+}
+
+/// `sitetwin/v1/<site>/hub/cloud/*`: every source's site-frame clouds.
+pub fn hub_site_cloud_all(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/hub/cloud/*"))
 }
 
 /// `sitetwin/v1/<site>/hub/ack/<source>`: the hub's [`crate::msg::FrameAck`]s for one edge's clouds.
@@ -161,6 +197,18 @@ pub enum ParsedKey {
         /// Tile index.
         tile: TileKey,
     },
+    /// The hub's map queryable.
+    MapQuery {
+        /// Site name.
+        site: String,
+    },
+    /// One source's site-frame clouds from the hub.
+    SiteCloud {
+        /// Site name.
+        site: String,
+        /// Source of the cloud.
+        source: String,
+    },
     /// The hub's acknowledgements for one source.
     HubAck {
         /// Site name.
@@ -202,6 +250,13 @@ pub fn parse(key: &str) -> Result<ParsedKey, KeyError> {
                 },
             }
         }
+        [site, "hub", "map", "query"] => ParsedKey::MapQuery {
+            site: site.to_string(),
+        },
+        [site, "hub", "cloud", source] => ParsedKey::SiteCloud {
+            site: site.to_string(),
+            source: source.to_string(),
+        },
         [site, "hub", "ack", source] => ParsedKey::HubAck {
             site: site.to_string(),
             source: source.to_string(),
@@ -252,6 +307,30 @@ mod tests {
         assert!(matches!(
             parse("sitetwin/v1/s/hub/health"),
             Ok(ParsedKey::ServiceHealth { .. })
+        ));
+        let q = hub_map_query("s").unwrap_or_default();
+        assert_eq!(q, "sitetwin/v1/s/hub/map/query");
+        assert_eq!(parse(&q), Ok(ParsedKey::MapQuery { site: "s".into() }));
+        let c = hub_site_cloud("s", "ex_1").unwrap_or_default();
+        assert_eq!(c, "sitetwin/v1/s/hub/cloud/ex_1");
+        assert_eq!(
+            parse(&c),
+            Ok(ParsedKey::SiteCloud {
+                site: "s".into(),
+                source: "ex_1".into()
+            })
+        );
+        assert_eq!(
+            hub_site_cloud_all("s").unwrap_or_default(),
+            "sitetwin/v1/s/hub/cloud/*"
+        );
+    }
+
+    #[test]
+    fn a_site_cloud_of_a_source_named_health_is_refused() {
+        assert!(matches!(
+            hub_site_cloud("s", "health"),
+            Err(KeyError::Reserved { .. })
         ));
     }
 

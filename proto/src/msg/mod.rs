@@ -8,6 +8,7 @@ mod analytics;
 mod chunk;
 mod edge;
 mod hub;
+mod query;
 
 pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
@@ -17,6 +18,7 @@ pub use analytics::{
 pub use chunk::{split_frame, CloudChunk};
 pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};
 pub use hub::{LayerData, MapTile, TileLayer};
+pub use query::{MapLayer, MapQuery, MapQueryReply};
 
 #[cfg(test)]
 mod tests;

@@ -5,6 +5,7 @@ use super::*;
 use crate::codec::CodecSpec;
 use crate::{ProtoError, WireMessage};
 use nalgebra::{Translation3, UnitQuaternion};
+use sitetwin_core::elevation::SiteRect;
 use sitetwin_core::grid::{GridSpec, Tile, TileKey};
 use sitetwin_core::{Iso3, PointCloud};
 
@@ -193,4 +194,85 @@ fn malformed_fields_are_typed_errors() {
         Health::decode(&[0xff, 0xff, 0xff]),
         Err(ProtoError::Decode { .. })
     ));
+}
+
+const RECT: SiteRect = SiteRect {
+    min_x_m: -1.5,
+    min_y_m: 2.0,
+    max_x_m: 4.25,
+    max_y_m: 9.0,
+};
+
+#[test]
+fn map_queries_and_replies_round_trip_with_their_layers_and_tiles() {
+    let query = MapQuery {
+        bbox: RECT,
+        layers: vec![MapLayer::Elevation, MapLayer::LastUpdate],
+        resolution_m: 0.2,
+    };
+    round_trip(&query);
+    assert_eq!(MapQuery::decode(&query.encode()).unwrap(), query);
+    let mut tile = Tile::empty(16);
+    tile.height_m[5] = 0.75;
+    tile.count[5] = 2;
+    let spec = GridSpec {
+        cell_size_m: 0.2,
+        tile_cells: 4,
+    };
+    let mut map_tile =
+        MapTile::from_tile("s", "elevation", TileKey { ix: 0, iy: 3 }, spec, &tile, 0);
+    map_tile.retain_layers(&query.layers);
+    let names: Vec<&str> = map_tile.layers.iter().map(|l| l.name.as_str()).collect();
+    assert_eq!(names, ["height_m", "last_update_ns"]);
+    let reply = MapQueryReply {
+        site: "s".into(),
+        bbox: RECT,
+        resolution_m: 0.2,
+        data_stamp_ns: 9,
+        tiles: vec![map_tile],
+    };
+    round_trip(&reply);
+    let decoded = MapQueryReply::decode(&reply.encode()).unwrap();
+    assert_eq!((decoded.bbox, decoded.tiles.len()), (RECT, 1));
+    match decoded.tiles[0].layer("height_m") {
+        Some(LayerData::F32(v)) => assert_eq!(v[5], 0.75),
+        other => panic!("height_m: {other:?}"),
+    }
+    // Empty layer list: every layer; query and tile names both parse.
+    let mut all = MapTile::from_tile("s", "elevation", TileKey { ix: 0, iy: 0 }, spec, &tile, 0);
+    all.retain_layers(&[]);
+    assert_eq!(all.layers.len(), MapLayer::ALL.len());
+    for layer in MapLayer::ALL {
+        assert_eq!(MapLayer::parse(layer.query_name()), Some(layer));
+        assert_eq!(MapLayer::parse(layer.tile_name()), Some(layer));
+        assert!(all.layer(layer.tile_name()).is_some(), "{layer:?}");
+    }
+}
+
+#[test]
+fn a_query_without_a_bbox_or_with_an_unknown_layer_is_a_typed_error() {
+    // Only the version fields: no bbox.
+    assert!(matches!(
+        MapQuery::decode(&[0x08, 0x01, 0x10, 0x03]),
+        Err(ProtoError::MissingField { field: "bbox", .. })
+    ));
+    let mut bytes = MapQuery {
+        bbox: RECT,
+        layers: vec![],
+        resolution_m: 0.0,
+    }
+    .encode();
+    // Field 4 (layers), a string "colour".
+    bytes.extend([0x22, 6]);
+    bytes.extend(b"colour");
+    match MapQuery::decode(&bytes) {
+        Err(
+            e @ ProtoError::InvalidField {
+                field: "layers", ..
+            },
+        ) => {
+            assert!(e.to_string().contains("\"colour\""), "{e}")
+        }
+        other => panic!("{other:?}"),
+    }
 }
