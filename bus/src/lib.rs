@@ -4,14 +4,18 @@
 //!   full zenohd-style JSON5 file), turned into a `zenoh::Config` with multicast scouting off by default.
 //! - [`Qos`]: what a topic needs from the network; [`Bus`] publishes contract messages with it and counts
 //!   bytes on the wire.
+//! - Queries: [`Bus::queryable`] with [`Bus::reply`] / [`Bus::reply_err`] for a service answering requests,
+//!   [`Bus::get`] for a client gathering typed [`Reply`]s.
 //!
 //! Key strings come from `sitetwin_proto::keys`; this crate never builds one.
 
 mod config;
 mod publish;
+mod query;
 
 pub use config::{Mode, ZenohConfig};
 pub use publish::{Bus, Qos, TypedPublisher};
+pub use query::{Reply, QUERY_QUEUE};
 
 /// Wall clock, ns since the Unix epoch (0 if the clock is before it). Used for `Health.stamp_ns` and
 /// publish-to-receive latency, which assume synchronised clocks across machines.

@@ -156,7 +156,7 @@ impl Bus {
         })
     }
 
-    fn count(&self, bytes: usize) {
+    pub(crate) fn count(&self, bytes: usize) {
         self.bytes_out.fetch_add(bytes as u64, Ordering::Relaxed);
         self.messages_out.fetch_add(1, Ordering::Relaxed);
     }
