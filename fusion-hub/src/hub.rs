@@ -4,6 +4,7 @@ use crate::calibration::{Calibrator, SourceCalibration, Step};
 use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
+use crate::query::MapQueryStats;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
@@ -82,6 +83,8 @@ pub struct FusionHub {
     held: HashMap<String, Vec<Decoded>>,
     /// Registrations not yet published.
     to_publish: Vec<SourceCalibration>,
+    /// Region queries answered and refused.
+    queries: MapQueryStats,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -116,6 +119,7 @@ impl FusionHub {
             chunks: Reassembly::default(),
             held: HashMap::new(),
             to_publish: Vec::new(),
+            queries: MapQueryStats::default(),
         }
     }
 
@@ -137,6 +141,8 @@ impl FusionHub {
         if !health.wait_for_subscribers(wait).await {
             tracing::info!("no subscriber of hub output after {wait:?}; starting anyway");
         }
+        let query_key = keys::hub_map_query(&site)?;
+        let queries = self.bus.queryable(&query_key).await?;
         let clouds = self
             .bus
             .subscribe(&keys::edge_all(&site, EdgeTopic::Cloud)?)
@@ -173,6 +179,16 @@ impl FusionHub {
                         }
                         let next = *next_publish_ns.get_or_insert(self.newest_stamp_ns + period_ns);
                         self.newest_stamp_ns >= next
+                    }
+                    Err(_) => break,
+                },
+                query = queries.recv_async() => match query {
+                    Ok(query) => {
+                        let stamp_ns = self.newest_stamp_ns;
+                        self.queries
+                            .answer(&self.bus, &query_key, &site, &self.map, stamp_ns, &query)
+                            .await;
+                        false
                     }
                     Err(_) => break,
                 },
@@ -533,6 +549,8 @@ impl FusionHub {
                     "duplicate_frames".to_string(),
                     snapshot.values().map(|c| c.duplicates).sum::<u64>() as f64,
                 ),
+                ("map_queries".to_string(), self.queries.answered as f64),
+                ("map_query_errors".to_string(), self.queries.errors as f64),
             ]),
         };
         publisher.put(&health).await?;

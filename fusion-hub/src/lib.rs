@@ -24,6 +24,7 @@ pub mod chunks;
 mod config;
 mod hub;
 pub mod order;
+pub mod query;
 mod stats;
 
 pub use config::HubConfig;
