@@ -5,6 +5,7 @@ use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
 use crate::query::MapQueryStats;
+use crate::site_cloud::SiteClouds;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
@@ -85,6 +86,8 @@ pub struct FusionHub {
     to_publish: Vec<SourceCalibration>,
     /// Region queries answered and refused.
     queries: MapQueryStats,
+    /// Site-frame clouds of fused frames, waiting to be published.
+    site_clouds: SiteClouds,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -109,6 +112,7 @@ impl FusionHub {
             map: ElevationMap::new(config.grid, &config.fusion),
             fusion: FuseStats::default(),
             calibrator: Calibrator::new(config.calibration.clone()),
+            site_clouds: SiteClouds::new(config.site_cloud),
             config,
             bus,
             metrics: Arc::default(),
@@ -215,6 +219,7 @@ impl FusionHub {
         self.drain_held();
         self.release_held();
         self.publish_calibrations().await?;
+        self.site_clouds.publish(&self.bus, &site).await?;
         self.publish_dirty_tiles().await?;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
@@ -408,6 +413,7 @@ impl FusionHub {
             }
         };
         self.fusion.add(&stats);
+        self.site_clouds.add(source, &frame, &site_points);
         let fused = stats.points;
         self.newest_stamp_ns = self.newest_stamp_ns.max(frame.stamp_ns);
         let latency_ms = (unix_now_ns() - frame.sent_unix_ns) as f64 / 1e6;
@@ -445,9 +451,12 @@ impl FusionHub {
     }
 
     /// Tells `source`'s edge what has been received, so it can delete those frames from its queue, and
-    /// publishes the registrations that ended since the last call.
+    /// publishes the registrations that ended and the site-frame clouds fused since the last call.
     async fn publish_ack(&mut self, source: &str) -> Result<(), HubError> {
         self.publish_calibrations().await?;
+        self.site_clouds
+            .publish(&self.bus, &self.config.site)
+            .await?;
         let Some(order) = self.order.get(source) else {
             return Ok(());
         };
@@ -551,6 +560,14 @@ impl FusionHub {
                 ),
                 ("map_queries".to_string(), self.queries.answered as f64),
                 ("map_query_errors".to_string(), self.queries.errors as f64),
+                (
+                    "site_clouds_published".to_string(),
+                    self.site_clouds.published as f64,
+                ),
+                (
+                    "site_cloud_errors".to_string(),
+                    self.site_clouds.encode_errors as f64,
+                ),
             ]),
         };
         publisher.put(&health).await?;

@@ -6,7 +6,10 @@
 //! [`sitetwin_core::elevation::ElevationMap`] (Bayesian fusion by capture time, `[fusion]` in [`HubConfig`];
 //! masts registered from calibration spheres first, [`calibration`]) → every `publish_interval_ms`, changed
 //! tiles to
-//! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`.
+//! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`. Each
+//! fused frame's points, voxel-filtered in the site frame, go to `sitetwin/v1/<site>/hub/cloud/<source>`
+//! ([`site_cloud`]); region queries on `sitetwin/v1/<site>/hub/map/query` are answered from the current map
+//! ([`query`]).
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {
@@ -25,8 +28,10 @@ mod config;
 mod hub;
 pub mod order;
 pub mod query;
+pub mod site_cloud;
 mod stats;
 
 pub use config::HubConfig;
 pub use hub::{FusionHub, HubError, HubReport};
+pub use site_cloud::SiteCloudConfig;
 pub use stats::{HubMetrics, SourceCounters};
