@@ -4,6 +4,8 @@ use crate::calibration::{Calibrator, SourceCalibration, Step};
 use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
+use crate::query::MapQueryStats;
+use crate::site_cloud::SiteClouds;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
@@ -82,6 +84,10 @@ pub struct FusionHub {
     held: HashMap<String, Vec<Decoded>>,
     /// Registrations not yet published.
     to_publish: Vec<SourceCalibration>,
+    /// Region queries answered and refused.
+    queries: MapQueryStats,
+    /// Site-frame clouds of fused frames, waiting to be published.
+    site_clouds: SiteClouds,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -106,6 +112,7 @@ impl FusionHub {
             map: ElevationMap::new(config.grid, &config.fusion),
             fusion: FuseStats::default(),
             calibrator: Calibrator::new(config.calibration.clone()),
+            site_clouds: SiteClouds::new(config.site_cloud),
             config,
             bus,
             metrics: Arc::default(),
@@ -116,6 +123,7 @@ impl FusionHub {
             chunks: Reassembly::default(),
             held: HashMap::new(),
             to_publish: Vec::new(),
+            queries: MapQueryStats::default(),
         }
     }
 
@@ -137,6 +145,8 @@ impl FusionHub {
         if !health.wait_for_subscribers(wait).await {
             tracing::info!("no subscriber of hub output after {wait:?}; starting anyway");
         }
+        let query_key = keys::hub_map_query(&site)?;
+        let queries = self.bus.queryable(&query_key).await?;
         let clouds = self
             .bus
             .subscribe(&keys::edge_all(&site, EdgeTopic::Cloud)?)
@@ -176,6 +186,16 @@ impl FusionHub {
                     }
                     Err(_) => break,
                 },
+                query = queries.recv_async() => match query {
+                    Ok(query) => {
+                        let stamp_ns = self.newest_stamp_ns;
+                        self.queries
+                            .answer(&self.bus, &query_key, &site, &self.map, stamp_ns, &query)
+                            .await;
+                        false
+                    }
+                    Err(_) => break,
+                },
                 _ = tick.tick() => true,
                 _ = stop.changed() => break,
             };
@@ -199,6 +219,7 @@ impl FusionHub {
         self.drain_held();
         self.release_held();
         self.publish_calibrations().await?;
+        self.site_clouds.publish(&self.bus, &site).await?;
         self.publish_dirty_tiles().await?;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
@@ -392,6 +413,7 @@ impl FusionHub {
             }
         };
         self.fusion.add(&stats);
+        self.site_clouds.add(source, &frame, &site_points);
         let fused = stats.points;
         self.newest_stamp_ns = self.newest_stamp_ns.max(frame.stamp_ns);
         let latency_ms = (unix_now_ns() - frame.sent_unix_ns) as f64 / 1e6;
@@ -429,9 +451,12 @@ impl FusionHub {
     }
 
     /// Tells `source`'s edge what has been received, so it can delete those frames from its queue, and
-    /// publishes the registrations that ended since the last call.
+    /// publishes the registrations that ended and the site-frame clouds fused since the last call.
     async fn publish_ack(&mut self, source: &str) -> Result<(), HubError> {
         self.publish_calibrations().await?;
+        self.site_clouds
+            .publish(&self.bus, &self.config.site)
+            .await?;
         let Some(order) = self.order.get(source) else {
             return Ok(());
         };
@@ -532,6 +557,16 @@ impl FusionHub {
                 (
                     "duplicate_frames".to_string(),
                     snapshot.values().map(|c| c.duplicates).sum::<u64>() as f64,
+                ),
+                ("map_queries".to_string(), self.queries.answered as f64),
+                ("map_query_errors".to_string(), self.queries.errors as f64),
+                (
+                    "site_clouds_published".to_string(),
+                    self.site_clouds.published as f64,
+                ),
+                (
+                    "site_cloud_errors".to_string(),
+                    self.site_clouds.encode_errors as f64,
                 ),
             ]),
         };
