@@ -378,6 +378,27 @@ impl ElevationMap {
         t
     }
 
+    /// Adds a tile from its cells in row-major order, marked dirty (see [`ElevationMap::from_snapshot`]).
+    /// Returns false, changing nothing, if the tile exists or `row_major` is not one tile of cells.
+    pub(super) fn restore_tile(&mut self, key: TileKey, row_major: &[Cell]) -> bool {
+        let n = self.spec.tile_cells as usize;
+        if row_major.len() != n * n || self.index.contains_key(&key) {
+            return false;
+        }
+        let mut cells = vec![Cell::EMPTY; n * n].into_boxed_slice();
+        for (i, cell) in row_major.iter().enumerate() {
+            cells[storage_index(n, i)] = *cell;
+        }
+        self.index.insert(key, self.tiles.len() as u32);
+        self.tiles.push(CellTile {
+            key,
+            cells,
+            dirty: true,
+        });
+        self.dirty.push(key);
+        true
+    }
+
     /// The cells of the tile at `key`, if it was ever observed.
     pub fn tile_cells(&self, key: TileKey) -> Option<TileCells<'_>> {
         let t = *self.index.get(&key)?;

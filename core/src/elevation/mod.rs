@@ -38,12 +38,14 @@ pub mod cell;
 pub mod map;
 pub mod noise;
 pub mod rules;
+pub mod snapshot;
 #[cfg(test)]
 mod tests;
 
 pub use cell::{update_cell, Cell, CellParams, Observation, Outcome};
 pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId, TileCells};
 pub use noise::{measurement_variance, NoiseParams, SensorNoise};
+pub use snapshot::{MapSnapshot, TileSnapshot};
 
 /// Why a map operation was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -79,6 +81,48 @@ pub enum ElevationError {
     /// A frame names a source id the map did not hand out.
     #[error("unknown source id {0}")]
     UnknownSource(u16),
+    /// A snapshot was taken on another grid.
+    #[error(
+        "snapshot grid is {cell_size_m} m cells × {tile_cells}, the map's is {expected_cell_size_m} m × \
+         {expected_tile_cells}"
+    )]
+    SnapshotGrid {
+        /// The snapshot's cell size, m.
+        cell_size_m: f64,
+        /// The snapshot's tile edge, cells.
+        tile_cells: u32,
+        /// The map's cell size, m.
+        expected_cell_size_m: f64,
+        /// The map's tile edge, cells.
+        expected_tile_cells: u32,
+    },
+    /// A snapshot tile repeats an earlier one or does not hold one tile of cells.
+    #[error("snapshot tile ({}, {}) is a duplicate or has a wrong cell count ({cells})", tile.ix, tile.iy)]
+    SnapshotTile {
+        /// The tile.
+        tile: crate::grid::TileKey,
+        /// Cells it holds.
+        cells: usize,
+    },
+    /// A snapshot's observed cell names a source outside its table.
+    #[error(
+        "snapshot tile ({}, {}) cell {cell} names source {source_id} of {sources}",
+        tile.ix,
+        tile.iy
+    )]
+    SnapshotSource {
+        /// The tile.
+        tile: crate::grid::TileKey,
+        /// Row-major cell index.
+        cell: usize,
+        /// The source id found.
+        source_id: u16,
+        /// Size of the source table.
+        sources: usize,
+    },
+    /// A snapshot's source table names a source twice.
+    #[error("snapshot source table names {0:?} twice")]
+    SnapshotDuplicateSource(String),
 }
 
 /// Settings of the fusion rules (the hub's `[fusion]` table). Every field has a documented default.
