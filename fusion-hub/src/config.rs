@@ -1,6 +1,7 @@
 //! Hub configuration (`sitetwin hub --config hub.toml`); see `deploy/hub.toml`.
 
 use crate::calibration::CalibrationConfig;
+use crate::snapshot::SnapshotConfig;
 use sitetwin_bus::ZenohConfig;
 use sitetwin_core::elevation::FusionConfig;
 use sitetwin_core::grid::GridSpec;
@@ -23,6 +24,8 @@ pub struct HubConfig {
     pub wait_for_subscribers_s: f64,
     /// Sphere registration of fixed LiDARs (`[calibration]`; default: none).
     pub calibration: CalibrationConfig,
+    /// Map snapshots (`[snapshot]`; default: off, no `dir`).
+    pub snapshot: SnapshotConfig,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
 }
@@ -36,13 +39,14 @@ impl Default for HubConfig {
             publish_interval_ms: 1000,
             wait_for_subscribers_s: 5.0,
             calibration: CalibrationConfig::default(),
+            snapshot: SnapshotConfig::default(),
             zenoh: ZenohConfig::default(),
         }
     }
 }
 
 impl HubConfig {
-    /// Checks the site name, the grid geometry and the fusion settings.
+    /// Checks the site name, the grid geometry, the fusion settings and the snapshot settings.
     pub fn validate(&self) -> Result<(), crate::HubError> {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         let g = self.grid;
@@ -54,6 +58,7 @@ impl HubConfig {
                 g.cell_size_m, g.tile_cells
             )));
         }
+        self.snapshot.validate().map_err(crate::HubError::Config)?;
         self.fusion
             .validate()
             .map_err(|e| crate::HubError::Config(e.to_string()))

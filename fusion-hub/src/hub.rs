@@ -4,6 +4,7 @@ use crate::calibration::{Calibrator, SourceCalibration, Step};
 use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
+use crate::snapshot::Snapshotter;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
@@ -82,6 +83,8 @@ pub struct FusionHub {
     held: HashMap<String, Vec<Decoded>>,
     /// Registrations not yet published.
     to_publish: Vec<SourceCalibration>,
+    /// Map snapshots: restored at start, saved each interval and at shutdown.
+    snapshots: Snapshotter,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -106,6 +109,7 @@ impl FusionHub {
             map: ElevationMap::new(config.grid, &config.fusion),
             fusion: FuseStats::default(),
             calibrator: Calibrator::new(config.calibration.clone()),
+            snapshots: Snapshotter::new(&config.snapshot),
             config,
             bus,
             metrics: Arc::default(),
@@ -128,6 +132,7 @@ impl FusionHub {
     /// final `Health` with state `Stopped`, and returns the map with the report.
     pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> Result<HubReport, HubError> {
         self.config.validate()?;
+        self.snapshots.restore(&mut self.map).await;
         let site = self.config.site.clone();
         let health = self
             .bus
@@ -184,6 +189,7 @@ impl FusionHub {
                 self.publish_health(&health, ServiceState::Running).await?;
                 next_publish_ns = Some(self.newest_stamp_ns + period_ns);
                 tick.reset();
+                self.snapshots.tick(&self.map, self.newest_stamp_ns);
             }
         }
         while let Ok(Some(sample)) = clouds.try_recv() {
@@ -200,6 +206,7 @@ impl FusionHub {
         self.release_held();
         self.publish_calibrations().await?;
         self.publish_dirty_tiles().await?;
+        self.snapshots.finish(&self.map, self.newest_stamp_ns).await;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
         let snapshot = self.metrics.snapshot();
@@ -533,7 +540,10 @@ impl FusionHub {
                     "duplicate_frames".to_string(),
                     snapshot.values().map(|c| c.duplicates).sum::<u64>() as f64,
                 ),
-            ]),
+            ])
+            .into_iter()
+            .chain(self.snapshots.gauges())
+            .collect(),
         };
         publisher.put(&health).await?;
         Ok(())

@@ -24,6 +24,7 @@ pub mod chunks;
 mod config;
 mod hub;
 pub mod order;
+pub mod snapshot;
 mod stats;
 
 pub use config::HubConfig;

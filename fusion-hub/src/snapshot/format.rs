@@ -1,0 +1,373 @@
+//! The snapshot file format, version 1 (byte by byte in `docs/snapshots.md`); all integers little endian.
+//!
+//! ```text
+//! header, 32 bytes
+//!   0  magic        4  "STMS"
+//!   4  version      u16  1
+//!   6  compression  u16  1 = zstd
+//!   8  raw_len      u64  bytes of the body once decompressed
+//!  16  payload_len  u64  bytes of the compressed body after the header (file = 32 + payload_len bytes)
+//!  24  payload_crc  u32  CRC-32 (IEEE) of the compressed body
+//!  28  header_crc   u32  CRC-32 of bytes 0..28
+//! body (zstd-compressed)
+//!   saved_unix_ns i64, data_stamp_ns i64, cell_size_m f64, tile_cells u32,
+//!   source_count u32, then per source: name_len u16, name (UTF-8),
+//!   tile_count u32, then per tile ascending by key: ix i32, iy i32 and the 14 cell fields as layers of
+//!   tile_cells² values each, cells row-major — last_update_ns, change_first_ns, change_newest_ns (i64);
+//!   height_m, variance_m2, min_m, max_m, intensity, change_height_m, change_variance_m2,
+//!   change_intensity (f32 bits); count (u32); last_source, change_count (u16).
+//! ```
+
+use sitetwin_core::elevation::{Cell, MapSnapshot, TileSnapshot};
+use sitetwin_core::grid::{GridSpec, TileKey};
+
+/// The file's first four bytes.
+pub const MAGIC: [u8; 4] = *b"STMS";
+/// The version this build writes and reads.
+pub const VERSION: u16 = 1;
+/// Header size, bytes.
+pub const HEADER_BYTES: usize = 32;
+const ZSTD: u16 = 1;
+const ZSTD_LEVEL: i32 = 3;
+/// Largest decompressed body accepted, bytes (a 16 GiB map is 256 Mi cells, far beyond a site).
+const MAX_RAW_BYTES: u64 = 16 << 30;
+/// Largest tile edge accepted (the hub's grid validation allows the same).
+const MAX_TILE_CELLS: u32 = 1024;
+
+/// When a snapshot was taken: wall time and the newest capture time fused into it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SnapshotMeta {
+    /// Wall time of the save, ns since the Unix epoch.
+    pub saved_unix_ns: i64,
+    /// Newest capture time fused into the map, ns since the Unix epoch.
+    pub data_stamp_ns: i64,
+}
+
+/// Why bytes are not a readable snapshot.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FormatError {
+    /// Shorter than the header or than the header says.
+    #[error("truncated: {found_bytes} bytes, {expected_bytes} expected")]
+    Truncated {
+        /// Bytes needed.
+        expected_bytes: u64,
+        /// Bytes present.
+        found_bytes: u64,
+    },
+    /// Not a snapshot file.
+    #[error("bad magic {0:?}")]
+    BadMagic([u8; 4]),
+    /// Written by another version of the format.
+    #[error("format version {found}, this build reads {VERSION}")]
+    UnsupportedVersion {
+        /// Version in the file.
+        found: u16,
+    },
+    /// An unknown compression id.
+    #[error("unknown compression {0}")]
+    UnknownCompression(u16),
+    /// A CRC does not match.
+    #[error("{part} CRC mismatch: stored {stored:#010x}, computed {computed:#010x}")]
+    Crc {
+        /// "header" or "payload".
+        part: &'static str,
+        /// CRC in the file.
+        stored: u32,
+        /// CRC of the bytes.
+        computed: u32,
+    },
+    /// Bytes after the payload.
+    #[error("{0} bytes after the payload")]
+    TrailingBytes(u64),
+    /// The payload does not decompress to `raw_len` bytes.
+    #[error("zstd: {0}")]
+    Compression(String),
+    /// The decompressed body is malformed.
+    #[error("body at byte {offset}: {reason}")]
+    Body {
+        /// Offset in the decompressed body.
+        offset: usize,
+        /// What is wrong.
+        reason: &'static str,
+    },
+}
+
+/// Encodes a snapshot as a complete file.
+pub fn encode(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Result<Vec<u8>, FormatError> {
+    let raw = encode_body(snapshot, meta);
+    let payload = zstd::bulk::compress(&raw, ZSTD_LEVEL)
+        .map_err(|e| FormatError::Compression(e.to_string()))?;
+    let mut out = Vec::with_capacity(HEADER_BYTES + payload.len());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&ZSTD.to_le_bytes());
+    out.extend_from_slice(&(raw.len() as u64).to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    let header_crc = crc32fast::hash(&out);
+    out.extend_from_slice(&header_crc.to_le_bytes());
+    out.extend_from_slice(&payload);
+    Ok(out)
+}
+
+/// The uncompressed body (exposed so tests can compare maps byte for byte).
+pub fn encode_body(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Vec<u8> {
+    let n = (snapshot.spec.tile_cells as usize).pow(2);
+    let mut b = Vec::with_capacity(64 + snapshot.tiles.len() * (8 + n * 64));
+    b.extend_from_slice(&meta.saved_unix_ns.to_le_bytes());
+    b.extend_from_slice(&meta.data_stamp_ns.to_le_bytes());
+    b.extend_from_slice(&snapshot.spec.cell_size_m.to_le_bytes());
+    b.extend_from_slice(&snapshot.spec.tile_cells.to_le_bytes());
+    b.extend_from_slice(&(snapshot.source_names.len() as u32).to_le_bytes());
+    for name in &snapshot.source_names {
+        // Source names are key segments (checked by proto's keys), far below 64 KiB.
+        let name = &name.as_bytes()[..name.len().min(usize::from(u16::MAX))];
+        b.extend_from_slice(&(name.len() as u16).to_le_bytes());
+        b.extend_from_slice(name);
+    }
+    b.extend_from_slice(&(snapshot.tiles.len() as u32).to_le_bytes());
+    for tile in &snapshot.tiles {
+        b.extend_from_slice(&tile.key.ix.to_le_bytes());
+        b.extend_from_slice(&tile.key.iy.to_le_bytes());
+        let c = &tile.cells;
+        c.iter()
+            .for_each(|c| b.extend_from_slice(&c.last_update_ns.to_le_bytes()));
+        c.iter()
+            .for_each(|c| b.extend_from_slice(&c.change_first_ns.to_le_bytes()));
+        c.iter()
+            .for_each(|c| b.extend_from_slice(&c.change_newest_ns.to_le_bytes()));
+        for f in F32_LAYERS {
+            c.iter()
+                .for_each(|c| b.extend_from_slice(&f(c).to_bits().to_le_bytes()));
+        }
+        c.iter()
+            .for_each(|c| b.extend_from_slice(&c.count.to_le_bytes()));
+        c.iter()
+            .for_each(|c| b.extend_from_slice(&c.last_source.to_le_bytes()));
+        c.iter()
+            .for_each(|c| b.extend_from_slice(&c.change_count.to_le_bytes()));
+    }
+    b
+}
+
+/// The `f32` layers in file order.
+const F32_LAYERS: [fn(&Cell) -> f32; 8] = [
+    |c| c.height_m,
+    |c| c.variance_m2,
+    |c| c.min_m,
+    |c| c.max_m,
+    |c| c.intensity,
+    |c| c.change_height_m,
+    |c| c.change_variance_m2,
+    |c| c.change_intensity,
+];
+
+/// Decodes a complete file, checking length, magic, version and both CRCs before decompressing.
+pub fn decode(bytes: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), FormatError> {
+    let found_bytes = bytes.len() as u64;
+    let Some(header) = bytes.get(..HEADER_BYTES) else {
+        return Err(FormatError::Truncated {
+            expected_bytes: HEADER_BYTES as u64,
+            found_bytes,
+        });
+    };
+    let u16_at = |o: usize| u16::from_le_bytes([header[o], header[o + 1]]);
+    let u32_at =
+        |o: usize| u32::from_le_bytes([header[o], header[o + 1], header[o + 2], header[o + 3]]);
+    let u64_at = |o: usize| u64::from(u32_at(o)) | (u64::from(u32_at(o + 4)) << 32);
+    let magic = [header[0], header[1], header[2], header[3]];
+    if magic != MAGIC {
+        return Err(FormatError::BadMagic(magic));
+    }
+    let (stored, computed) = (u32_at(28), crc32fast::hash(&header[..28]));
+    if stored != computed {
+        return Err(FormatError::Crc {
+            part: "header",
+            stored,
+            computed,
+        });
+    }
+    if u16_at(4) != VERSION {
+        return Err(FormatError::UnsupportedVersion { found: u16_at(4) });
+    }
+    if u16_at(6) != ZSTD {
+        return Err(FormatError::UnknownCompression(u16_at(6)));
+    }
+    let (raw_len, payload_len) = (u64_at(8), u64_at(16));
+    let expected_bytes = (HEADER_BYTES as u64).saturating_add(payload_len);
+    if found_bytes < expected_bytes {
+        return Err(FormatError::Truncated {
+            expected_bytes,
+            found_bytes,
+        });
+    }
+    if found_bytes > expected_bytes {
+        return Err(FormatError::TrailingBytes(found_bytes - expected_bytes));
+    }
+    let payload = &bytes[HEADER_BYTES..];
+    let (stored, computed) = (u32_at(24), crc32fast::hash(payload));
+    if stored != computed {
+        return Err(FormatError::Crc {
+            part: "payload",
+            stored,
+            computed,
+        });
+    }
+    if raw_len > MAX_RAW_BYTES {
+        return Err(FormatError::Compression(format!(
+            "raw length {raw_len} too large"
+        )));
+    }
+    let raw = zstd::bulk::decompress(payload, raw_len as usize)
+        .map_err(|e| FormatError::Compression(e.to_string()))?;
+    if raw.len() as u64 != raw_len {
+        return Err(FormatError::Compression(format!(
+            "{} bytes, header says {raw_len}",
+            raw.len()
+        )));
+    }
+    decode_body(&raw)
+}
+
+/// A bounds-checked little-endian reader over the body.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], FormatError> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let Some(end) = end else {
+            return Err(FormatError::Body {
+                offset: self.pos,
+                reason: what,
+            });
+        };
+        let out = &self.bytes[self.pos..end];
+        self.pos = end;
+        Ok(out)
+    }
+
+    fn array<const N: usize>(&mut self, what: &'static str) -> Result<[u8; N], FormatError> {
+        let mut a = [0u8; N];
+        a.copy_from_slice(self.take(N, what)?);
+        Ok(a)
+    }
+
+    /// `n` values of `N` bytes each, converted by `f`.
+    fn layer<const N: usize, T>(
+        &mut self,
+        n: usize,
+        f: fn([u8; N]) -> T,
+    ) -> Result<Vec<T>, FormatError> {
+        let bytes = self.take(n * N, "tile layers cut short")?;
+        Ok(bytes
+            .chunks_exact(N)
+            .map(|c| {
+                let mut a = [0u8; N];
+                a.copy_from_slice(c);
+                f(a)
+            })
+            .collect())
+    }
+}
+
+fn decode_body(raw: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), FormatError> {
+    let mut r = Reader { bytes: raw, pos: 0 };
+    let meta = SnapshotMeta {
+        saved_unix_ns: i64::from_le_bytes(r.array("meta cut short")?),
+        data_stamp_ns: i64::from_le_bytes(r.array("meta cut short")?),
+    };
+    let spec = GridSpec {
+        cell_size_m: f64::from_le_bytes(r.array("grid cut short")?),
+        tile_cells: u32::from_le_bytes(r.array("grid cut short")?),
+    };
+    if !(1..=MAX_TILE_CELLS).contains(&spec.tile_cells) {
+        return Err(FormatError::Body {
+            offset: r.pos - 4,
+            reason: "tile_cells out of 1..=1024",
+        });
+    }
+    let n = (spec.tile_cells as usize).pow(2);
+    let sources = u32::from_le_bytes(r.array("source count cut short")?);
+    let mut source_names = Vec::new();
+    for _ in 0..sources {
+        let len = u16::from_le_bytes(r.array("source name cut short")?);
+        let offset = r.pos;
+        let name = std::str::from_utf8(r.take(usize::from(len), "source name cut short")?)
+            .map_err(|_| FormatError::Body {
+                offset,
+                reason: "source name is not UTF-8",
+            })?;
+        source_names.push(name.to_string());
+    }
+    let tile_count = u32::from_le_bytes(r.array("tile count cut short")?);
+    let mut tiles = Vec::new();
+    for _ in 0..tile_count {
+        let key = TileKey {
+            ix: i32::from_le_bytes(r.array("tile key cut short")?),
+            iy: i32::from_le_bytes(r.array("tile key cut short")?),
+        };
+        // Checked before allocating: a tile's layers are 64 bytes a cell.
+        if raw.len() - r.pos < n * 64 {
+            return Err(FormatError::Body {
+                offset: r.pos,
+                reason: "tile layers cut short",
+            });
+        }
+        let mut cells = vec![Cell::EMPTY; n];
+        let i64s: [fn(&mut Cell) -> &mut i64; 3] = [
+            |c| &mut c.last_update_ns,
+            |c| &mut c.change_first_ns,
+            |c| &mut c.change_newest_ns,
+        ];
+        for field in i64s {
+            for (c, v) in cells.iter_mut().zip(r.layer(n, i64::from_le_bytes)?) {
+                *field(c) = v;
+            }
+        }
+        let f32s: [fn(&mut Cell) -> &mut f32; 8] = [
+            |c| &mut c.height_m,
+            |c| &mut c.variance_m2,
+            |c| &mut c.min_m,
+            |c| &mut c.max_m,
+            |c| &mut c.intensity,
+            |c| &mut c.change_height_m,
+            |c| &mut c.change_variance_m2,
+            |c| &mut c.change_intensity,
+        ];
+        for field in f32s {
+            for (c, v) in cells
+                .iter_mut()
+                .zip(r.layer(n, |b| f32::from_bits(u32::from_le_bytes(b)))?)
+            {
+                *field(c) = v;
+            }
+        }
+        for (c, v) in cells.iter_mut().zip(r.layer(n, u32::from_le_bytes)?) {
+            c.count = v;
+        }
+        for (c, v) in cells.iter_mut().zip(r.layer(n, u16::from_le_bytes)?) {
+            c.last_source = v;
+        }
+        for (c, v) in cells.iter_mut().zip(r.layer(n, u16::from_le_bytes)?) {
+            c.change_count = v;
+        }
+        tiles.push(TileSnapshot { key, cells });
+    }
+    if r.pos != raw.len() {
+        return Err(FormatError::Body {
+            offset: r.pos,
+            reason: "bytes after the last tile",
+        });
+    }
+    Ok((
+        MapSnapshot {
+            spec,
+            source_names,
+            tiles,
+        },
+        meta,
+    ))
+}
