@@ -93,7 +93,7 @@ impl SnapshotStore {
                 }
             }
         }
-        found.sort_unstable_by(|a, b| b.0.cmp(&a.0));
+        found.sort_unstable_by_key(|f| std::cmp::Reverse(f.0));
         Ok(found.into_iter().map(|(_, p)| p).collect())
     }
 
