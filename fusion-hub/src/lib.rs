@@ -7,6 +7,8 @@
 //! masts registered from calibration spheres first, [`calibration`]) → every `publish_interval_ms`, changed
 //! tiles to
 //! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`.
+//! With `[snapshot] dir` set the map is saved each `interval_s` and at shutdown and restored on start
+//! ([`snapshot`], `docs/snapshots.md`).
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {

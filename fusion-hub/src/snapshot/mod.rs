@@ -11,6 +11,7 @@
 //! Saves follow wall time, not capture time: a snapshot bounds what a crash of this process loses, which is
 //! wall time of work, so a replay at 10× real time still saves once per `interval_s`.
 
+mod body;
 pub mod format;
 pub mod store;
 #[cfg(test)]
