@@ -2,6 +2,7 @@
 
 use crate::calibration::CalibrationConfig;
 use crate::site_cloud::SiteCloudConfig;
+use crate::snapshot::SnapshotConfig;
 use sitetwin_bus::ZenohConfig;
 use sitetwin_core::elevation::FusionConfig;
 use sitetwin_core::grid::GridSpec;
@@ -26,6 +27,8 @@ pub struct HubConfig {
     pub calibration: CalibrationConfig,
     /// The voxel-filtered site-frame clouds published per fused frame (`[site_cloud]`; default on, 5 cm).
     pub site_cloud: SiteCloudConfig,
+    /// Map snapshots (`[snapshot]`; default: off, no `dir`).
+    pub snapshot: SnapshotConfig,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
 }
@@ -40,13 +43,14 @@ impl Default for HubConfig {
             wait_for_subscribers_s: 5.0,
             calibration: CalibrationConfig::default(),
             site_cloud: SiteCloudConfig::default(),
+            snapshot: SnapshotConfig::default(),
             zenoh: ZenohConfig::default(),
         }
     }
 }
 
 impl HubConfig {
-    /// Checks the site name, the grid geometry, the fusion and the site-cloud settings.
+    /// Checks the site name, the grid geometry, the fusion, site-cloud and snapshot settings.
     pub fn validate(&self) -> Result<(), crate::HubError> {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         let g = self.grid;
@@ -59,6 +63,7 @@ impl HubConfig {
             )));
         }
         self.site_cloud.validate()?;
+        self.snapshot.validate().map_err(crate::HubError::Config)?;
         self.fusion
             .validate()
             .map_err(|e| crate::HubError::Config(e.to_string()))

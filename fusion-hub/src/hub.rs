@@ -6,6 +6,7 @@ use crate::config::HubConfig;
 use crate::order::InOrder;
 use crate::query::MapQueryStats;
 use crate::site_cloud::SiteClouds;
+use crate::snapshot::Snapshotter;
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
@@ -88,6 +89,8 @@ pub struct FusionHub {
     queries: MapQueryStats,
     /// Site-frame clouds of fused frames, waiting to be published.
     site_clouds: SiteClouds,
+    /// Map snapshots: restored at start, saved each interval and at shutdown.
+    snapshots: Snapshotter,
 }
 
 /// A frame received and decoded, waiting for its turn to be fused.
@@ -113,6 +116,7 @@ impl FusionHub {
             fusion: FuseStats::default(),
             calibrator: Calibrator::new(config.calibration.clone()),
             site_clouds: SiteClouds::new(config.site_cloud),
+            snapshots: Snapshotter::new(&config.snapshot),
             config,
             bus,
             metrics: Arc::default(),
@@ -136,6 +140,7 @@ impl FusionHub {
     /// final `Health` with state `Stopped`, and returns the map with the report.
     pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> Result<HubReport, HubError> {
         self.config.validate()?;
+        self.snapshots.restore(&mut self.map).await;
         let site = self.config.site.clone();
         let health = self
             .bus
@@ -204,6 +209,7 @@ impl FusionHub {
                 self.publish_health(&health, ServiceState::Running).await?;
                 next_publish_ns = Some(self.newest_stamp_ns + period_ns);
                 tick.reset();
+                self.snapshots.tick(&self.map, self.newest_stamp_ns);
             }
         }
         while let Ok(Some(sample)) = clouds.try_recv() {
@@ -221,6 +227,7 @@ impl FusionHub {
         self.publish_calibrations().await?;
         self.site_clouds.publish(&self.bus, &site).await?;
         self.publish_dirty_tiles().await?;
+        self.snapshots.finish(&self.map, self.newest_stamp_ns).await;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
         let snapshot = self.metrics.snapshot();
@@ -568,7 +575,10 @@ impl FusionHub {
                     "site_cloud_errors".to_string(),
                     self.site_clouds.encode_errors as f64,
                 ),
-            ]),
+            ])
+            .into_iter()
+            .chain(self.snapshots.gauges())
+            .collect(),
         };
         publisher.put(&health).await?;
         Ok(())

@@ -10,6 +10,8 @@
 //! fused frame's points, voxel-filtered in the site frame, go to `sitetwin/v1/<site>/hub/cloud/<source>`
 //! ([`site_cloud`]); region queries on `sitetwin/v1/<site>/hub/map/query` are answered from the current map
 //! ([`query`]).
+//! With `[snapshot] dir` set the map is saved each `interval_s` and at shutdown and restored on start
+//! ([`snapshot`], `docs/snapshots.md`).
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {
@@ -29,6 +31,7 @@ mod hub;
 pub mod order;
 pub mod query;
 pub mod site_cloud;
+pub mod snapshot;
 mod stats;
 
 pub use config::HubConfig;
