@@ -1,6 +1,10 @@
 //! A corrupt frame on the wire is counted and skipped; the hub keeps fusing what follows.
 //! Real Zenoh sessions on loopback: a router and two clients.
 
+mod common;
+use common::free_port;
+use common::wait_until;
+
 use sitetwin_bus::{Bus, ZenohConfig};
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_fusion_hub::{FusionHub, HubConfig};
@@ -8,30 +12,12 @@ use sitetwin_proto::codec::CodecSpec;
 use sitetwin_proto::keys::{self, EdgeTopic};
 use sitetwin_proto::msg::CloudFrame;
 use sitetwin_proto::WireMessage;
-use std::time::{Duration, Instant};
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .unwrap_or(17447)
-}
-
-async fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
-    let deadline = Instant::now() + timeout;
-    while !done() {
-        if Instant::now() > deadline {
-            return false;
-        }
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    true
-}
+use std::time::Duration;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn corrupt_frames_are_counted_and_the_hub_keeps_fusing(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17447));
     let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
     let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
     let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;

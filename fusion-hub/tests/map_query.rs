@@ -5,6 +5,10 @@
 //! Tolerance: the edge codec at 1 mm moves a height by at most 0.5 mm (plus f32 rounding), so fused heights
 //! are checked to 0.6 mm; aggregates of one query are checked against another's cells to 1e-6 relative.
 
+mod common;
+use common::free_port;
+use common::wait_until;
+
 use sitetwin_bus::{Bus, Qos, Reply, ZenohConfig};
 use sitetwin_core::elevation::SiteRect;
 use sitetwin_core::{Iso3, PointCloud};
@@ -31,24 +35,6 @@ fn in_patch(gx: i32, gy: i32) -> bool {
 /// Known height of map cell (gx, gy), constant over 2 × 2-cell blocks, m.
 fn truth(gx: i32, gy: i32) -> f32 {
     0.5 + 0.02 * (gx / 2) as f32 + 0.01 * (gy / 2) as f32
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .unwrap_or(17448)
-}
-
-async fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
-    let deadline = Instant::now() + timeout;
-    while !done() {
-        if Instant::now() > deadline {
-            return false;
-        }
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    true
 }
 
 /// Every observed cell of a reply: (global cell x, y) → (height, variance, count); NaN where a layer is absent.
@@ -91,7 +77,7 @@ const AREA: SiteRect = SiteRect {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_hub_answers_region_queries_from_its_map_and_refuses_bad_ones(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17448));
     let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
     let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
     let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;

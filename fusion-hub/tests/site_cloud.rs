@@ -7,6 +7,9 @@
 //! first point of each voxel, in order. Tolerance 1.5 mm per coordinate: the edge codec at 1 mm (≤ 0.5 mm
 //! per sensor axis, ≤ 0.87 mm once rotated), the hub's codec at 1 mm (≤ 0.5 mm), and f32 rounding.
 
+mod common;
+use common::free_port;
+
 use sitetwin_bus::{Bus, Qos, ZenohConfig};
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_fusion_hub::{FusionHub, HubConfig};
@@ -21,13 +24,6 @@ const VOXEL_M: f64 = 0.05;
 const TOL_M: f32 = 0.0015;
 const TIMEOUT: Duration = Duration::from_secs(20);
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .unwrap_or(17449)
-}
-
 /// Voxel centres of a 20 × 20 patch at height index `vz`, in the site frame, m.
 fn voxel_centres(vz: i32) -> Vec<[f64; 3]> {
     let c = |v: i32| (f64::from(v) + 0.5) * VOXEL_M;
@@ -39,7 +35,7 @@ fn voxel_centres(vz: i32) -> Vec<[f64; 3]> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn fused_frames_are_published_in_the_site_frame_one_point_per_voxel(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17449));
     let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
     let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
     let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;

@@ -2,6 +2,10 @@
 //! edges' resends of frames fused before the restart keep heights within tolerance.
 //! Real Zenoh sessions on loopback: a router, a hub client per run and an edge client.
 
+mod common;
+use common::free_port;
+use common::wait_until;
+
 use sitetwin_bus::{Bus, Qos, ZenohConfig};
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_fusion_hub::snapshot::format::{encode_body, SnapshotMeta};
@@ -20,24 +24,6 @@ const SOURCES: [&str; 2] = ["mast", "cab"];
 const FRAMES_PER_SOURCE: u64 = 3;
 /// The true ground: a plane at 0.3 m.
 const GROUND_M: f32 = 0.3;
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .unwrap_or(17448)
-}
-
-async fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
-    let deadline = Instant::now() + timeout;
-    while !done() {
-        if Instant::now() > deadline {
-            return false;
-        }
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    true
-}
 
 /// Frame `seq` of `source`: 8000 points of the ground with σ = 1 cm noise (uniform of that deviation) over
 /// the 1.6 m square under a sensor 10 m above (2, 1.5) — about 8 points a 5 cm cell; stamps 50 ms apart,
@@ -148,7 +134,7 @@ fn body(report: &HubReport) -> Vec<u8> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_restarted_hub_starts_from_the_shutdown_snapshot_and_resends_keep_heights() -> TestResult
 {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17448));
     let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
     let dir = tempfile::tempdir()?;
     let mut frames = Vec::new();
