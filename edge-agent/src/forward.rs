@@ -35,7 +35,8 @@ pub(crate) struct Forward {
 }
 
 impl Forward {
-    /// Runs until `frames` is closed and every frame is acknowledged, or until `stop`; flushes the queue.
+    /// Runs until `frames` is closed and the hub has received every frame, or until `stop`; flushes the
+    /// queue (which keeps, on disk, the frames not yet durable at the hub).
     pub(crate) async fn run(
         mut self,
         mut frames: mpsc::Receiver<Encoded>,
@@ -84,12 +85,20 @@ impl Forward {
         }
         self.note_queue();
         let left = self.sender.stats();
-        if left.frames > 0 {
+        let not_durable = self.sender.received_not_durable();
+        if left.frames > not_durable {
             tracing::warn!(
                 source = %self.source,
-                frames = left.frames,
+                frames = left.frames - not_durable,
                 bytes = left.bytes,
-                "stopping with frames the hub has not acknowledged"
+                "stopping with frames the hub has not received"
+            );
+        }
+        if not_durable > 0 {
+            tracing::info!(
+                source = %self.source,
+                frames = not_durable,
+                "stopping with frames the hub received but has not saved in a snapshot yet; kept in the queue"
             );
         }
         self.sender.close()?;

@@ -1,7 +1,13 @@
 //! Store-and-forward of clouds: every encoded frame goes into the [`FrameQueue`] first and is sent from
 //! there in seq order, with its original stamp; the hub's [`FrameAck`]s remove it.
 //!
-//! At most `window_frames` seqs from the oldest unacknowledged one are in flight, so the hub's in-order
+//! An acknowledgement says two things. What the hub has *received* (`next_expected_seq`, `held`) is not
+//! sent again; what is *durable* (`durable_before_seq`: in a saved map snapshot, or fused when the hub keeps
+//! none) is deleted. Frames in between stay queued, so a hub that crashes and restarts from its last
+//! snapshot gets them again: its first acknowledgement says it expects an older seq than the last one did,
+//! and the edge resends from there. Each acknowledgement replaces the last, so that regression is seen.
+//!
+//! At most `window_frames` seqs from the oldest one not received are in flight, so the hub's in-order
 //! buffer stays small; a frame not acknowledged within `resend_after_s` is sent again (a lost put, a cut
 //! link, a hub that was down). A Zenoh put with no route is silently dropped, which is why only the
 //! acknowledgement deletes a frame.
@@ -69,6 +75,8 @@ pub(crate) struct Sender {
     queue: FrameQueue,
     /// Seq → when it was last put.
     in_flight: BTreeMap<u64, Instant>,
+    /// The hub's latest acknowledgement: the frames it covers were received and are not sent again.
+    received: Option<FrameAck>,
     resend_after: Duration,
     window: u64,
     critical: bool,
@@ -81,6 +89,7 @@ impl Sender {
         Ok(Self {
             queue: FrameQueue::open(config)?,
             in_flight: BTreeMap::new(),
+            received: None,
             resend_after: Duration::from_secs_f64(config.resend_after_s),
             window: u64::from(config.window_frames),
             critical: config.frames_are_critical,
@@ -93,6 +102,12 @@ impl Sender {
         self.queue.next_seq()
     }
 
+    /// The queue's stream, which every frame sent carries.
+    #[cfg(test)]
+    pub(crate) fn stream_id(&self) -> u64 {
+        self.queue.stream_id()
+    }
+
     /// Every seq below this is acknowledged or dropped.
     pub(crate) fn oldest_held_seq(&self) -> u64 {
         self.queue.oldest_held_seq()
@@ -102,9 +117,29 @@ impl Sender {
         self.queue.stats()
     }
 
-    /// Whether every queued frame has been acknowledged.
+    /// Whether the hub has received every queued frame. Frames received but not yet durable may still be
+    /// queued (on disk they outlive the agent, for a hub crash).
     pub(crate) fn is_drained(&self) -> bool {
-        self.queue.is_empty()
+        self.first_unreceived().is_none()
+    }
+
+    /// Frames queued that the hub received but has not made durable yet.
+    pub(crate) fn received_not_durable(&self) -> u64 {
+        let floor = self.queue.oldest_held_seq();
+        self.queue
+            .seqs_from(floor)
+            .filter(|s| self.was_received(*s))
+            .count() as u64
+    }
+
+    fn was_received(&self, seq: u64) -> bool {
+        self.received.as_ref().is_some_and(|ack| ack.covers(seq))
+    }
+
+    /// The oldest queued seq the hub has not received.
+    fn first_unreceived(&self) -> Option<u64> {
+        let floor = self.queue.oldest_held_seq();
+        self.queue.seqs_from(floor).find(|s| !self.was_received(*s))
     }
 
     /// Queues an encoded frame (whose seq is [`Self::next_seq`]).
@@ -112,12 +147,39 @@ impl Sender {
         self.queue.push(encoded, self.critical)
     }
 
-    /// Applies an acknowledgement; returns how many frames it removed.
+    /// Applies an acknowledgement: deletes the frames it makes durable and stops resending the ones it
+    /// says were received. Returns how many frames it deleted.
     pub(crate) fn on_ack(&mut self, ack: &FrameAck) -> Result<u64, QueueError> {
-        let held: Vec<(u64, u64)> = ack.held.iter().map(|r| (r.first, r.last)).collect();
-        let acked = self.queue.ack(ack.next_expected_seq, &held)?;
+        // 0: a hub before schema 1.4, which knows no streams.
+        if ack.stream_id != 0 && ack.stream_id != self.queue.stream_id() {
+            tracing::debug!(
+                stream = ack.stream_id,
+                ours = self.queue.stream_id(),
+                "acknowledgement of another stream (this source's previous run); ignored"
+            );
+            return Ok(0);
+        }
+        let acked = match ack.durable_before_seq {
+            Some(durable) => self.queue.ack(durable.min(ack.next_expected_seq), &[])?,
+            None => {
+                let held: Vec<(u64, u64)> = ack.held.iter().map(|r| (r.first, r.last)).collect();
+                self.queue.ack(ack.next_expected_seq, &held)?
+            }
+        };
+        if let Some(last) = &self.received {
+            if ack.next_expected_seq < last.next_expected_seq {
+                tracing::warn!(
+                    expected = ack.next_expected_seq,
+                    before = last.next_expected_seq,
+                    "the hub expects older frames than it did (restarted from a snapshot?); resending from there"
+                );
+            }
+        }
+        let in_flight = self.in_flight.len();
         self.in_flight.retain(|seq, _| !ack.covers(*seq));
-        if acked > 0 && self.waiting {
+        let newly_received = in_flight > self.in_flight.len();
+        self.received = Some(ack.clone());
+        if (acked > 0 || newly_received) && self.waiting {
             self.waiting = false;
             let s = self.queue.stats();
             tracing::info!(
@@ -137,21 +199,28 @@ impl Sender {
             .map(|t| *t + self.resend_after)
     }
 
-    /// Puts every frame of the window that was never sent or is due again, in seq order.
-    pub(crate) async fn send_due(&mut self, cloud: &CloudOut) -> Result<Round, SendError> {
-        let floor = self.queue.oldest_held_seq();
-        let limit = floor.saturating_add(self.window);
-        let now = Instant::now();
-        let due: Vec<u64> = self
-            .queue
-            .seqs_from(floor)
+    /// The seqs to put now: within `window_frames` of the oldest one not received, not received, and never
+    /// sent or sent more than `resend_after_s` ago; ascending.
+    pub(crate) fn due(&self, now: Instant) -> Vec<u64> {
+        let Some(first) = self.first_unreceived() else {
+            return Vec::new();
+        };
+        let limit = first.saturating_add(self.window);
+        self.queue
+            .seqs_from(first)
             .take_while(|s| *s < limit)
+            .filter(|s| !self.was_received(*s))
             .filter(|s| {
                 self.in_flight
                     .get(s)
                     .is_none_or(|t| now.duration_since(*t) >= self.resend_after)
             })
-            .collect();
+            .collect()
+    }
+
+    /// Puts every frame of the window that was never sent or is due again, in seq order.
+    pub(crate) async fn send_due(&mut self, cloud: &CloudOut) -> Result<Round, SendError> {
+        let due = self.due(Instant::now());
         let mut round = Round::default();
         for seq in due {
             let Some(bytes) = self.queue.read(seq)? else {
@@ -168,12 +237,9 @@ impl Sender {
             };
             frame.sent_unix_ns = unix_now_ns();
             frame.oldest_queued_seq = self.queue.oldest_held_seq();
+            frame.stream_id = self.queue.stream_id();
             cloud.put(&frame).await?;
-            if self.in_flight.insert(seq, Instant::now()).is_some() {
-                round.resent += 1;
-            } else {
-                round.sent += 1;
-            }
+            self.mark_sent(seq, &mut round);
         }
         if round.resent > 0 && !self.waiting {
             self.waiting = true;
@@ -191,8 +257,21 @@ impl Sender {
         Ok(round)
     }
 
+    /// Notes that `seq` was put now, as a first send or a resend.
+    fn mark_sent(&mut self, seq: u64, round: &mut Round) {
+        if self.in_flight.insert(seq, Instant::now()).is_some() {
+            round.resent += 1;
+        } else {
+            round.sent += 1;
+        }
+    }
+
     /// Flushes the queue to disk.
     pub(crate) fn close(self) -> Result<(), QueueError> {
         self.queue.close()
     }
 }
+
+#[cfg(test)]
+#[path = "sender_tests.rs"]
+mod tests;

@@ -3,10 +3,10 @@
 use crate::calibration::{Calibrator, SourceCalibration, Step};
 use crate::chunks::Reassembly;
 use crate::config::HubConfig;
-use crate::order::InOrder;
+use crate::order::{Admit, InOrder, SourceStream};
 use crate::query::MapQueryStats;
 use crate::site_cloud::SiteClouds;
-use crate::snapshot::Snapshotter;
+use crate::snapshot::{Snapshotter, StreamPos, StreamSeqs};
 use crate::stats::HubMetrics;
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_core::elevation::{ElevationMap, FuseStats, ScanFrame};
@@ -75,8 +75,8 @@ pub struct FusionHub {
     revisions: HashMap<sitetwin_core::grid::TileKey, u64>,
     tiles_published: u64,
     newest_stamp_ns: i64,
-    /// Per source: frames waiting for an earlier seq, and what has been received.
-    order: HashMap<String, InOrder<Received>>,
+    /// Per source: its edge queue's stream, frames waiting for an earlier seq, and what has been received.
+    order: HashMap<String, SourceStream<Received>>,
     /// Frames arriving as chunks.
     chunks: Reassembly,
     /// Sphere registration of fixed sources.
@@ -140,7 +140,10 @@ impl FusionHub {
     /// final `Health` with state `Stopped`, and returns the map with the report.
     pub async fn run(mut self, mut stop: watch::Receiver<bool>) -> Result<HubReport, HubError> {
         self.config.validate()?;
-        self.snapshots.restore(&mut self.map).await;
+        for (source, pos) in self.snapshots.restore(&mut self.map).await {
+            let stream = SourceStream::resuming(pos.stream_id, pos.fused_before_seq);
+            self.order.insert(source, stream);
+        }
         let site = self.config.site.clone();
         let health = self
             .bus
@@ -209,7 +212,12 @@ impl FusionHub {
                 self.publish_health(&health, ServiceState::Running).await?;
                 next_publish_ns = Some(self.newest_stamp_ns + period_ns);
                 tick.reset();
-                self.snapshots.tick(&self.map, self.newest_stamp_ns);
+                self.snapshots.tick(&self.map, self.newest_stamp_ns, || {
+                    fused_streams(&self.order, &self.held)
+                });
+                if self.snapshots.poll_written() {
+                    self.publish_all_acks().await?;
+                }
             }
         }
         while let Ok(Some(sample)) = clouds.try_recv() {
@@ -227,7 +235,11 @@ impl FusionHub {
         self.publish_calibrations().await?;
         self.site_clouds.publish(&self.bus, &site).await?;
         self.publish_dirty_tiles().await?;
-        self.snapshots.finish(&self.map, self.newest_stamp_ns).await;
+        let fused = fused_streams(&self.order, &self.held);
+        self.snapshots
+            .finish(&self.map, self.newest_stamp_ns, fused)
+            .await;
+        self.publish_all_acks().await?;
         self.publish_health(&health, ServiceState::Stopped).await?;
 
         let snapshot = self.metrics.snapshot();
@@ -284,15 +296,45 @@ impl FusionHub {
                 return None;
             }
         };
-        let (seq, floor) = (frame.seq, frame.oldest_queued_seq);
+        let (seq, floor, stream_id) = (frame.seq, frame.oldest_queued_seq, frame.stream_id);
+        let stream = self
+            .order
+            .entry(source.clone())
+            .or_insert_with(|| SourceStream::new(stream_id));
+        match stream.admit(stream_id) {
+            Admit::Current => {}
+            Admit::Restarted {
+                previous,
+                leftover,
+                gaps,
+            } => {
+                tracing::info!(%source, previous, stream = stream_id, seq,
+                    "the edge restarted with a fresh queue; its seqs start afresh");
+                self.metrics.update(&source, |c| {
+                    c.stream_restarts += 1;
+                    c.gaps += gaps;
+                });
+                for (_, received) in leftover {
+                    self.fuse(&source, received);
+                }
+                self.metrics.update(&source, |c| c.last_seq = None);
+            }
+            Admit::Retired => {
+                self.metrics
+                    .update(&source, |c| c.retired_stream_frames += 1);
+                tracing::warn!(%source, stream = stream_id, seq,
+                    "frame of an ended stream of this source (a late resend, or two agents with one name); not fused");
+                return None;
+            }
+        }
         let received = Received {
             frame,
             wire_bytes: bytes.len(),
         };
         let offered = self
             .order
-            .entry(source.clone())
-            .or_default()
+            .get_mut(&source)?
+            .order_mut()
             .offer(seq, floor, received);
         if offered.duplicate {
             self.metrics.update(&source, |c| c.duplicates += 1);
@@ -305,8 +347,8 @@ impl FusionHub {
         for (_, received) in offered.ready {
             self.fuse(&source, received);
         }
-        if let Some(order) = self.order.get(&source) {
-            self.chunks.forget_below(&source, order.ack().0);
+        if let Some(stream) = self.order.get(&source) {
+            self.chunks.forget_below(&source, stream.order().ack().0);
         }
         Some(source)
     }
@@ -315,7 +357,8 @@ impl FusionHub {
     fn drain_held(&mut self) {
         let sources: Vec<String> = self.order.keys().cloned().collect();
         for source in sources {
-            let Some((ready, gaps)) = self.order.get_mut(&source).map(InOrder::drain) else {
+            let Some((ready, gaps)) = self.order.get_mut(&source).map(|s| s.order_mut().drain())
+            else {
                 continue;
             };
             self.metrics.update(&source, |c| c.gaps += gaps);
@@ -457,27 +500,45 @@ impl FusionHub {
         Ok(())
     }
 
-    /// Tells `source`'s edge what has been received, so it can delete those frames from its queue, and
-    /// publishes the registrations that ended and the site-frame clouds fused since the last call.
+    /// Tells `source`'s edge what has been received (not to be sent again) and what is durable (to be
+    /// deleted from its queue), and publishes the registrations that ended and the site-frame clouds fused
+    /// since the last call.
     async fn publish_ack(&mut self, source: &str) -> Result<(), HubError> {
         self.publish_calibrations().await?;
         self.site_clouds
             .publish(&self.bus, &self.config.site)
             .await?;
-        let Some(order) = self.order.get(source) else {
+        let Some(stream) = self.order.get(source) else {
             return Ok(());
         };
-        let (next_expected_seq, held) = order.ack();
+        let (next_expected_seq, held) = stream.order().ack();
+        // Durable: in a written snapshot; with snapshots off, fused (a crash loses the map anyway).
+        let durable = self
+            .snapshots
+            .durable_before(source, stream.id())
+            .unwrap_or_else(|| fused_before(source, stream.order(), &self.held))
+            .min(next_expected_seq);
         let ack = FrameAck {
             site: self.config.site.clone(),
             source: source.to_string(),
             stamp_ns: unix_now_ns(),
             next_expected_seq,
             held,
+            durable_before_seq: Some(durable),
+            stream_id: stream.id(),
         };
         self.bus
             .put(&keys::hub_ack(&self.config.site, source)?, &ack, Qos::STATE)
             .await?;
+        Ok(())
+    }
+
+    /// Acknowledges every source seen (after a snapshot made more frames durable, and at shutdown).
+    async fn publish_all_acks(&mut self) -> Result<(), HubError> {
+        let sources: Vec<String> = self.order.keys().cloned().collect();
+        for source in sources {
+            self.publish_ack(&source).await?;
+        }
         Ok(())
     }
 
@@ -562,6 +623,17 @@ impl FusionHub {
                     self.fusion.changed as f64,
                 ),
                 (
+                    "stream_restarts".to_string(),
+                    snapshot.values().map(|c| c.stream_restarts).sum::<u64>() as f64,
+                ),
+                (
+                    "retired_stream_frames".to_string(),
+                    snapshot
+                        .values()
+                        .map(|c| c.retired_stream_frames)
+                        .sum::<u64>() as f64,
+                ),
+                (
                     "duplicate_frames".to_string(),
                     snapshot.values().map(|c| c.duplicates).sum::<u64>() as f64,
                 ),
@@ -583,6 +655,37 @@ impl FusionHub {
         publisher.put(&health).await?;
         Ok(())
     }
+}
+
+/// The seq below which every frame of `source` is in the map: delivered in order, and not held back for
+/// its sphere registration.
+fn fused_before(
+    source: &str,
+    order: &InOrder<Received>,
+    held: &HashMap<String, Vec<Decoded>>,
+) -> u64 {
+    let next = order.ack().0;
+    let oldest_held = held
+        .get(source)
+        .and_then(|frames| frames.iter().map(|d| d.frame.seq).min());
+    oldest_held.map_or(next, |h| h.min(next))
+}
+
+/// [`fused_before`] of every source: the stream table of a snapshot taken now.
+fn fused_streams(
+    order: &HashMap<String, SourceStream<Received>>,
+    held: &HashMap<String, Vec<Decoded>>,
+) -> StreamSeqs {
+    order
+        .iter()
+        .map(|(source, s)| {
+            let pos = StreamPos {
+                stream_id: s.id(),
+                fused_before_seq: fused_before(source, s.order(), held),
+            };
+            (source.clone(), pos)
+        })
+        .collect()
 }
 
 /// The source named by an edge key, or `None` (logged) for any other key.

@@ -39,6 +39,15 @@ impl<T> Default for InOrder<T> {
 }
 
 impl<T> InOrder<T> {
+    /// Delivery that resumes after a restart: every seq below `next` is already done (in the restored map),
+    /// so those frames are duplicates when the edge sends them again.
+    pub fn resuming_at(next: u64) -> Self {
+        Self {
+            next: Some(next),
+            held: BTreeMap::new(),
+        }
+    }
+
     /// Offers frame `seq`; `oldest_queued_seq` is the lowest seq its edge still holds.
     pub fn offer(&mut self, seq: u64, oldest_queued_seq: u64, item: T) -> Offered<T> {
         let next = *self.next.get_or_insert(oldest_queued_seq.min(seq));
@@ -124,6 +133,95 @@ impl<T> InOrder<T> {
     }
 }
 
+/// Streams of a source remembered as ended, so a late frame of one is not taken for a new restart.
+const RETIRED_STREAMS: usize = 8;
+
+/// What [`SourceStream::admit`] decided about a frame's stream.
+#[derive(Debug)]
+pub enum Admit<T> {
+    /// The current stream (or an edge before schema 1.4, whose frames carry no stream).
+    Current,
+    /// A stream not seen before: the edge restarted with a fresh queue, whose seqs start again. What the
+    /// previous stream still held is handed back in order (its holes as gaps), and delivery starts afresh.
+    Restarted {
+        /// The stream that ended.
+        previous: u64,
+        /// Frames the previous stream held above a hole, ascending by seq.
+        leftover: Vec<(u64, T)>,
+        /// Seqs of the previous stream that will never come.
+        gaps: u64,
+    },
+    /// A stream that has ended (a late frame from before the restart, or a second agent with the same
+    /// name): not delivered.
+    Retired,
+}
+
+/// One source's frames across restarts of its edge: the stream its seqs belong to
+/// (`CloudFrame.stream_id`) and the in-order delivery within it. Seqs are unique only within a stream: an
+/// edge with an in-memory queue starts again at 0, which without the stream would look like resends.
+#[derive(Debug)]
+pub struct SourceStream<T> {
+    id: u64,
+    order: InOrder<T>,
+    retired: Vec<u64>,
+}
+
+impl<T> SourceStream<T> {
+    /// A stream seen for the first time.
+    pub fn new(id: u64) -> Self {
+        Self {
+            id,
+            order: InOrder::default(),
+            retired: Vec::new(),
+        }
+    }
+
+    /// A stream restored from a snapshot: every seq below `next` is in the map.
+    pub fn resuming(id: u64, next: u64) -> Self {
+        Self {
+            id,
+            order: InOrder::resuming_at(next),
+            retired: Vec::new(),
+        }
+    }
+
+    /// The current stream's id.
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    /// In-order delivery within the current stream.
+    pub fn order(&self) -> &InOrder<T> {
+        &self.order
+    }
+
+    /// In-order delivery within the current stream, to offer frames to.
+    pub fn order_mut(&mut self) -> &mut InOrder<T> {
+        &mut self.order
+    }
+
+    /// Decides about a frame of stream `id`; a new stream becomes the current one.
+    pub fn admit(&mut self, id: u64) -> Admit<T> {
+        if id == 0 || id == self.id {
+            return Admit::Current;
+        }
+        if self.retired.contains(&id) {
+            return Admit::Retired;
+        }
+        let previous = std::mem::replace(&mut self.id, id);
+        self.retired.push(previous);
+        if self.retired.len() > RETIRED_STREAMS {
+            self.retired.remove(0);
+        }
+        let (leftover, gaps) = std::mem::take(&mut self.order).drain();
+        Admit::Restarted {
+            previous,
+            leftover,
+            gaps,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -178,6 +276,47 @@ mod tests {
         assert!(out.ready.is_empty() && out.gaps == 0, "500 is still coming");
         let out = o.offer(500, 500, ());
         assert_eq!(seqs(&out.ready), [500, 501]);
+    }
+
+    #[test]
+    fn a_resumed_stream_skips_what_the_restored_map_holds() {
+        let mut o = InOrder::resuming_at(10);
+        // The edge still holds 7.. (its last durable acknowledgement was older than the snapshot).
+        for seq in 7..10 {
+            let out = o.offer(seq, 7, ());
+            assert!(out.duplicate && out.ready.is_empty(), "{seq} is in the map");
+        }
+        let out = o.offer(10, 7, ());
+        assert_eq!((seqs(&out.ready), out.gaps), (vec![10], 0));
+        assert_eq!(o.ack(), (11, vec![]));
+    }
+
+    #[test]
+    fn an_edge_restarted_with_a_fresh_queue_is_a_new_stream_not_resends() {
+        let mut s = SourceStream::new(7);
+        for seq in 0..5 {
+            assert!(matches!(s.admit(7), Admit::Current));
+            s.order_mut().offer(seq, 0, ());
+        }
+        s.order_mut().offer(6, 0, ()); // 5 lost
+                                       // The agent restarts in memory: stream 9, seqs from 0 again.
+        let Admit::Restarted {
+            previous,
+            leftover,
+            gaps,
+        } = s.admit(9)
+        else {
+            panic!("a new stream");
+        };
+        assert_eq!((previous, seqs(&leftover), gaps), (7, vec![6], 1));
+        let out = s.order_mut().offer(0, 0, ());
+        assert!(!out.duplicate, "seq 0 of the new stream is new");
+        assert_eq!(seqs(&out.ready), [0]);
+        // A late frame of the old stream is not delivered and does not flip back.
+        assert!(matches!(s.admit(7), Admit::Retired));
+        assert_eq!(s.id(), 9);
+        // Edges before 1.4 send no stream: the current one.
+        assert!(matches!(s.admit(0), Admit::Current));
     }
 
     #[test]

@@ -27,6 +27,11 @@ pub struct SourceCounters {
     /// Frames handed to fusion with a seq not above the previous one (0 unless a bug or an edge whose
     /// queue was reset).
     pub out_of_order: u64,
+    /// Times the source's edge came back with a fresh queue (a new `stream_id`, seqs from 0 again).
+    pub stream_restarts: u64,
+    /// Frames of a stream that had ended (late resends from before a restart, or two agents sharing the
+    /// source's name); not fused.
+    pub retired_stream_frames: u64,
     /// Sequence number of the last frame handed to fusion.
     pub last_seq: Option<u64>,
     /// Publish-to-fuse latency, ms.

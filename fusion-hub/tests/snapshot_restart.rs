@@ -128,7 +128,7 @@ async fn run_hub(
 }
 
 fn body(report: &HubReport) -> Vec<u8> {
-    encode_body(&report.map.snapshot(), SnapshotMeta::default())
+    encode_body(&report.map.snapshot(), &SnapshotMeta::default())
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

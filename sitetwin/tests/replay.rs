@@ -203,6 +203,21 @@ fn replay_pushes_every_recorded_frame_through_the_pipeline() {
         "{summary}"
     );
     assert!(summary["rows_written"].as_u64() > Some(0), "{summary}");
+    // The site file lists the surveyed spheres, so the hub registers the recording's masts from them and
+    // the summary says how each came out (no truth in a recording: its error fields are null).
+    let registrations = summary["registration"].as_array().expect("registration");
+    let masts = sources
+        .iter()
+        .filter(|s| s["source"].as_str().is_some_and(|n| n.starts_with("mast")))
+        .count();
+    assert_eq!(registrations.len(), masts, "{summary}");
+    for r in registrations {
+        assert_eq!(r["method"], "spheres", "{r}");
+        assert!(
+            r["error_vs_truth_m"].is_null() || r["registered"] == false,
+            "{r}"
+        );
+    }
 }
 
 #[test]

@@ -72,6 +72,10 @@ impl FrameQueue {
             }
         }
         self.next_seq = cursor.next_seq.max(max_seq.map_or(0, |s| s + 1));
+        // A cursor from before stream ids (or none, or a corrupt one) keeps the stream drawn at open.
+        if cursor.stream_id != 0 {
+            self.stream_id = cursor.stream_id;
+        }
         self.stats.recovered_frames = self.entries.len() as u64;
         if self.stats.recovered_frames > 0 {
             tracing::info!(
@@ -283,6 +287,7 @@ impl FrameQueue {
         let cursor = Cursor {
             next_seq: self.next_seq,
             oldest_held_seq: self.oldest_held_seq(),
+            stream_id: self.stream_id,
         };
         segment::write_cursor(&disk.dir, cursor, durable)
     }

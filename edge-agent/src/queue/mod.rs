@@ -119,6 +119,9 @@ pub struct FrameQueue {
     max_bytes: u64,
     entries: BTreeMap<u64, Entry>,
     next_seq: u64,
+    /// Seqs are unique within this stream (`CloudFrame.stream_id`): drawn at open in memory, kept in the
+    /// cursor on disk.
+    stream_id: u64,
     disk: Option<DiskLog>,
     live_bytes: u64,
     stats: QueueStats,
@@ -135,6 +138,7 @@ impl FrameQueue {
             max_bytes: config.max_bytes,
             entries: BTreeMap::new(),
             next_seq: 0,
+            stream_id: new_stream_id(),
             disk: None,
             live_bytes: 0,
             stats: QueueStats::default(),
@@ -148,6 +152,11 @@ impl FrameQueue {
     /// The seq the next pushed frame gets.
     pub fn next_seq(&self) -> u64 {
         self.next_seq
+    }
+
+    /// The queue's stream: with the seq, it names a frame uniquely across restarts of the agent.
+    pub fn stream_id(&self) -> u64 {
+        self.stream_id
     }
 
     /// The lowest seq held, or [`Self::next_seq`] when empty: every lower seq is acknowledged or dropped.
@@ -321,4 +330,17 @@ impl FrameQueue {
         tracing::warn!(seq, "queue full: dropped the oldest mapping frame");
         Ok(true)
     }
+}
+
+/// A fresh, non-zero stream id: the process's random SipHash keys over the wall clock and the process id,
+/// so two starts (or two agents) practically never share one.
+fn new_stream_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    h.write_u128(now);
+    h.write_u32(std::process::id());
+    h.finish().max(1)
 }

@@ -2,7 +2,8 @@
 //!
 //! A record is `len u32 | crc u32 | seq u64 | flags u8 | payload[len]` (little endian); the CRC-32 covers
 //! `seq`, `flags` and the payload. Segments are `<id:020>.seg`, appended only; the cursor `cursor` holds
-//! `magic "STQ1" | next_seq u64 | oldest_held_seq u64 | crc u32` and is replaced by rename.
+//! `magic "STQ2" | next_seq u64 | oldest_held_seq u64 | stream_id u64 | crc u32` and is replaced by rename
+//! (a 24-byte `STQ1` cursor, without `stream_id`, is still read).
 
 use super::crc::Crc32;
 use super::QueueError;
@@ -16,7 +17,9 @@ pub(crate) const HEADER: u64 = 17;
 const MAX_PAYLOAD: u32 = 256 << 20;
 /// Record flag: the frame is analytics-critical.
 pub(crate) const FLAG_CRITICAL: u8 = 1;
-const CURSOR_MAGIC: &[u8; 4] = b"STQ1";
+const CURSOR_MAGIC: &[u8; 4] = b"STQ2";
+/// The cursor before the stream id (24 bytes): still read, rewritten as `STQ2` with a new stream.
+const CURSOR_MAGIC_V1: &[u8; 4] = b"STQ1";
 const CURSOR_NAME: &str = "cursor";
 
 fn io(path: &Path, e: std::io::Error) -> QueueError {
@@ -172,6 +175,8 @@ pub(crate) struct Cursor {
     pub next_seq: u64,
     /// Every seq below this is acknowledged or dropped.
     pub oldest_held_seq: u64,
+    /// The queue's stream (`CloudFrame.stream_id`); 0 in a cursor written before there was one.
+    pub stream_id: u64,
 }
 
 /// Reads the cursor of `dir`: `Ok(None)` when there is none, `Err` when it is corrupt.
@@ -187,30 +192,37 @@ pub(crate) fn read_cursor(dir: &Path) -> Result<Option<Cursor>, QueueError> {
         offset: 0,
         reason: format!("cursor of {} bytes is not valid", bytes.len()),
     };
-    if bytes.len() != 24 || &bytes[..4] != CURSOR_MAGIC {
+    let len = match bytes.get(..4) {
+        Some(m) if m == CURSOR_MAGIC => 32,
+        Some(m) if m == CURSOR_MAGIC_V1 => 24,
+        _ => return Err(corrupt()),
+    };
+    if bytes.len() != len {
         return Err(corrupt());
     }
-    let crc = Crc32::new().update(&bytes[..20]).finish();
+    let crc = Crc32::new().update(&bytes[..len - 4]).finish();
     let word = |i: usize| {
         let mut b = [0u8; 8];
         b.copy_from_slice(&bytes[i..i + 8]);
         u64::from_le_bytes(b)
     };
-    if crc.to_le_bytes()[..] != bytes[20..24] {
+    if crc.to_le_bytes()[..] != bytes[len - 4..] {
         return Err(corrupt());
     }
     Ok(Some(Cursor {
         next_seq: word(4),
         oldest_held_seq: word(12),
+        stream_id: if len == 32 { word(20) } else { 0 },
     }))
 }
 
 /// Replaces the cursor of `dir` atomically (temporary file + rename); `durable` also fsyncs file and dir.
 pub(crate) fn write_cursor(dir: &Path, cursor: Cursor, durable: bool) -> Result<(), QueueError> {
-    let mut bytes = Vec::with_capacity(24);
+    let mut bytes = Vec::with_capacity(32);
     bytes.extend_from_slice(CURSOR_MAGIC);
     bytes.extend_from_slice(&cursor.next_seq.to_le_bytes());
     bytes.extend_from_slice(&cursor.oldest_held_seq.to_le_bytes());
+    bytes.extend_from_slice(&cursor.stream_id.to_le_bytes());
     let crc = Crc32::new().update(&bytes).finish();
     bytes.extend_from_slice(&crc.to_le_bytes());
     let tmp = dir.join(".cursor.tmp");

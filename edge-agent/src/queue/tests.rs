@@ -247,3 +247,51 @@ fn a_queue_of_critical_frames_blocks_instead_of_dropping() -> Result<(), QueueEr
     }
     Ok(())
 }
+
+#[test]
+fn a_disk_queue_keeps_its_stream_and_a_memory_queue_draws_a_new_one() -> Result<(), QueueError> {
+    let dir = tempfile::tempdir().map_err(segment_io)?;
+    let config = disk_config(dir.path(), 1 << 20);
+    let mut q = FrameQueue::open(&config)?;
+    let stream = q.stream_id();
+    assert_ne!(stream, 0);
+    push(&mut q, 100, false);
+    drop(q); // no close: the cursor written at open already holds the stream
+    let q = FrameQueue::open(&config)?;
+    assert_eq!((q.stream_id(), q.next_seq()), (stream, 1));
+
+    // In memory, seqs start again at 0 at every open: the stream must differ, or a hub that saw the last
+    // run would take the new frames for resends of old ones.
+    let memory: Vec<u64> = (0..3)
+        .map(|_| FrameQueue::open(&QueueConfig::default()).map(|q| q.stream_id()))
+        .collect::<Result<_, _>>()?;
+    assert!(
+        memory[0] != memory[1] && memory[1] != memory[2] && memory[0] != memory[2],
+        "{memory:x?}"
+    );
+    Ok(())
+}
+
+#[test]
+fn a_cursor_from_before_stream_ids_is_read_and_rewritten_with_one() -> Result<(), QueueError> {
+    let dir = tempfile::tempdir().map_err(segment_io)?;
+    // STQ1: magic, next_seq 42, oldest_held_seq 40, CRC-32 of the first 20 bytes.
+    let mut v1 = b"STQ1".to_vec();
+    v1.extend_from_slice(&42u64.to_le_bytes());
+    v1.extend_from_slice(&40u64.to_le_bytes());
+    let crc = crc::Crc32::new().update(&v1).finish();
+    v1.extend_from_slice(&crc.to_le_bytes());
+    fs::write(dir.path().join("cursor"), &v1).map_err(segment_io)?;
+    let config = disk_config(dir.path(), 1 << 20);
+    let q = FrameQueue::open(&config)?;
+    assert_eq!((q.next_seq(), q.stats().corrupt_records), (42, 0));
+    let stream = q.stream_id();
+    drop(q);
+    let cursor = segment::read_cursor(dir.path())?;
+    assert_eq!(
+        cursor.map(|c| (c.next_seq, c.stream_id)),
+        Some((42, stream)),
+        "rewritten as STQ2 with the stream drawn at open"
+    );
+    Ok(())
+}

@@ -1,8 +1,9 @@
 //! Reading the decompressed body of a snapshot file (layout in [`super::format`]), bounds-checked.
 
-use super::format::{FormatError, SnapshotMeta, MAX_TILE_CELLS};
+use super::format::{FormatError, SnapshotMeta, StreamPos, MAX_TILE_CELLS, VERSION_1};
 use sitetwin_core::elevation::{Cell, MapSnapshot, TileSnapshot};
 use sitetwin_core::grid::{GridSpec, TileKey};
+use std::collections::BTreeMap;
 
 /// A bounds-checked little-endian reader over the body.
 struct Reader<'a> {
@@ -30,6 +31,19 @@ impl<'a> Reader<'a> {
         Ok(a)
     }
 
+    /// A `u16`-length-prefixed UTF-8 name.
+    fn name(&mut self, what: &'static str) -> Result<String, FormatError> {
+        let len = u16::from_le_bytes(self.array(what)?);
+        let offset = self.pos;
+        let name = std::str::from_utf8(self.take(usize::from(len), what)?).map_err(|_| {
+            FormatError::Body {
+                offset,
+                reason: "a name is not UTF-8",
+            }
+        })?;
+        Ok(name.to_string())
+    }
+
     /// `n` values of `N` bytes each, converted by `f`.
     fn layer<const N: usize, T>(
         &mut self,
@@ -48,12 +62,17 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// The snapshot and its times from a decompressed body; every length is checked before it is used.
-pub(super) fn decode_body(raw: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), FormatError> {
+/// The snapshot and its meta from a decompressed body of format `version`; every length is checked
+/// before it is used.
+pub(super) fn decode_body(
+    raw: &[u8],
+    version: u16,
+) -> Result<(MapSnapshot, SnapshotMeta), FormatError> {
     let mut r = Reader { bytes: raw, pos: 0 };
-    let meta = SnapshotMeta {
+    let mut meta = SnapshotMeta {
         saved_unix_ns: i64::from_le_bytes(r.array("meta cut short")?),
         data_stamp_ns: i64::from_le_bytes(r.array("meta cut short")?),
+        streams: BTreeMap::new(),
     };
     let spec = GridSpec {
         cell_size_m: f64::from_le_bytes(r.array("grid cut short")?),
@@ -69,14 +88,7 @@ pub(super) fn decode_body(raw: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), For
     let sources = u32::from_le_bytes(r.array("source count cut short")?);
     let mut source_names = Vec::new();
     for _ in 0..sources {
-        let len = u16::from_le_bytes(r.array("source name cut short")?);
-        let offset = r.pos;
-        let name = std::str::from_utf8(r.take(usize::from(len), "source name cut short")?)
-            .map_err(|_| FormatError::Body {
-                offset,
-                reason: "source name is not UTF-8",
-            })?;
-        source_names.push(name.to_string());
+        source_names.push(r.name("source name cut short")?);
     }
     let tile_count = u32::from_le_bytes(r.array("tile count cut short")?);
     let mut tiles = Vec::new();
@@ -132,10 +144,27 @@ pub(super) fn decode_body(raw: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), For
         }
         tiles.push(TileSnapshot { key, cells });
     }
+    if version != VERSION_1 {
+        let streams = u32::from_le_bytes(r.array("stream count cut short")?);
+        for _ in 0..streams {
+            let offset = r.pos;
+            let name = r.name("stream name cut short")?;
+            let pos = StreamPos {
+                stream_id: u64::from_le_bytes(r.array("stream id cut short")?),
+                fused_before_seq: u64::from_le_bytes(r.array("stream seq cut short")?),
+            };
+            if meta.streams.insert(name, pos).is_some() {
+                return Err(FormatError::Body {
+                    offset,
+                    reason: "a source repeated in the stream table",
+                });
+            }
+        }
+    }
     if r.pos != raw.len() {
         return Err(FormatError::Body {
             offset: r.pos,
-            reason: "bytes after the last tile",
+            reason: "bytes after the stream table",
         });
     }
     Ok((

@@ -1,4 +1,5 @@
-//! The snapshot file format, version 1 (byte by byte in `docs/snapshots.md`); all integers little endian.
+//! The snapshot file format, version 2 (byte by byte in `docs/snapshots.md`); all integers little endian.
+//! Version 1 files (no stream table) are still read.
 //!
 //! ```text
 //! header, 32 bytes
@@ -15,15 +16,20 @@
 //!   tile_count u32, then per tile ascending by key: ix i32, iy i32 and the 14 cell fields as layers of
 //!   tile_cells² values each, cells row-major — last_update_ns, change_first_ns, change_newest_ns (i64);
 //!   height_m, variance_m2, min_m, max_m, intensity, change_height_m, change_variance_m2,
-//!   change_intensity (f32 bits); count (u32); last_source, change_count (u16).
+//!   change_intensity (f32 bits); count (u32); last_source, change_count (u16);
+//!   version 2 only: stream_count u32, then per source ascending by name: name_len u16, name (UTF-8),
+//!   stream_id u64, fused_before_seq u64 (every frame of that stream below this seq is in the map).
 //! ```
 
 use sitetwin_core::elevation::{Cell, MapSnapshot};
+use std::collections::BTreeMap;
 
 /// The file's first four bytes.
 pub const MAGIC: [u8; 4] = *b"STMS";
-/// The version this build writes and reads.
-pub const VERSION: u16 = 1;
+/// The version this build writes; it also reads [`VERSION_1`].
+pub const VERSION: u16 = 2;
+/// The first version: no stream table, so a hub restored from it knows no source's seq.
+pub const VERSION_1: u16 = 1;
 /// Header size, bytes.
 pub const HEADER_BYTES: usize = 32;
 const ZSTD: u16 = 1;
@@ -33,13 +39,24 @@ const MAX_RAW_BYTES: u64 = 16 << 30;
 /// Largest tile edge accepted (the hub's grid validation allows the same).
 pub(super) const MAX_TILE_CELLS: u32 = 1024;
 
-/// When a snapshot was taken: wall time and the newest capture time fused into it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// When a snapshot was taken (wall time, newest capture time) and which frames of each source it holds.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct SnapshotMeta {
     /// Wall time of the save, ns since the Unix epoch.
     pub saved_unix_ns: i64,
     /// Newest capture time fused into the map, ns since the Unix epoch.
     pub data_stamp_ns: i64,
+    /// Per source, what the map holds of its frames (the stream table; empty from version 1).
+    pub streams: BTreeMap<String, StreamPos>,
+}
+
+/// How far the map holds one source's frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StreamPos {
+    /// The edge queue's stream (`CloudFrame.stream_id`) the seq belongs to.
+    pub stream_id: u64,
+    /// Every frame of that stream below this seq is in the map.
+    pub fused_before_seq: u64,
 }
 
 /// Why bytes are not a readable snapshot.
@@ -57,7 +74,7 @@ pub enum FormatError {
     #[error("bad magic {0:?}")]
     BadMagic([u8; 4]),
     /// Written by another version of the format.
-    #[error("format version {found}, this build reads {VERSION}")]
+    #[error("format version {found}, this build reads {VERSION_1} and {VERSION}")]
     UnsupportedVersion {
         /// Version in the file.
         found: u16,
@@ -92,13 +109,17 @@ pub enum FormatError {
 }
 
 /// Encodes a snapshot as a complete file.
-pub fn encode(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Result<Vec<u8>, FormatError> {
-    let raw = encode_body(snapshot, meta);
-    let payload = zstd::bulk::compress(&raw, ZSTD_LEVEL)
+pub fn encode(snapshot: &MapSnapshot, meta: &SnapshotMeta) -> Result<Vec<u8>, FormatError> {
+    wrap(&encode_body(snapshot, meta), VERSION)
+}
+
+/// A complete file of format `version` around the uncompressed body `raw`.
+pub(super) fn wrap(raw: &[u8], version: u16) -> Result<Vec<u8>, FormatError> {
+    let payload = zstd::bulk::compress(raw, ZSTD_LEVEL)
         .map_err(|e| FormatError::Compression(e.to_string()))?;
     let mut out = Vec::with_capacity(HEADER_BYTES + payload.len());
     out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&ZSTD.to_le_bytes());
     out.extend_from_slice(&(raw.len() as u64).to_le_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
@@ -110,7 +131,7 @@ pub fn encode(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Result<Vec<u8>, For
 }
 
 /// The uncompressed body (exposed so tests can compare maps byte for byte).
-pub fn encode_body(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Vec<u8> {
+pub fn encode_body(snapshot: &MapSnapshot, meta: &SnapshotMeta) -> Vec<u8> {
     let n = (snapshot.spec.tile_cells as usize).pow(2);
     let mut b = Vec::with_capacity(64 + snapshot.tiles.len() * (8 + n * 64));
     b.extend_from_slice(&meta.saved_unix_ns.to_le_bytes());
@@ -119,10 +140,7 @@ pub fn encode_body(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Vec<u8> {
     b.extend_from_slice(&snapshot.spec.tile_cells.to_le_bytes());
     b.extend_from_slice(&(snapshot.source_names.len() as u32).to_le_bytes());
     for name in &snapshot.source_names {
-        // Source names are key segments (checked by proto's keys), far below 64 KiB.
-        let name = &name.as_bytes()[..name.len().min(usize::from(u16::MAX))];
-        b.extend_from_slice(&(name.len() as u16).to_le_bytes());
-        b.extend_from_slice(name);
+        put_name(&mut b, name);
     }
     b.extend_from_slice(&(snapshot.tiles.len() as u32).to_le_bytes());
     for tile in &snapshot.tiles {
@@ -146,7 +164,20 @@ pub fn encode_body(snapshot: &MapSnapshot, meta: SnapshotMeta) -> Vec<u8> {
         c.iter()
             .for_each(|c| b.extend_from_slice(&c.change_count.to_le_bytes()));
     }
+    b.extend_from_slice(&(meta.streams.len() as u32).to_le_bytes());
+    for (name, pos) in &meta.streams {
+        put_name(&mut b, name);
+        b.extend_from_slice(&pos.stream_id.to_le_bytes());
+        b.extend_from_slice(&pos.fused_before_seq.to_le_bytes());
+    }
     b
+}
+
+/// A length-prefixed name. Source names are key segments (checked by proto's keys), far below 64 KiB.
+fn put_name(b: &mut Vec<u8>, name: &str) {
+    let name = &name.as_bytes()[..name.len().min(usize::from(u16::MAX))];
+    b.extend_from_slice(&(name.len() as u16).to_le_bytes());
+    b.extend_from_slice(name);
 }
 
 /// The `f32` layers in file order.
@@ -186,8 +217,9 @@ pub fn decode(bytes: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), FormatError> 
             computed,
         });
     }
-    if u16_at(4) != VERSION {
-        return Err(FormatError::UnsupportedVersion { found: u16_at(4) });
+    let version = u16_at(4);
+    if version != VERSION && version != VERSION_1 {
+        return Err(FormatError::UnsupportedVersion { found: version });
     }
     if u16_at(6) != ZSTD {
         return Err(FormatError::UnknownCompression(u16_at(6)));
@@ -225,5 +257,5 @@ pub fn decode(bytes: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), FormatError> 
             raw.len()
         )));
     }
-    super::body::decode_body(&raw)
+    super::body::decode_body(&raw, version)
 }

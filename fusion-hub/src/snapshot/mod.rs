@@ -10,6 +10,11 @@
 //!
 //! Saves follow wall time, not capture time: a snapshot bounds what a crash of this process loses, which is
 //! wall time of work, so a replay at 10× real time still saves once per `interval_s`.
+//!
+//! Each snapshot also records, per source, the seq below which every frame is in the map. Once the file is
+//! written those frames are *durable*: the hub's `FrameAck.durable_before_seq` lets the edges delete them,
+//! and not before, so the frames fused after the last snapshot are still queued at the edges when the hub
+//! crashes, and are sent again to the hub that restores it (which skips the older ones as duplicates).
 
 mod body;
 pub mod format;
@@ -19,6 +24,7 @@ mod tests;
 
 use format::SnapshotMeta;
 use sitetwin_core::elevation::{ElevationError, ElevationMap, MapSnapshot};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -102,6 +108,11 @@ pub struct SnapshotCounters {
     pub restored_cells: AtomicU64,
 }
 
+pub use format::StreamPos;
+
+/// Per source, how far the map (or, for durability, a written snapshot) holds its frames.
+pub type StreamSeqs = BTreeMap<String, StreamPos>;
+
 /// The hub's snapshots: off without a `dir`.
 #[derive(Debug)]
 pub struct Snapshotter {
@@ -110,6 +121,10 @@ pub struct Snapshotter {
     counters: Arc<SnapshotCounters>,
     last_save: Instant,
     in_flight: Option<tokio::task::JoinHandle<()>>,
+    /// What the newest written snapshot holds, per source.
+    durable: StreamSeqs,
+    /// Set by the saving thread when a snapshot is written: the stream table it holds.
+    written: Arc<Mutex<Option<StreamSeqs>>>,
 }
 
 impl Snapshotter {
@@ -121,14 +136,53 @@ impl Snapshotter {
             counters: Arc::default(),
             last_save: Instant::now(),
             in_flight: None,
+            durable: StreamSeqs::new(),
+            written: Arc::default(),
         }
     }
 
-    /// Opens the directory and replaces `map` by the newest good snapshot, if any. A file that fails is
-    /// logged, counted and set aside; an unusable directory turns snapshots off for this run (ERROR).
-    pub async fn restore(&mut self, map: &mut ElevationMap) {
+    /// Whether snapshots are written (a `dir` is set and usable).
+    pub fn enabled(&self) -> bool {
+        self.store.is_some()
+    }
+
+    /// With snapshots on, the seq below which every frame of `source`'s stream `stream_id` is in a written
+    /// snapshot (0 when none holds any of that stream); `None` when snapshots are off.
+    pub fn durable_before(&self, source: &str, stream_id: u64) -> Option<u64> {
+        let pos = self
+            .durable
+            .get(source)
+            .filter(|p| p.stream_id == stream_id);
+        self.enabled()
+            .then(|| pos.map_or(0, |p| p.fused_before_seq))
+    }
+
+    /// Takes note of snapshots written since the last call; returns whether durability moved.
+    pub fn poll_written(&mut self) -> bool {
+        let written = self
+            .written
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take();
+        let Some(seqs) = written else {
+            return false;
+        };
+        for (source, pos) in seqs {
+            let durable = self.durable.entry(source).or_insert(pos);
+            if durable.stream_id != pos.stream_id || durable.fused_before_seq < pos.fused_before_seq
+            {
+                *durable = pos;
+            }
+        }
+        true
+    }
+
+    /// Opens the directory and replaces `map` by the newest good snapshot, if any, returning the snapshot's
+    /// stream table (empty without one). A file that fails is logged, counted and set aside; an unusable
+    /// directory turns snapshots off for this run (ERROR).
+    pub async fn restore(&mut self, map: &mut ElevationMap) -> StreamSeqs {
         let Some(dir) = self.config.dir.clone() else {
-            return;
+            return StreamSeqs::new();
         };
         let (keep, spec, fusion) = (self.config.keep as usize, map.spec(), *map.config());
         let opened = tokio::task::spawn_blocking(move || {
@@ -140,27 +194,44 @@ impl Snapshotter {
         .await;
         let (store, restored) = match opened {
             Ok(Ok(opened)) => opened,
-            Ok(Err(e)) => return self.failed(&e, "snapshots are off for this run"),
-            Err(join) => return tracing::error!("snapshot restore task failed: {join}"),
+            Ok(Err(e)) => {
+                self.failed(&e, "snapshots are off for this run");
+                return StreamSeqs::new();
+            }
+            Err(join) => {
+                tracing::error!("snapshot restore task failed: {join}");
+                return StreamSeqs::new();
+            }
         };
         for e in &restored.errors {
             self.counters.errors.fetch_add(1, Ordering::Relaxed);
             tracing::warn!("{e}; set aside, trying an older snapshot");
         }
+        let mut streams = StreamSeqs::new();
         if let Some((restored, path, meta)) = restored.map {
             *map = restored;
             let cells = map.observed_cells() as u64;
             self.counters.restored_cells.store(cells, Ordering::Relaxed);
-            tracing::info!(path = %path.display(), cells, data_stamp_ns = meta.data_stamp_ns, "map restored");
+            tracing::info!(path = %path.display(), cells, data_stamp_ns = meta.data_stamp_ns,
+                sources = meta.streams.len(), "map restored");
+            streams = meta.streams;
         } else {
             tracing::info!(dir = %store.dir().display(), "no snapshot to restore; starting empty");
         }
+        self.durable = streams.clone();
         self.store = Some(Arc::new(Mutex::new(store)));
         self.last_save = Instant::now();
+        streams
     }
 
-    /// Starts a save in the background if `interval_s` has passed since the last one and none is running.
-    pub fn tick(&mut self, map: &ElevationMap, data_stamp_ns: i64) {
+    /// Starts a save in the background if `interval_s` has passed since the last one and none is running;
+    /// `fused` is what the map holds of each source now.
+    pub fn tick(
+        &mut self,
+        map: &ElevationMap,
+        data_stamp_ns: i64,
+        fused: impl FnOnce() -> StreamSeqs,
+    ) {
         let due = Duration::from_secs_f64(self.config.interval_s);
         if self.store.is_none() || self.last_save.elapsed() < due {
             return;
@@ -170,17 +241,19 @@ impl Snapshotter {
             return;
         }
         self.last_save = Instant::now();
-        self.in_flight = self.spawn_save(map, data_stamp_ns);
+        self.in_flight = self.spawn_save(map, data_stamp_ns, fused());
     }
 
-    /// Waits for a running save, then saves `map` and waits for that too (the shutdown snapshot).
-    pub async fn finish(&mut self, map: &ElevationMap, data_stamp_ns: i64) {
+    /// Waits for a running save, then saves `map` and waits for that too (the shutdown snapshot); takes
+    /// note of what they made durable.
+    pub async fn finish(&mut self, map: &ElevationMap, data_stamp_ns: i64, fused: StreamSeqs) {
         if let Some(running) = self.in_flight.take() {
             let _ = running.await;
         }
-        if let Some(last) = self.spawn_save(map, data_stamp_ns) {
+        if let Some(last) = self.spawn_save(map, data_stamp_ns, fused) {
             let _ = last.await;
         }
+        self.poll_written();
     }
 
     /// The `Health` gauges: `snapshots_written`, `snapshot_errors`, `snapshot_restored_cells`.
@@ -204,27 +277,32 @@ impl Snapshotter {
         &self,
         map: &ElevationMap,
         data_stamp_ns: i64,
+        fused: StreamSeqs,
     ) -> Option<tokio::task::JoinHandle<()>> {
         let store = Arc::clone(self.store.as_ref()?);
         let counters = Arc::clone(&self.counters);
+        let written = Arc::clone(&self.written);
         let snapshot = map.snapshot();
         let meta = SnapshotMeta {
             saved_unix_ns: sitetwin_bus::unix_now_ns(),
             data_stamp_ns,
+            streams: fused,
         };
         Some(tokio::task::spawn_blocking(move || {
-            save(&store, &counters, &snapshot, meta)
+            if save(&store, &counters, &snapshot, &meta) {
+                *written.lock().unwrap_or_else(|p| p.into_inner()) = Some(meta.streams);
+            }
         }))
     }
 }
 
-/// Encodes and writes one snapshot, counting and logging the outcome.
+/// Encodes and writes one snapshot, counting and logging the outcome; returns whether it was written.
 fn save(
     store: &Mutex<SnapshotStore>,
     counters: &SnapshotCounters,
     snapshot: &MapSnapshot,
-    meta: SnapshotMeta,
-) {
+    meta: &SnapshotMeta,
+) -> bool {
     let started = Instant::now();
     let mut store = store.lock().unwrap_or_else(|p| p.into_inner());
     let written = format::encode(snapshot, meta)
@@ -238,10 +316,12 @@ fn save(
             counters.written.fetch_add(1, Ordering::Relaxed);
             let ms = started.elapsed().as_millis() as u64;
             tracing::info!(path = %path.display(), bytes, tiles = snapshot.tiles.len(), ms, "map snapshot written");
+            true
         }
         Err(e) => {
             counters.errors.fetch_add(1, Ordering::Relaxed);
-            tracing::error!("{e}; the map will be saved again next interval");
+            tracing::error!("{e}; the map will be saved again next interval (edges keep their frames until then)");
+            false
         }
     }
 }

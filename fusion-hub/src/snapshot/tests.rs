@@ -1,6 +1,6 @@
 //! The snapshot file and directory against known maps: exact round trip, corruption, fallback, pruning.
 
-use super::format::{self, FormatError, SnapshotMeta};
+use super::format::{self, FormatError, SnapshotMeta, StreamPos};
 use super::store::SnapshotStore;
 use super::SnapshotError;
 use sitetwin_core::elevation::{ElevationMap, FusionConfig, ScanFrame};
@@ -8,10 +8,22 @@ use sitetwin_core::grid::GridSpec;
 
 type TestResult = Result<(), Box<dyn std::error::Error>>;
 
-const META: SnapshotMeta = SnapshotMeta {
-    saved_unix_ns: 1_700_000_000_000_000_000,
-    data_stamp_ns: 42,
-};
+/// The meta of the test snapshots: times and a stream table for both sources.
+fn test_meta() -> SnapshotMeta {
+    SnapshotMeta {
+        saved_unix_ns: 1_700_000_000_000_000_000,
+        data_stamp_ns: 42,
+        streams: [("cab", 11, 7), ("mast", 0xfeed_beef, 1 << 40)]
+            .map(|(name, stream_id, fused_before_seq)| {
+                let pos = StreamPos {
+                    stream_id,
+                    fused_before_seq,
+                };
+                (name.to_string(), pos)
+            })
+            .into(),
+    }
+}
 
 /// A map fed `frames` frames alternately from a mast and a cab over three tiles: a 0.3 m plane with
 /// σ = 1 cm noise (xorshift, uniform of that deviation) and intensity, the last two frames 25 cm higher
@@ -59,14 +71,14 @@ fn the_file_round_trips_every_layer_of_every_cell_bit_for_bit() -> TestResult {
         "a candidate surface to carry"
     );
     assert!(cells.clone().any(|c| c.last_source == 1) && cells.clone().any(|c| c.count > 1));
-    let bytes = format::encode(&snapshot, META)?;
+    let bytes = format::encode(&snapshot, &test_meta())?;
     let (decoded, meta) = format::decode(&bytes)?;
-    assert_eq!(meta, META);
+    assert_eq!(meta, test_meta());
     let restored = ElevationMap::from_snapshot(map.spec(), map.config(), &decoded)?;
     // The body writes every field's bits, so equal bodies mean bit-identical layers (NaNs included).
     assert_eq!(
-        format::encode_body(&restored.snapshot(), META),
-        format::encode_body(&snapshot, META)
+        format::encode_body(&restored.snapshot(), &test_meta()),
+        format::encode_body(&snapshot, &test_meta())
     );
     assert_eq!(restored.source_names(), ["mast", "cab"]);
     assert_eq!(restored.observed_cells(), map.observed_cells());
@@ -75,7 +87,7 @@ fn the_file_round_trips_every_layer_of_every_cell_bit_for_bit() -> TestResult {
 
 #[test]
 fn a_flipped_byte_or_a_cut_anywhere_is_a_typed_error() -> TestResult {
-    let bytes = format::encode(&noisy_map(3)?.snapshot(), META)?;
+    let bytes = format::encode(&noisy_map(3)?.snapshot(), &test_meta())?;
     for at in [0, 5, 12, 20, 26, 30, 32, bytes.len() / 2, bytes.len() - 1] {
         let mut bad = bytes.clone();
         bad[at] ^= 0x10;
@@ -100,13 +112,13 @@ fn a_flipped_byte_or_a_cut_anywhere_is_a_typed_error() -> TestResult {
         Some(FormatError::TrailingBytes(1))
     );
     // A future version with a valid header CRC is refused by its number.
-    let mut v2 = bytes.clone();
-    v2[4] = 2;
-    let crc = crc32fast::hash(&v2[..28]);
-    v2[28..32].copy_from_slice(&crc.to_le_bytes());
+    let mut v3 = bytes.clone();
+    v3[4] = 3;
+    let crc = crc32fast::hash(&v3[..28]);
+    v3[28..32].copy_from_slice(&crc.to_le_bytes());
     assert_eq!(
-        format::decode(&v2).err(),
-        Some(FormatError::UnsupportedVersion { found: 2 })
+        format::decode(&v3).err(),
+        Some(FormatError::UnsupportedVersion { found: 3 })
     );
     Ok(())
 }
@@ -121,8 +133,8 @@ fn a_corrupt_newest_snapshot_falls_back_to_the_previous_good_one() -> TestResult
     let dir = tempfile::tempdir()?;
     let mut store = SnapshotStore::open(dir.path(), 2)?;
     let (older, newer) = (noisy_map(3)?, noisy_map(6)?);
-    store.write(&format::encode(&older.snapshot(), META)?)?;
-    let newest = store.write(&format::encode(&newer.snapshot(), META)?)?;
+    store.write(&format::encode(&older.snapshot(), &test_meta())?)?;
+    let newest = store.write(&format::encode(&newer.snapshot(), &test_meta())?)?;
     let mut bytes = std::fs::read(&newest)?;
     let mid = bytes.len() / 2;
     bytes[mid] ^= 0xff;
@@ -133,7 +145,7 @@ fn a_corrupt_newest_snapshot_falls_back_to_the_previous_good_one() -> TestResult
         return Err("the older snapshot restores".into());
     };
     assert_ne!(path, newest);
-    let body = |m: &ElevationMap| format::encode_body(&m.snapshot(), META);
+    let body = |m: &ElevationMap| format::encode_body(&m.snapshot(), &test_meta());
     assert_eq!(body(&map), body(&older));
     assert!(matches!(
         restored.errors.as_slice(),
@@ -148,7 +160,7 @@ fn a_corrupt_newest_snapshot_falls_back_to_the_previous_good_one() -> TestResult
     // Set aside, so the next save keeps the good one (keep = 2).
     let mut store = SnapshotStore::open(dir.path(), 2)?;
     assert_eq!(store.list()?, vec![path.clone()]);
-    store.write(&format::encode(&newer.snapshot(), META)?)?;
+    store.write(&format::encode(&newer.snapshot(), &test_meta())?)?;
     assert_eq!(store.list()?.len(), 2);
     assert!(store.list()?.contains(&path));
     assert!(dir
@@ -163,7 +175,7 @@ fn a_corrupt_newest_snapshot_falls_back_to_the_previous_good_one() -> TestResult
 fn a_truncated_only_snapshot_or_another_grid_starts_empty_with_the_error() -> TestResult {
     let dir = tempfile::tempdir()?;
     let mut store = SnapshotStore::open(dir.path(), 2)?;
-    let bytes = format::encode(&noisy_map(3)?.snapshot(), META)?;
+    let bytes = format::encode(&noisy_map(3)?.snapshot(), &test_meta())?;
     let path = store.write(&bytes)?;
     std::fs::write(&path, &bytes[..bytes.len() - 100])?;
     let restored = restore_from(dir.path())?;
@@ -183,7 +195,7 @@ fn a_truncated_only_snapshot_or_another_grid_starts_empty_with_the_error() -> Te
     let mut map = ElevationMap::new(coarse, &FusionConfig::default());
     let id = map.source_id("mast")?;
     map.insert_frame(&ScanFrame::new(&[[1.0, 1.0, 0.5]], [0.0, 0.0, 5.0], 1, id))?;
-    store.write(&format::encode(&map.snapshot(), META)?)?;
+    store.write(&format::encode(&map.snapshot(), &test_meta())?)?;
     let restored = restore_from(dir.path())?;
     assert!(restored.map.is_none());
     assert!(matches!(
@@ -196,7 +208,7 @@ fn a_truncated_only_snapshot_or_another_grid_starts_empty_with_the_error() -> Te
 #[test]
 fn only_the_newest_keep_files_stay_and_a_crash_temporary_is_deleted_on_open() -> TestResult {
     let dir = tempfile::tempdir()?;
-    let bytes = format::encode(&noisy_map(2)?.snapshot(), META)?;
+    let bytes = format::encode(&noisy_map(2)?.snapshot(), &test_meta())?;
     let mut store = SnapshotStore::open(dir.path(), 2)?;
     let written: Vec<_> = (0..4)
         .map(|_| store.write(&bytes))
@@ -212,5 +224,48 @@ fn only_the_newest_keep_files_stay_and_a_crash_temporary_is_deleted_on_open() ->
         "{}",
         next.display()
     );
+    Ok(())
+}
+
+#[test]
+fn a_version_1_file_restores_its_map_with_no_stream_table() -> TestResult {
+    let snapshot = noisy_map(4)?.snapshot();
+    let mut v1_meta = test_meta();
+    v1_meta.streams.clear();
+    let mut raw = format::encode_body(&snapshot, &v1_meta);
+    // Version 1 ends after the last tile: drop the empty stream table's count.
+    raw.truncate(raw.len() - 4);
+    let (decoded, read_meta) = format::decode(&format::wrap(&raw, format::VERSION_1)?)?;
+    assert_eq!(read_meta, v1_meta);
+    assert_eq!(
+        format::encode_body(&decoded, &v1_meta),
+        format::encode_body(&snapshot, &v1_meta)
+    );
+    // The same bytes labelled version 2 lack the stream table: refused, not guessed at.
+    assert!(matches!(
+        format::decode(&format::wrap(&raw, format::VERSION)?),
+        Err(FormatError::Body { .. })
+    ));
+    Ok(())
+}
+
+#[test]
+fn a_repeated_source_in_the_stream_table_is_refused() -> TestResult {
+    let snapshot = noisy_map(2)?.snapshot();
+    let mut one = test_meta();
+    one.streams = [("cab".to_string(), StreamPos::default())].into();
+    let mut raw = format::encode_body(&snapshot, &one);
+    // Count 2, and the one entry twice.
+    let entry = raw[raw.len() - (2 + 3 + 8 + 8)..].to_vec();
+    let count_at = raw.len() - entry.len() - 4;
+    raw[count_at..count_at + 4].copy_from_slice(&2u32.to_le_bytes());
+    raw.extend_from_slice(&entry);
+    assert!(matches!(
+        format::decode(&format::wrap(&raw, format::VERSION)?),
+        Err(FormatError::Body {
+            reason: "a source repeated in the stream table",
+            ..
+        })
+    ));
     Ok(())
 }

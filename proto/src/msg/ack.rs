@@ -32,12 +32,25 @@ pub struct FrameAck {
     pub next_expected_seq: u64,
     /// Seqs above `next_expected_seq` received and held for in-order fusion: ascending, disjoint.
     pub held: Vec<SeqRange>,
+    /// Every seq below this is durable: in a saved map snapshot, or fused when the hub keeps none (schema
+    /// 1.4; at most `next_expected_seq`). `None` from older hubs: what they received is all they promise.
+    pub durable_before_seq: Option<u64>,
+    /// The stream ([`crate::msg::CloudFrame::stream_id`]) the seqs refer to; 0 from hubs before 1.4.
+    pub stream_id: u64,
 }
 
 impl FrameAck {
     /// Whether `seq` is acknowledged.
     pub fn covers(&self, seq: u64) -> bool {
         seq < self.next_expected_seq || self.held.iter().any(|r| r.contains(seq))
+    }
+
+    /// Whether the edge may delete `seq`: durable, or (from a hub before schema 1.4) received.
+    pub fn releases(&self, seq: u64) -> bool {
+        match self.durable_before_seq {
+            Some(durable) => seq < durable,
+            None => self.covers(seq),
+        }
     }
 }
 
@@ -58,6 +71,8 @@ impl From<&FrameAck> for pb::FrameAck {
                     last: r.last,
                 })
                 .collect(),
+            durable_before_seq: a.durable_before_seq,
+            stream_id: a.stream_id,
         }
     }
 }
@@ -85,12 +100,26 @@ impl TryFrom<pb::FrameAck> for FrameAck {
                 last: r.last,
             });
         }
+        if let Some(durable) = m.durable_before_seq {
+            if durable > m.next_expected_seq {
+                return Err(ProtoError::InvalidField {
+                    message: "FrameAck",
+                    field: "durable_before_seq",
+                    reason: format!(
+                        "{durable} is above next_expected_seq {}: a frame cannot be durable before it is received",
+                        m.next_expected_seq
+                    ),
+                });
+            }
+        }
         Ok(Self {
             site: m.site,
             source: m.source,
             stamp_ns: m.stamp_ns,
             next_expected_seq: m.next_expected_seq,
             held,
+            durable_before_seq: m.durable_before_seq,
+            stream_id: m.stream_id,
         })
     }
 }
@@ -118,10 +147,47 @@ mod tests {
                     last: 20,
                 },
             ],
+            durable_before_seq: None,
+            stream_id: 0,
         };
         assert_eq!(FrameAck::decode(&ack.encode()).ok(), Some(ack.clone()));
         let covered: Vec<u64> = (0..25).filter(|s| ack.covers(*s)).collect();
         assert_eq!(covered, [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 13, 20]);
+        // A hub before 1.4 says nothing of durability: what it received may be deleted.
+        let released: Vec<u64> = (0..25).filter(|s| ack.releases(*s)).collect();
+        assert_eq!(released, covered);
+        let durable = FrameAck {
+            durable_before_seq: Some(4),
+            stream_id: 0x5eed,
+            ..ack
+        };
+        assert_eq!(
+            FrameAck::decode(&durable.encode()).ok(),
+            Some(durable.clone())
+        );
+        let released: Vec<u64> = (0..25).filter(|s| durable.releases(*s)).collect();
+        assert_eq!(released, [0, 1, 2, 3]);
+        assert!(durable.covers(12), "received, not yet durable");
+    }
+
+    #[test]
+    fn durable_beyond_received_is_rejected() {
+        let ack = FrameAck {
+            site: "s".into(),
+            source: "e".into(),
+            stamp_ns: 0,
+            next_expected_seq: 5,
+            held: vec![],
+            durable_before_seq: Some(6),
+            stream_id: 0,
+        };
+        assert!(matches!(
+            FrameAck::decode(&ack.encode()),
+            Err(ProtoError::InvalidField {
+                field: "durable_before_seq",
+                ..
+            })
+        ));
     }
 
     #[test]
@@ -132,6 +198,8 @@ mod tests {
             stamp_ns: 0,
             next_expected_seq: 5,
             held,
+            durable_before_seq: None,
+            stream_id: 0,
         };
         let r = |first, last| SeqRange { first, last };
         for held in [vec![r(3, 6)], vec![r(8, 7)], vec![r(8, 9), r(9, 10)]] {

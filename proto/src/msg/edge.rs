@@ -33,6 +33,9 @@ pub struct CloudFrame {
     /// Lowest seq the edge still holds for (re)sending: a receiver missing a lower seq will never get it.
     /// 0 from edges without store-and-forward (schema 1.0).
     pub oldest_queued_seq: u64,
+    /// The edge queue's stream: seqs are unique within one. A new one when an in-memory queue starts
+    /// again at seq 0; 0 from edges before schema 1.4.
+    pub stream_id: u64,
 }
 
 impl CloudFrame {
@@ -63,6 +66,7 @@ impl CloudFrame {
             site_from_sensor,
             sent_unix_ns: 0,
             oldest_queued_seq: 0,
+            stream_id: 0,
         })
     }
 
@@ -100,6 +104,7 @@ impl From<&CloudFrame> for pb::CloudFrame {
             site_from_sensor: f.site_from_sensor.as_ref().map(pose_to_pb),
             sent_unix_ns: f.sent_unix_ns,
             oldest_queued_seq: f.oldest_queued_seq,
+            stream_id: f.stream_id,
         }
     }
 }
@@ -146,6 +151,7 @@ impl TryFrom<pb::CloudFrame> for CloudFrame {
             site_from_sensor,
             sent_unix_ns: m.sent_unix_ns,
             oldest_queued_seq: m.oldest_queued_seq,
+            stream_id: m.stream_id,
         })
     }
 }

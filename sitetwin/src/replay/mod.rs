@@ -59,15 +59,9 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
     }
     anyhow::ensure!(!edge_cfgs.is_empty(), "no source of the site file selected");
     let sources: Vec<String> = edge_cfgs.iter().map(|c| c.source.clone()).collect();
-    let outcome = pipeline::run(
-        "replay",
-        edge_cfgs,
-        site.calibration(&sources),
-        &args.out,
-        0,
-        args.json,
-    )
-    .await?;
+    let calibration = site.calibration(&sources);
+    let spheres = calibration.spheres.clone();
+    let outcome = pipeline::run("replay", edge_cfgs, calibration, &args.out, 0, args.json).await?;
     let wall_s = started.elapsed().as_secs_f64();
     let per_source: Vec<serde_json::Value> = sources
         .iter()
@@ -93,6 +87,8 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         "rows_written": outcome.analytics.rows_written,
         "files_written": outcome.analytics.files.len(),
         "bytes_on_wire": outcome.bytes_on_wire,
+        // A recording carries no truth: the error fields are null.
+        "registration": crate::registration::to_json(&outcome.hub.calibrations, &spheres, &[]),
         "wall_s": wall_s,
         "out": args.out.display().to_string(),
     });
@@ -113,6 +109,11 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         for s in &per_source {
             println!("  {s}");
         }
+        let mut lines = String::new();
+        // Writing to a String cannot fail.
+        let _ =
+            crate::registration::write_lines(&mut lines, &outcome.hub.calibrations, &spheres, &[]);
+        print!("{lines}");
     }
     Ok(())
 }

@@ -1,4 +1,5 @@
 //! Workspace integration tests, compiled into one binary (as ripgrep does).
 
+mod hub_crash;
 mod multiprocess;
 mod store_forward;

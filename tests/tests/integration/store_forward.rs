@@ -19,18 +19,18 @@ use std::time::{Duration, Instant};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
-const SITE: &str = "sf";
-const SOURCE: &str = "ex1";
+pub(crate) const SITE: &str = "sf";
+pub(crate) const SOURCE: &str = "ex1";
 const FRAME_HZ: f64 = 10.0;
 /// Generous: a loaded two-core machine runs several builds beside these tests.
-const TIMEOUT: Duration = Duration::from_secs(240);
+pub(crate) const TIMEOUT: Duration = Duration::from_secs(240);
 
 /// Capture stamp of simulator frame `index` (the loop scenario's clock).
 fn sim_stamp_ns(index: u64) -> i64 {
     SIM_EPOCH_NS + (index as f64 / FRAME_HZ * 1e9).round() as i64
 }
 
-async fn wait_until(what: &str, mut done: impl FnMut() -> bool) -> anyhow::Result<()> {
+pub(crate) async fn wait_until(what: &str, mut done: impl FnMut() -> bool) -> anyhow::Result<()> {
     let deadline = Instant::now() + TIMEOUT;
     while !done() {
         anyhow::ensure!(Instant::now() < deadline, "timed out waiting for {what}");
@@ -162,7 +162,12 @@ impl Site {
     }
 }
 
-fn edge_config(proxy_port: u16, queue_dir: &Path, duration_s: f64, speed: f64) -> EdgeConfig {
+pub(crate) fn edge_config(
+    proxy_port: u16,
+    queue_dir: &Path,
+    duration_s: f64,
+    speed: f64,
+) -> EdgeConfig {
     EdgeConfig {
         site: SITE.into(),
         source: SOURCE.into(),
@@ -184,15 +189,18 @@ fn edge_config(proxy_port: u16, queue_dir: &Path, duration_s: f64, speed: f64) -
     }
 }
 
-struct Agent {
-    bus: Bus,
-    metrics: Arc<EdgeMetrics>,
-    stop: watch::Sender<bool>,
-    task: JoinHandle<Result<EdgeReport, sitetwin_edge_agent::EdgeError>>,
+pub(crate) struct Agent {
+    pub bus: Bus,
+    pub metrics: Arc<EdgeMetrics>,
+    pub stop: watch::Sender<bool>,
+    pub task: JoinHandle<Result<EdgeReport, sitetwin_edge_agent::EdgeError>>,
 }
 
 /// Opens the agent's session (which waits for the router) and, once `before_run` has run, starts it.
-async fn start_agent(config: EdgeConfig, before_run: impl FnOnce()) -> anyhow::Result<Agent> {
+pub(crate) async fn start_agent(
+    config: EdgeConfig,
+    before_run: impl FnOnce(),
+) -> anyhow::Result<Agent> {
     let bus = Bus::open(&config.zenoh).await?;
     before_run();
     let agent = EdgeAgent::new(config, bus.clone());
@@ -364,5 +372,47 @@ async fn frames_queued_when_the_agent_is_killed_are_sent_by_the_next_one() -> an
     site.assert_seen(&expected);
     let counters = site.stop().await?;
     assert_fused_in_order_once(&counters, 2 * per_run);
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn an_agent_restarted_with_an_in_memory_queue_is_fused_not_taken_for_resends(
+) -> anyhow::Result<()> {
+    const DURATION_S: f64 = 2.0;
+    let per_run = (DURATION_S * FRAME_HZ) as u64;
+    let site = Site::start().await?;
+    let proxy = CutProxy::start(([127, 0, 0, 1], site.router_port).into())?;
+    // An empty queue dir: the queue lives in memory, so the second agent's seqs start at 0 again.
+    for run in 1..=2 {
+        let agent = start_agent(
+            edge_config(proxy.port(), Path::new(""), DURATION_S, 0.0),
+            || {},
+        )
+        .await?;
+        let report = tokio::time::timeout(TIMEOUT, agent.task).await???;
+        agent.bus.close().await?;
+        drop(agent.stop);
+        assert_eq!(report.frames, per_run);
+        wait_until("the hub to fuse the run", || {
+            site.counters().frames >= run * per_run
+        })
+        .await?;
+    }
+    let counters = site.stop().await?;
+    assert_eq!(
+        counters.frames,
+        2 * per_run,
+        "both runs fused, though their seqs overlap: {counters:?}"
+    );
+    // Duplicates may occur (a resend when an acknowledgement is slow); gaps may not.
+    assert_eq!(
+        (
+            counters.stream_restarts,
+            counters.gaps,
+            counters.out_of_order
+        ),
+        (1, 0, 0),
+        "{counters:?}"
+    );
     Ok(())
 }
