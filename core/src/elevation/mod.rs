@@ -38,6 +38,7 @@ pub mod cell;
 pub mod crop;
 pub mod map;
 pub mod noise;
+pub mod reference;
 pub mod rules;
 pub mod snapshot;
 #[cfg(test)]
@@ -47,6 +48,7 @@ pub use cell::{update_cell, Cell, CellParams, Observation, Outcome};
 pub use crop::{crop_map, Crop, CropError, SiteRect};
 pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId, TileCells};
 pub use noise::{measurement_variance, NoiseParams, SensorNoise};
+pub use reference::{map_reference, ReferenceFilter};
 pub use snapshot::{MapSnapshot, TileSnapshot};
 
 /// Why a map operation was refused.

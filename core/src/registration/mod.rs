@@ -10,6 +10,8 @@
 //!   `align(source, target, initial, &IcpConfig) -> Result<RegistrationResult, RegistrationError>`;
 //!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (kiddo), [`optimize`]
 //!   (Gauss–Newton on SE(3), kernels, convergence, degenerate directions), [`result`], [`parallel`].
+//! - [`refine`]: a source's pose refined by GICP against a reference (the map), gated, as a site-frame
+//!   correction; [`smooth`]: the corrections smoothed on SE(3) so one noisy estimate does not jump it.
 //! - [`features`]: normals by PCA and FPFH descriptors (Rusu et al. 2009), matched in feature space.
 //! - [`template`]: finding a known object (the empty truck) in a live cloud (seed 002 §2.3.3): RANSAC on
 //!   three feature correspondences, then ICP, with the pose and its fitness.
@@ -22,9 +24,11 @@ pub mod jacobi;
 pub mod kdtree;
 pub mod optimize;
 pub mod parallel;
+pub mod refine;
 pub mod result;
 pub mod rigid;
 pub mod rng;
+pub mod smooth;
 pub mod sphere;
 pub mod targets;
 pub mod template;
