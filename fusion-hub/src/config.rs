@@ -1,6 +1,7 @@
 //! Hub configuration (`sitetwin hub --config hub.toml`); see `deploy/hub.toml`.
 
 use crate::calibration::CalibrationConfig;
+use crate::refine::RefineConfig;
 use crate::site_cloud::SiteCloudConfig;
 use crate::snapshot::SnapshotConfig;
 use sitetwin_bus::ZenohConfig;
@@ -25,6 +26,8 @@ pub struct HubConfig {
     pub wait_for_subscribers_s: f64,
     /// Sphere registration of fixed LiDARs (`[calibration]`; default: none).
     pub calibration: CalibrationConfig,
+    /// Refinement of listed sources against the map (`[refine]`; default: none).
+    pub refine: RefineConfig,
     /// The voxel-filtered site-frame clouds published per fused frame (`[site_cloud]`; default on, 5 cm).
     pub site_cloud: SiteCloudConfig,
     /// Map snapshots (`[snapshot]`; default: off, no `dir`).
@@ -42,6 +45,7 @@ impl Default for HubConfig {
             publish_interval_ms: 1000,
             wait_for_subscribers_s: 5.0,
             calibration: CalibrationConfig::default(),
+            refine: RefineConfig::default(),
             site_cloud: SiteCloudConfig::default(),
             snapshot: SnapshotConfig::default(),
             zenoh: ZenohConfig::default(),
@@ -50,7 +54,7 @@ impl Default for HubConfig {
 }
 
 impl HubConfig {
-    /// Checks the site name, the grid geometry, the fusion, site-cloud and snapshot settings.
+    /// Checks the site name, the grid geometry, the fusion, site-cloud, snapshot and refine settings.
     pub fn validate(&self) -> Result<(), crate::HubError> {
         sitetwin_proto::keys::check_name("site", &self.site)?;
         let g = self.grid;
@@ -64,6 +68,7 @@ impl HubConfig {
         }
         self.site_cloud.validate()?;
         self.snapshot.validate().map_err(crate::HubError::Config)?;
+        self.refine.validate().map_err(crate::HubError::Config)?;
         self.fusion
             .validate()
             .map_err(|e| crate::HubError::Config(e.to_string()))

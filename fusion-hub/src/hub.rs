@@ -5,6 +5,7 @@ use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::InOrder;
 use crate::query::MapQueryStats;
+use crate::refine::{Publication, Refiner, SourceKind, SourceRefinement};
 use crate::site_cloud::SiteClouds;
 use crate::snapshot::Snapshotter;
 use crate::stats::HubMetrics;
@@ -61,6 +62,8 @@ pub struct HubReport {
     pub bytes_on_wire: u64,
     /// How each sphere-registered source came out, by source name.
     pub calibrations: Vec<SourceCalibration>,
+    /// How each source refined against the map came out, by source name.
+    pub refinements: Vec<SourceRefinement>,
     /// The map as fused at the end of the run.
     pub map: ElevationMap,
 }
@@ -85,6 +88,10 @@ pub struct FusionHub {
     held: HashMap<String, Vec<Decoded>>,
     /// Registrations not yet published.
     to_publish: Vec<SourceCalibration>,
+    /// Refinement of sources against the map.
+    refiner: Refiner,
+    /// Refined corrections not yet published.
+    refined_to_publish: Vec<Publication>,
     /// Region queries answered and refused.
     queries: MapQueryStats,
     /// Site-frame clouds of fused frames, waiting to be published.
@@ -115,6 +122,8 @@ impl FusionHub {
             map: ElevationMap::new(config.grid, &config.fusion),
             fusion: FuseStats::default(),
             calibrator: Calibrator::new(config.calibration.clone()),
+            refiner: Refiner::new(config.refine.clone()),
+            refined_to_publish: Vec::new(),
             site_clouds: SiteClouds::new(config.site_cloud),
             snapshots: Snapshotter::new(&config.snapshot),
             config,
@@ -241,6 +250,7 @@ impl FusionHub {
             tiles_published: self.tiles_published,
             bytes_on_wire: self.bus.bytes_out(),
             calibrations: self.calibrator.results(),
+            refinements: self.refiner.results(),
             map: self.map,
         })
     }
@@ -394,13 +404,30 @@ impl FusionHub {
         }
     }
 
-    /// Fuses a decoded frame's points into the map with `site_from_sensor`.
+    /// Fuses a decoded frame's points into the map with `site_from_sensor`, corrected by the source's
+    /// refinement against the map (refined first when it is due).
     fn fuse_points(&mut self, source: &str, decoded: Decoded, site_from_sensor: &Iso3) {
         let Decoded {
             frame,
             points,
             wire_bytes,
         } = decoded;
+        let carried = (
+            &points,
+            site_from_sensor,
+            frame.calibration_stamp_ns,
+            frame.stamp_ns,
+        );
+        if let Some(publication) =
+            self.refiner
+                .observe(&mut self.map, source, carried, unix_now_ns())
+        {
+            self.refined_to_publish.push(publication);
+        }
+        let site_from_sensor =
+            &self
+                .refiner
+                .corrected(source, site_from_sensor, frame.calibration_stamp_ns);
         let site_points = transform_cloud(site_from_sensor, &points);
         // The edge removes self-filtered points before sending, so every received point may be fused.
         let t = site_from_sensor.translation.vector;
@@ -434,7 +461,7 @@ impl FusionHub {
     }
 
     /// Publishes each ended registration as the source's `SensorCalibration` (parent: site), so its edge
-    /// and anyone else can use it.
+    /// and anyone else can use it, and each accepted refinement against the map (method `gicp`).
     async fn publish_calibrations(&mut self) -> Result<(), HubError> {
         for done in std::mem::take(&mut self.to_publish) {
             let Ok(reg) = &done.outcome else {
@@ -452,6 +479,24 @@ impl FusionHub {
                 residual_m: reg.rms_m,
             };
             let key = keys::edge(&self.config.site, &done.source, EdgeTopic::Calibration)?;
+            self.bus.put(&key, &calibration, Qos::STATE).await?;
+        }
+        for refined in std::mem::take(&mut self.refined_to_publish) {
+            let calibration = SensorCalibration {
+                site: self.config.site.clone(),
+                source: refined.source.clone(),
+                sensor_frame_id: format!("{}/lidar", refined.source),
+                stamp_ns: refined.stamp_ns,
+                parent: match refined.kind {
+                    SourceKind::Fixed => CalibrationParent::Site,
+                    SourceKind::Moving => CalibrationParent::SiteCorrection,
+                },
+                parent_from_sensor: refined.parent_from_sensor,
+                covariance: None,
+                method: "gicp".into(),
+                residual_m: refined.residual_m,
+            };
+            let key = keys::edge(&self.config.site, &refined.source, EdgeTopic::Calibration)?;
             self.bus.put(&key, &calibration, Qos::STATE).await?;
         }
         Ok(())
@@ -578,6 +623,7 @@ impl FusionHub {
             ])
             .into_iter()
             .chain(self.snapshots.gauges())
+            .chain(self.refiner.gauges())
             .collect(),
         };
         publisher.put(&health).await?;

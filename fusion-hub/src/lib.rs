@@ -4,7 +4,8 @@
 //! Data path: `sitetwin/v1/<site>/edge/*/cloud` → decode → in seq order per source, duplicates dropped
 //! ([`order`]; each frame acknowledged on `sitetwin/v1/<site>/hub/ack/<source>`) → `site_from_sensor` → fuse into
 //! [`sitetwin_core::elevation::ElevationMap`] (Bayesian fusion by capture time, `[fusion]` in [`HubConfig`];
-//! masts registered from calibration spheres first, [`calibration`]) → every `publish_interval_ms`, changed
+//! masts registered from calibration spheres first, [`calibration`]; listed sources refined against the map,
+//! [`refine`]) → every `publish_interval_ms`, changed
 //! tiles to
 //! `sitetwin/v1/<site>/hub/map/elevation/<ix>_<iy>` and `Health` to `sitetwin/v1/<site>/hub/health`. Each
 //! fused frame's points, voxel-filtered in the site frame, go to `sitetwin/v1/<site>/hub/cloud/<source>`
@@ -30,6 +31,8 @@ mod config;
 mod hub;
 pub mod order;
 pub mod query;
+pub mod refine;
+mod refine_config;
 pub mod site_cloud;
 pub mod snapshot;
 mod stats;

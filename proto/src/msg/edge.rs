@@ -33,6 +33,8 @@ pub struct CloudFrame {
     /// Lowest seq the edge still holds for (re)sending: a receiver missing a lower seq will never get it.
     /// 0 from edges without store-and-forward (schema 1.0).
     pub oldest_queued_seq: u64,
+    /// Stamp of the [`SensorCalibration`] the edge applied to `site_from_sensor`, 0 for none (schema 1.4).
+    pub calibration_stamp_ns: i64,
 }
 
 impl CloudFrame {
@@ -63,6 +65,7 @@ impl CloudFrame {
             site_from_sensor,
             sent_unix_ns: 0,
             oldest_queued_seq: 0,
+            calibration_stamp_ns: 0,
         })
     }
 
@@ -100,6 +103,7 @@ impl From<&CloudFrame> for pb::CloudFrame {
             site_from_sensor: f.site_from_sensor.as_ref().map(pose_to_pb),
             sent_unix_ns: f.sent_unix_ns,
             oldest_queued_seq: f.oldest_queued_seq,
+            calibration_stamp_ns: f.calibration_stamp_ns,
         }
     }
 }
@@ -146,6 +150,7 @@ impl TryFrom<pb::CloudFrame> for CloudFrame {
             site_from_sensor,
             sent_unix_ns: m.sent_unix_ns,
             oldest_queued_seq: m.oldest_queued_seq,
+            calibration_stamp_ns: m.calibration_stamp_ns,
         })
     }
 }
@@ -279,6 +284,9 @@ pub enum CalibrationParent {
     Machine,
     /// `parent_from_sensor` is `site_from_sensor`.
     Site,
+    /// `parent_from_sensor` is `corrected_site_from_reported_site`, a site-frame correction to
+    /// left-multiply onto the frame's `site_from_sensor` (a moving machine's slow pose drift; schema 1.4).
+    SiteCorrection,
 }
 
 /// A sensor's extrinsic calibration.
@@ -316,6 +324,7 @@ impl From<&SensorCalibration> for pb::SensorCalibration {
             parent: match c.parent {
                 CalibrationParent::Machine => pb::CalibrationParent::Machine as i32,
                 CalibrationParent::Site => pb::CalibrationParent::Site as i32,
+                CalibrationParent::SiteCorrection => pb::CalibrationParent::SiteCorrection as i32,
             },
             parent_from_sensor: Some(pose_to_pb(&c.parent_from_sensor)),
             covariance: c.covariance.map(|v| v.to_vec()).unwrap_or_default(),
@@ -338,6 +347,7 @@ impl TryFrom<pb::SensorCalibration> for SensorCalibration {
         )? {
             pb::CalibrationParent::Machine => CalibrationParent::Machine,
             pb::CalibrationParent::Site => CalibrationParent::Site,
+            pb::CalibrationParent::SiteCorrection => CalibrationParent::SiteCorrection,
             pb::CalibrationParent::Unspecified => {
                 return Err(ProtoError::MissingField {
                     message: NAME,

@@ -83,6 +83,17 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
         method: "spheres".into(),
         residual_m: 0.004,
     });
+    round_trip(&SensorCalibration {
+        site: "s".into(),
+        source: "ex1".into(),
+        sensor_frame_id: "ex1/lidar".into(),
+        stamp_ns: 10,
+        parent: CalibrationParent::SiteCorrection,
+        parent_from_sensor: pose(),
+        covariance: None,
+        method: "gicp".into(),
+        residual_m: 0.1,
+    });
     let mut tile = Tile::empty(16);
     tile.height_m[3] = 1.25;
     tile.count[3] = 4;
