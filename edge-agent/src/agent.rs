@@ -1,5 +1,6 @@
 //! The edge agent's publishing loop.
 
+use crate::calibration::AppliedCalibration;
 use crate::config::EdgeConfig;
 use crate::forward::{Encoded, Forward};
 use crate::input::InputKind;
@@ -16,7 +17,7 @@ use sitetwin_proto::keys::{self, EdgeTopic, KeyError};
 use sitetwin_proto::msg::{CloudFrame, Health, JointState, MachinePose, ServiceState, SourceStats};
 use sitetwin_proto::WireMessage;
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -90,6 +91,12 @@ pub struct EdgeMetrics {
     pub frames_without_pose: AtomicU64,
     /// Frames with per-point times that could not be de-skewed (published as captured).
     pub deskew_errors: AtomicU64,
+    /// Calibrations from the hub applied to the frames' `site_from_sensor`.
+    pub calibrations_applied: AtomicU64,
+    /// Calibration messages refused (undecodable, foreign or not finite; logged at WARN).
+    pub calibrations_refused: AtomicU64,
+    /// Stamp of the calibration the frames carry, ns (0: none).
+    pub calibration_stamp_ns: AtomicI64,
     encode_ms: Mutex<LogHistogram>,
 }
 
@@ -244,6 +251,16 @@ impl EdgeAgent {
             metrics: Arc::clone(&self.metrics),
             source: cfg.source.clone(),
         };
+        // The hub's calibrations of this source, applied to every later frame (`apply_calibration`).
+        let calibrations = match cfg.apply_calibration {
+            true => Some(
+                self.bus
+                    .subscribe(&keys::edge(&cfg.site, &cfg.source, EdgeTopic::Calibration)?)
+                    .await?,
+            ),
+            false => None,
+        };
+        let mut calibration = AppliedCalibration::default();
         let (frames_tx, frames_rx) = mpsc::channel::<Encoded>(2);
         let mut forward = tokio::spawn(forward.run(frames_rx, stop.clone()));
 
@@ -257,9 +274,19 @@ impl EdgeAgent {
                 _ = stop.changed() => break,
             };
             let mut frame = frame;
+            if let Some(calibrations) = &calibrations {
+                while let Ok(Some(sample)) = calibrations.try_recv() {
+                    calibration.take(&cfg.site, &cfg.source, &sample.payload().to_bytes());
+                }
+                self.count_calibrations(&calibration);
+            }
+            frame.machine_from_sensor = calibration.machine_from_sensor(&frame.machine_from_sensor);
             self.estimate_pose(&mut pose, &mut frame);
             self.pace(&mut first_stamp, frame.stamp_ns).await;
-            if let Some(encoded) = self.prepare_frame(&publishers, &frame, next_seq).await? {
+            let prepared = self
+                .prepare_frame(&publishers, &frame, &calibration, next_seq)
+                .await?;
+            if let Some(encoded) = prepared {
                 next_seq += 1;
                 // Waits only while the queue is full of frames it may not drop.
                 if frames_tx.send(encoded).await.is_err() {
@@ -383,12 +410,25 @@ impl EdgeAgent {
         tokio::time::sleep_until((wall0 + due).into()).await;
     }
 
-    /// Publishes the frame's pose and joints (live, higher priority) and encodes its cloud under `seq`;
-    /// `None` when the cloud does not encode (counted).
+    /// Copies the calibration counters into the metrics.
+    fn count_calibrations(&self, calibration: &AppliedCalibration) {
+        let m = &self.metrics;
+        m.calibrations_applied
+            .store(calibration.applied, Ordering::Relaxed);
+        m.calibrations_refused
+            .store(calibration.refused, Ordering::Relaxed);
+        m.calibration_stamp_ns
+            .store(calibration.stamp_ns, Ordering::Relaxed);
+    }
+
+    /// Publishes the frame's pose and joints (live, higher priority) and encodes its cloud under `seq`,
+    /// its `site_from_sensor` with `calibration` applied and stamped; `None` when the cloud does not
+    /// encode (counted).
     async fn prepare_frame(
         &self,
         p: &Publishers,
         frame: &SourceFrame,
+        calibration: &AppliedCalibration,
         seq: u64,
     ) -> Result<Option<Encoded>, EdgeError> {
         let cfg = &self.config;
@@ -430,7 +470,7 @@ impl EdgeAgent {
         let encode_started = Instant::now();
         let site_from_sensor = frame
             .site_from_machine
-            .map(|m| m * frame.machine_from_sensor);
+            .map(|m| calibration.site_from_sensor(&m, &frame.machine_from_sensor));
         let encoded = CloudFrame::with_cloud(
             &cfg.site,
             &cfg.source,
@@ -441,7 +481,7 @@ impl EdgeAgent {
             cfg.codec.spec(),
             site_from_sensor,
         );
-        let cloud_frame = match encoded {
+        let mut cloud_frame = match encoded {
             Ok(f) => f,
             Err(e) => {
                 self.metrics.encode_errors.fetch_add(1, Ordering::Relaxed);
@@ -449,6 +489,7 @@ impl EdgeAgent {
                 return Ok(None);
             }
         };
+        cloud_frame.calibration_stamp_ns = calibration.stamp_ns;
         if let Ok(mut h) = self.metrics.encode_ms.lock() {
             h.record(encode_started.elapsed().as_secs_f64() * 1e3);
         }
@@ -538,6 +579,14 @@ impl EdgeAgent {
                 ("corrupt_records".to_string(), count(&m.corrupt_records)),
                 // Every seq below this is acknowledged (or dropped).
                 ("acked_below_seq".to_string(), count(&m.acked_below_seq)),
+                (
+                    "calibrations_applied".to_string(),
+                    count(&m.calibrations_applied),
+                ),
+                (
+                    "calibrations_refused".to_string(),
+                    count(&m.calibrations_refused),
+                ),
             ]),
         };
         publisher.put(&health).await?;

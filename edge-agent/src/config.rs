@@ -38,6 +38,9 @@ pub struct EdgeConfig {
     pub input: crate::InputConfig,
     /// Where the machine pose comes from (EKF, the source's poses, or truth) and de-skew.
     pub pose: crate::PoseConfig,
+    /// Apply the calibrations the hub publishes for this source (sphere registration, refinement against
+    /// the map) to the frames' `site_from_sensor` (default true; `calibration.rs`).
+    pub apply_calibration: bool,
 }
 
 impl Default for EdgeConfig {
@@ -57,6 +60,7 @@ impl Default for EdgeConfig {
             sim: ScenarioConfig::default(),
             input: crate::InputConfig::default(),
             pose: crate::PoseConfig::default(),
+            apply_calibration: true,
         }
     }
 }

@@ -3,7 +3,8 @@
 //!
 //! Data path per frame: a [`source::Source`] yields a cloud in the sensor frame with the machine pose and
 //! joint angles at capture time → range/NaN filter → `CloudFrame` (codec from `sitetwin_proto::codec`) →
-//! Zenoh, with `MachinePose` and `JointState` at higher priority and `Health` periodically.
+//! Zenoh, with `MachinePose` and `JointState` at higher priority and `Health` periodically. The hub's
+//! calibrations of the source are applied to later frames' `site_from_sensor` ([`calibration`]).
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {
@@ -17,6 +18,7 @@
 //! ```
 
 mod agent;
+pub mod calibration;
 mod config;
 mod forward;
 mod input;
