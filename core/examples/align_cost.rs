@@ -2,7 +2,7 @@
 //! `cargo run --release -p sitetwin-core --example align_cost [-- <source.ply> <target.ply>]`.
 //!
 //! Voxel centroids (0.25 m), k-d tree + k-NN covariances per cloud, then GICP and point-to-plane ICP on
-//! the prepared clouds, one thread; prints the median of 21 runs per stage. The files default to
+//! the prepared clouds, one thread; prints the median and the minimum of 21 runs per stage. The files default to
 //! `../shared/data/real/small_gicp_{source,target}.ply` (binary little-endian float PLY).
 
 use sitetwin_core::registration::covariance::prepare_cloud;
@@ -58,7 +58,9 @@ fn read_ply_xyz(path: &Path) -> Result<Vec<[f32; 3]>, String> {
         .collect())
 }
 
-fn median_ms(mut f: impl FnMut()) -> f64 {
+/// Median and minimum of the stage's wall time, ms: on a shared machine the minimum is the steadier
+/// figure for comparing builds (it is the run least disturbed by other processes).
+fn median_ms(mut f: impl FnMut()) -> (f64, f64) {
     let mut t: Vec<f64> = (0..RUNS)
         .map(|_| {
             let start = Instant::now();
@@ -67,7 +69,12 @@ fn median_ms(mut f: impl FnMut()) -> f64 {
         })
         .collect();
     t.sort_by(f64::total_cmp);
-    t[RUNS / 2]
+    (t[RUNS / 2], t[0])
+}
+
+/// `median (min)` of a stage.
+fn ms((median, min): (f64, f64)) -> String {
+    format!("{median:>7.2} ms (min {min:.2})")
 }
 
 fn main() -> Result<(), String> {
@@ -113,9 +120,15 @@ fn main() -> Result<(), String> {
         t.len(),
         config.voxel_m
     );
-    println!("voxel centroids, both clouds       {ms_voxel:>7.2} ms");
-    println!("trees + covariances (k = {k}), both {ms_prepare:>7.2} ms");
-    println!("GICP, {iterations} iterations               {ms_gicp:>7.2} ms");
-    println!("point-to-plane ICP, {icp_iterations} iterations {ms_icp:>7.2} ms");
+    println!("voxel centroids, both clouds        {}", ms(ms_voxel));
+    println!("trees + covariances (k = {k}), both  {}", ms(ms_prepare));
+    println!(
+        "GICP, {iterations} iterations                {}",
+        ms(ms_gicp)
+    );
+    println!(
+        "point-to-plane ICP, {icp_iterations} iterations  {}",
+        ms(ms_icp)
+    );
     Ok(())
 }

@@ -16,11 +16,15 @@ const AXIS_LIMIT: i64 = 1 << (AXIS_BITS - 1);
 fn voxel_key(p: &[f32; 3], inv_voxel_m: f64) -> Option<u64> {
     let mut key = 0u64;
     for v in p {
-        let i = (f64::from(*v) * inv_voxel_m).floor();
-        if !(i.is_finite() && (-(AXIS_LIMIT as f64)..AXIS_LIMIT as f64).contains(&i)) {
+        let x = f64::from(*v) * inv_voxel_m;
+        // floor(x) for |x| < 2²⁰ without a libm call (the baseline x86-64 target has no `roundsd`);
+        // the range test also rejects NaN and ±∞.
+        if x.is_nan() || x.abs() >= AXIS_LIMIT as f64 - 1.0 {
             return None;
         }
-        key = (key << AXIS_BITS) | ((i as i64 + AXIS_LIMIT) as u64);
+        let t = x as i64;
+        let i = t - i64::from((t as f64) > x);
+        key = (key << AXIS_BITS) | ((i + AXIS_LIMIT) as u64);
     }
     Some(key)
 }

@@ -93,10 +93,13 @@ impl Correspondence<'_> {
     fn accumulate(&self, i: usize, max_d2: f64, config: &IcpConfig, system: &mut LinearSystem) {
         let a = Point3::from(self.source.points_m[i]);
         let moved = self.target_from_source * a;
-        let (j, d2) = self.target.tree.nearest(&[moved.x, moved.y, moved.z]);
-        if d2 > max_d2 {
+        let Some((j, _)) = self
+            .target
+            .tree
+            .nearest_within(&[moved.x, moved.y, moved.z], max_d2)
+        else {
             return;
-        }
+        };
         let rt = self.rotation.transpose();
         let n_target = rt * self.target.normals[j];
         let n_source = self.source.normals[i];

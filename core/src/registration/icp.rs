@@ -169,10 +169,12 @@ fn accumulate_point_to_plane(
 ) {
     let a = Point3::from(*p);
     let moved = target_from_source * a;
-    let (j, d2) = target.tree.nearest(&[moved.x, moved.y, moved.z]);
-    if d2 > max_d2 {
+    let Some((j, _)) = target
+        .tree
+        .nearest_within(&[moved.x, moved.y, moved.z], max_d2)
+    else {
         return;
-    }
+    };
     let n = target.normals[j];
     let q = Point3::from(target.points_m[j]);
     let r = n.dot(&(q - moved));

@@ -8,7 +8,7 @@
 //! - [`rng`]: a small deterministic generator, so RANSAC results repeat for the same seed.
 //! - Fine registration (issue #5): [`icp`] (point-to-plane) and [`gicp`] (Segal et al. 2009), both
 //!   `align(source, target, initial, &IcpConfig) -> Result<RegistrationResult, RegistrationError>`;
-//!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (kiddo), [`optimize`]
+//!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (an implicit f32 k-d tree), [`optimize`]
 //!   (Gauss–Newton on SE(3), kernels, convergence, degenerate directions), [`result`], [`parallel`].
 //! - [`features`]: normals by PCA and FPFH descriptors (Rusu et al. 2009), matched in feature space.
 //! - [`template`]: finding a known object (the empty truck) in a live cloud (seed 002 §2.3.3): RANSAC on
@@ -20,6 +20,7 @@ pub mod gicp;
 pub mod icp;
 pub mod jacobi;
 pub mod kdtree;
+mod kdtree_search;
 pub mod optimize;
 pub mod parallel;
 pub mod result;

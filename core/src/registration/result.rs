@@ -100,8 +100,7 @@ pub fn fitness_and_rmse(
             let mut acc = (0usize, 0.0f64);
             for p in &source_m[range] {
                 let q = target_from_source * nalgebra::Point3::from(*p);
-                let (_, d2) = target_tree.nearest(&[q.x, q.y, q.z]);
-                if d2 <= max_d2 {
+                if let Some((_, d2)) = target_tree.nearest_within(&[q.x, q.y, q.z], max_d2) {
                     acc.0 += 1;
                     acc.1 += d2;
                 }
