@@ -5,7 +5,8 @@
 //! [`register_spheres`] is tried on what has been gathered. On success the source's `site_from_lidar`
 //! replaces the nominal extrinsic its frames carry, for the held frames and every later one; after
 //! `max_frames` without success the held frames are fused with the nominal extrinsic and the failure is
-//! reported. Sources not listed pass through with the pose their frames carry.
+//! reported. When the input ends first, what has been gathered is registered as it would be at
+//! `max_frames`. Sources not listed pass through with the pose their frames carry.
 
 use nalgebra::Point3;
 use sitetwin_core::registration::targets::{
@@ -36,7 +37,10 @@ pub struct CalibrationConfig {
     /// far side of the site through the lever arm of the rotation.
     pub target_inliers: usize,
     /// Frames gathered (and held back from the map) before accepting what there is, or giving up
-    /// (default 30).
+    /// (default 60: two minutes at the masts' 2 s scans). Dense sensors stop long before on
+    /// `target_inliers` (the `loading` HAP masts after 8–20 frames); the budget is for sparse ones: the
+    /// Mid-360 on the `loading` stand has 35–46 inliers on its far spheres after 30 frames (6.9 mm site
+    /// error at 1 cm noise) and 74–218 after 60 (2.6 mm).
     pub max_frames: usize,
 }
 
@@ -49,7 +53,7 @@ impl Default for CalibrationConfig {
             min_frames: 5,
             preferred_spheres: 4,
             target_inliers: 100,
-            max_frames: 30,
+            max_frames: 60,
         }
     }
 }
@@ -183,21 +187,28 @@ impl Calibrator {
         Step::Resolved(done)
     }
 
-    /// Ends the gathering of every source still at it (at shutdown): a last attempt was made with each
-    /// frame, so they resolve as failures with the nominal extrinsic.
+    /// Ends the gathering of every source still at it (at shutdown): what has been gathered is registered
+    /// as it would be after `max_frames` (fewer spheres or inliers accepted), so a run shorter than a
+    /// sparse sensor's budget still registers it; a failure keeps the nominal extrinsic.
     pub fn finish(&mut self) -> Vec<SourceCalibration> {
         let mut out = Vec::new();
         for (source, state) in &mut self.state {
             if let State::Gathering {
-                nominal, frames, ..
+                nominal,
+                crops,
+                frames,
             } = state
             {
+                let outcome = if *frames == 0 {
+                    Err("no frames gathered (input ended)".to_string())
+                } else {
+                    register_spheres(crops, &self.config.spheres, &self.config.targets)
+                        .map_err(|e| format!("{e} after {frames} frames (input ended)"))
+                };
                 let done = SourceCalibration {
                     source: source.clone(),
                     nominal_site_from_lidar: *nominal,
-                    outcome: Err(format!(
-                        "too few spheres after {frames} frames (input ended)"
-                    )),
+                    outcome,
                     frames: *frames,
                 };
                 log(&done);
@@ -309,7 +320,13 @@ mod tests {
         assert_eq!(c.observe("mast", &nominal, &[]), Step::Hold);
         let finished = c.finish();
         assert_eq!(finished.len(), 1);
-        assert!(finished[0].outcome.is_err());
+        assert!(
+            finished[0]
+                .outcome
+                .as_ref()
+                .is_err_and(|e| e.contains("input ended")),
+            "{finished:?}"
+        );
         assert_eq!(c.observe("mast", &nominal, &[]), Step::Fuse(nominal));
     }
 }

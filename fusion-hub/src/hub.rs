@@ -378,20 +378,28 @@ impl FusionHub {
         tracing::trace!(%source, us = started.elapsed().as_micros() as u64, "received");
     }
 
-    /// Fuses the frames still held for a registration that never ended, with their nominal extrinsic.
+    /// Fuses the frames still held for a registration the input's end cut short, with the extrinsic
+    /// registered from what was gathered (the nominal one when that failed).
     fn release_held(&mut self) {
-        self.to_publish.extend(self.calibrator.finish());
+        let finished = self.calibrator.finish();
         let held: Vec<(String, Vec<Decoded>)> = self.held.drain().collect();
         for (source, frames) in held {
+            let registered = finished
+                .iter()
+                .find(|c| c.source == source && c.outcome.is_ok())
+                .map(SourceCalibration::site_from_lidar);
             for decoded in frames {
                 self.metrics.update(&source, |c| c.held -= 1);
-                let nominal = decoded
-                    .frame
-                    .site_from_sensor
-                    .unwrap_or_else(Iso3::identity);
-                self.fuse_points(&source, decoded, &nominal);
+                let site_from_sensor = registered.unwrap_or_else(|| {
+                    decoded
+                        .frame
+                        .site_from_sensor
+                        .unwrap_or_else(Iso3::identity)
+                });
+                self.fuse_points(&source, decoded, &site_from_sensor);
             }
         }
+        self.to_publish.extend(finished);
     }
 
     /// Fuses a decoded frame's points into the map with `site_from_sensor`.

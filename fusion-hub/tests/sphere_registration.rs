@@ -18,7 +18,8 @@ fn register_masts(
     c: &Conditions,
 ) -> (Vec<(SourceCalibration, Iso3, Iso3)>, Vec<SurveyedSphere>) {
     let mut config = preset("loading", seed).expect("loading scenario");
-    config.duration_s = 80.0;
+    // Long enough for the sparse Mid-360's 60 frames at a 2 s scan; the loop stops once all resolve.
+    config.duration_s = 150.0;
     config.survey_noise_m = c.survey_noise_m;
     for mast in &mut config.masts {
         mast.lidar.range_noise_m = c.range_noise_m;
@@ -82,7 +83,9 @@ fn errors(c: &Conditions) -> Vec<(String, f64)> {
                 .map(|s| format!("{} {:.1} mm ({} pts)", s.id, s.residual_m * 1e3, s.inliers))
                 .collect();
             eprintln!(
-                "{}: site error {:.1} mm (nominal {:.0} mm) after {} frames; {}",
+                "[{} cm noise, {} mm survey] {}: site error {:.1} mm (nominal {:.0} mm) after {} frames; {}",
+                c.range_noise_m * 1e2,
+                c.survey_noise_m * 1e3,
                 done.source,
                 error * 1e3,
                 nominal_error * 1e3,
@@ -100,16 +103,15 @@ fn errors(c: &Conditions) -> Vec<(String, f64)> {
 }
 
 /// The condition, 1 cm range noise, with an exact survey so the figure is the registration's
-/// own: the four HAP masts within 5 mm; the stand's Mid-360 (≈ 40 points per sphere after 30 scans)
-/// within 1 cm.
+/// own: every mast within 5 mm, the stand's sparse Mid-360 too (it gathers the full 60-frame budget,
+/// 74–218 points on its spheres; after the former 30 it had 35–46 and was 6.9 mm off).
 #[test]
 fn loading_masts_register_from_spheres_within_5_mm_of_truth() {
     for (source, error) in errors(&Conditions {
         range_noise_m: 0.01,
         survey_noise_m: 0.0,
     }) {
-        let bound = if source == "mast_stand1" { 0.01 } else { 0.005 };
-        assert!(error < bound, "{source}: site error {error} m");
+        assert!(error < 0.005, "{source}: site error {error} m");
     }
 }
 
