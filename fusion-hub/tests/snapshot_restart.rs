@@ -1,5 +1,5 @@
 //! A hub restart: the map saved at shutdown is the map the next hub starts from, bit for bit, and the
-//! edges' resends of frames fused before the restart keep heights within tolerance.
+//! edges' resends of frames the snapshot holds are recognised (its stream table) and not fused twice.
 //! Real Zenoh sessions on loopback: a router, a hub client per run and an edge client.
 
 mod common;
@@ -98,10 +98,17 @@ async fn run_hub(
         let i = SOURCES.iter().position(|s| *s == f.source).unwrap_or(0);
         publishers[i].put(f).await?;
     }
-    let fused = || SOURCES.iter().map(|s| metrics.frames(s)).sum::<u64>();
+    // Fused, or recognised as already in the restored map.
+    let done = || {
+        let counters = metrics.snapshot();
+        counters
+            .values()
+            .map(|c| c.frames + c.duplicates)
+            .sum::<u64>()
+    };
     assert!(
-        wait_until(Duration::from_secs(30), || fused() == frames.len() as u64).await,
-        "frames fused"
+        wait_until(Duration::from_secs(30), || done() == frames.len() as u64).await,
+        "frames fused or recognised"
     );
     let _ = stop.send(true);
     let report = task.await??;
@@ -159,25 +166,26 @@ async fn a_restarted_hub_starts_from_the_shutdown_snapshot_and_resends_keep_heig
         .iter()
         .all(|h| h.gauges.get("snapshot_errors") == Some(&0.0)));
 
-    // Third run: the edges resend every frame (fused before the restart); the out-of-order rule keeps the
-    // heights within 2 mm of the first map's and within 1 cm of the ground.
-    let (third, _) = run_hub(&endpoint, dir.path(), &frames).await?;
-    assert!(
-        third.fusion.stale_fused > 0,
-        "resends took the out-of-order rule"
-    );
-    assert_eq!(third.observed_cells, first.observed_cells);
-    let (mut shift_m, mut error_m) = (0.0f32, 0.0f32);
-    for (key, cells) in first.map.tiles() {
-        let (Some(a), Some(b)) = (first.map.export_tile(key), third.map.export_tile(key)) else {
+    // Third run: the edges resend every frame (fused before the restart). The snapshot's stream table
+    // says the map holds seqs 0..3 of both sources, so every resend is a duplicate and the map stays the
+    // first run's, bit for bit. (A version 1 snapshot has no table; core's
+    // `refusing_resent_frames_after_a_restore_keeps_heights_within_2_mm_of_before` covers that case.)
+    let (third, healths) = run_hub(&endpoint, dir.path(), &frames).await?;
+    let duplicates = healths
+        .last()
+        .and_then(|h| h.gauges.get("duplicate_frames").copied());
+    assert_eq!(duplicates, Some(frames.len() as f64));
+    assert_eq!(third.frames, 0, "nothing fused twice");
+    assert_eq!(body(&third), body(&first));
+    let mut error_m = 0.0f32;
+    for (key, cells) in third.map.tiles() {
+        let Some(b) = third.map.export_tile(key) else {
             return Err(format!("tile {key:?} lost").into());
         };
-        for i in (0..cells.len()).filter(|&i| a.count[i] > 0) {
-            shift_m = shift_m.max((a.height_m[i] - b.height_m[i]).abs());
+        for i in (0..cells.len()).filter(|&i| b.count[i] > 0) {
             error_m = error_m.max((b.height_m[i] - GROUND_M).abs());
         }
     }
-    assert!(shift_m < 0.002, "resends moved a height by {shift_m} m");
     assert!(error_m < 0.02, "a height is {error_m} m off the ground");
     let files = std::fs::read_dir(dir.path())?.flatten().count();
     assert_eq!(files, 2, "keep = 2 snapshots, nothing else");

@@ -8,7 +8,7 @@
 //! - [`rng`]: a small deterministic generator, so RANSAC results repeat for the same seed.
 //! - Fine registration (issue #5): [`icp`] (point-to-plane) and [`gicp`] (Segal et al. 2009), both
 //!   `align(source, target, initial, &IcpConfig) -> Result<RegistrationResult, RegistrationError>`;
-//!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (an implicit f32 k-d tree), [`optimize`]
+//!   [`covariance`] (k-NN normals and plane-like covariances), [`kdtree`] (kiddo), [`optimize`]
 //!   (Gauss–Newton on SE(3), kernels, convergence, degenerate directions), [`result`], [`parallel`].
 //! - [`refine`]: a source's pose refined by GICP against a reference (the map), gated, as a site-frame
 //!   correction; [`smooth`]: the corrections smoothed on SE(3) so one noisy estimate does not jump it.
@@ -22,7 +22,6 @@ pub mod gicp;
 pub mod icp;
 pub mod jacobi;
 pub mod kdtree;
-mod kdtree_search;
 pub mod optimize;
 pub mod parallel;
 pub mod refine;
