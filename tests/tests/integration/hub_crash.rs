@@ -85,6 +85,18 @@ fn snapshots(dir: &Path) -> Vec<PathBuf> {
     files
 }
 
+/// What the newest snapshot in `dir` holds of the source: every seq below this.
+fn newest_holds(dir: &Path) -> anyhow::Result<u64> {
+    let newest = snapshots(dir)
+        .pop()
+        .ok_or_else(|| anyhow::anyhow!("no snapshot"))?;
+    let (_, meta) = format::decode(&std::fs::read(&newest)?)?;
+    Ok(meta
+        .streams
+        .get(SOURCE)
+        .map_or(0, |pos| pos.fused_before_seq))
+}
+
 /// Runs the edge for the whole scenario against a hub that is never interrupted; returns its map's body.
 async fn reference_map() -> anyhow::Result<Vec<u8>> {
     let port = free_port()?;
@@ -118,29 +130,32 @@ async fn a_hub_killed_between_snapshots_gets_the_lost_frames_again_and_ends_with
     let router = Bus::open(&ZenohConfig::router_on(&router_endpoint)).await?;
     let dir = tempfile::tempdir()?;
     let queue = tempfile::tempdir()?;
-    let first = Hub::start(&router_endpoint, Some(dir.path()), 2.0).await?;
+    let first = Hub::start(&router_endpoint, Some(dir.path()), 3.0).await?;
     // The edge connects to the router directly; real time, so frames keep coming across the crash.
     let agent = start_agent(edge_config(port, queue.path(), DURATION_S, 1.0), || {}).await?;
 
-    // A snapshot holds some frames; a second later (half the interval) the hub has fused more, then dies.
-    wait_until("the first snapshot", || {
-        !snapshots(dir.path()).is_empty() && first.counters().frames > 0
+    // A snapshot holds some frames; once the hub has fused 5 more (half a second, far from the next save 3 s
+    // on), it dies.
+    wait_until("the first snapshot", || !snapshots(dir.path()).is_empty()).await?;
+    let in_first = newest_holds(dir.path())?;
+    wait_until("frames fused after the snapshot", || {
+        first.counters().frames >= in_first + 5
     })
     .await?;
-    tokio::time::sleep(Duration::from_secs(1)).await;
     first.task.abort(); // no orderly shutdown, no final snapshot: as if the process was killed
     let _ = first.task.await;
     let fused_by_first = counters(&first.metrics).frames;
     first.bus.close().await?;
-
-    let newest = snapshots(dir.path())
-        .pop()
-        .ok_or_else(|| anyhow::anyhow!("no snapshot"))?;
-    let (_, meta) = format::decode(&std::fs::read(&newest)?)?;
-    let in_snapshot = meta
-        .streams
-        .get(SOURCE)
-        .map_or(0, |pos| pos.fused_before_seq);
+    // A save already on its blocking thread still finishes after the abort (a killed process's would not):
+    // wait until none is being written, so the newest file is the one the next hub restores.
+    wait_until("no snapshot being written", || {
+        !std::fs::read_dir(dir.path()).is_ok_and(|d| {
+            d.flatten()
+                .any(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        })
+    })
+    .await?;
+    let in_snapshot = newest_holds(dir.path())?;
     eprintln!(
         "first hub fused {fused_by_first} frames; its last snapshot holds {in_snapshot}; queued at the edge: {}",
         agent.metrics.queue_frames.load(Ordering::Relaxed)
@@ -155,7 +170,7 @@ async fn a_hub_killed_between_snapshots_gets_the_lost_frames_again_and_ends_with
     );
 
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let second = Hub::start(&router_endpoint, Some(dir.path()), 2.0).await?;
+    let second = Hub::start(&router_endpoint, Some(dir.path()), 3.0).await?;
     let report = tokio::time::timeout(TIMEOUT, agent.task).await???;
     agent.bus.close().await?;
     drop(agent.stop);
