@@ -4,15 +4,9 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use sitetwin_proto::codec::{decode, encode, CodecId, CodecSpec};
 use std::hint::black_box;
-use std::path::Path;
 
 fn livox() -> sitetwin_core::PointCloud {
-    // The nearest `shared/data/real` above this crate (`../shared` from the main checkout, higher from a worktree).
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .map(|d| d.join("shared/data/real/livox_frame.pcd"))
-        .find(|p| p.exists())
-        .unwrap();
+    let path = sitetwin_bench::real_data("livox_frame.pcd");
     sitetwin_formats::read_cloud(&path).unwrap().cloud
 }
 

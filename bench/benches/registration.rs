@@ -19,21 +19,12 @@ use sitetwin_core::registration::{gicp, icp, IcpConfig};
 use sitetwin_core::voxel::voxel_centroids;
 use sitetwin_core::{Iso3, PointCloud};
 use std::hint::black_box;
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// `shared/data/real/<file>` beside the checkout (or its worktree's parent).
-fn real(file: &str) -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest
-        .ancestors()
-        .map(|d| d.join("shared/data/real").join(file))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| manifest.join("../../shared/data/real").join(file))
-}
-
 fn load(file: &str) -> PointCloud {
-    sitetwin_formats::read_cloud(&real(file)).unwrap().cloud
+    sitetwin_formats::read_cloud(&sitetwin_bench::real_data(file))
+        .unwrap()
+        .cloud
 }
 
 fn fine(c: &mut Criterion) {
