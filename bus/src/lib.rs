@@ -10,12 +10,16 @@
 //! Key strings come from `sitetwin_proto::keys`; this crate never builds one.
 
 mod config;
+mod link;
 mod publish;
 mod query;
+mod rx_pool;
 
 pub use config::{Mode, ZenohConfig};
+pub use link::{LinkWatch, POLL as LINK_POLL};
 pub use publish::{Bus, Qos, TypedPublisher};
 pub use query::{Reply, QUERY_QUEUE};
+pub use rx_pool::{check_rx_pool, rx_threads_for, size_rx_pool};
 
 /// Wall clock, ns since the Unix epoch (0 if the clock is before it). Used for `Health.stamp_ns` and
 /// publish-to-receive latency, which assume synchronised clocks across machines.

@@ -1,6 +1,7 @@
 //! Typed publishing of contract messages with explicit QoS, and raw subscriptions.
 
-use crate::{BusError, ZenohConfig};
+use crate::link::LinkWatch;
+use crate::{BusError, Mode, ZenohConfig};
 use sitetwin_proto::WireMessage;
 use std::marker::PhantomData;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -10,6 +11,7 @@ use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::Sample;
+use zenoh::Wait;
 
 /// What a topic needs from the network.
 ///
@@ -41,30 +43,50 @@ impl Qos {
     };
 }
 
-/// A Zenoh session with byte counters.
+/// A Zenoh session with byte counters and a watch on its router link.
+///
+/// Every put runs on Tokio's blocking pool, never on an async worker: zenoh 1.x resolves a put
+/// synchronously, and under `CongestionControl::Block` it parks the calling thread until the link has
+/// room. On an async worker that park starves whatever shares the worker — in one process, the very
+/// consumers (hub, analytics) whose progress would make the room (ARCHITECTURE.md, "Back-pressure").
 #[derive(Clone)]
 pub struct Bus {
     session: zenoh::Session,
     bytes_out: Arc<AtomicU64>,
     messages_out: Arc<AtomicU64>,
+    link: LinkWatch,
 }
 
 /// Capacity of a subscriber's queue; when it is full Zenoh stops reading the link (back-pressure).
 pub const SUBSCRIBER_QUEUE: usize = 1024;
 
 impl Bus {
-    /// Opens a session from a service config.
+    /// Opens a session from a service config; a client's link to its router is watched.
     pub async fn open(config: &ZenohConfig) -> Result<Self, BusError> {
-        Ok(Self::from_session(config.open().await?))
+        let session = config.open().await?;
+        let link = match config.mode {
+            Mode::Client => LinkWatch::spawn(session.clone()),
+            Mode::Peer | Mode::Router => LinkWatch::none(),
+        };
+        Ok(Self {
+            link,
+            ..Self::from_session(session)
+        })
     }
 
-    /// Wraps an open session.
+    /// Wraps an open session (its link is not watched).
     pub fn from_session(session: zenoh::Session) -> Self {
         Self {
             session,
             bytes_out: Arc::default(),
             messages_out: Arc::default(),
+            link: LinkWatch::none(),
         }
+    }
+
+    /// The watch on this session's router link: closures, reopens.
+    pub fn link(&self) -> &LinkWatch {
+        &self.link
     }
 
     /// The underlying session.
@@ -101,7 +123,7 @@ impl Bus {
                 reason: e.to_string(),
             })?;
         Ok(TypedPublisher {
-            inner,
+            inner: Arc::new(inner),
             bus: self.clone(),
             _message: PhantomData,
         })
@@ -116,17 +138,17 @@ impl Bus {
     ) -> Result<usize, BusError> {
         let bytes = msg.encode();
         let len = bytes.len();
-        self.session
-            .put(key, bytes)
-            .congestion_control(CongestionControl::Block)
-            .priority(qos.priority)
-            .express(qos.express)
-            .await
-            .map_err(|e| BusError::Io {
-                op: "put",
-                key: key.to_string(),
-                reason: e.to_string(),
-            })?;
+        let session = self.session.clone();
+        let owned_key = key.to_string();
+        off_worker(key, move || {
+            session
+                .put(owned_key, bytes)
+                .congestion_control(CongestionControl::Block)
+                .priority(qos.priority)
+                .express(qos.express)
+                .wait()
+        })
+        .await?;
         self.count(len);
         Ok(len)
     }
@@ -162,9 +184,26 @@ impl Bus {
     }
 }
 
+/// Runs a (possibly blocking) Zenoh put on Tokio's blocking pool and waits for it asynchronously. The
+/// caller awaits each put before the next, so one task's puts keep their order.
+async fn off_worker(
+    key: &str,
+    put: impl FnOnce() -> zenoh::Result<()> + Send + 'static,
+) -> Result<(), BusError> {
+    let io = |reason: String| BusError::Io {
+        op: "put",
+        key: key.to_string(),
+        reason,
+    };
+    tokio::task::spawn_blocking(put)
+        .await
+        .map_err(|e| io(format!("put task failed: {e}")))?
+        .map_err(|e| io(e.to_string()))
+}
+
 /// A publisher of one message type.
 pub struct TypedPublisher<M> {
-    inner: Publisher<'static>,
+    inner: Arc<Publisher<'static>>,
     bus: Bus,
     _message: PhantomData<fn(&M)>,
 }
@@ -174,11 +213,11 @@ impl<M: WireMessage> TypedPublisher<M> {
     pub async fn put(&self, msg: &M) -> Result<usize, BusError> {
         let bytes = msg.encode();
         let len = bytes.len();
-        self.inner.put(bytes).await.map_err(|e| BusError::Io {
-            op: "put",
-            key: self.inner.key_expr().to_string(),
-            reason: e.to_string(),
-        })?;
+        let publisher = Arc::clone(&self.inner);
+        off_worker(self.inner.key_expr().as_str(), move || {
+            publisher.put(bytes).wait()
+        })
+        .await?;
         self.bus.count(len);
         Ok(len)
     }

@@ -40,6 +40,22 @@ pub enum EdgeError {
     /// The store-and-forward queue's files failed.
     #[error(transparent)]
     Queue(#[from] QueueError),
+    /// The input ended, but the hub's acknowledgements stopped advancing before it had every frame.
+    #[error(
+        "source {source_name}: the hub has not received {frames} frame(s) (from seq {oldest_seq}) and no \
+         acknowledgement advanced for {waited_s} s; an on-disk queue keeps them for the next run \
+         (queue.drain_timeout_s)"
+    )]
+    Undelivered {
+        /// Source name.
+        source_name: String,
+        /// Frames the hub has not received.
+        frames: u64,
+        /// The oldest of them.
+        oldest_seq: u64,
+        /// How long the agent waited.
+        waited_s: f64,
+    },
     /// The source could not be started.
     #[error("source {source_name}: {reason}")]
     Source {
@@ -63,6 +79,8 @@ pub struct EdgeMetrics {
     pub acked_frames: AtomicU64,
     /// Frames put again because no acknowledgement came in time.
     pub resent_frames: AtomicU64,
+    /// The longest resend interval a frame in flight is at now (it doubles per attempt), ms.
+    pub resend_backoff_ms: AtomicU64,
     /// Frames dropped by the queue's policy when full (logged at WARN).
     pub dropped_frames: AtomicU64,
     /// Frames waiting in the queue for an acknowledgement.
@@ -119,6 +137,12 @@ pub struct EdgeReport {
     pub input_errors: u64,
     /// Frames whose machine pose was unknown at their time.
     pub frames_without_pose: u64,
+    /// Frames put again because no acknowledgement came in time.
+    pub resent_frames: u64,
+    /// Times the session's link to its router closed, and came back.
+    pub transport_closures: u64,
+    /// Times it came back.
+    pub transport_reopens: u64,
     /// Wall time of the run.
     pub wall_s: f64,
 }
@@ -250,6 +274,8 @@ impl EdgeAgent {
                 .await?,
             metrics: Arc::clone(&self.metrics),
             source: cfg.source.clone(),
+            link_reopened: self.bus.link().reopened(),
+            drain_timeout: Duration::from_secs_f64(cfg.queue.drain_timeout_s),
         };
         // The hub's calibrations of this source, applied to every later frame (`apply_calibration`).
         let calibrations = match cfg.apply_calibration {
@@ -329,6 +355,9 @@ impl EdgeAgent {
             self_filtered_points: m.self_filtered_points.load(Ordering::Relaxed),
             input_errors: self.source_stats.decode_errors.load(Ordering::Relaxed),
             frames_without_pose: m.frames_without_pose.load(Ordering::Relaxed),
+            resent_frames: m.resent_frames.load(Ordering::Relaxed),
+            transport_closures: self.bus.link().closures(),
+            transport_reopens: self.bus.link().reopens(),
             wall_s: started.elapsed().as_secs_f64(),
         })
     }
@@ -575,6 +604,18 @@ impl EdgeAgent {
                 ("queue_file_bytes".to_string(), count(&m.queue_file_bytes)),
                 ("acked_frames".to_string(), count(&m.acked_frames)),
                 ("resent_frames".to_string(), count(&m.resent_frames)),
+                (
+                    "resend_backoff_s".to_string(),
+                    count(&m.resend_backoff_ms) / 1000.0,
+                ),
+                (
+                    "transport_closures".to_string(),
+                    self.bus.link().closures() as f64,
+                ),
+                (
+                    "transport_reopens".to_string(),
+                    self.bus.link().reopens() as f64,
+                ),
                 ("dropped_frames".to_string(), count(&m.dropped_frames)),
                 ("corrupt_records".to_string(), count(&m.corrupt_records)),
                 // Every seq below this is acknowledged (or dropped).

@@ -32,11 +32,17 @@ pub(crate) struct Forward {
     pub acks: Subscriber<FifoChannelHandler<Sample>>,
     pub metrics: Arc<EdgeMetrics>,
     pub source: String,
+    /// Changes each time the session's link to its router comes back.
+    pub link_reopened: watch::Receiver<u64>,
+    /// Once the input has ended, how long without an advancing acknowledgement before giving up.
+    pub drain_timeout: Duration,
 }
 
 impl Forward {
     /// Runs until `frames` is closed and the hub has received every frame, or until `stop`; flushes the
-    /// queue (which keeps, on disk, the frames not yet durable at the hub).
+    /// queue (which keeps, on disk, the frames not yet durable at the hub). Once `frames` is closed, an
+    /// acknowledgement must advance within `drain_timeout`, or the run ends with
+    /// [`EdgeError::Undelivered`] instead of waiting for a hub that does not answer.
     pub(crate) async fn run(
         mut self,
         mut frames: mpsc::Receiver<Encoded>,
@@ -46,6 +52,9 @@ impl Forward {
         let mut waiting: Option<Encoded> = None;
         let mut blocked_logged = false;
         let mut frames_done = false;
+        // Since when the drain has waited: the input's end, or the last acknowledgement that advanced.
+        let mut drain_since = Instant::now();
+        let mut link_reopened = self.link_reopened.clone();
         loop {
             if let Some(frame) = waiting.take() {
                 waiting = self.offer(frame, &mut blocked_logged)?;
@@ -58,18 +67,36 @@ impl Forward {
             if frames_done && waiting.is_none() && self.sender.is_drained() {
                 break;
             }
-            let wake = self
+            let drain_deadline = drain_since + self.drain_timeout;
+            if frames_done && Instant::now() >= drain_deadline {
+                return Err(self.undelivered());
+            }
+            let mut wake = self
                 .sender
                 .next_resend()
                 .unwrap_or_else(|| Instant::now() + Duration::from_secs(1));
+            if frames_done {
+                wake = wake.min(drain_deadline);
+            }
             tokio::select! {
                 frame = frames.recv(), if waiting.is_none() && !frames_done => match frame {
                     Some(frame) => waiting = Some(frame),
-                    None => frames_done = true,
+                    None => {
+                        frames_done = true;
+                        drain_since = Instant::now();
+                    }
                 },
                 sample = self.acks.recv_async() => {
                     if let Ok(sample) = sample {
-                        self.apply_ack(&sample.payload().to_bytes())?;
+                        if self.apply_ack(&sample.payload().to_bytes())? {
+                            drain_since = Instant::now();
+                        }
+                    }
+                }
+                changed = link_reopened.changed() => {
+                    if changed.is_ok() {
+                        tracing::info!(source = %self.source, "link back: resending what was in flight");
+                        self.sender.on_link_reopened(Instant::now());
                     }
                 }
                 _ = tokio::time::sleep_until(wake.into()) => {}
@@ -145,20 +172,38 @@ impl Forward {
         }
     }
 
-    fn apply_ack(&mut self, bytes: &[u8]) -> Result<(), EdgeError> {
+    /// Applies an acknowledgement; true if it advanced (deleted frames or covered ones in flight).
+    fn apply_ack(&mut self, bytes: &[u8]) -> Result<bool, EdgeError> {
         match FrameAck::decode(bytes) {
             Ok(ack) if ack.source == self.source => {
-                let acked = self.sender.on_ack(&ack)?;
+                let now = Instant::now();
+                let acked = self.sender.on_ack(&ack, now)?;
                 self.metrics
                     .acked_frames
                     .fetch_add(acked, Ordering::Relaxed);
+                Ok(acked > 0 || self.sender.last_progress() == Some(now))
             }
             Ok(ack) => {
-                tracing::warn!(source = %ack.source, "acknowledgement for another source; ignored")
+                tracing::warn!(source = %ack.source, "acknowledgement for another source; ignored");
+                Ok(false)
             }
-            Err(e) => tracing::warn!("cannot decode a frame acknowledgement: {e}"),
+            Err(e) => {
+                tracing::warn!("cannot decode a frame acknowledgement: {e}");
+                Ok(false)
+            }
         }
-        Ok(())
+    }
+
+    /// The error a drain that timed out ends with.
+    fn undelivered(&self) -> EdgeError {
+        let stats = self.sender.stats();
+        let not_received = stats.frames - self.sender.received_not_durable().min(stats.frames);
+        EdgeError::Undelivered {
+            source_name: self.source.clone(),
+            frames: not_received,
+            oldest_seq: self.sender.oldest_unreceived().unwrap_or(0),
+            waited_s: self.drain_timeout.as_secs_f64(),
+        }
     }
 
     fn note_queue(&self) {
@@ -172,5 +217,9 @@ impl Forward {
         m.acked_below_seq
             .store(self.sender.oldest_held_seq(), Ordering::Relaxed);
         m.next_seq.store(self.sender.next_seq(), Ordering::Relaxed);
+        m.resend_backoff_ms.store(
+            self.sender.current_backoff().as_millis() as u64,
+            Ordering::Relaxed,
+        );
     }
 }

@@ -11,6 +11,15 @@
 //! buffer stays small; a frame not acknowledged within `resend_after_s` is sent again (a lost put, a cut
 //! link, a hub that was down). A Zenoh put with no route is silently dropped, which is why only the
 //! acknowledgement deletes a frame.
+//!
+//! Resends stay proportional to what was lost, not to how slow the hub is:
+//! - each frame's resend interval doubles with every attempt, up to `resend_max_s`;
+//! - while the hub's acknowledgements still advance at their usual pace (the last one within three of
+//!   its mean intervals, and within `resend_after_s` at least), a frame above everything it has received
+//!   is taken to be on its way, not lost, and waits; a frame in a hole (the hub holds later ones) is
+//!   resent on its own timer;
+//! - when the link to the router comes back ([`Sender::on_link_reopened`]) what was in flight died with the
+//!   old transport and is due at once, the backoff starting over.
 
 use crate::queue::{FrameQueue, Push, QueueConfig, QueueError, QueueStats};
 use sitetwin_bus::{unix_now_ns, BusError, TypedPublisher};
@@ -71,13 +80,29 @@ impl CloudOut {
     }
 }
 
+/// One frame put and not yet received.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Flight {
+    /// When it was first put.
+    pub first_at: Instant,
+    /// When it was last put.
+    pub at: Instant,
+    /// How often it was put.
+    pub attempts: u32,
+}
+
 pub(crate) struct Sender {
     queue: FrameQueue,
-    /// Seq → when it was last put.
-    in_flight: BTreeMap<u64, Instant>,
+    /// Seq → its last put.
+    in_flight: BTreeMap<u64, Flight>,
     /// The hub's latest acknowledgement: the frames it covers were received and are not sent again.
     received: Option<FrameAck>,
+    /// When an acknowledgement last covered a frame in flight (the hub is receiving).
+    last_progress: Option<Instant>,
+    /// Mean time between such acknowledgements (an EMA; from the first send for the first one).
+    ack_interval: Option<Duration>,
     resend_after: Duration,
+    resend_max: Duration,
     window: u64,
     critical: bool,
     /// True after a resend, until an acknowledgement arrives (for one WARN per outage).
@@ -90,7 +115,10 @@ impl Sender {
             queue: FrameQueue::open(config)?,
             in_flight: BTreeMap::new(),
             received: None,
+            last_progress: None,
+            ack_interval: None,
             resend_after: Duration::from_secs_f64(config.resend_after_s),
+            resend_max: Duration::from_secs_f64(config.resend_max_s.max(config.resend_after_s)),
             window: u64::from(config.window_frames),
             critical: config.frames_are_critical,
             waiting: false,
@@ -147,9 +175,9 @@ impl Sender {
         self.queue.push(encoded, self.critical)
     }
 
-    /// Applies an acknowledgement: deletes the frames it makes durable and stops resending the ones it
-    /// says were received. Returns how many frames it deleted.
-    pub(crate) fn on_ack(&mut self, ack: &FrameAck) -> Result<u64, QueueError> {
+    /// Applies an acknowledgement that arrived at `now`: deletes the frames it makes durable and stops
+    /// resending the ones it says were received. Returns how many frames it deleted.
+    pub(crate) fn on_ack(&mut self, ack: &FrameAck, now: Instant) -> Result<u64, QueueError> {
         // 0: a hub before schema 1.4, which knows no streams.
         if ack.stream_id != 0 && ack.stream_id != self.queue.stream_id() {
             tracing::debug!(
@@ -175,9 +203,23 @@ impl Sender {
                 );
             }
         }
-        let in_flight = self.in_flight.len();
+        let first_put = self
+            .in_flight
+            .iter()
+            .filter(|(seq, _)| ack.covers(**seq))
+            .map(|(_, f)| f.first_at)
+            .min();
         self.in_flight.retain(|seq, _| !ack.covers(*seq));
-        let newly_received = in_flight > self.in_flight.len();
+        let newly_received = first_put.is_some();
+        if let Some(first_put) = first_put {
+            let since = self.last_progress.unwrap_or(first_put).max(first_put);
+            let gap = now.saturating_duration_since(since);
+            self.ack_interval = Some(match self.ack_interval {
+                Some(mean) => mean.mul_f64(0.75) + gap.mul_f64(0.25),
+                None => gap,
+            });
+            self.last_progress = Some(now);
+        }
         self.received = Some(ack.clone());
         if (acked > 0 || newly_received) && self.waiting {
             self.waiting = false;
@@ -191,16 +233,81 @@ impl Sender {
         Ok(acked)
     }
 
-    /// When the oldest in-flight frame is due for resending.
+    /// The link to the router came back at `now`: what was in flight went down with the old transport, so
+    /// it is due at once and its backoff starts over.
+    pub(crate) fn on_link_reopened(&mut self, now: Instant) {
+        let long_ago = now.checked_sub(self.resend_max).unwrap_or(now);
+        for flight in self.in_flight.values_mut() {
+            flight.at = long_ago;
+            flight.attempts = 1;
+        }
+        self.last_progress = None;
+        self.ack_interval = None;
+    }
+
+    /// When an acknowledgement last covered a frame in flight.
+    pub(crate) fn last_progress(&self) -> Option<Instant> {
+        self.last_progress
+    }
+
+    /// The oldest queued seq the hub has not received, for reports.
+    pub(crate) fn oldest_unreceived(&self) -> Option<u64> {
+        self.first_unreceived()
+    }
+
+    /// How long the hub may go without advancing before the frames on their way count as lost: three of
+    /// its mean acknowledgement intervals, and `resend_after_s` at least.
+    fn liveness(&self) -> Duration {
+        self.ack_interval
+            .map_or(self.resend_after, |mean| (mean * 3).max(self.resend_after))
+            .min(self.resend_max)
+    }
+
+    /// How long after its last put a frame put `attempts` times is resent: `resend_after_s` doubled per
+    /// attempt after the first, at most `resend_max_s`.
+    fn backoff(&self, attempts: u32) -> Duration {
+        let doublings = attempts.saturating_sub(1).min(16);
+        (self.resend_after * (1u32 << doublings)).min(self.resend_max)
+    }
+
+    /// The highest seq the hub's latest acknowledgement says it received, if any.
+    fn highest_received(&self) -> Option<u64> {
+        let ack = self.received.as_ref()?;
+        let held = ack.held.iter().map(|r| r.last).max();
+        let below = ack.next_expected_seq.checked_sub(1);
+        held.max(below)
+    }
+
+    /// When the frame `seq`, last put as `flight`, is due again.
+    fn resend_at(&self, seq: u64, flight: &Flight) -> Instant {
+        let timer = flight.at + self.backoff(flight.attempts);
+        let in_hole = self.highest_received().is_some_and(|h| h > seq);
+        match (in_hole, self.last_progress) {
+            // The hub advances and this frame is past all it has: on its way; wait until the hub stalls.
+            (false, Some(progress)) => timer.max(progress + self.liveness()),
+            _ => timer,
+        }
+    }
+
+    /// When the next in-flight frame is due for resending.
     pub(crate) fn next_resend(&self) -> Option<Instant> {
         self.in_flight
-            .values()
+            .iter()
+            .map(|(seq, flight)| self.resend_at(*seq, flight))
             .min()
-            .map(|t| *t + self.resend_after)
+    }
+
+    /// The longest resend interval any frame in flight is at now (0 with none in flight).
+    pub(crate) fn current_backoff(&self) -> Duration {
+        self.in_flight
+            .values()
+            .map(|f| self.backoff(f.attempts))
+            .max()
+            .unwrap_or_default()
     }
 
     /// The seqs to put now: within `window_frames` of the oldest one not received, not received, and never
-    /// sent or sent more than `resend_after_s` ago; ascending.
+    /// sent or due again ([`Self::resend_at`]); ascending.
     pub(crate) fn due(&self, now: Instant) -> Vec<u64> {
         let Some(first) = self.first_unreceived() else {
             return Vec::new();
@@ -213,7 +320,7 @@ impl Sender {
             .filter(|s| {
                 self.in_flight
                     .get(s)
-                    .is_none_or(|t| now.duration_since(*t) >= self.resend_after)
+                    .is_none_or(|f| now >= self.resend_at(*s, f))
             })
             .collect()
     }
@@ -239,7 +346,7 @@ impl Sender {
             frame.oldest_queued_seq = self.queue.oldest_held_seq();
             frame.stream_id = self.queue.stream_id();
             cloud.put(&frame).await?;
-            self.mark_sent(seq, &mut round);
+            self.mark_sent(seq, Instant::now(), &mut round);
         }
         if round.resent > 0 && !self.waiting {
             self.waiting = true;
@@ -248,8 +355,9 @@ impl Sender {
                 resent = round.resent,
                 queued = s.frames,
                 bytes = s.bytes,
-                "no acknowledgement from the hub after {:?}; resending and queueing",
-                self.resend_after
+                "no acknowledgement from the hub after {:?}; resending (backing off up to {:?}) and queueing",
+                self.resend_after,
+                self.resend_max
             );
         } else if round.resent > 0 {
             tracing::debug!(resent = round.resent, "resending unacknowledged frames");
@@ -257,12 +365,23 @@ impl Sender {
         Ok(round)
     }
 
-    /// Notes that `seq` was put now, as a first send or a resend.
-    fn mark_sent(&mut self, seq: u64, round: &mut Round) {
-        if self.in_flight.insert(seq, Instant::now()).is_some() {
-            round.resent += 1;
-        } else {
-            round.sent += 1;
+    /// Notes that `seq` was put at `now`, as a first send or a resend.
+    fn mark_sent(&mut self, seq: u64, now: Instant, round: &mut Round) {
+        match self.in_flight.get_mut(&seq) {
+            Some(flight) => {
+                flight.at = now;
+                flight.attempts = flight.attempts.saturating_add(1);
+                round.resent += 1;
+            }
+            None => {
+                let flight = Flight {
+                    first_at: now,
+                    at: now,
+                    attempts: 1,
+                };
+                self.in_flight.insert(seq, flight);
+                round.sent += 1;
+            }
         }
     }
 

@@ -22,7 +22,8 @@ fn sender(frames: u64) -> Sender {
 /// Marks `seqs` as put at `at`.
 fn put(sender: &mut Sender, seqs: &[u64], at: Instant) {
     for &seq in seqs {
-        sender.in_flight.insert(seq, at);
+        let mut round = Round::default();
+        sender.mark_sent(seq, at, &mut round);
     }
 }
 
@@ -50,7 +51,9 @@ fn received_frames_are_not_resent_and_only_durable_ones_are_deleted() {
     assert!(s.due(t0).is_empty(), "all in flight");
 
     // Received 0..3 and 5 (as held); nothing in a snapshot yet.
-    let deleted = s.on_ack(&ack(3, &[(5, 5)], Some(0))).expect("ack");
+    let deleted = s
+        .on_ack(&ack(3, &[(5, 5)], Some(0)), Instant::now())
+        .expect("ack");
     assert_eq!(deleted, 0, "nothing durable: everything stays queued");
     assert_eq!(s.stats().frames, 10);
     assert_eq!(s.received_not_durable(), 4);
@@ -61,15 +64,19 @@ fn received_frames_are_not_resent_and_only_durable_ones_are_deleted() {
     assert_eq!(s.due(later), [3, 4, 6], "3, 4 and 6 unanswered for 1.5 s");
 
     // A snapshot holds everything below 3.
-    let deleted = s.on_ack(&ack(7, &[], Some(3))).expect("ack");
+    let deleted = s
+        .on_ack(&ack(7, &[], Some(3)), Instant::now())
+        .expect("ack");
     assert_eq!(deleted, 3);
     assert_eq!(s.stats().frames, 7);
     assert_eq!(s.due(later), [7, 8, 9]);
     assert!(!s.is_drained());
-    s.on_ack(&ack(10, &[], Some(7))).expect("ack");
+    s.on_ack(&ack(10, &[], Some(7)), Instant::now())
+        .expect("ack");
     assert!(s.is_drained(), "everything received");
     assert_eq!(s.stats().frames, 3, "7, 8 and 9 wait for the next snapshot");
-    s.on_ack(&ack(10, &[], Some(10))).expect("ack");
+    s.on_ack(&ack(10, &[], Some(10)), Instant::now())
+        .expect("ack");
     assert_eq!(s.stats().frames, 0);
 }
 
@@ -78,12 +85,15 @@ fn a_hub_that_restarts_from_an_older_snapshot_gets_the_frames_since_again() {
     let mut s = sender(10);
     let t0 = Instant::now();
     put(&mut s, &(0..4).collect::<Vec<_>>(), t0);
-    s.on_ack(&ack(4, &[], Some(2))).expect("ack");
+    s.on_ack(&ack(4, &[], Some(2)), Instant::now())
+        .expect("ack");
     put(&mut s, &(4..8).collect::<Vec<_>>(), t0);
-    s.on_ack(&ack(8, &[], Some(2))).expect("ack");
+    s.on_ack(&ack(8, &[], Some(2)), Instant::now())
+        .expect("ack");
     assert_eq!(s.due(t0), [8, 9]);
     // The hub crashed and restored the snapshot that holds 0..2: it expects 2 again.
-    s.on_ack(&ack(2, &[], Some(2))).expect("ack");
+    s.on_ack(&ack(2, &[], Some(2)), Instant::now())
+        .expect("ack");
     assert_eq!(s.due(t0), [2, 3, 4, 5], "resent at once, window from 2");
     assert!(!s.is_drained());
 }
@@ -91,7 +101,9 @@ fn a_hub_that_restarts_from_an_older_snapshot_gets_the_frames_since_again() {
 #[test]
 fn a_hub_before_schema_1_4_deletes_what_it_received() {
     let mut s = sender(6);
-    let deleted = s.on_ack(&ack(2, &[(4, 4)], None)).expect("ack");
+    let deleted = s
+        .on_ack(&ack(2, &[(4, 4)], None), Instant::now())
+        .expect("ack");
     assert_eq!(deleted, 3, "0, 1 and the held 4");
     assert_eq!(s.stats().frames, 3);
     assert_eq!(s.due(Instant::now()), [2, 3, 5]);
@@ -101,7 +113,9 @@ fn a_hub_before_schema_1_4_deletes_what_it_received() {
 fn durable_is_never_taken_beyond_received() {
     let mut s = sender(6);
     // Decoding rejects such an ack; the sender also clamps, should one be built in memory.
-    let deleted = s.on_ack(&ack(2, &[], Some(5))).expect("ack");
+    let deleted = s
+        .on_ack(&ack(2, &[], Some(5)), Instant::now())
+        .expect("ack");
     assert_eq!(deleted, 2);
     assert_eq!(s.due(Instant::now()), [2, 3, 4, 5]);
 }
@@ -113,12 +127,119 @@ fn an_acknowledgement_of_another_stream_is_ignored() {
         stream_id: s.stream_id() ^ 1,
         ..ack(6, &[], Some(6))
     };
-    assert_eq!(s.on_ack(&other).expect("ack"), 0);
+    assert_eq!(s.on_ack(&other, Instant::now()).expect("ack"), 0);
     assert_eq!(s.stats().frames, 6);
     assert_eq!(s.due(Instant::now()).len(), 4, "nothing counts as received");
     let ours = FrameAck {
         stream_id: s.stream_id(),
         ..ack(6, &[], Some(6))
     };
-    assert_eq!(s.on_ack(&ours).expect("ack"), 6);
+    assert_eq!(s.on_ack(&ours, Instant::now()).expect("ack"), 6);
+}
+
+/// Seqs `due` at `now`, each then marked as put at `now`; returns how many of them were resends.
+fn send_round(s: &mut Sender, now: Instant) -> (Vec<u64>, u64) {
+    let due = s.due(now);
+    let mut round = Round::default();
+    for &seq in &due {
+        s.mark_sent(seq, now, &mut round);
+    }
+    (due, round.resent)
+}
+
+#[test]
+fn a_dead_hub_gets_each_frame_again_at_doubling_intervals() {
+    let config = QueueConfig {
+        window_frames: 4,
+        resend_after_s: 1.0,
+        resend_max_s: 8.0,
+        ..QueueConfig::default()
+    };
+    let mut s = Sender::open(&config).expect("an in-memory queue opens");
+    for _ in 0..4 {
+        s.push(&[0u8; 16]).expect("room");
+    }
+    let t0 = Instant::now();
+    let mut resent = 0;
+    let mut rounds_with_resends = Vec::new();
+    // 60 s of a hub that never answers, looked at every 100 ms.
+    for step in 0..=600u64 {
+        let now = t0 + Duration::from_millis(100 * step);
+        let (due, r) = send_round(&mut s, now);
+        if r > 0 {
+            rounds_with_resends.push(step / 10);
+            assert_eq!(due, [0, 1, 2, 3], "the window goes out together");
+        }
+        resent += r;
+    }
+    // Resends at 1, 3, 7, 15, then every 8 s: 23, 31, 39, 47, 55 — not one a second.
+    assert_eq!(rounds_with_resends, [1, 3, 7, 15, 23, 31, 39, 47, 55]);
+    assert_eq!(resent, 4 * 9);
+    assert_eq!(s.current_backoff(), Duration::from_secs(8));
+}
+
+#[test]
+fn a_slow_hub_that_still_acknowledges_gets_no_resends_of_frames_on_their_way() {
+    let mut s = sender(8);
+    let t0 = Instant::now();
+    let (first, _) = send_round(&mut s, t0);
+    assert_eq!(first, [0, 1, 2, 3]);
+    let mut resent = 0;
+    // The hub takes 3 s per frame (acks late, never lost): each ack received 3 s after the last.
+    for k in 1..=8u64 {
+        for step in 1..=30u64 {
+            let now = t0 + Duration::from_millis(3000 * (k - 1) + 100 * step);
+            if step == 30 {
+                s.on_ack(&ack(k, &[], Some(k)), now).expect("ack");
+            }
+            resent += send_round(&mut s, now).1;
+        }
+    }
+    assert!(s.is_drained());
+    // Only before the hub's first acknowledgement showed its pace: the first window once, at 1 s.
+    // Without backoff and pace it was 4 frames every second, 90 in all.
+    assert_eq!(
+        resent, 4,
+        "a slow hub must not get its window again every second"
+    );
+}
+
+#[test]
+fn a_frame_in_a_hole_is_resent_while_the_hub_advances() {
+    let mut s = sender(8);
+    let t0 = Instant::now();
+    send_round(&mut s, t0);
+    // 0 lost; the hub holds 1..=3 and keeps acknowledging.
+    let t1 = t0 + Duration::from_millis(500);
+    s.on_ack(&ack(0, &[(1, 3)], Some(0)), t1).expect("ack");
+    let (due, resent) = send_round(&mut s, t0 + Duration::from_millis(1000));
+    assert_eq!(
+        due,
+        [0],
+        "0 is in a hole and due on its own timer (4 waits: window from 0)"
+    );
+    assert_eq!(resent, 1);
+}
+
+#[test]
+fn a_reopened_link_makes_what_was_in_flight_due_at_once_and_restarts_the_backoff() {
+    let mut s = sender(4);
+    let t0 = Instant::now();
+    send_round(&mut s, t0);
+    let t1 = t0 + Duration::from_millis(1000);
+    assert_eq!(send_round(&mut s, t1).1, 4, "resent once");
+    let t2 = t1 + Duration::from_millis(300);
+    assert!(s.due(t2).is_empty(), "backing off: next at 2 s");
+    s.on_link_reopened(t2);
+    assert_eq!(
+        s.due(t2),
+        [0, 1, 2, 3],
+        "lost with the old transport: due now"
+    );
+    send_round(&mut s, t2);
+    assert_eq!(
+        s.current_backoff(),
+        Duration::from_secs(2),
+        "attempt 2 again"
+    );
 }

@@ -182,8 +182,20 @@ impl FusionHub {
         // Publication follows capture time (so a replay faster than real time gives the same tile series as
         // a live run), with a wall-clock tick so a slow or idle feed still reaches subscribers.
         let mut next_publish_ns: Option<i64> = None;
+        let mut link_reopened = self.bus.link().reopened();
         loop {
             let due = tokio::select! {
+                changed = link_reopened.changed() => {
+                    if changed.is_err() {
+                        continue;
+                    }
+                    // What was queued on the old transport is lost: the edges learn where they stand at
+                    // once, and subscribers of the tiles get the whole map again.
+                    tracing::info!("link back: acknowledging every source, publishing every tile");
+                    self.map.mark_all_dirty();
+                    self.publish_all_acks().await?;
+                    true
+                }
                 sample = clouds.recv_async() => match sample {
                     Ok(sample) => {
                         if let Some(source) = self.handle_cloud(&sample) {

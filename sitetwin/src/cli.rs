@@ -39,6 +39,19 @@ pub enum Command {
     Sim(record::SimCommand),
 }
 
+impl Command {
+    /// How many Zenoh client sessions the command opens in this process, for the commands that host the
+    /// whole pipeline (edge agents, hub, analytics and their router); `None` for the others.
+    pub fn sessions_in_process(&self) -> Option<usize> {
+        match self {
+            // The largest named scenario runs a dozen sources; 16 leaves room.
+            Command::Demo(_) => Some(16 + 2),
+            Command::Replay(args) => Some(replay::sources_in(args).unwrap_or(16) + 2),
+            _ => None,
+        }
+    }
+}
+
 /// Runs one command.
 pub async fn run(command: Command) -> anyhow::Result<()> {
     match command {

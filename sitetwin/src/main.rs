@@ -17,14 +17,16 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     init_tracing(cli.verbose);
-    let mut builder = tokio::runtime::Builder::new_multi_thread();
-    if matches!(cli.command, cli::Command::Demo(_)) {
-        size_zenoh_rx_pool();
-        // A blocking put parks its worker thread until the link has room; with one worker per core, two
-        // parked producers starve the consumers that would make that room. The demo hosts a dozen services.
-        builder.worker_threads(16);
+    // Commands that host the whole pipeline in one process size zenoh's receive pool to their sessions.
+    // Puts never park the async workers (sitetwin-bus runs them on the blocking pool), so the Tokio
+    // runtime keeps its default of one worker per core.
+    if let Some(sessions) = cli.command.sessions_in_process() {
+        sitetwin_bus::size_rx_pool(sessions);
     }
-    let runtime = match builder.enable_all().build() {
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("error: cannot start the async runtime: {e}");
@@ -54,15 +56,4 @@ fn init_tracing(verbose: u8) {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
-}
-
-/// The demo runs a dozen Zenoh sessions in one process, and zenoh's receive runtime (2 workers by default)
-/// is shared by all of them. A subscriber whose bounded queue is full blocks its worker (that is the
-/// backpressure to the network), so two busy consumers (hub and analytics under seven edge agents) would
-/// stall every link in the process, the router's included: a deadlock. One worker per session avoids it.
-/// `ZENOH_RUNTIME` set by the user wins. Called before the async runtime and any session exist.
-fn size_zenoh_rx_pool() {
-    if std::env::var_os("ZENOH_RUNTIME").is_none() {
-        std::env::set_var("ZENOH_RUNTIME", "(rx: (worker_threads: 16))");
-    }
 }

@@ -20,6 +20,10 @@ use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
 const STEP_TIMEOUT: Duration = Duration::from_secs(120);
+/// While the edges run, some counter of theirs (frames queued, acknowledged, resent) must move within
+/// this long; otherwise the run ends with an error naming each edge's state instead of hanging. Longer
+/// than an edge's own drain timeout, which reports the better error first.
+const EDGE_STALL_TIMEOUT: Duration = Duration::from_secs(300);
 
 /// What a pipeline run produced.
 pub struct Outcome {
@@ -31,6 +35,10 @@ pub struct Outcome {
     pub analytics: AnalyticsReport,
     /// Bytes every session put on Zenoh.
     pub bytes_on_wire: u64,
+    /// Times the hub's and analytics' sessions lost their router link.
+    pub service_transport_closures: u64,
+    /// Times they got it back.
+    pub service_transport_reopens: u64,
 }
 
 fn free_loopback_port() -> anyhow::Result<u16> {
@@ -90,6 +98,7 @@ pub async fn run(
         cfg.zenoh = client.clone();
     }
     let sources: Vec<String> = edge_cfgs.iter().map(|c| c.source.clone()).collect();
+    sitetwin_bus::check_rx_pool(sources.len() + 2);
 
     let analytics_bus = Bus::open(&analytics_cfg.zenoh).await?;
     let hub_bus = Bus::open(&hub_cfg.zenoh).await?;
@@ -127,36 +136,64 @@ pub async fn run(
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    let mut last_counts = Vec::new();
+    let mut last_change = Instant::now();
     while !edge_tasks.iter().all(|t| t.is_finished()) {
-        let sent: u64 = edge_metrics
+        let counts: Vec<[u64; 3]> = edge_metrics
             .iter()
-            .map(|m| m.frames.load(Ordering::Relaxed))
-            .sum();
-        progress.set_position(sent);
+            .map(|m| {
+                [&m.frames, &m.acked_frames, &m.resent_frames].map(|c| c.load(Ordering::Relaxed))
+            })
+            .collect();
+        progress.set_position(counts.iter().map(|c| c[0]).sum());
+        if counts != last_counts {
+            last_counts = counts;
+            last_change = Instant::now();
+        } else if last_change.elapsed() > EDGE_STALL_TIMEOUT {
+            progress.finish_and_clear();
+            anyhow::bail!(
+                "no edge agent made progress for {EDGE_STALL_TIMEOUT:?}: {}",
+                edge_states(&sources, &edge_metrics, &edge_tasks)
+            );
+        }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     progress.finish_and_clear();
     let mut edges = Vec::new();
-    for task in edge_tasks {
-        edges.push(task.await.context("edge task")??);
+    for (task, source) in edge_tasks.into_iter().zip(&sources) {
+        edges.push(
+            task.await
+                .with_context(|| format!("edge task of {source}"))?
+                .with_context(|| format!("edge agent {source}"))?,
+        );
     }
 
-    wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
+    let not_fused = || {
         let fused = hub_metrics.snapshot();
-        sources.iter().zip(&edges).all(|(source, report)| {
-            // Every frame sent is fused, refused as undecodable, held back without a pose, or held
-            // while its source is registered from spheres (fused when the hub stops at the latest).
-            let seen = fused
-                .get(source)
-                .map_or(0, |c| c.frames + c.decode_errors + c.unregistered + c.held);
-            seen >= report.frames
-        })
+        sources
+            .iter()
+            .zip(&edges)
+            .filter_map(|(source, report)| {
+                // Every frame sent is fused, refused as undecodable, held back without a pose, or held
+                // while its source is registered from spheres (fused when the hub stops at the latest).
+                let seen = fused
+                    .get(source)
+                    .map_or(0, |c| c.frames + c.decode_errors + c.unregistered + c.held);
+                (seen < report.frames).then(|| format!("{source} {seen} of {}", report.frames))
+            })
+            .collect::<Vec<_>>()
+    };
+    if let Err(e) = wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
+        not_fused().is_empty()
     })
-    .await?;
+    .await
+    {
+        anyhow::bail!("{e}; frames seen by the hub: {}", not_fused().join(", "));
+    }
     let _ = stop_hub.send(true);
     let hub = hub_task.await.context("hub task")??;
     wait_until(
-        "analytics to receive the hub's final state",
+        "analytics to receive the hub's final Health (state Stopped, sent after its last tiles)",
         STEP_TIMEOUT,
         || analytics_metrics.hub_stopped.load(Ordering::Acquire),
     )
@@ -169,10 +206,38 @@ pub async fn run(
     for bus in edge_buses.iter().chain([&hub_bus, &analytics_bus, &router]) {
         bus.close().await?;
     }
+    let services = [&hub_bus, &analytics_bus];
     Ok(Outcome {
         edges,
         hub,
         analytics,
         bytes_on_wire,
+        service_transport_closures: services.iter().map(|b| b.link().closures()).sum(),
+        service_transport_reopens: services.iter().map(|b| b.link().reopens()).sum(),
     })
+}
+
+/// Each edge's counters, for an error that says where a stalled run stands.
+fn edge_states(
+    sources: &[String],
+    metrics: &[std::sync::Arc<sitetwin_edge_agent::EdgeMetrics>],
+    tasks: &[tokio::task::JoinHandle<Result<EdgeReport, sitetwin_edge_agent::EdgeError>>],
+) -> String {
+    let load = |c: &std::sync::atomic::AtomicU64| c.load(Ordering::Relaxed);
+    sources
+        .iter()
+        .zip(metrics)
+        .zip(tasks)
+        .map(|((source, m), task)| {
+            format!(
+                "{source}: {} ({} frames queued, {} acknowledged, {} resent, {} waiting in the queue)",
+                if task.is_finished() { "finished" } else { "running" },
+                load(&m.frames),
+                load(&m.acked_frames),
+                load(&m.resent_frames),
+                load(&m.queue_frames)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }

@@ -451,6 +451,17 @@ impl ElevationMap {
             .sum()
     }
 
+    /// Marks every tile changed, so the next [`Self::take_dirty`] returns them all (a subscriber that may
+    /// have missed updates gets the whole map again).
+    pub fn mark_all_dirty(&mut self) {
+        for tile in &mut self.tiles {
+            if !tile.dirty {
+                tile.dirty = true;
+                self.dirty.push(tile.key);
+            }
+        }
+    }
+
     /// Returns the tiles changed since the last call, in key order, and clears the set.
     pub fn take_dirty(&mut self) -> Vec<TileKey> {
         let mut keys = std::mem::take(&mut self.dirty);

@@ -31,6 +31,12 @@ pub struct QueueConfig {
     pub frames_are_critical: bool,
     /// Frames sent but not acknowledged by the hub after this long are sent again, s.
     pub resend_after_s: f64,
+    /// The resend interval doubles with each attempt of a frame, up to this, s.
+    pub resend_max_s: f64,
+    /// Once the input has ended, the agent waits for the hub to receive what is queued; if no
+    /// acknowledgement advances for this long it stops with an error naming the frames left (which stay
+    /// in an on-disk queue for the next run), s.
+    pub drain_timeout_s: f64,
     /// At most this many frames beyond the oldest unacknowledged one are in flight.
     pub window_frames: u32,
     /// Frames whose encoding is larger than this go out as `CloudChunk`s of at most this many bytes, so
@@ -49,6 +55,8 @@ impl Default for QueueConfig {
             policy_when_full: FullPolicy::DropOldestMapping,
             frames_are_critical: false,
             resend_after_s: 2.0,
+            resend_max_s: 30.0,
+            drain_timeout_s: 120.0,
             window_frames: 16,
             chunk_bytes: 256 * 1024,
             fsync_every_append: false,
@@ -69,6 +77,18 @@ impl QueueConfig {
             return Err(format!(
                 "queue.resend_after_s = {} must be > 0",
                 self.resend_after_s
+            ));
+        }
+        if !(self.resend_max_s.is_finite() && self.resend_max_s >= self.resend_after_s) {
+            return Err(format!(
+                "queue.resend_max_s = {} must be at least resend_after_s = {}",
+                self.resend_max_s, self.resend_after_s
+            ));
+        }
+        if !(self.drain_timeout_s.is_finite() && self.drain_timeout_s > 0.0) {
+            return Err(format!(
+                "queue.drain_timeout_s = {} must be > 0",
+                self.drain_timeout_s
             ));
         }
         if self.chunk_bytes < 1024 {

@@ -65,6 +65,9 @@ pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
         self_filtered_points: reports.iter().map(|r| r.self_filtered_points).sum(),
         input_errors: reports.iter().map(|r| r.input_errors).sum(),
         frames_without_pose: reports.iter().map(|r| r.frames_without_pose).sum(),
+        resent_frames: reports.iter().map(|r| r.resent_frames).sum(),
+        transport_closures: reports.iter().map(|r| r.transport_closures).sum(),
+        transport_reopens: reports.iter().map(|r| r.transport_reopens).sum(),
         wall_s: reports.iter().map(|r| r.wall_s).fold(0.0, f64::max),
     }
 }
@@ -168,6 +171,9 @@ impl Summary {
             "rows_written": self.rows_written,
             "files_written": self.files,
             "bytes_on_wire": self.bytes_on_wire,
+            "resent_frames": self.edge.resent_frames,
+            "transport_closures": self.edge.transport_closures,
+            "transport_reopens": self.edge.transport_reopens,
             "map_rms_error_m": self.map_error.rms_m,
             "map_p95_error_m": self.map_error.p95_m,
             "registration": self.registration,
@@ -229,8 +235,11 @@ impl fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "  wire       {:.1} MB put on Zenoh in total",
-            mb(self.bytes_on_wire)
+            "  wire       {:.1} MB put on Zenoh in total; {} frames resent, {} link closures ({} reopened) at the edges",
+            mb(self.bytes_on_wire),
+            self.edge.resent_frames,
+            self.edge.transport_closures,
+            self.edge.transport_reopens
         )?;
         if self.truth.as_object().is_some_and(|o| !o.is_empty()) {
             writeln!(f, "  truth      {}", self.truth)?;

@@ -32,6 +32,18 @@ pub struct ReplayArgs {
     pub json: bool,
 }
 
+/// How many sources a replay of `args` runs (for sizing zenoh's receive pool before it starts); `None`
+/// if the site file does not read (the replay itself reports why).
+pub fn sources_in(args: &ReplayArgs) -> Option<usize> {
+    let site = site::ReplaySite::read(&args.site).ok()?;
+    Some(
+        site.sources
+            .iter()
+            .filter(|s| args.source.is_empty() || args.source.contains(&s.source))
+            .count(),
+    )
+}
+
 /// Replays the bag and prints a summary.
 pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let started = Instant::now();
@@ -87,6 +99,9 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         "rows_written": outcome.analytics.rows_written,
         "files_written": outcome.analytics.files.len(),
         "bytes_on_wire": outcome.bytes_on_wire,
+        "resent_frames": sum(|r| r.resent_frames),
+        "transport_closures": sum(|r| r.transport_closures) + outcome.service_transport_closures,
+        "transport_reopens": sum(|r| r.transport_reopens) + outcome.service_transport_reopens,
         // A recording carries no truth: the error fields are null.
         "registration": crate::registration::to_json(&outcome.hub.calibrations, &spheres, &[]),
         "wall_s": wall_s,
@@ -96,7 +111,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         println!("{summary}");
     } else {
         println!(
-            "sitetwin replay: {} in {wall_s:.1} s — {} sources, {} frames, {:.2} M points, {} hub frames, {} map cells, {} rows to {}",
+            "sitetwin replay: {} in {wall_s:.1} s — {} sources, {} frames, {:.2} M points, {} hub frames, {} map cells, {} rows to {}; {} resent, {} link closures",
             args.bag.display(),
             sources.len(),
             summary["frames"],
@@ -104,7 +119,9 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
             outcome.hub.frames,
             outcome.hub.observed_cells,
             outcome.analytics.rows_written,
-            args.out.display()
+            args.out.display(),
+            summary["resent_frames"],
+            summary["transport_closures"]
         );
         for s in &per_source {
             println!("  {s}");
@@ -127,5 +144,8 @@ fn source_json(source: &str, r: &EdgeReport) -> serde_json::Value {
         "input_errors": r.input_errors,
         "frames_without_pose": r.frames_without_pose,
         "self_filtered_points": r.self_filtered_points,
+        "resent_frames": r.resent_frames,
+        "transport_closures": r.transport_closures,
+        "wall_s": r.wall_s,
     })
 }
