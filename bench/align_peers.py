@@ -18,14 +18,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import open3d as o3d  # noqa: E402
 import small_gicp  # noqa: E402
 
-DATA = Path(__file__).resolve().parent.parent / ".." / "shared" / "data" / "real"
+# The real files, relative to the repository root (provenance and licences in tests/data/real/README.md).
+DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "real"
 
 
 def data_dir() -> Path:
-    here = Path(__file__).resolve()
-    for d in here.parents:
-        if (d / "shared/data/real/small_gicp_source.ply").exists():
-            return d / "shared/data/real"
+    for name in ("small_gicp_source.ply", "small_gicp_target.ply", "small_gicp_T_target_source.txt"):
+        if not (DATA / name).exists():
+            raise SystemExit(f"real test file {DATA / name} is missing: it ships in tests/data/real (see its README)")
     return DATA
 
 

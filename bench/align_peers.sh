@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fine-registration peer comparison on the small_gicp pair (../shared/data/real/small_gicp_*), one core,
+# Fine-registration peer comparison on the small_gicp pair (tests/data/real/small_gicp_*), one core,
 # one table (see align_peers.py): our GICP and point-to-plane ICP against small_gicp's GICP and Open3D's
 # point-to-plane ICP, all at the same 0.25 m voxel, 1 thread, medians of --repeat runs.
 #

@@ -21,7 +21,7 @@ import numpy as np
 
 
 def read_pcd_xyzi(path):
-    """Binary PCD with float32 x y z intensity (the layout of ../shared/data/real/livox_frame.pcd)."""
+    """Binary PCD with float32 x y z intensity (the layout of tests/data/real/livox_frame.pcd)."""
     raw = open(path, "rb").read()
     marker = b"DATA binary\n"
     start = raw.index(marker) + len(marker)
@@ -113,15 +113,20 @@ def laz_rows(xyz, intensity, repeat):
              n / enc_s / 1e6, n / dec_s / 1e6)]
 
 
+REPO = pathlib.Path(__file__).resolve().parent.parent
+# The real Livox frame, relative to the repository root (provenance and licence in tests/data/real/README.md).
+FRAME = "tests/data/real/livox_frame.pcd"
+
+
 def default_frame():
-    """`shared/data/real/livox_frame.pcd` in the nearest ancestor of the repo that has it (`../shared` from
-    the main checkout, further up from a worktree)."""
-    here = pathlib.Path(__file__).resolve().parent.parent
-    for d in here.parents:
-        candidate = d / "shared" / "data" / "real" / "livox_frame.pcd"
-        if candidate.exists():
-            return str(candidate)
-    return "../shared/data/real/livox_frame.pcd"
+    """`tests/data/real/livox_frame.pcd` of this repository: relative when run from the repository root (as
+    codec_peers.sh does), resolved from the script's location otherwise."""
+    if pathlib.Path(FRAME).exists():
+        return FRAME
+    path = REPO / FRAME
+    if not path.exists():
+        raise SystemExit(f"real test file {path} is missing: it ships in tests/data/real (see its README)")
+    return str(path)
 
 
 def main():

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Codec peer comparison on ../shared/data/real/livox_frame.pcd, one core, one table (see codec_peers.py).
+# Codec peer comparison on tests/data/real/livox_frame.pcd, one core, one table (see codec_peers.py).
 #
 #   bench/codec_peers.sh [--input FILE] [--repeat N]
 #

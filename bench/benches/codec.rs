@@ -1,4 +1,4 @@
-//! Encode and decode of the real Livox frame (`../shared/data/real/livox_frame.pcd`).
+//! Encode and decode of the real Livox frame (`tests/data/real/livox_frame.pcd`).
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -6,7 +6,7 @@ use sitetwin_proto::codec::{decode, encode, CodecId, CodecSpec};
 use std::hint::black_box;
 
 fn livox() -> sitetwin_core::PointCloud {
-    let path = sitetwin_bench::real_data("livox_frame.pcd");
+    let path = sitetwin_bench::real_data("livox_frame.pcd").unwrap_or_else(|e| panic!("{e}"));
     sitetwin_formats::read_cloud(&path).unwrap().cloud
 }
 

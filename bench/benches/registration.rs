@@ -1,4 +1,4 @@
-//! Registration's stages on the small_gicp pair (`../shared/data/real/small_gicp_{source,target}.ply`,
+//! Registration's stages on the small_gicp pair (`tests/data/real/small_gicp_{source,target}.ply`,
 //! voxelised at 0.25 m as in BENCHMARKS.md's "Registration (issue #5)"): the voxel centroids, the
 //! covariances (trees + k-NN) alone, GICP and point-to-plane ICP on prepared clouds and end to end, a
 //! RANSAC sphere fit on a synthetic sphere crop, and the FPFH + RANSAC template search of the source
@@ -22,9 +22,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 fn load(file: &str) -> PointCloud {
-    sitetwin_formats::read_cloud(&sitetwin_bench::real_data(file))
-        .unwrap()
-        .cloud
+    let path = sitetwin_bench::real_data(file).unwrap_or_else(|e| panic!("{e}"));
+    sitetwin_formats::read_cloud(&path).unwrap().cloud
 }
 
 fn fine(c: &mut Criterion) {

@@ -3,14 +3,25 @@
 
 use std::path::{Path, PathBuf};
 
-/// `shared/data/real/<file>` in the nearest ancestor of this crate that has it (`../shared` from the main
-/// checkout, higher from a worktree); the plain `../../shared/...` path when none does, so the read fails
-/// with that path in its message.
-pub fn real_data(file: &str) -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest
-        .ancestors()
-        .map(|d| d.join("shared/data/real").join(file))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| manifest.join("../../shared/data/real").join(file))
+/// `tests/data/real/<file>` of the repository (the real files the benches and tests read; provenance and
+/// licences in its README).
+///
+/// # Errors
+///
+/// [`std::io::ErrorKind::NotFound`], with a message naming the file and the folder, when the file is missing.
+pub fn real_data(file: &str) -> std::io::Result<PathBuf> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data/real")
+        .join(file);
+    if path.exists() {
+        Ok(path)
+    } else {
+        Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!(
+                "real test file {} is missing: it ships in tests/data/real (see its README)",
+                path.display()
+            ),
+        ))
+    }
 }

@@ -1,11 +1,11 @@
-//! Every codec round-trips every real file in `shared/data/real/` within its guaranteed error bound.
+//! Every codec round-trips every real file in `tests/data/real/` within its guaranteed error bound.
 //!
 //! Lives here, not in `proto/`, because it needs the readers of `sitetwin-formats` (proto stays below formats).
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use sitetwin_core::PointCloud;
 use sitetwin_proto::codec::{decode, encode, error_bound_violation, CodecId, CodecSpec};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 const FILES: [&str; 6] = [
     "livox_frame.pcd",
@@ -16,14 +16,9 @@ const FILES: [&str; 6] = [
     "simple.laz",
 ];
 
-/// `shared/data/real` in the nearest ancestor of this crate that has it (`../shared` of the main checkout,
-/// further up from a worktree).
-fn real_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .map(|d| d.join("shared/data/real"))
-        .find(|d| d.join("livox_frame.pcd").exists())
-        .unwrap_or_else(|| panic!("no shared/data/real above {}", env!("CARGO_MANIFEST_DIR")))
+/// `tests/data/real/<file>` through the crate's one helper; panics with its message when the file is missing.
+fn real(file: &str) -> PathBuf {
+    sitetwin_bench::real_data(file).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn check(file: &str, cloud: &PointCloud, spec: &CodecSpec) -> usize {
@@ -54,9 +49,8 @@ fn check(file: &str, cloud: &PointCloud, spec: &CodecSpec) -> usize {
 
 #[test]
 fn every_codec_round_trips_every_real_file_within_the_bound() {
-    let dir = real_dir();
     for file in FILES {
-        let cloud = sitetwin_formats::read_cloud(&dir.join(file)).unwrap().cloud;
+        let cloud = sitetwin_formats::read_cloud(&real(file)).unwrap().cloud;
         assert!(!cloud.is_empty(), "{file}");
         for id in [CodecId::QuantDeltaZstd, CodecId::QuantPredictHuffman] {
             for (resolution_m, intensity_bits) in [(0.01, 8), (0.01, 0), (0.001, 8)] {
@@ -73,7 +67,7 @@ fn every_codec_round_trips_every_real_file_within_the_bound() {
 
 #[test]
 fn the_default_codec_is_smaller_than_the_foundation_one_on_the_livox_frame() {
-    let cloud = sitetwin_formats::read_cloud(&real_dir().join("livox_frame.pcd"))
+    let cloud = sitetwin_formats::read_cloud(&real("livox_frame.pcd"))
         .unwrap()
         .cloud;
     for intensity_bits in [0, 8] {

@@ -3,7 +3,7 @@
 //!
 //! Voxel centroids (0.25 m), k-d tree + k-NN covariances per cloud, then GICP and point-to-plane ICP on
 //! the prepared clouds, one thread; prints the median and the minimum of 21 runs per stage. The files default to
-//! `../shared/data/real/small_gicp_{source,target}.ply` (binary little-endian float PLY).
+//! `tests/data/real/small_gicp_{source,target}.ply` of the repository (binary little-endian float PLY).
 
 use sitetwin_core::registration::covariance::prepare_cloud;
 use sitetwin_core::registration::{gicp, icp, IcpConfig};
@@ -14,13 +14,19 @@ use std::time::Instant;
 
 const RUNS: usize = 21;
 
-fn real(file: &str) -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest
-        .ancestors()
-        .map(|d| d.join("shared/data/real").join(file))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| manifest.join("../../shared/data/real").join(file))
+/// `tests/data/real/<file>` of the repository, or an error naming the file and the folder when it is missing.
+fn real(file: &str) -> Result<PathBuf, String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data/real")
+        .join(file);
+    if path.exists() {
+        Ok(path)
+    } else {
+        Err(format!(
+            "real test file {} is missing: it ships in tests/data/real (see its README)",
+            path.display()
+        ))
+    }
 }
 
 /// The xyz of a binary little-endian PLY whose vertex properties are all `float`.
@@ -81,7 +87,10 @@ fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let (source_path, target_path) = match args.as_slice() {
         [s, t] => (PathBuf::from(s), PathBuf::from(t)),
-        _ => (real("small_gicp_source.ply"), real("small_gicp_target.ply")),
+        _ => (
+            real("small_gicp_source.ply")?,
+            real("small_gicp_target.ply")?,
+        ),
     };
     let source = read_ply_xyz(&source_path)?;
     let target = read_ply_xyz(&target_path)?;

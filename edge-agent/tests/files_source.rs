@@ -1,4 +1,4 @@
-//! Point-cloud files as a source, on the real files in `../shared/data/real/` (written by others):
+//! Point-cloud files as a source, on the real files in `tests/data/real/` (written by others):
 //! PCD (binary), PLY, LAS and LAZ, one frame per file in name order; LAS coordinates in feet come
 //! back in metres.
 
@@ -7,10 +7,17 @@ use sitetwin_edge_agent::{InputConfig, InputKind};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
+/// `tests/data/real/<file>` of the repository; panics naming the file and the folder when it is missing.
 fn real(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/real")
-        .join(file)
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data/real")
+        .join(file);
+    assert!(
+        path.exists(),
+        "real test file {} is missing: it ships in tests/data/real (see its README)",
+        path.display()
+    );
+    path
 }
 
 fn frames(path: &Path) -> (Vec<SourceFrame>, InputStats) {

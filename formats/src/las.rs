@@ -101,29 +101,25 @@ fn read_las_inner<R: Read + Seek + Send + Sync + 'static>(
 mod tests {
     use super::*;
     use crate::{read_cloud, read_cloud_bytes};
-    use std::path::Path;
 
-    const AUTZEN: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/autzen_trim.laz"
-    );
-    const SIMPLE_LAS: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/simple.las"
-    );
-    const SIMPLE_LAZ: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/simple.laz"
-    );
+    fn autzen() -> std::path::PathBuf {
+        crate::test_data::real_data("autzen_trim.laz")
+    }
+    fn simple_las() -> std::path::PathBuf {
+        crate::test_data::real_data("simple.las")
+    }
+    fn simple_laz() -> std::path::PathBuf {
+        crate::test_data::real_data("simple.laz")
+    }
 
     #[test]
     fn autzen_laz_points_crs_units_and_origin() {
-        let l = read_cloud(Path::new(AUTZEN)).unwrap();
+        let l = read_cloud(&autzen()).unwrap();
         assert_eq!(
             (l.format, l.cloud.len(), l.source_point_count),
             (Format::Laz, 110_000, 110_000)
         );
-        let raw = ::las::Reader::from_path(AUTZEN).unwrap();
+        let raw = ::las::Reader::from_path(autzen()).unwrap();
         let h = raw.header();
         assert_eq!(
             (
@@ -152,7 +148,7 @@ mod tests {
             (0..3).all(|k| lo[k] >= 0.0 && lo[k] < 1.0 && hi[k] < 10_000.0),
             "{lo:?} {hi:?}"
         );
-        let first = ::las::Reader::from_path(AUTZEN)
+        let first = ::las::Reader::from_path(autzen())
             .unwrap()
             .read_points(1)
             .unwrap();
@@ -163,15 +159,15 @@ mod tests {
 
     #[test]
     fn simple_las_and_laz_hold_identical_points() {
-        let las = read_cloud(Path::new(SIMPLE_LAS)).unwrap();
-        let laz = read_cloud(Path::new(SIMPLE_LAZ)).unwrap();
+        let las = read_cloud(&simple_las()).unwrap();
+        let laz = read_cloud(&simple_laz()).unwrap();
         assert_eq!((las.format, laz.format), (Format::Las, Format::Laz));
         assert_eq!((las.cloud.len(), laz.cloud.len()), (1_065, 1_065));
         assert_eq!(las.origin, laz.origin);
         assert_eq!(las.cloud, laz.cloud);
         assert_eq!(las.crs, laz.crs);
         // Bytes in memory read the same as the file.
-        let bytes = std::fs::read(SIMPLE_LAZ).unwrap();
+        let bytes = std::fs::read(simple_laz()).unwrap();
         assert_eq!(read_cloud_bytes(&bytes, Format::Laz).unwrap(), laz);
     }
 
@@ -181,12 +177,13 @@ mod tests {
             read_cloud_bytes(b"not a las file at all", Format::Las),
             Err(FormatError::Las(_))
         ));
-        for path in [SIMPLE_LAS, SIMPLE_LAZ] {
-            let bytes = std::fs::read(path).unwrap();
+        for path in [simple_las(), simple_laz()] {
+            let bytes = std::fs::read(&path).unwrap();
             for cut in (0..400).step_by(7).chain((400..bytes.len()).step_by(1009)) {
                 assert!(
                     read_cloud_bytes(&bytes[..cut], Format::Las).is_err(),
-                    "{path} cut at {cut}"
+                    "{} cut at {cut}",
+                    path.display()
                 );
             }
             // Header and VLR bytes overwritten one at a time: errors or data, never a panic.

@@ -45,6 +45,8 @@ pub mod pcd;
 pub mod ply;
 pub mod ros2;
 mod scalar;
+#[cfg(test)]
+mod test_data;
 mod utc;
 mod write;
 

@@ -166,12 +166,10 @@ pub fn read_pcd(bytes: &[u8]) -> Result<LoadedCloud, FormatError> {
 mod tests {
     use super::*;
     use crate::read_cloud;
-    use std::path::Path;
 
-    pub(super) const LIVOX: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/livox_frame.pcd"
-    );
+    pub(super) fn livox() -> std::path::PathBuf {
+        crate::test_data::real_data("livox_frame.pcd")
+    }
 
     pub(super) fn pcd(
         fields: &str,
@@ -194,7 +192,7 @@ mod tests {
 
     #[test]
     fn livox_frame_count_intensity_and_bbox() {
-        let l = read_cloud(Path::new(LIVOX)).unwrap();
+        let l = read_cloud(&livox()).unwrap();
         assert_eq!(
             (l.format, l.cloud.len(), l.source_point_count),
             (Format::Pcd, 115_385, 115_385)

@@ -158,16 +158,13 @@ pub fn read_ply(bytes: &[u8]) -> Result<LoadedCloud, FormatError> {
 mod tests {
     use super::*;
     use crate::read_cloud;
-    use std::path::Path;
 
-    pub(super) const SOURCE: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/small_gicp_source.ply"
-    );
-    pub(super) const TARGET: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/small_gicp_target.ply"
-    );
+    pub(super) fn source() -> std::path::PathBuf {
+        crate::test_data::real_data("small_gicp_source.ply")
+    }
+    fn target() -> std::path::PathBuf {
+        crate::test_data::real_data("small_gicp_target.ply")
+    }
 
     pub(super) fn err(text: &str) -> FormatError {
         read_ply(text.as_bytes()).unwrap_err()
@@ -185,10 +182,10 @@ mod tests {
 
     #[test]
     fn small_gicp_scans_read_their_declared_vertices() {
-        for path in [SOURCE, TARGET] {
-            let declared = declared_vertices(&std::fs::read(path).unwrap());
-            let l = read_cloud(Path::new(path)).unwrap();
-            assert!(declared > 10_000, "{path}");
+        for path in [source(), target()] {
+            let declared = declared_vertices(&std::fs::read(&path).unwrap());
+            let l = read_cloud(&path).unwrap();
+            assert!(declared > 10_000, "{}", path.display());
             assert_eq!(
                 (l.format, l.cloud.len(), l.source_point_count),
                 (Format::Ply, declared, declared)

@@ -97,12 +97,10 @@ mod tests {
     use super::*;
     use crate::{read_cloud, read_cloud_bytes, Format};
     use std::fmt::Write as _;
-    use std::path::Path;
 
-    const LIVOX: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/real/livox_frame.pcd"
-    );
+    fn livox() -> std::path::PathBuf {
+        crate::test_data::real_data("livox_frame.pcd")
+    }
 
     fn small() -> PointCloud {
         PointCloud {
@@ -139,7 +137,7 @@ mod tests {
 
     #[test]
     fn writers_round_trip_the_livox_frame_and_keep_nan_bits() {
-        let livox = read_cloud(Path::new(LIVOX)).unwrap().cloud;
+        let livox = read_cloud(&livox()).unwrap().cloud;
         round_trips(&livox);
         let packed = write_pcd_binary_compressed(&livox);
         assert!(packed.len() < write_pcd_binary(&livox).len());

@@ -1,14 +1,15 @@
-//! A real `sensor_msgs/msg/PointCloud2` as it travels on DDS (`../shared/data/real/pointcloud2_cdr.bin`, from
+//! A real `sensor_msgs/msg/PointCloud2` as it travels on DDS (`tests/data/real/pointcloud2_cdr.bin`, from
 //! the Cloudini project): the CDR reader must decode it and its points must be a plausible LiDAR frame.
 
 use sitetwin_formats::ros2::{PointCloud2, Ros2Message};
-use std::path::Path;
+
+#[path = "../src/test_data.rs"]
+mod test_data;
 
 #[test]
 fn the_real_dds_pointcloud2_decodes_to_a_plausible_lidar_frame() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/real/pointcloud2_cdr.bin");
-    let bytes = std::fs::read(&path).expect("shared data");
+    let path = test_data::real_data("pointcloud2_cdr.bin");
+    let bytes = std::fs::read(&path).expect("real test file");
     let msg = PointCloud2::decode_cdr(&bytes).expect("a PointCloud2 in CDR");
     let n = (msg.width * msg.height) as usize;
     assert!(n > 10_000, "{n} points");

@@ -5,15 +5,17 @@ use common::sitetwin;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-/// `shared/data/real/<file>` in the nearest ancestor that has it (`../shared` of the main checkout, further up
-/// from a worktree).
+/// `tests/data/real/<file>` of the repository; panics naming the file and the folder when it is missing.
 fn real(file: &str) -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest
-        .ancestors()
-        .map(|d| d.join("shared/data/real").join(file))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| manifest.join("../../shared/data/real").join(file))
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data/real")
+        .join(file);
+    assert!(
+        path.exists(),
+        "real test file {} is missing: it ships in tests/data/real (see its README)",
+        path.display()
+    );
+    path
 }
 
 /// Runs `sitetwin <args>`, requires success, and parses the JSON object on its last line.

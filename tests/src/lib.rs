@@ -36,11 +36,23 @@ pub fn sitetwin_bin() -> anyhow::Result<PathBuf> {
     Ok(bin)
 }
 
-/// Root of the shared data folder (`../shared/data/real` beside the checkout).
-pub fn real_data(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/real")
-        .join(file)
+/// `tests/data/real/<file>`: the real point-cloud files the repository ships (provenance and licences in
+/// `tests/data/real/README.md`).
+///
+/// # Errors
+///
+/// When the file is missing, with a message naming the file and the folder.
+pub fn real_data(file: &str) -> anyhow::Result<PathBuf> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/real")
+        .join(file);
+    if !path.exists() {
+        bail!(
+            "real test file {} is missing: it ships in tests/data/real (see its README)",
+            path.display()
+        );
+    }
+    Ok(path)
 }
 
 /// A free TCP port on loopback (bound and released; the race is acceptable in tests).

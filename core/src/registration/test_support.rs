@@ -1,7 +1,7 @@
 //! Test fixtures for registration: the real small_gicp pair, exact-truth pairs made from it, a synthetic
 //! terrain, and the rotation/translation difference of two transforms.
 //!
-//! `core` does no I/O; only its tests read `../shared/data/real/`, with a minimal reader of the binary
+//! `core` does no I/O; only its tests read `tests/data/real/` (at the repository root), with a minimal reader of the binary
 //! little-endian PLY those files are (the `formats` crate sits above `core`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -10,14 +10,17 @@ use crate::{Iso3, PointCloud};
 use nalgebra::{Matrix4, Point3, Vector3};
 use std::path::{Path, PathBuf};
 
-/// `shared/data/real/<file>` in the nearest ancestor of the crate that has it.
+/// `tests/data/real/<file>` of the repository; panics naming the file and the folder when it is missing.
 pub fn real(file: &str) -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest
-        .ancestors()
-        .map(|d| d.join("shared/data/real").join(file))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| manifest.join("../../shared/data/real").join(file))
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data/real")
+        .join(file);
+    assert!(
+        path.exists(),
+        "real test file {} is missing: it ships in tests/data/real (see its README)",
+        path.display()
+    );
+    path
 }
 
 /// The xyz of a binary little-endian PLY whose vertex properties are all `float`.

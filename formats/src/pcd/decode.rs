@@ -139,7 +139,7 @@ pub(super) fn read_binary(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use crate::pcd::read_pcd;
-    use crate::pcd::tests::{err, pcd, LIVOX};
+    use crate::pcd::tests::{err, livox, pcd};
     use crate::{read_cloud_bytes, Format, FormatError};
     use sitetwin_core::PointCloud;
 
@@ -251,7 +251,7 @@ mod tests {
 
     #[test]
     fn truncated_livox_never_panics() {
-        let bytes = std::fs::read(LIVOX).unwrap();
+        let bytes = std::fs::read(livox()).unwrap();
         let header_len = bytes
             .windows(12)
             .position(|w| w == b"DATA binary\n")

@@ -111,7 +111,7 @@ pub(super) fn read_binary(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use crate::ply::read_ply;
-    use crate::ply::tests::{declared_vertices, err, SOURCE};
+    use crate::ply::tests::{declared_vertices, err, source};
     use crate::FormatError;
 
     #[test]
@@ -165,7 +165,7 @@ mod tests {
                 got: 0
             }
         ));
-        let bytes = std::fs::read(SOURCE).unwrap();
+        let bytes = std::fs::read(source()).unwrap();
         let data_start = bytes
             .windows(11)
             .position(|w| w == b"end_header\n")
