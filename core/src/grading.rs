@@ -1,4 +1,4 @@
-//! Graded area against a design surface (seed 000 §2.3): the design's footprint is tiled with square cells;
+//! Graded area against a design surface (\[Molaei\] §2.3): the design's footprint is tiled with square cells;
 //! a cell counts as graded when the surface lies within the tolerance of the design there.
 //!
 //! The surface is sampled at each cell's centre ([`graded_cells`]); this is the rule the simulator's truth and
@@ -110,7 +110,7 @@ pub fn graded_area_m2(cells: &[GradedCell], cell_m: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// Seed 000's target: 2 m × 4 m, design 0.5 m below a flat terrain at 0, slope 0.
+    /// \[Molaei\]'s target: 2 m × 4 m, design 0.5 m below a flat terrain at 0, slope 0.
     fn target() -> DesignPlane {
         DesignPlane::level("pad", [11.0, 0.0], [2.0, 4.0], -0.5)
     }

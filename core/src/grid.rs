@@ -5,7 +5,7 @@
 //! Per-cell layers are stored as parallel arrays (row-major, `row = y`, `col = x`).
 //!
 //! This module holds the layout (geometry, tile keys, the per-layer tile of the wire); the map and its
-//! Bayesian fusion rules (seed 000 eqs 4–5) are in [`crate::elevation`].
+//! Bayesian fusion rules (\[Molaei\] eqs 4–5) are in [`crate::elevation`].
 
 /// Geometry of the grid: cell size and tile size.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -1,7 +1,7 @@
-//! Serial-chain forward kinematics in the Denavit–Hartenberg convention (seed 000 §2.1.2, Table 1).
+//! Serial-chain forward kinematics in the Denavit–Hartenberg convention (\[Molaei\] §2.1.2, Table 1).
 //!
 //! An excavator is four revolute links — swing, boom, arm, bucket — with `d_i = 0`, `a_i = l_1..l_4`,
-//! `α_1 = 90°` and the other twists 0. Link `i` contributes (seed 000 eq 6)
+//! `α_1 = 90°` and the other twists 0. Link `i` contributes (\[Molaei\] eq 6)
 //!
 //! `T_i(θ_i) = Rot_z(θ_i + offset_i) · Trans_z(d_i) · Trans_x(a_i) · Rot_x(α_i)`
 //!
@@ -36,7 +36,7 @@ impl Default for DhLink {
     }
 }
 
-/// `T_i(θ) = Rot_z(θ + offset) · Trans_z(d) · Trans_x(a) · Rot_x(α)` (seed 000 eq 6).
+/// `T_i(θ) = Rot_z(θ + offset) · Trans_z(d) · Trans_x(a) · Rot_x(α)` (\[Molaei\] eq 6).
 pub fn dh_transform(link: &DhLink, theta_rad: f64) -> Iso3 {
     let rot_z =
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta_rad + link.theta_offset_rad);
@@ -46,7 +46,7 @@ pub fn dh_transform(link: &DhLink, theta_rad: f64) -> Iso3 {
     Iso3::from_parts(Translation3::from(t), rot_z * rot_x)
 }
 
-/// Poses of every link end in the frame of `parent_from_base`'s parent (seed 000 eq 7):
+/// Poses of every link end in the frame of `parent_from_base`'s parent (\[Molaei\] eq 7):
 /// element `i` is `parent_from_base · T_1(θ_1) ⋯ T_{i+1}(θ_{i+1})`. Extra angles or links are ignored.
 pub fn forward_kinematics(
     parent_from_base: &Iso3,
@@ -63,14 +63,14 @@ pub fn forward_kinematics(
         .collect()
 }
 
-/// Joint angles that put the last link's end (the bucket edge) of a seed 000 excavator chain at `tip` in the
+/// Joint angles that put the last link's end (the bucket edge) of a \[Molaei\] excavator chain at `tip` in the
 /// chain's base frame, with the last link pointing at `tip_pitch_rad` (its angle from horizontal in the
 /// swing plane: `θ_2 + θ_3 + θ_4`), elbow down (`θ_3 ≤ 0`).
 ///
 /// Planar two-link inverse: the swing is `atan2(y, x)`, the wrist `W = tip − l_4·(cos φ, sin φ)` in the swing
 /// plane relative to the boom pivot, `cos θ_3 = (|W|² − l_2² − l_3²) / (2 l_2 l_3)` and
 /// `θ_2 = atan2(W_z, W_r) − atan2(l_3 sin θ_3, l_2 + l_3 cos θ_3)`. `None` when the wrist is out of reach or
-/// the chain is not the seed's 4-link shape (`d_i = 0`, `α_1 = 90°`, other twists 0, no offsets).
+/// the chain is not \[Molaei\]'s 4-link shape (`d_i = 0`, `α_1 = 90°`, other twists 0, no offsets).
 pub fn excavator_ik(links: &[DhLink; 4], tip: [f64; 3], tip_pitch_rad: f64) -> Option<[f64; 4]> {
     let seed_shape = links
         .iter()
@@ -101,7 +101,7 @@ mod tests {
     use super::*;
     use std::f64::consts::FRAC_PI_2;
 
-    /// Seed 000 Table 1 with l = (0.2, 4.6, 2.3, 1.0) m.
+    /// \[Molaei\] Table 1 with l = (0.2, 4.6, 2.3, 1.0) m.
     fn excavator() -> [DhLink; 4] {
         let link = |a_m, alpha_rad| DhLink {
             a_m,

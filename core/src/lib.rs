@@ -5,12 +5,12 @@
 //! - Transforms are [`Iso3`] (`nalgebra::Isometry3<f64>`), named by their frames, target first:
 //!   `site_from_sensor = site_from_machine * machine_from_sensor`.
 //! - [`grid`]: the layout of the sparse tiled 2.5D grid in the site frame.
-//! - [`elevation::ElevationMap`]: the Bayesian, forgetting elevation map on that grid (seed 000 eqs 4–5).
-//! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (seed 000 eqs 6–7).
+//! - [`elevation::ElevationMap`]: the Bayesian, forgetting elevation map on that grid (\[Molaei\] eqs 4–5).
+//! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (\[Molaei\] eqs 6–7).
 //! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
 //! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
-//! - [`grading`]: graded area against a design surface (seed 000 §2.3).
-//! - [`selffilter`]: removes the points a machine sees on its own links (seed 000 §2.1.2).
+//! - [`grading`]: graded area against a design surface (\[Molaei\] §2.3).
+//! - [`selffilter`]: removes the points a machine sees on its own links (\[Molaei\] §2.1.2).
 //! - [`ekf`]: the error-state Kalman filter (Solà 2017) giving `site_from_machine` from IMU and GNSS.
 //! - [`deskew`]: timestamped poses ([`deskew::PoseTrack`], SLERP) and de-skew of frames with per-point times.
 //!

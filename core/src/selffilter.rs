@@ -1,4 +1,4 @@
-//! Kinematic self-filter (seed 000 §2.1.2): remove the points a machine's LiDAR sees on the machine itself.
+//! Kinematic self-filter (\[Molaei\] §2.1.2): remove the points a machine's LiDAR sees on the machine itself.
 //!
 //! Each link of the arm (boom, arm, bucket) is a cylinder between consecutive joint positions from forward
 //! kinematics (eqs 6–7); the body can be a box. A point in the sensor frame is moved to the machine frame by
@@ -127,7 +127,7 @@ pub fn self_filter(
     }
 }
 
-/// The link cylinders of a seed 000 excavator: boom, arm and bucket between consecutive link ends
+/// The link cylinders of a \[Molaei\] excavator: boom, arm and bucket between consecutive link ends
 /// (`machine_from_links` from forward kinematics: swing end, boom tip, arm tip, bucket edge), with radii
 /// `link_radius_m[1..4]`.
 pub fn excavator_links(

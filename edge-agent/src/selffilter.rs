@@ -1,4 +1,4 @@
-//! Applying the kinematic self-filter (`core::selffilter`, seed 000 §2.1.2) to a source frame: the links of
+//! Applying the kinematic self-filter (`core::selffilter`, \[Molaei\] §2.1.2) to a source frame: the links of
 //! the configured excavator model, posed by the frame's joint readings, remove the points on the machine.
 
 use crate::source::SourceFrame;

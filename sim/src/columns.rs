@@ -1,6 +1,6 @@
-//! Concrete columns rising by pour events (seed 003): a planned schedule from the BIM model and a true one
-//! that runs behind or ahead of plan for some columns. Heights are the ground truth the column-progress
-//! analysis is checked against.
+//! Concrete columns rising by pour events (\[Photogrammetry\]): a planned schedule from the BIM model and a
+//! true one that runs behind or ahead of plan for some columns. Heights are the ground truth the
+//! column-progress analysis is checked against.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

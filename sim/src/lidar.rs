@@ -1,5 +1,6 @@
 //! LiDAR models: Livox Horizon/HAP-class (a non-repetitive pattern in a rectangular field of view),
-//! Mid-360-class (spinning, 360° × 59°) and the arm-mounted 2D profilometer of seed 001 (a fixed fan of beams).
+//! Mid-360-class (spinning, 360° × 59°) and the arm-mounted 2D profilometer of \[Niskanen\] (a fixed fan of
+//! beams).
 
 use crate::scene::{Part, Scene, SceneView};
 use crate::trig;
@@ -100,7 +101,7 @@ impl LidarModel {
         }
     }
 
-    /// The arm-mounted 2D profilometer of seed 001: 256 beams over ±20°, 25 frames/s, 1–8 m, ±10 mm
+    /// The arm-mounted 2D profilometer of \[Niskanen\]: 256 beams over ±20°, 25 frames/s, 1–8 m, ±10 mm
     /// (σ 5 mm).
     pub fn profilometer() -> Self {
         Self {

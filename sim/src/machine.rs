@@ -1,4 +1,4 @@
-//! Excavator models: the DH chain of seed 000 Table 1 with lengths, joint limits and link radii.
+//! Excavator models: the DH chain of \[Molaei\] Table 1 with lengths, joint limits and link radii.
 
 use sitetwin_core::kinematics::{forward_kinematics, DhLink};
 use sitetwin_core::Iso3;

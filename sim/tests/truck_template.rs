@@ -1,4 +1,4 @@
-//! Template registration (seed 002 §2.3.3) against the simulator's truth: the empty-truck template the
+//! Template registration (\[OPERA\] §2.3.3) against the simulator's truth: the empty-truck template the
 //! recorder writes (`designs/truck_template.ply`, from [`truck_template_points`]) found in what a HAP
 //! stand mast of the `loading` scenario (seed 42) sees, compared with the truck's true pose.
 //!

@@ -18,9 +18,9 @@ pub struct Cell {
     pub change_first_ns: i64,
     /// Capture time of the candidate's newest point, ns.
     pub change_newest_ns: i64,
-    /// Fused height (seed 000 eq 4), m.
+    /// Fused height (\[Molaei\] eq 4), m.
     pub height_m: f32,
-    /// Variance of the fused height (seed 000 eq 5) as of `last_update_ns`, m².
+    /// Variance of the fused height (\[Molaei\] eq 5) as of `last_update_ns`, m².
     pub variance_m2: f32,
     /// Lowest height observed in the cell (every point within the variance bound, gated ones included), m.
     pub min_m: f32,

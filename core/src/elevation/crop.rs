@@ -1,5 +1,5 @@
 //! Region queries: the map cropped to a rectangle of the site and resampled to a coarser grid (issue #5:
-//! the rectangle around the working area of seed 000 §2.1.1, asked for by analyses and operators).
+//! the rectangle around the working area of \[Molaei\] §2.1.1, asked for by analyses and operators).
 //!
 //! A cell of the output grid belongs to the crop when its centre lies in the rectangle, min inclusive and
 //! max exclusive, so a rectangle on cell edges gives exactly the cells covering it and adjacent rectangles
@@ -8,7 +8,7 @@
 //! map's tile edge in cells. Only tiles with an observed cell in the crop are returned.
 //!
 //! Aggregation over the `k × k` map cells of an output cell (unobserved ones ignored):
-//! - height: the inverse-variance weighted mean `Σ(hᵢ/σᵢ²) / Σ(1/σᵢ²)` — seed 000 eqs 4–5 applied to the
+//! - height: the inverse-variance weighted mean `Σ(hᵢ/σᵢ²) / Σ(1/σᵢ²)` — \[Molaei\] eqs 4–5 applied to the
 //!   cells as independent estimates of one surface; variance `1 / Σ(1/σᵢ²)`. It does not add the spread of
 //!   heights inside the output cell: `min_m` and `max_m` carry that;
 //! - min, max: of the cells' min and max; count: the sum; last update: the newest, with its source;

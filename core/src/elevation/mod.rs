@@ -1,4 +1,5 @@
-//! The Bayesian, forgetting, tiled elevation map of the site (issue #5; seed 000 §2.1.1, seed 001's 4D map).
+//! The Bayesian, forgetting, tiled elevation map of the site (issue #5; \[Molaei\] §2.1.1, \[Niskanen\]'s
+//! 4D map).
 //!
 //! The layout is [`crate::grid`]'s: square tiles of [`GridSpec`](crate::grid::GridSpec) cells in the site
 //! frame, allocated on a tile's first observation, so memory grows with the observed area (64 bytes a cell,
@@ -11,7 +12,7 @@
 //!    incidence dependent) and the variance bound;
 //! 2. if captured before the cell's last update, the out-of-order rule: fused with an age-inflated variance
 //!    if it agrees, else dropped; it never overwrites newer data;
-//! 3. forgetting (`σ² += q·Δt`), the Mahalanobis gate, and the Kalman fusion of seed 000 eqs 4–5;
+//! 3. forgetting (`σ² += q·Δt`), the Mahalanobis gate, and the Kalman fusion of \[Molaei\] eqs 4–5;
 //! 4. a point outside the gate joins a candidate surface; a disagreement that persists (at least
 //!    `change_min_points` points spanning `change_persist_s`, no agreeing point after it began) is a terrain
 //!    change and resets the cell to the candidate.

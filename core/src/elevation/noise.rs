@@ -1,5 +1,5 @@
 //! The sensor noise model: the vertical variance of one LiDAR return from its range and incidence
-//! (seed 000 §2.1.1, the per-point measurement variance σ_m² of eqs 4–5).
+//! (\[Molaei\] §2.1.1, the per-point measurement variance σ_m² of eqs 4–5).
 
 /// Noise of a LiDAR return, as 1σ figures. Defaults fit a Livox Horizon-class sensor (2 cm range precision,
 /// < 0.05° angular precision) with a little pose error folded into the angular term.

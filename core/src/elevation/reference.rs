@@ -1,7 +1,7 @@
 //! The map as a reference cloud for refining a source's pose ([`crate::registration::refine`]).
 //!
 //! Each cell that is trustworthy and not the source's own becomes one point at its centre and fused height,
-//! `(x_c, y_c, ĥ)` (ĥ of seed 000 eq. 4). A cell qualifies when its newest fused point came from another
+//! `(x_c, y_c, ĥ)` (ĥ of \[Molaei\] eq. 4). A cell qualifies when its newest fused point came from another
 //! source (`last_source ≠` the refined source: registering a source against its own data pulls towards the
 //! pose it already has), its variance (eq. 5) is at most `max_variance_m2`, and at least `min_count` points
 //! are in its estimate. Only cells whose centre lies in `region` are read, so the cost is the region's

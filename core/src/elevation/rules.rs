@@ -1,5 +1,5 @@
 //! The per-cell rules of the Bayesian elevation map, one function each, in the order a point meets them
-//! (seed 000 §2.1.1). All are O(1) and branch-light; [`super::cell::update_cell`] composes them.
+//! (\[Molaei\] §2.1.1). All are O(1) and branch-light; [`super::cell::update_cell`] composes them.
 
 /// Nanoseconds to seconds, as the `f32` the per-point rules use.
 #[inline]
@@ -8,13 +8,13 @@ pub fn elapsed_s(from_ns: i64, to_ns: i64) -> f32 {
 }
 
 /// Variance bound: a point is fused only if its measurement variance is at most `max_variance_m2`
-/// (seed 000 §2.1.1: "reject a point whose variance exceeds a bound"). NaN variances are rejected.
+/// (\[Molaei\] §2.1.1: "reject a point whose variance exceeds a bound"). NaN variances are rejected.
 #[inline]
 pub fn within_variance_bound(measurement_variance_m2: f32, max_variance_m2: f32) -> bool {
     measurement_variance_m2 <= max_variance_m2
 }
 
-/// Forgetting (seed 000 §2.1.1): terrain modelled as a random walk in height, so a cell's variance grows in
+/// Forgetting (\[Molaei\] §2.1.1): terrain modelled as a random walk in height, so a cell's variance grows in
 /// proportion to the time since its last update before a new point is fused:
 /// `σ⁻² ← σ⁻² + q·Δt`, with `q = forget_rate_m2_per_s` and `Δt = t − t_last ≥ 0` in seconds.
 #[inline]
@@ -22,7 +22,7 @@ pub fn forget_variance(variance_m2: f32, forget_rate_m2_per_s: f32, elapsed_s: f
     variance_m2 + forget_rate_m2_per_s * elapsed_s.max(0.0)
 }
 
-/// Out-of-order rule (seed 000 §2.1.1, multi-source time handling): a point captured `age_s` before the
+/// Out-of-order rule (\[Molaei\] §2.1.1, multi-source time handling): a point captured `age_s` before the
 /// cell's last update describes the surface as it was then; under the same random walk as
 /// [`forget_variance`] the surface may since have moved by `q·age`, so the point is fused with the
 /// inflated variance `σ_m² + q·age` and never moves the cell's last-update time.
@@ -36,7 +36,7 @@ pub fn stale_measurement_variance(
 }
 
 /// Squared Mahalanobis distance of a measurement from a cell: `d² = (z − h)² / (σ² + σ_m²)`
-/// (seed 000 §2.1.1, the gate on the innovation of eqs 4–5).
+/// (\[Molaei\] §2.1.1, the gate on the innovation of eqs 4–5).
 #[inline]
 pub fn mahalanobis_sq(
     z_m: f32,
@@ -63,7 +63,7 @@ pub fn within_gate(
     innovation_m * innovation_m <= gate_sigma_sq * (variance_m2 + measurement_variance_m2)
 }
 
-/// Kalman height fusion, seed 000 eqs 4–5 (Fankhauser et al. 2014):
+/// Kalman height fusion, \[Molaei\] eqs 4–5 (Fankhauser et al. 2014):
 ///
 /// `h⁺ = (σ_m² h⁻ + σ⁻² z) / (σ⁻² + σ_m²)`  (eq 4), `σ⁺² = σ⁻² σ_m² / (σ⁻² + σ_m²)`  (eq 5).
 ///
@@ -85,7 +85,7 @@ pub fn fuse_height(
     )
 }
 
-/// Terrain change (seed 000 §2.1.1, the gate's "large persistent disagreement"): the disagreeing points
+/// Terrain change (\[Molaei\] §2.1.1, the gate's "large persistent disagreement"): the disagreeing points
 /// gathered since the last agreeing one are a new surface once there are at least `min_points` of them and
 /// their capture times span at least `persist_ns`.
 #[inline]

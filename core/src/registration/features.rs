@@ -1,4 +1,4 @@
-//! Local surface features for template registration (seed 002 §2.3.3): normals by PCA and Fast Point
+//! Local surface features for template registration (\[OPERA\] §2.3.3): normals by PCA and Fast Point
 //! Feature Histograms (FPFH; Rusu, Blodow & Beetz, ICRA 2009), matched in feature space.
 //!
 //! 1. [`downsample`]: one measured point per voxel ([`crate::voxel`]), so the descriptors see an even

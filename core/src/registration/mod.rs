@@ -1,9 +1,9 @@
 //! Registration: bringing a source's points into the site frame.
 //!
-//! - [`sphere`]: calibration-sphere fits (seed 002 eq 1): RANSAC on 4-point samples, then least squares.
+//! - [`sphere`]: calibration-sphere fits (\[OPERA\] eq 1): RANSAC on 4-point samples, then least squares.
 //! - [`rigid`]: the rigid transform between matched point sets (Kabsch/Umeyama, f64, reflection guard),
 //!   with a report of the configuration's degeneracies and the per-pair residuals.
-//! - [`targets`]: a LiDAR's `site_from_lidar` from surveyed spheres (seed 002 §2.3.1).
+//! - [`targets`]: a LiDAR's `site_from_lidar` from surveyed spheres (\[OPERA\] §2.3.1).
 //! - [`jacobi`]: the symmetric 3 × 3 eigen-solver `rigid` rests on.
 //! - [`rng`]: a small deterministic generator, so RANSAC results repeat for the same seed.
 //! - Fine registration (issue #5): [`icp`] (point-to-plane) and [`gicp`] (Segal et al. 2009), both
@@ -13,7 +13,7 @@
 //! - [`refine`]: a source's pose refined by GICP against a reference (the map), gated, as a site-frame
 //!   correction; [`smooth`]: the corrections smoothed on SE(3) so one noisy estimate does not jump it.
 //! - [`features`]: normals by PCA and FPFH descriptors (Rusu et al. 2009), matched in feature space.
-//! - [`template`]: finding a known object (the empty truck) in a live cloud (seed 002 §2.3.3): RANSAC on
+//! - [`template`]: finding a known object (the empty truck) in a live cloud (\[OPERA\] §2.3.3): RANSAC on
 //!   three feature correspondences, then ICP, with the pose and its fitness.
 
 pub mod covariance;

@@ -1,4 +1,4 @@
-//! Calibration-sphere fits (seed 002 eq 1: `‖p − s‖² = r²`).
+//! Calibration-sphere fits (\[OPERA\] eq 1: `‖p − s‖² = r²`).
 //!
 //! A sphere target is found in a LiDAR's own frame in three steps:
 //! 1. [`crop_ball`]: keep the points near the sphere's approximate position (from the nominal extrinsic

@@ -1,4 +1,4 @@
-//! A LiDAR's `site_from_lidar` from calibration spheres measured by total station (seed 002 §2.3.1).
+//! A LiDAR's `site_from_lidar` from calibration spheres measured by total station (\[OPERA\] §2.3.1).
 //!
 //! Each surveyed sphere is looked for where the nominal extrinsic puts it ([`crop_targets`]), fitted
 //! ([`super::sphere::fit_sphere`], radius known), and the fitted centres (LiDAR frame) are matched to the

@@ -1,4 +1,4 @@
-//! Template registration (seed 002 §2.3.3): finding a known object — the empty truck — in a live cloud,
+//! Template registration (\[OPERA\] §2.3.3): finding a known object — the empty truck — in a live cloud,
 //! with its pose `target_from_template` and how well it fits.
 //!
 //! 1. Both clouds are voxel-downsampled and described by normals and FPFH ([`super::features`]); the

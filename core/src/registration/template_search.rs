@@ -1,4 +1,4 @@
-//! The search of template registration (seed 002 §2.3.3, steps 3–5 of [`super`]): RANSAC on three
+//! The search of template registration (\[OPERA\] §2.3.3, steps 3–5 of [`super`]): RANSAC on three
 //! feature correspondences with Open3D's edge-length pre-check, point-to-point ICP, and the fitness score.
 
 use super::{TemplateConfig, SCORE_POINTS};

@@ -89,7 +89,7 @@ impl Scenario {
         &mut self.scene.terrain
     }
 
-    /// The true graded cells of `design` on the current true surface (seed 000 §2.3, cell-centre rule of
+    /// The true graded cells of `design` on the current true surface (\[Molaei\] §2.3, cell-centre rule of
     /// [`sitetwin_core::grading::graded_cells`]).
     pub fn graded_truth(
         &self,
@@ -153,7 +153,7 @@ impl Scenario {
         )
     }
 
-    /// True joint angles at `t_s` (seed 000 Table 1 convention): a slow dig-and-swing rhythm within the
+    /// True joint angles at `t_s` (\[Molaei\] Table 1 convention): a slow dig-and-swing rhythm within the
     /// machine's limits.
     pub fn joints_rad(&self, t_s: f64) -> [f64; 4] {
         self.config.machine.clamp([

@@ -60,7 +60,7 @@ pub enum Part {
         /// Index of the excavator in the site's list.
         machine: u8,
     },
-    /// Excavator `machine`'s link `link` (1 boom, 2 arm, 3 bucket; seed 000 Table 1 numbering).
+    /// Excavator `machine`'s link `link` (1 boom, 2 arm, 3 bucket; \[Molaei\] Table 1 numbering).
     MachineLink {
         /// Index of the excavator in the site's list.
         machine: u8,

@@ -82,7 +82,7 @@ pub struct MoundConfig {
     pub height_m: f64,
 }
 
-/// A level design rectangle `depth_m` below the initial ground at its centre (seed 000's target).
+/// A level design rectangle `depth_m` below the initial ground at its centre (\[Molaei\]'s target).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GradingDesignConfig {
@@ -155,7 +155,7 @@ pub struct ExcavatorConfig {
     pub task: TaskConfig,
     /// Cab LiDAR, if fitted.
     pub cab_lidar: Option<LidarModel>,
-    /// Arm-mounted 2D profilometer (seed 001), if fitted.
+    /// Arm-mounted 2D profilometer (\[Niskanen\]), if fitted.
     pub profilometer: Option<LidarModel>,
     /// GNSS receiver.
     pub gnss: GnssModel,

@@ -4,7 +4,7 @@
 //! A cycle is a list of [`Move`]s: position above the cut, penetrate, drag (the edge cuts the ground wherever
 //! it is below it), lift (a share of the load spills), swing to the dump, dump, and back. Grading cycles
 //! work a design in lanes and layers, the last layer at design level with the operator's level error and an
-//! occasional over-dig (seed 000 §3); loading cycles dig the mound's face and fill the standing truck.
+//! occasional over-dig (\[Molaei\] §3); loading cycles dig the mound's face and fill the standing truck.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;

@@ -1,10 +1,10 @@
 //! The named scenarios, each a [`SiteConfig`] with a seed and a duration.
 //!
-//! - `grading`: seed 000's experiment. A 2 m × 4 m target, 10 cm grid and tolerance, design 50 cm below the
+//! - `grading`: \[Molaei\]'s experiment. A 2 m × 4 m target, 10 cm grid and tolerance, design 50 cm below the
 //!   initial flat ground, one PC138US-class excavator with a cab LiDAR grading it in lanes and layers.
-//! - `loading`: seed 002's use case. A ZX200-class excavator digs a mound and loads trucks arriving in
+//! - `loading`: \[OPERA\]'s use case. A ZX200-class excavator digs a mound and loads trucks arriving in
 //!   sequence; two mast LiDARs over the pit, three over the truck stand, seven calibration spheres.
-//! - `columns`: seed 003's use case. A 4 × 3 grid of columns rising over six project days, three mast
+//! - `columns`: \[Photogrammetry\]'s use case. A 4 × 3 grid of columns rising over six project days, three mast
 //!   LiDARs scanning once an hour, some columns behind or ahead of plan, workers among them.
 //! - `site`: all of these on one site, with the column schedule compressed (one project day per 120 s).
 

@@ -35,7 +35,7 @@ pub struct ColumnTruth {
 }
 
 impl World {
-    /// The true graded cells of design `k` on the current surface (seed 000 §2.3, the cell-centre rule of
+    /// The true graded cells of design `k` on the current surface (\[Molaei\] §2.3, the cell-centre rule of
     /// [`graded_cells`]), with the graded and the design area, m².
     pub fn graded_truth(&self, k: usize) -> Option<(Vec<GradedCell>, f64, f64)> {
         let d = self.designs.get(k)?;
