@@ -131,10 +131,12 @@ def default_frame():
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--input", default=default_frame())
+    parser.add_argument("--input", help="PCD file (default: tests/data/real/livox_frame.pcd)")
     parser.add_argument("--sitetwin", default="target/release/sitetwin")
     parser.add_argument("--repeat", type=int, default=21)
     args = parser.parse_args()
+    if args.input is None:
+        args.input = default_frame()
 
     xyz, intensity = read_pcd_xyzi(args.input)
     rows = sitetwin_rows(args) + draco_rows(xyz, intensity, args.repeat) + laz_rows(xyz, intensity, args.repeat)
