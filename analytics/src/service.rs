@@ -244,7 +244,10 @@ impl Analytics {
             gauges: BTreeMap::from([(
                 "rows_written".to_string(),
                 m.rows_written.load(Ordering::Relaxed) as f64,
-            )]),
+            )])
+            .into_iter()
+            .chain(self.bus.link().gauges())
+            .collect(),
         }
     }
 

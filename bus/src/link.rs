@@ -86,6 +86,14 @@ impl LinkWatch {
         self.counters.reopens.load(Ordering::Relaxed)
     }
 
+    /// The counters as Health gauges: `transport_closures`, `transport_reopens`.
+    pub fn gauges(&self) -> [(String, f64); 2] {
+        [
+            ("transport_closures".to_string(), self.closures() as f64),
+            ("transport_reopens".to_string(), self.reopens() as f64),
+        ]
+    }
+
     /// A receiver that changes each time the link comes back (its value: reopens so far).
     pub fn reopened(&self) -> watch::Receiver<u64> {
         self.reopened.subscribe()

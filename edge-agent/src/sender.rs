@@ -13,7 +13,9 @@
 //! acknowledgement deletes a frame.
 //!
 //! Resends stay proportional to what was lost, not to how slow the hub is:
-//! - each frame's resend interval doubles with every attempt, up to `resend_max_s`;
+//! - the resend timeout follows the measured round trip as TCP's does (RFC 6298 §2: SRTT + 4·RTTVAR from
+//!   frames acknowledged on their first send, Karn's rule), at least `resend_after_s`;
+//! - each frame's timeout doubles with every attempt, up to `resend_max_s`;
 //! - while the hub's acknowledgements still advance at their usual pace (the last one within three of
 //!   its mean intervals, and within `resend_after_s` at least), a frame above everything it has received
 //!   is taken to be on its way, not lost, and waits; a frame in a hole (the hub holds later ones) is
@@ -80,6 +82,37 @@ impl CloudOut {
     }
 }
 
+/// A round-trip estimate (RFC 6298 §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rtt {
+    srtt: Duration,
+    rttvar: Duration,
+}
+
+impl Rtt {
+    /// §2.2: the first measurement R gives SRTT = R, RTTVAR = R/2.
+    fn first(r: Duration) -> Self {
+        Self {
+            srtt: r,
+            rttvar: r / 2,
+        }
+    }
+
+    /// §2.3: RTTVAR = ¾·RTTVAR + ¼·|SRTT − R|, then SRTT = ⅞·SRTT + ⅛·R.
+    fn update(self, r: Duration) -> Self {
+        let deviation = self.srtt.abs_diff(r);
+        Self {
+            rttvar: self.rttvar.mul_f64(0.75) + deviation.mul_f64(0.25),
+            srtt: self.srtt.mul_f64(0.875) + r.mul_f64(0.125),
+        }
+    }
+
+    /// SRTT + 4·RTTVAR.
+    fn timeout(self) -> Duration {
+        self.srtt + self.rttvar * 4
+    }
+}
+
 /// One frame put and not yet received.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Flight {
@@ -101,6 +134,8 @@ pub(crate) struct Sender {
     last_progress: Option<Instant>,
     /// Mean time between such acknowledgements (an EMA; from the first send for the first one).
     ack_interval: Option<Duration>,
+    /// Smoothed round trip and its variation (RFC 6298), from frames received on their first send.
+    rtt: Option<Rtt>,
     resend_after: Duration,
     resend_max: Duration,
     window: u64,
@@ -117,6 +152,7 @@ impl Sender {
             received: None,
             last_progress: None,
             ack_interval: None,
+            rtt: None,
             resend_after: Duration::from_secs_f64(config.resend_after_s),
             resend_max: Duration::from_secs_f64(config.resend_max_s.max(config.resend_after_s)),
             window: u64::from(config.window_frames),
@@ -203,6 +239,16 @@ impl Sender {
                 );
             }
         }
+        // Karn's rule: only a frame put once times the round trip unambiguously; the newest such one.
+        let sample = self
+            .in_flight
+            .iter()
+            .filter(|(seq, f)| f.attempts == 1 && ack.covers(**seq))
+            .map(|(_, f)| now.saturating_duration_since(f.first_at))
+            .min();
+        if let Some(r) = sample {
+            self.rtt = Some(self.rtt.map_or_else(|| Rtt::first(r), |rtt| rtt.update(r)));
+        }
         let first_put = self
             .in_flight
             .iter()
@@ -243,6 +289,7 @@ impl Sender {
         }
         self.last_progress = None;
         self.ack_interval = None;
+        self.rtt = None;
     }
 
     /// When an acknowledgement last covered a frame in flight.
@@ -263,11 +310,19 @@ impl Sender {
             .min(self.resend_max)
     }
 
-    /// How long after its last put a frame put `attempts` times is resent: `resend_after_s` doubled per
-    /// attempt after the first, at most `resend_max_s`.
+    /// The resend timeout of a first send: RFC 6298's SRTT + 4·RTTVAR, at least `resend_after_s` (its
+    /// value before any round trip is measured), at most `resend_max_s`.
+    pub(crate) fn resend_timeout(&self) -> Duration {
+        self.rtt
+            .map_or(self.resend_after, |r| r.timeout().max(self.resend_after))
+            .min(self.resend_max)
+    }
+
+    /// How long after its last put a frame put `attempts` times is resent: the resend timeout doubled per
+    /// attempt after the first (RFC 6298 §5.5), at most `resend_max_s`.
     fn backoff(&self, attempts: u32) -> Duration {
         let doublings = attempts.saturating_sub(1).min(16);
-        (self.resend_after * (1u32 << doublings)).min(self.resend_max)
+        (self.resend_timeout() * (1u32 << doublings)).min(self.resend_max)
     }
 
     /// The highest seq the hub's latest acknowledgement says it received, if any.

@@ -209,10 +209,10 @@ fn a_frame_in_a_hole_is_resent_while_the_hub_advances() {
     let mut s = sender(8);
     let t0 = Instant::now();
     send_round(&mut s, t0);
-    // 0 lost; the hub holds 1..=3 and keeps acknowledging.
+    // 0 lost; the hub holds 1..=3 and keeps acknowledging (a 0.5 s round trip: timeout 1.5 s).
     let t1 = t0 + Duration::from_millis(500);
     s.on_ack(&ack(0, &[(1, 3)], Some(0)), t1).expect("ack");
-    let (due, resent) = send_round(&mut s, t0 + Duration::from_millis(1000));
+    let (due, resent) = send_round(&mut s, t0 + Duration::from_millis(1600));
     assert_eq!(
         due,
         [0],
@@ -242,4 +242,39 @@ fn a_reopened_link_makes_what_was_in_flight_due_at_once_and_restarts_the_backoff
         Duration::from_secs(2),
         "attempt 2 again"
     );
+}
+
+#[test]
+fn the_resend_timeout_follows_a_long_round_trip() {
+    let mut s = sender(40);
+    let t0 = Instant::now();
+    let mut resent = 0;
+    // A hub 6 s behind (a deep queue): frame k is acknowledged 6 s after its first send.
+    let mut first_sent = BTreeMap::new();
+    let mut next_ack = 0u64;
+    for step in 0..=1200u64 {
+        let now = t0 + Duration::from_millis(100 * step);
+        while first_sent
+            .get(&next_ack)
+            .is_some_and(|at| now >= *at + Duration::from_secs(6))
+        {
+            next_ack += 1;
+            s.on_ack(&ack(next_ack, &[], Some(next_ack)), now)
+                .expect("ack");
+        }
+        let (due, r) = send_round(&mut s, now);
+        for seq in due {
+            first_sent.entry(seq).or_insert(now);
+        }
+        resent += r;
+    }
+    assert!(s.is_drained());
+    // The first window goes again at 1 s and 3 s (nothing measured yet: the 1 s floor, doubled); once
+    // round trips are measured, the timeout is past them and nothing more is resent.
+    assert!(
+        s.resend_timeout() >= Duration::from_secs(6),
+        "{:?}",
+        s.resend_timeout()
+    );
+    assert!(resent <= 8, "{resent} resends of 40 frames");
 }

@@ -205,6 +205,7 @@ impl FusionHub {
             .into_iter()
             .chain(self.snapshots.gauges())
             .chain(self.refiner.gauges())
+            .chain(self.bus.link().gauges())
             .collect(),
         };
         publisher.put(&health).await?;
