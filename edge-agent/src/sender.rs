@@ -15,7 +15,9 @@
 //! Resends stay proportional to what was lost, not to how slow the hub is:
 //! - the resend timeout follows the measured round trip as TCP's does (RFC 6298 §2: SRTT + 4·RTTVAR from
 //!   frames acknowledged on their first send, Karn's rule), at least `resend_after_s`;
-//! - each frame's timeout doubles with every attempt, up to `resend_max_s`;
+//! - each frame's timeout doubles with every attempt, up to `resend_max_s`, and a timeout also doubles
+//!   the timeout of frames sent after it until a frame is acknowledged on its first send (Karn's
+//!   backoff, so a round trip longer than the timeout gets measured at all);
 //! - while the hub's acknowledgements still advance at their usual pace (the last one within three of
 //!   its mean intervals, and within `resend_after_s` at least), a frame above everything it has received
 //!   is taken to be on its way, not lost, and waits; a frame in a hole (the hub holds later ones) is
@@ -136,6 +138,9 @@ pub(crate) struct Sender {
     ack_interval: Option<Duration>,
     /// Smoothed round trip and its variation (RFC 6298), from frames received on their first send.
     rtt: Option<Rtt>,
+    /// Doublings of the timeout kept for new frames since the last resend round, until a round trip is
+    /// measured again (Karn).
+    backoff_level: u32,
     resend_after: Duration,
     resend_max: Duration,
     window: u64,
@@ -153,6 +158,7 @@ impl Sender {
             last_progress: None,
             ack_interval: None,
             rtt: None,
+            backoff_level: 0,
             resend_after: Duration::from_secs_f64(config.resend_after_s),
             resend_max: Duration::from_secs_f64(config.resend_max_s.max(config.resend_after_s)),
             window: u64::from(config.window_frames),
@@ -248,6 +254,7 @@ impl Sender {
             .min();
         if let Some(r) = sample {
             self.rtt = Some(self.rtt.map_or_else(|| Rtt::first(r), |rtt| rtt.update(r)));
+            self.backoff_level = 0;
         }
         let first_put = self
             .in_flight
@@ -290,6 +297,7 @@ impl Sender {
         self.last_progress = None;
         self.ack_interval = None;
         self.rtt = None;
+        self.backoff_level = 0;
     }
 
     /// When an acknowledgement last covered a frame in flight.
@@ -319,9 +327,10 @@ impl Sender {
     }
 
     /// How long after its last put a frame put `attempts` times is resent: the resend timeout doubled per
-    /// attempt after the first (RFC 6298 §5.5), at most `resend_max_s`.
+    /// attempt after the first (RFC 6298 §5.5) — or, if more, per resend round since the last measured
+    /// round trip — at most `resend_max_s`.
     fn backoff(&self, attempts: u32) -> Duration {
-        let doublings = attempts.saturating_sub(1).min(16);
+        let doublings = attempts.saturating_sub(1).max(self.backoff_level).min(16);
         (self.resend_timeout() * (1u32 << doublings)).min(self.resend_max)
     }
 
@@ -402,6 +411,9 @@ impl Sender {
             frame.stream_id = self.queue.stream_id();
             cloud.put(&frame).await?;
             self.mark_sent(seq, Instant::now(), &mut round);
+        }
+        if round.resent > 0 {
+            self.backoff_level = (self.backoff_level + 1).min(16);
         }
         if round.resent > 0 && !self.waiting {
             self.waiting = true;

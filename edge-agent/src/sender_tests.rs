@@ -144,6 +144,9 @@ fn send_round(s: &mut Sender, now: Instant) -> (Vec<u64>, u64) {
     for &seq in &due {
         s.mark_sent(seq, now, &mut round);
     }
+    if round.resent > 0 {
+        s.backoff_level = (s.backoff_level + 1).min(16);
+    }
     (due, round.resent)
 }
 
@@ -277,4 +280,67 @@ fn the_resend_timeout_follows_a_long_round_trip() {
         s.resend_timeout()
     );
     assert!(resent <= 8, "{resent} resends of 40 frames");
+}
+
+#[test]
+fn a_hub_that_fuses_in_bursts_gets_its_round_trip_measured_and_few_resends() {
+    let mut s = sender(400);
+    let t0 = Instant::now();
+    let mut resent = 0;
+    let mut resent_late = 0;
+    // Every 8 s the hub gets through a backlog and acknowledges everything sent 8 s before, one frame
+    // every 20 ms: the round trip is ≈ 8 s, the acknowledgements bursty (the 600 s `loading` replay).
+    let mut first_sent = BTreeMap::new();
+    let mut acked = 0u64;
+    for step in 0..=12_000u64 {
+        let now = t0 + Duration::from_millis(10 * step);
+        let burst = (step % 800) < 400 && step >= 800;
+        if burst && step % 2 == 0 {
+            if let Some(at) = first_sent.get(&acked) {
+                if now >= *at + Duration::from_secs(8) {
+                    acked += 1;
+                    s.on_ack(&ack(acked, &[], Some(acked)), now).expect("ack");
+                }
+            }
+        }
+        let (due, r) = send_round(&mut s, now);
+        for seq in due {
+            first_sent.entry(seq).or_insert(now);
+        }
+        resent += r;
+        if step >= 6_000 {
+            resent_late += r;
+        }
+    }
+    assert!(acked > 40, "the hub got through {acked} frames");
+    // The first window goes again while nothing is measured; after that the timeout has grown past
+    // the round trip, so the second minute sees no resends at all.
+    assert!(resent <= 4 * 4, "{resent} resends of {acked} frames");
+    assert_eq!(resent_late, 0, "no resends once the round trip is measured");
+}
+
+#[test]
+fn after_a_timeout_new_frames_wait_longer_until_a_round_trip_is_measured() {
+    let mut s = sender(8);
+    let t0 = Instant::now();
+    send_round(&mut s, t0); // 0..4
+    let t1 = t0 + Duration::from_millis(1000);
+    assert_eq!(send_round(&mut s, t1).1, 4, "timed out at the 1 s floor");
+    // The hub took 2.5 s for frame 0 (resent: no round-trip sample, Karn) and moves the window.
+    let t2 = t0 + Duration::from_millis(2500);
+    s.on_ack(&ack(1, &[], Some(1)), t2).expect("ack");
+    let (due, _) = send_round(&mut s, t2);
+    assert_eq!(due, [4], "the new frame in the window");
+    // Without Karn's backoff frame 4 would go again at 3.5 s; it keeps the doubled timeout.
+    s.last_progress = None; // the hub stalls: only the timer counts
+    assert!(s
+        .due(t2 + Duration::from_millis(1500))
+        .iter()
+        .all(|seq| *seq != 4));
+    assert!(s.due(t2 + Duration::from_millis(2000)).contains(&4));
+    // A frame acknowledged on its first send measures the round trip and ends the backoff.
+    s.on_ack(&ack(5, &[], Some(5)), t2 + Duration::from_millis(1200))
+        .expect("ack");
+    assert_eq!(s.backoff_level, 0);
+    assert!(s.resend_timeout() >= Duration::from_secs(1));
 }

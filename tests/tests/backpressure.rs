@@ -353,3 +353,42 @@ async fn a_transport_closed_mid_run_is_counted_and_every_service_still_finishes(
     );
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_edge_whose_hub_never_answers_stops_with_an_error_naming_what_is_undelivered(
+) -> anyhow::Result<()> {
+    size_pool();
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
+    let mut config = edge_config("lonely", &endpoint, 7, 2.0, 10.0);
+    config.wait_for_subscribers_s = 0.0;
+    config.queue.resend_after_s = 0.5;
+    config.queue.drain_timeout_s = 3.0;
+    let bus = Bus::open(&config.zenoh).await?;
+    let (_stop, rx) = watch::channel(false);
+    let started = Instant::now();
+    let outcome =
+        tokio::time::timeout(TIMEOUT, EdgeAgent::new(config, bus.clone()).run(rx)).await?;
+    let waited = started.elapsed();
+    bus.close().await?;
+    router.close().await?;
+    match outcome {
+        Err(sitetwin_edge_agent::EdgeError::Undelivered {
+            source_name,
+            frames,
+            oldest_seq,
+            ..
+        }) => {
+            assert_eq!(source_name, "lonely");
+            assert_eq!(frames, 20, "every frame is undelivered");
+            assert_eq!(oldest_seq, 0);
+        }
+        other => panic!("expected Undelivered, got {other:?}"),
+    }
+    assert!(
+        waited >= Duration::from_secs(3),
+        "it waited the drain timeout: {waited:?}"
+    );
+    Ok(())
+}
