@@ -20,9 +20,10 @@ use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
 const STEP_TIMEOUT: Duration = Duration::from_secs(120);
-/// While the edges run, some counter of theirs (frames queued, acknowledged, resent) must move within
-/// this long; otherwise the run ends with an error naming each edge's state instead of hanging. Longer
-/// than an edge's own drain timeout, which reports the better error first.
+/// While an edge has frames waiting for the hub, some edge counter (frames queued, acknowledged, resent)
+/// must move within this long; otherwise the run ends with an error naming each edge's state instead of
+/// hanging. An edge with an empty queue waiting for its input (a paced replay between hourly scans) is
+/// not stalled. Longer than an edge's own drain timeout, which reports the better error first.
 const EDGE_STALL_TIMEOUT: Duration = Duration::from_secs(300);
 
 /// What a pipeline run produced.
@@ -146,7 +147,10 @@ pub async fn run(
             })
             .collect();
         progress.set_position(counts.iter().map(|c| c[0]).sum());
-        if counts != last_counts {
+        let waiting_for_hub = edge_metrics
+            .iter()
+            .any(|m| m.queue_frames.load(Ordering::Relaxed) > 0);
+        if counts != last_counts || !waiting_for_hub {
             last_counts = counts;
             last_change = Instant::now();
         } else if last_change.elapsed() > EDGE_STALL_TIMEOUT {

@@ -1,13 +1,19 @@
-//! [`BagReader`]: the messages and channels of an MCAP bag, for tests and small tools.
+//! [`BagReader`]: the messages and channels of an MCAP bag.
 //!
-//! The whole file is read into memory; messages come back in file order, undecoded, each with
-//! its topic and schema name so the caller can [`BagMessage::decode`] the types it knows.
+//! A bag on disk is streamed: messages are read chunk by chunk (`mcap::io::MessageReader`), so
+//! memory follows the largest chunk, not the file — a day's recording is many gigabytes, and a
+//! replay opens the bag once per source. The summary (channels, message counts) is read from the
+//! end of the file by seeking. Messages come back in file order, undecoded, each with its topic and
+//! schema name so the caller can [`BagMessage::decode`] the types it knows.
 
 use super::mcap::BagError;
 use super::Ros2Message;
+use ::mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufReader, Read, Seek};
 use std::ops::ControlFlow;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One message as stored in the bag.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -60,28 +66,48 @@ pub struct BagChannel {
     pub metadata: BTreeMap<String, String>,
 }
 
-/// An MCAP file held in memory.
+/// An MCAP bag: a file streamed on each pass, or bytes in memory.
 #[derive(Debug, Clone)]
 pub struct BagReader {
-    bytes: Vec<u8>,
+    source: BagSource,
 }
 
+#[derive(Debug, Clone)]
+enum BagSource {
+    File(PathBuf),
+    Bytes(Vec<u8>),
+}
+
+/// The header record comes first; this much of the file holds it.
+const HEADER_BYTES: u64 = 64 * 1024;
+
 impl BagReader {
-    /// Reads the bag at `path`.
+    /// The bag at `path`; it is read when asked, pass by pass.
     ///
     /// # Errors
-    /// [`BagError::Io`] when the file cannot be read.
+    /// [`BagError::Io`] when the file cannot be opened.
     pub fn open(path: &Path) -> Result<Self, BagError> {
-        let bytes = std::fs::read(path).map_err(|source| BagError::Io {
+        File::open(path).map_err(|source| BagError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Ok(BagReader { bytes })
+        Ok(BagReader {
+            source: BagSource::File(path.to_path_buf()),
+        })
     }
 
     /// A bag already in memory.
     pub fn from_bytes(bytes: Vec<u8>) -> Self {
-        BagReader { bytes }
+        BagReader {
+            source: BagSource::Bytes(bytes),
+        }
+    }
+
+    fn file(path: &Path) -> Result<File, BagError> {
+        File::open(path).map_err(|source| BagError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// The profile in the MCAP header, `ros2` for ROS 2 bags.
@@ -89,11 +115,54 @@ impl BagReader {
     /// # Errors
     /// [`BagError::Mcap`] when the file does not start with an MCAP header.
     pub fn profile(&self) -> Result<String, BagError> {
-        let mut records = ::mcap::read::LinearReader::new(&self.bytes)?;
+        let head = match &self.source {
+            BagSource::Bytes(bytes) => bytes.clone(),
+            BagSource::File(path) => {
+                let mut head = Vec::new();
+                Self::file(path)?
+                    .take(HEADER_BYTES)
+                    .read_to_end(&mut head)
+                    .map_err(|source| BagError::Io {
+                        path: path.clone(),
+                        source,
+                    })?;
+                head
+            }
+        };
+        let mut records = ::mcap::read::LinearReader::new(&head)?;
         match records.next().transpose()? {
             Some(::mcap::records::Record::Header(header)) => Ok(header.profile),
             _ => Err(::mcap::McapError::BadMagic.into()),
         }
+    }
+
+    /// The summary section: read in memory, or by seeking to the file's footer.
+    fn summary(&self) -> Result<Option<::mcap::Summary>, BagError> {
+        let path = match &self.source {
+            BagSource::Bytes(bytes) => return Ok(::mcap::Summary::read(bytes)?),
+            BagSource::File(path) => path,
+        };
+        let io = |source: std::io::Error| BagError::Io {
+            path: path.clone(),
+            source,
+        };
+        let mut file = Self::file(path)?;
+        let size = file.metadata().map_err(io)?.len();
+        let options = SummaryReaderOptions::default().with_file_size(size);
+        let mut reader = SummaryReader::new_with_options(options);
+        while let Some(event) = reader.next_event() {
+            match event? {
+                SummaryReadEvent::ReadRequest(n) => {
+                    let read = file.read(reader.insert(n)).map_err(io)?;
+                    reader.notify_read(read);
+                }
+                SummaryReadEvent::SeekRequest(to) => {
+                    let pos = file.seek(to).map_err(io)?;
+                    reader.notify_seeked(pos);
+                }
+            }
+        }
+        Ok(reader.finish())
     }
 
     /// Every message, in file order.
@@ -123,7 +192,14 @@ impl BagReader {
         mut wanted: impl FnMut(&str) -> bool,
         mut f: impl FnMut(BagMessage) -> ControlFlow<()>,
     ) -> Result<(), BagError> {
-        for message in ::mcap::MessageStream::new(&self.bytes)? {
+        let messages: Box<dyn Iterator<Item = ::mcap::McapResult<::mcap::Message<'_>>>> =
+            match &self.source {
+                BagSource::Bytes(bytes) => Box::new(::mcap::MessageStream::new(bytes)?),
+                BagSource::File(path) => Box::new(::mcap::io::MessageReader::new(BufReader::new(
+                    Self::file(path)?,
+                ))),
+            };
+        for message in messages {
             let message = message?;
             if !wanted(&message.channel.topic) {
                 continue;
@@ -148,7 +224,7 @@ impl BagReader {
     /// # Errors
     /// [`BagError::Mcap`] when the summary is malformed.
     pub fn message_counts(&self) -> Result<BTreeMap<String, u64>, BagError> {
-        let Some(summary) = ::mcap::Summary::read(&self.bytes)? else {
+        let Some(summary) = self.summary()? else {
             return Ok(BTreeMap::new());
         };
         let Some(stats) = summary.stats else {
@@ -169,7 +245,7 @@ impl BagReader {
     /// [`BagError::NoSummary`] when the bag has no summary, [`BagError::Mcap`] when it is
     /// malformed.
     pub fn channels(&self) -> Result<Vec<BagChannel>, BagError> {
-        let summary = ::mcap::Summary::read(&self.bytes)?.ok_or(BagError::NoSummary)?;
+        let summary = self.summary()?.ok_or(BagError::NoSummary)?;
         let mut out: Vec<BagChannel> = summary
             .channels
             .values()
