@@ -57,6 +57,9 @@ impl LinkWatch {
             while !session.is_closed() {
                 ticker.tick().await;
                 let now_up = has_router(&session).await;
+                if session.is_closed() {
+                    break; // closing our own session drops its links: no outage
+                }
                 match (up, now_up) {
                     (true, false) => {
                         task_counters.closures.fetch_add(1, Ordering::Relaxed);

@@ -207,17 +207,20 @@ pub async fn run(
 
     let edge_bytes: u64 = edge_buses.iter().map(|b| b.bytes_out()).sum();
     let bytes_on_wire = edge_bytes + hub_bus.bytes_out() + analytics_bus.bytes_out();
+    // Counted before closing: closing the sessions drops their links on purpose.
+    let services = [&hub_bus, &analytics_bus];
+    let service_transport_closures = services.iter().map(|b| b.link().closures()).sum();
+    let service_transport_reopens = services.iter().map(|b| b.link().reopens()).sum();
     for bus in edge_buses.iter().chain([&hub_bus, &analytics_bus, &router]) {
         bus.close().await?;
     }
-    let services = [&hub_bus, &analytics_bus];
     Ok(Outcome {
         edges,
         hub,
         analytics,
         bytes_on_wire,
-        service_transport_closures: services.iter().map(|b| b.link().closures()).sum(),
-        service_transport_reopens: services.iter().map(|b| b.link().reopens()).sum(),
+        service_transport_closures,
+        service_transport_reopens,
     })
 }
 

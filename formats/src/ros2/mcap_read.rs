@@ -384,6 +384,41 @@ mod tests {
     }
 
     #[test]
+    fn a_bag_on_disk_is_streamed_per_pass_not_held_in_memory() {
+        // A day's bag is gigabytes and a replay opens it once per source: opening must not copy it.
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("day.mcap");
+        let mut bag = BagWriter::create(&path).expect("create");
+        for i in 0..200 {
+            bag.write("/joint_states", 1_000 + i, &joints(1_000 + i))
+                .expect("joints");
+        }
+        bag.finish().expect("finish");
+        let reader = BagReader::open(&path).expect("open");
+        let mut seen = 0;
+        reader
+            .for_each(
+                |_| true,
+                |_| {
+                    seen += 1;
+                    ControlFlow::Continue(())
+                },
+            )
+            .expect("first pass");
+        assert_eq!(seen, 200);
+        assert_eq!(
+            reader.message_counts().expect("counts")["/joint_states"],
+            200
+        );
+        // Each pass reads the file again: once it is gone, the next pass says so.
+        std::fs::remove_file(&path).expect("remove");
+        assert!(matches!(
+            reader.messages(),
+            Err(BagError::Io { path: p, .. }) if p == path
+        ));
+    }
+
+    #[test]
     fn writer_refuses_what_a_bag_cannot_hold() {
         let mut bag = BagWriter::new(Cursor::new(Vec::new())).expect("bag");
         assert!(matches!(
