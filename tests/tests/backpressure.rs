@@ -183,20 +183,26 @@ async fn start_agents(
     for i in 0..count {
         let source = format!("ex{i}");
         let config = edge_config(&source, endpoint, 100 + i as u64, duration_s, frame_hz);
-        let bus = Bus::open(&config.zenoh).await?;
-        let agent = EdgeAgent::new(config, bus.clone());
-        let metrics = agent.metrics();
-        let (stop, rx) = watch::channel(false);
-        let task = tokio::spawn(agent.run(rx));
-        agents.push(Agent {
-            source,
-            bus,
-            metrics,
-            task,
-            _stop: stop,
-        });
+        agents.push(start_agent(config).await?);
     }
     Ok(agents)
+}
+
+/// Opens the agent's session and starts it.
+async fn start_agent(config: EdgeConfig) -> anyhow::Result<Agent> {
+    let bus = Bus::open(&config.zenoh).await?;
+    let source = config.source.clone();
+    let agent = EdgeAgent::new(config, bus.clone());
+    let metrics = agent.metrics();
+    let (stop, rx) = watch::channel(false);
+    let task = tokio::spawn(agent.run(rx));
+    Ok(Agent {
+        source,
+        bus,
+        metrics,
+        task,
+        _stop: stop,
+    })
 }
 
 /// Waits for every agent to end (each within the timeout); returns (source, report) in order.
@@ -287,18 +293,7 @@ async fn a_transport_closed_mid_run_is_counted_and_every_service_still_finishes(
         let mut config = edge_config(&source, &services.endpoint, 200 + i, DURATION_S, FRAME_HZ);
         config.speed_factor = 2.0;
         config.queue.resend_after_s = 1.0;
-        let bus = Bus::open(&config.zenoh).await?;
-        let agent = EdgeAgent::new(config, bus.clone());
-        let metrics = agent.metrics();
-        let (stop, rx) = watch::channel(false);
-        let task = tokio::spawn(agent.run(rx));
-        agents.push(Agent {
-            source,
-            bus,
-            metrics,
-            task,
-            _stop: stop,
-        });
+        agents.push(start_agent(config).await?);
     }
     wait_until("the hub to fuse the first frames", || {
         services.fused("ex0") >= 20 && services.fused("ex1") >= 20
