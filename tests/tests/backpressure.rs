@@ -220,6 +220,22 @@ async fn join_agents(
     Ok(reports)
 }
 
+/// Every agent queued all `frames` simulated frames, dropped none and ended with an empty queue.
+fn assert_every_agent_drained(reports: &[(String, EdgeReport, Arc<EdgeMetrics>)], frames: u64) {
+    for (source, report, metrics) in reports {
+        assert_eq!(
+            report.frames, frames,
+            "{source} queued every simulated frame"
+        );
+        assert_eq!(
+            metrics.queue_frames.load(Ordering::Relaxed),
+            0,
+            "{source} drained"
+        );
+        assert_eq!(metrics.dropped_frames.load(Ordering::Relaxed), 0);
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn seven_agents_with_blocking_puts_finish_a_long_run_on_two_workers() -> anyhow::Result<()> {
     size_pool();
@@ -243,18 +259,7 @@ async fn seven_agents_with_blocking_puts_finish_a_long_run_on_two_workers() -> a
         hub.tiles_published,
         analytics.tiles_received
     );
-    for (source, report, metrics) in &reports {
-        assert_eq!(
-            report.frames, frames,
-            "{source} queued every simulated frame"
-        );
-        assert_eq!(
-            metrics.queue_frames.load(Ordering::Relaxed),
-            0,
-            "{source} drained"
-        );
-        assert_eq!(metrics.dropped_frames.load(Ordering::Relaxed), 0);
-    }
+    assert_every_agent_drained(&reports, frames);
     assert_eq!(hub.frames, 7 * frames, "every frame fused once");
     assert_eq!(hub.decode_errors, 0);
     // Resends stay proportional: a slow hub gets its frames late, not again and again.
@@ -325,17 +330,7 @@ async fn a_transport_closed_mid_run_is_counted_and_every_service_still_finishes(
          {resent} resends; hub fused {}, {} tiles published; analytics {} cells, hub {}",
         hub.frames, hub.tiles_published, analytics.coverage.observed_cells, hub.observed_cells
     );
-    for (source, report, metrics) in &reports {
-        assert_eq!(
-            report.frames, frames,
-            "{source} queued every simulated frame"
-        );
-        assert_eq!(
-            metrics.queue_frames.load(Ordering::Relaxed),
-            0,
-            "{source} drained"
-        );
-    }
+    assert_every_agent_drained(&reports, frames);
     assert!(closures >= 1 && reopens >= 1, "closure and reopen counted");
     assert!(
         resent > 0,
