@@ -482,6 +482,13 @@ impl EdgeAgent {
                     names: frame.joints.iter().map(|(n, _)| n.clone()).collect(),
                     positions_rad: frame.joints.iter().map(|(_, a)| *a).collect(),
                     velocities_rad_s: Vec::new(),
+                    bucket_tip_site_m: frame
+                        .site_from_machine
+                        .zip(self.filter.bucket_tip_machine_m(frame))
+                        .map(|(site_from_machine, tip)| {
+                            let p = site_from_machine * nalgebra::Point3::from(tip);
+                            [p.x, p.y, p.z]
+                        }),
                 })
                 .await?;
         }

@@ -13,6 +13,8 @@ use sitetwin_sim::{ExcavatorModel, JOINT_NAMES};
 pub struct FrameFilter {
     filter: FilterConfig,
     self_filter: Option<(ExcavatorModel, f64)>,
+    /// The model that poses the bucket: the self-filter's, else an arm sensor's.
+    chain: Option<ExcavatorModel>,
 }
 
 /// A frame's points after filtering, with what each filter removed.
@@ -39,10 +41,24 @@ impl FrameFilter {
                 .map(|m| (m, config.self_filter.padding_m)),
             false => None,
         };
+        let chain = self_filter
+            .as_ref()
+            .map(|(m, _)| m.clone())
+            .or_else(|| ExcavatorModel::preset(&config.input.arm_model));
         Self {
             filter: config.filter,
             self_filter,
+            chain,
         }
+    }
+
+    /// The bucket's cutting edge in the machine frame at the frame's joint readings (\[Molaei\] eq 7), when
+    /// the machine's model is known and all four joints were read.
+    pub fn bucket_tip_machine_m(&self, frame: &SourceFrame) -> Option<[f64; 3]> {
+        let model = self.chain.as_ref()?;
+        let q = joint_angles(frame)?;
+        let tip = model.machine_from_links(q)[3].translation.vector;
+        Some([tip.x, tip.y, tip.z])
     }
 
     /// Filters `frame`'s cloud. The self-filter needs all four joint readings (a mast has none and
@@ -104,21 +120,26 @@ impl FrameFilter {
         frame: &SourceFrame,
     ) -> Option<([sitetwin_core::selffilter::FilterShape; 3], f64)> {
         let (model, padding_m) = self.self_filter.as_ref()?;
-        let angle = |name: &str| {
-            frame
-                .joints
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, a)| *a)
-        };
-        let q: Vec<f64> = JOINT_NAMES
-            .iter()
-            .map(|n| angle(n))
-            .collect::<Option<_>>()?;
-        let q: [f64; 4] = q.try_into().ok()?;
+        let q = joint_angles(frame)?;
         let links = excavator_links(&model.machine_from_links(q), &model.link_radius_m);
         Some((links, *padding_m))
     }
+}
+
+/// The frame's four joint angles in [`JOINT_NAMES`] order, if all were read.
+fn joint_angles(frame: &SourceFrame) -> Option<[f64; 4]> {
+    let angle = |name: &str| {
+        frame
+            .joints
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, a)| *a)
+    };
+    let q: Vec<f64> = JOINT_NAMES
+        .iter()
+        .map(|n| angle(n))
+        .collect::<Option<_>>()?;
+    q.try_into().ok()
 }
 
 #[cfg(test)]

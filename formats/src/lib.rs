@@ -49,6 +49,7 @@ mod scalar;
 mod test_data;
 mod utc;
 mod write;
+pub mod xyz;
 
 pub use error::FormatError;
 use sitetwin_core::PointCloud;

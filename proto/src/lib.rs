@@ -9,7 +9,7 @@
 //! use sitetwin_proto::{keys, msg::JointState, WireMessage};
 //! let joints = JointState {
 //!     site: "demo".into(), source: "ex1".into(), stamp_ns: 1,
-//!     names: vec!["boom".into()], positions_rad: vec![0.5], velocities_rad_s: vec![],
+//!     names: vec!["boom".into()], positions_rad: vec![0.5], velocities_rad_s: vec![], bucket_tip_site_m: Some([1.0, 2.0, -0.5]),
 //! };
 //! let bytes = joints.encode();
 //! assert_eq!(JointState::decode(&bytes).unwrap(), joints);
@@ -27,7 +27,7 @@ pub use error::ProtoError;
 /// Schema major version this build writes and reads.
 pub const SCHEMA_MAJOR: u32 = 1;
 /// Schema minor version this build writes (readers accept any minor of their major).
-pub const SCHEMA_MINOR: u32 = 4;
+pub const SCHEMA_MINOR: u32 = 5;
 
 #[allow(missing_docs, clippy::all)]
 mod pb {

@@ -1,7 +1,9 @@
 //! Messages published by edge agents.
 
 use crate::codec::{self, CodecError, CodecId, CodecSpec};
-use crate::convert::{covariance, pose_from_pb, pose_to_pb, wire_enum, wire_message};
+use crate::convert::{
+    covariance, pose_from_pb, pose_to_pb, vec3_from_pb, vec3_to_pb, wire_enum, wire_message,
+};
 use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
 use sitetwin_core::{Iso3, PointCloud};
 
@@ -225,6 +227,8 @@ pub struct JointState {
     pub positions_rad: Vec<f64>,
     /// Joint velocities, rad/s: empty or one per name.
     pub velocities_rad_s: Vec<f64>,
+    /// The bucket's cutting edge, site frame, m (schema 1.5; `None` when the edge knows no model).
+    pub bucket_tip_site_m: Option<[f64; 3]>,
 }
 
 impl From<&JointState> for pb::JointState {
@@ -238,6 +242,7 @@ impl From<&JointState> for pb::JointState {
             names: j.names.clone(),
             positions_rad: j.positions_rad.clone(),
             velocities_rad_s: j.velocities_rad_s.clone(),
+            bucket_tip_site_m: j.bucket_tip_site_m.map(vec3_to_pb),
         }
     }
 }
@@ -278,6 +283,7 @@ impl TryFrom<pb::JointState> for JointState {
             names: m.names,
             positions_rad: m.positions_rad,
             velocities_rad_s: m.velocities_rad_s,
+            bucket_tip_site_m: vec3_from_pb(m.bucket_tip_site_m),
         })
     }
 }

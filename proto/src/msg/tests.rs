@@ -71,6 +71,16 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
         names: vec!["swing".into(), "boom".into()],
         positions_rad: vec![0.1, -0.4],
         velocities_rad_s: vec![],
+        bucket_tip_site_m: None,
+    });
+    round_trip(&JointState {
+        site: "s".into(),
+        source: "ex1".into(),
+        stamp_ns: 6,
+        names: vec!["swing".into()],
+        positions_rad: vec![0.1],
+        velocities_rad_s: vec![0.0],
+        bucket_tip_site_m: Some([10.5, -1.25, -0.4]),
     });
     round_trip(&SensorCalibration {
         site: "s".into(),

@@ -1,4 +1,4 @@
-//! Graded area against a design surface (\[Molaei\] §2.3): the design's footprint is tiled with square cells;
+//! A planar design and the cell-centre rule (\[Molaei\] §2.3): the design's footprint is tiled with square cells;
 //! a cell counts as graded when the surface lies within the tolerance of the design there.
 //!
 //! The surface is sampled at each cell's centre ([`graded_cells`]); this is the rule the simulator's truth and
