@@ -17,6 +17,15 @@ pub struct AnalyticsConfig {
     pub flush_interval_s: f64,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
+    /// How grading is measured.
+    pub grading: crate::grading::config::GradingConfig,
+    /// Design surfaces to grade against (`[[designs]]`, as in the site file).
+    pub designs: Vec<crate::grading::config::DesignConfig>,
+    /// Which edge sources belong to which machine (`[[machines]]`).
+    pub machines: Vec<crate::grading::config::MachineSources>,
+    /// Directory design files are relative to (the config or site file's directory; empty: the working
+    /// directory).
+    pub base_dir: PathBuf,
 }
 
 impl Default for AnalyticsConfig {
@@ -27,6 +36,10 @@ impl Default for AnalyticsConfig {
             coverage_interval_s: 1.0,
             flush_interval_s: 10.0,
             zenoh: ZenohConfig::default(),
+            grading: Default::default(),
+            designs: Vec::new(),
+            machines: Vec::new(),
+            base_dir: PathBuf::new(),
         }
     }
 }
@@ -38,12 +51,28 @@ impl AnalyticsConfig {
         for (name, v) in [
             ("coverage_interval_s", self.coverage_interval_s),
             ("flush_interval_s", self.flush_interval_s),
+            ("grading.interval_s", self.grading.interval_s),
+            ("grading.cells_interval_s", self.grading.cells_interval_s),
+            (
+                "grading.surface_interval_s",
+                self.grading.surface_interval_s,
+            ),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(crate::AnalyticsError::Config(format!(
                     "{name} must be positive, got {v}"
                 )));
             }
+        }
+        let res = self.grading.surface_resolution_m;
+        if res.is_nan() || res < 0.0 {
+            return Err(crate::AnalyticsError::Config(format!(
+                "grading.surface_resolution_m must be ≥ 0, got {}",
+                self.grading.surface_resolution_m
+            )));
+        }
+        for d in &self.designs {
+            sitetwin_proto::keys::check_name("design", &d.id)?;
         }
         Ok(())
     }

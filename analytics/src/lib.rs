@@ -1,10 +1,12 @@
 //! sitetwin analytics: turns the hub's map and the services' health into the site's numbers, published
 //! live and archived as Parquet time series.
 //!
-//! Tables written under `<out>/<site>/` (see `docs/tables.md` for every column):
-//! - `map_coverage/part-*.parquet`: observed cells and area of the elevation map over capture time.
-//! - `pipeline_stats/latest.parquet`: per service and source, frames, points, bytes, decode errors, gaps
-//!   and latency, rewritten at each flush.
+//! Every table is written to the [`archive`]: `<out>/<table>/site=<id>/date=YYYY-MM-DD/part-*.parquet`
+//! (see `docs/tables.md` for every column):
+//! - `grading_productivity`, `grading_cells`, `surface_cells`: grading against the design surfaces
+//!   (\[Molaei\] §2.3) and the as-built surface.
+//! - `map_coverage`: observed cells and area of the elevation map over capture time.
+//! - `pipeline_stats`: per service and source, frames, points, bytes, decode errors, gaps and latency.
 //!
 //! Every file is written to a temporary name, synced and renamed, so readers never see a partial file.
 //!
@@ -22,8 +24,9 @@
 pub mod archive;
 mod config;
 mod coverage;
+pub mod grading;
 mod service;
-mod tables;
+pub mod tables;
 
 pub use config::AnalyticsConfig;
 pub use coverage::CoverageTracker;

@@ -1,14 +1,15 @@
 //! The analytics service loop: subscribe, summarise, archive.
 
-use crate::archive::{write_parquet_atomic, ArchiveError};
+use crate::archive::{Archive, ArchiveError};
 use crate::config::AnalyticsConfig;
 use crate::coverage::{Coverage, CoverageTracker};
-use crate::tables::{coverage_batch, pipeline_batch, CoverageRow, PipelineRow};
+use crate::grading::Grading;
+use crate::tables::{CoverageRow, PipelineRow};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
-use sitetwin_proto::msg::{Health, MapTile, ServiceState, SourceStats};
+use sitetwin_proto::msg::{GradingSample, Health, JointState, MapTile, ServiceState, SourceStats};
 use sitetwin_proto::WireMessage;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -25,20 +26,15 @@ pub enum AnalyticsError {
     /// The site name cannot be used in a key.
     #[error(transparent)]
     Key(#[from] KeyError),
+    /// A design could not be loaded.
+    #[error(transparent)]
+    Design(#[from] crate::grading::design::DesignError),
     /// Writing the archive failed.
     #[error(transparent)]
     Archive(#[from] ArchiveError),
     /// A setting is out of range.
     #[error("invalid analytics config: {0}")]
     Config(String),
-    /// A table could not be assembled.
-    #[error("building table {table}: {reason}")]
-    Table {
-        /// Table name.
-        table: &'static str,
-        /// What Arrow said.
-        reason: String,
-    },
 }
 
 /// Live counters, readable while analytics runs.
@@ -67,6 +63,10 @@ pub struct AnalyticsReport {
     pub decode_errors: u64,
     /// Final map coverage.
     pub coverage: Coverage,
+    /// Final state of every design.
+    pub grading: Vec<crate::grading::DesignOutcome>,
+    /// Live grading samples published.
+    pub grading_samples: u64,
 }
 
 type PipelineKey = (String, String, String, String);
@@ -80,8 +80,7 @@ pub struct Analytics {
     next_row_ns: Option<i64>,
     coverage_rows: Vec<CoverageRow>,
     pipeline: BTreeMap<PipelineKey, PipelineRow>,
-    pipeline_dirty: bool,
-    files: Vec<PathBuf>,
+    pipeline_dirty: BTreeSet<PipelineKey>,
 }
 
 impl Analytics {
@@ -95,8 +94,7 @@ impl Analytics {
             next_row_ns: None,
             coverage_rows: Vec::new(),
             pipeline: BTreeMap::new(),
-            pipeline_dirty: false,
-            files: Vec::new(),
+            pipeline_dirty: BTreeSet::new(),
         }
     }
 
@@ -112,6 +110,19 @@ impl Analytics {
     ) -> Result<AnalyticsReport, AnalyticsError> {
         self.config.validate()?;
         let site = self.config.site.clone();
+        let mut archive = Archive::open(&self.config.out_dir, &site)?;
+        let mut grading = Grading::new(
+            &site,
+            self.config.grading.clone(),
+            &self.config.designs,
+            self.config.machines.clone(),
+            &self.config.base_dir,
+        )?;
+        let joints = self
+            .bus
+            .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Joints)?)
+            .await?;
+        let mut samples_out = GradingOut::default();
         let tiles = self.bus.subscribe(&keys::hub_map_all(&site)?).await?;
         let health = self.bus.subscribe(&keys::health_all(&site)?).await?;
         let own_health = self
@@ -125,33 +136,53 @@ impl Analytics {
         flush.tick().await;
         loop {
             tokio::select! {
-                s = tiles.recv_async() => match s { Ok(s) => self.handle_tile(&s), Err(_) => break },
+                s = tiles.recv_async() => match s {
+                    Ok(s) => {
+                        let samples = self.handle_tile(&s, &mut grading);
+                        samples_out.publish(&self.bus, samples).await?;
+                    }
+                    Err(_) => break,
+                },
+                s = joints.recv_async() => match s {
+                    Ok(s) => if let Some(j) = self.decode::<JointState>(&s) { grading.on_joints(&j) },
+                    Err(_) => break,
+                },
                 s = health.recv_async() => match s { Ok(s) => self.handle_health(&s), Err(_) => break },
                 _ = flush.tick() => {
-                    self.flush()?;
+                    self.flush(&mut archive, &mut grading)?;
                     self.publish_health(&own_health, ServiceState::Running).await?;
                 }
                 _ = stop.changed() => break,
             }
         }
-        while let Ok(Some(s)) = tiles.try_recv() {
-            self.handle_tile(&s);
+        while let Ok(Some(s)) = joints.try_recv() {
+            if let Some(j) = self.decode::<JointState>(&s) {
+                grading.on_joints(&j);
+            }
         }
+        while let Ok(Some(s)) = tiles.try_recv() {
+            let samples = self.handle_tile(&s, &mut grading);
+            samples_out.publish(&self.bus, samples).await?;
+        }
+        let last = grading.finish();
+        samples_out.publish(&self.bus, last).await?;
         while let Ok(Some(s)) = health.try_recv() {
             self.handle_health(&s);
         }
         self.push_coverage_row();
         self.record_own_stats(ServiceState::Stopped);
-        self.flush()?;
+        self.flush(&mut archive, &mut grading)?;
         self.publish_health(&own_health, ServiceState::Stopped)
             .await?;
         let m = &self.metrics;
         Ok(AnalyticsReport {
             rows_written: m.rows_written.load(Ordering::Relaxed),
-            files: self.files,
+            files: archive.files().to_vec(),
             tiles_received: m.tiles_received.load(Ordering::Relaxed),
             decode_errors: m.decode_errors.load(Ordering::Relaxed),
             coverage: self.tracker.coverage(),
+            grading: grading.outcomes(),
+            grading_samples: samples_out.published,
         })
     }
 
@@ -167,10 +198,11 @@ impl Analytics {
         }
     }
 
-    fn handle_tile(&mut self, sample: &Sample) {
+    fn handle_tile(&mut self, sample: &Sample, grading: &mut Grading) -> Vec<GradingSample> {
         let Some(tile) = self.decode::<MapTile>(sample) else {
-            return;
+            return Vec::new();
         };
+        let samples = grading.on_tile(&tile);
         self.metrics.tiles_received.fetch_add(1, Ordering::Relaxed);
         self.tracker.apply(&tile);
         let interval_ns = (self.config.coverage_interval_s.max(1e-3) * 1e9) as i64;
@@ -180,6 +212,7 @@ impl Analytics {
             self.push_coverage_row();
             self.next_row_ns = Some(newest - newest.rem_euclid(interval_ns) + interval_ns);
         }
+        samples
     }
 
     fn push_coverage_row(&mut self) {
@@ -220,8 +253,8 @@ impl Analytics {
                 row.stats.stage.clone(),
                 row.stats.source.clone(),
             );
-            self.pipeline.insert(key, row);
-            self.pipeline_dirty = true;
+            self.pipeline.insert(key.clone(), row);
+            self.pipeline_dirty.insert(key);
         }
     }
 
@@ -265,40 +298,69 @@ impl Analytics {
         Ok(())
     }
 
-    /// Writes buffered coverage rows as a new part file and rewrites the pipeline snapshot.
-    fn flush(&mut self) -> Result<(), AnalyticsError> {
-        let site_dir = self.config.out_dir.join(&self.config.site);
-        if !self.coverage_rows.is_empty() {
-            let batch = coverage_batch(&self.coverage_rows).map_err(|e| AnalyticsError::Table {
-                table: "map_coverage",
-                reason: e.to_string(),
-            })?;
-            let path = site_dir
-                .join("map_coverage")
-                .join(format!("part-{}.parquet", unix_now_ns()));
-            write_parquet_atomic(&path, &batch)?;
-            self.metrics
-                .rows_written
-                .fetch_add(self.coverage_rows.len() as u64, Ordering::Relaxed);
-            tracing::debug!(rows = self.coverage_rows.len(), path = %path.display(), "map_coverage written");
-            self.coverage_rows.clear();
-            self.files.push(path);
+    /// Writes buffered coverage rows and the pipeline counters that changed as new part files.
+    fn flush(
+        &mut self,
+        archive: &mut Archive,
+        grading: &mut Grading,
+    ) -> Result<(), AnalyticsError> {
+        for rows in [&mut grading.rows] {
+            if !rows.is_empty() {
+                archive.write(rows)?;
+                rows.clear();
+            }
         }
-        if self.pipeline_dirty {
+        if !grading.cells.is_empty() {
+            archive.write(&grading.cells)?;
+            grading.cells.clear();
+        }
+        if !grading.surface.is_empty() {
+            archive.write(&grading.surface)?;
+            grading.surface.clear();
+        }
+        if !self.coverage_rows.is_empty() {
+            archive.write(&self.coverage_rows)?;
+            self.coverage_rows.clear();
+        }
+        if !self.pipeline_dirty.is_empty() {
             self.record_own_stats(ServiceState::Running);
-            let rows: Vec<PipelineRow> = self.pipeline.values().cloned().collect();
-            let batch = pipeline_batch(&rows).map_err(|e| AnalyticsError::Table {
-                table: "pipeline_stats",
-                reason: e.to_string(),
-            })?;
-            let path = site_dir.join("pipeline_stats").join("latest.parquet");
-            write_parquet_atomic(&path, &batch)?;
-            self.metrics
-                .rows_written
-                .fetch_add(rows.len() as u64, Ordering::Relaxed);
-            self.pipeline_dirty = false;
-            if !self.files.contains(&path) {
-                self.files.push(path);
+            let mut rows: Vec<PipelineRow> = std::mem::take(&mut self.pipeline_dirty)
+                .iter()
+                .filter_map(|k| self.pipeline.get(k).cloned())
+                .collect();
+            rows.sort_by_key(|r| r.time_ns);
+            archive.write(&rows)?;
+        }
+        self.metrics
+            .rows_written
+            .store(archive.rows_written(), Ordering::Relaxed);
+        Ok(())
+    }
+}
+
+/// The live `GradingSample` publishers, one per design and machine, declared on first use.
+#[derive(Default)]
+struct GradingOut {
+    publishers: BTreeMap<(String, String), TypedPublisher<GradingSample>>,
+    published: u64,
+}
+
+impl GradingOut {
+    async fn publish(
+        &mut self,
+        bus: &Bus,
+        samples: Vec<GradingSample>,
+    ) -> Result<(), AnalyticsError> {
+        for s in samples {
+            let key = (s.design_id.clone(), s.machine.clone());
+            if !self.publishers.contains_key(&key) {
+                let k = keys::grading(&s.site, &s.design_id, &s.machine)?;
+                let publisher = bus.publisher::<GradingSample>(k, Qos::STATE).await?;
+                self.publishers.insert(key.clone(), publisher);
+            }
+            if let Some(p) = self.publishers.get(&key) {
+                p.put(&s).await?;
+                self.published += 1;
             }
         }
         Ok(())

@@ -9,7 +9,8 @@
 //! - [`kinematics`]: Denavit–Hartenberg forward kinematics of machine arms (\[Molaei\] eqs 6–7).
 //! - [`raycast`]: ray intersections with spheres, capped cylinders and oriented boxes.
 //! - [`geodesy`]: WGS84 geodetic ⇄ site ENU, for GNSS fixes.
-//! - [`grading`]: graded area against a design surface (\[Molaei\] §2.3).
+//! - [`grading`]: grading against a design surface (\[Molaei\] §2.3, Fig 8): design points, the ROI mean of
+//!   eq 8, point status (valid, invalid, unobserved, stale), per-machine attribution, interval totals.
 //! - [`selffilter`]: removes the points a machine sees on its own links (\[Molaei\] §2.1.2).
 //! - [`ekf`]: the error-state Kalman filter (Solà 2017) giving `site_from_machine` from IMU and GNSS.
 //! - [`deskew`]: timestamped poses ([`deskew::PoseTrack`], SLERP) and de-skew of frames with per-point times.

@@ -47,7 +47,7 @@ pub mod ros2;
 mod scalar;
 #[cfg(test)]
 mod test_data;
-mod utc;
+pub mod utc;
 mod write;
 pub mod xyz;
 

@@ -4,7 +4,7 @@
 //! gives the same bytes.
 
 /// `(YYYY-MM-DD, hh:mm:ss)` in UTC for `unix_s` seconds since 1970-01-01T00:00:00Z.
-pub(crate) fn date_time(unix_s: i64) -> (String, String) {
+pub fn date_time(unix_s: i64) -> (String, String) {
     let (days, secs) = (unix_s.div_euclid(86_400), unix_s.rem_euclid(86_400));
     let (y, m, d) = civil_from_days(days);
     let time = format!("{:02}:{:02}:{:02}", secs / 3600, secs / 60 % 60, secs % 60);

@@ -176,6 +176,22 @@ pub fn analytics(site: &str, kind: &str, subject: &str) -> Result<String, KeyErr
     Ok(format!("{ROOT}/{site}/analytics/{kind}/{subject}"))
 }
 
+/// `sitetwin/v1/<site>/analytics/grading/<design>/<machine>`: a design's `GradingSample` per machine.
+pub fn grading(site: &str, design: &str, machine: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("design", design)?;
+    check_name("machine", machine)?;
+    Ok(format!(
+        "{ROOT}/{site}/analytics/grading/{design}/{machine}"
+    ))
+}
+
+/// `sitetwin/v1/<site>/analytics/grading/**`: every design's samples.
+pub fn grading_all(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/analytics/grading/**"))
+}
+
 /// What a received key names.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum ParsedKey {

@@ -6,6 +6,7 @@ use sitetwin_edge_agent::{EdgeConfig, PoseConfig, PoseMode};
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod grading;
 mod plan;
 mod summary;
 
@@ -69,10 +70,12 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             ..EdgeConfig::default()
         })
         .collect();
+    let analytics = plan.analytics(&args.out)?;
     let outcome = pipeline::run(
         SITE,
         edge_cfgs,
         plan.calibration.clone(),
+        analytics,
         &args.out,
         plan.frames,
         args.json,

@@ -66,12 +66,14 @@ async fn wait_until(
 }
 
 /// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub (registering the
-/// sources `calibration` names from its spheres) and analytics archiving to `out` until every edge has
+/// sources `calibration` names from its spheres) and analytics (`analytics`'s designs and machines)
+/// archiving to `out` until every edge has
 /// finished its input. `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
 pub async fn run(
     site: &str,
     mut edge_cfgs: Vec<EdgeConfig>,
     calibration: CalibrationConfig,
+    analytics: AnalyticsConfig,
     out: &Path,
     expected_frames: u64,
     quiet: bool,
@@ -85,7 +87,7 @@ pub async fn run(
         site: site.into(),
         out_dir: out.to_path_buf(),
         zenoh: client.clone(),
-        ..AnalyticsConfig::default()
+        ..analytics
     };
     let hub_cfg = HubConfig {
         site: site.into(),

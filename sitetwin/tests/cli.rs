@@ -135,8 +135,8 @@ fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()
     let rms = v["map_rms_error_m"].as_f64().unwrap_or(f64::NAN);
     assert!(rms < 0.02, "map RMS error vs truth {rms} m");
     assert!(v["rows_written"].as_u64().unwrap_or(0) >= 3, "{v}");
-    assert!(out_dir.join("demo/pipeline_stats/latest.parquet").exists());
-    assert!(std::fs::read_dir(out_dir.join("demo/map_coverage"))?.count() >= 1);
+    assert!(out_dir.join("pipeline_stats/site=demo").is_dir());
+    assert!(out_dir.join("map_coverage/site=demo").is_dir());
     Ok(())
 }
 
@@ -191,7 +191,7 @@ fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::R
         } else {
             assert_eq!(filtered, 0, "masts have no arm");
         }
-        assert!(out_dir.join("demo/pipeline_stats/latest.parquet").exists());
+        assert!(out_dir.join("pipeline_stats/site=demo").is_dir());
     }
     let out = sitetwin(&["demo", "--scenario", "quarry", "--json"]);
     assert_eq!(out.status.code(), Some(1));

@@ -174,17 +174,30 @@ pub fn read_parquet(path: &Path) -> anyhow::Result<Vec<RecordBatch>> {
 
 /// Reads every `*.parquet` file of a folder (sorted by name), skipping hidden temporaries.
 pub fn read_parquet_dir(dir: &Path) -> anyhow::Result<Vec<RecordBatch>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
-        .collect();
-    files.sort();
+    let mut files = parquet_files(dir)?;
+    files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
     let mut out = Vec::new();
     for f in files {
         out.extend(read_parquet(&f)?);
     }
     Ok(out)
+}
+
+/// Every `.parquet` file under `dir`, at any depth (an archive table's Hive partitions), unsorted.
+pub fn parquet_files(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).with_context(|| format!("listing {}", d.display()))? {
+            let path = entry?.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "parquet") {
+                files.push(path);
+            }
+        }
+    }
+    Ok(files)
 }
 
 /// A column of a batch as a typed array.

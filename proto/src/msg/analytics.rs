@@ -21,8 +21,20 @@ pub struct GradingSample {
     pub tolerance_m: f64,
     /// Change of graded area per second over the last interval, m²/s.
     pub productivity_m2_s: f64,
-    /// Machine credited with the work (may be empty).
+    /// Machine credited with the work (`unattributed` when no bucket passed; empty before schema 1.5).
     pub machine: String,
+    /// Length of the interval, s.
+    pub interval_s: f64,
+    /// Area the machine brought within tolerance in the interval, m².
+    pub area_gained_m2: f64,
+    /// Valid area the machine's interval lost, m².
+    pub area_lost_m2: f64,
+    /// Graded share of the design, %.
+    pub percent_complete: f64,
+    /// Volume above the design still to cut, m³.
+    pub cut_remaining_m3: f64,
+    /// Volume below the design still to fill, m³.
+    pub fill_remaining_m3: f64,
 }
 
 impl From<&GradingSample> for pb::GradingSample {
@@ -38,6 +50,12 @@ impl From<&GradingSample> for pb::GradingSample {
             tolerance_m: g.tolerance_m,
             productivity_m2_s: g.productivity_m2_s,
             machine: g.machine.clone(),
+            interval_s: g.interval_s,
+            area_gained_m2: g.area_gained_m2,
+            area_lost_m2: g.area_lost_m2,
+            percent_complete: g.percent_complete,
+            cut_remaining_m3: g.cut_remaining_m3,
+            fill_remaining_m3: g.fill_remaining_m3,
         }
     }
 }
@@ -55,6 +73,12 @@ impl TryFrom<pb::GradingSample> for GradingSample {
             tolerance_m: m.tolerance_m,
             productivity_m2_s: m.productivity_m2_s,
             machine: m.machine,
+            interval_s: m.interval_s,
+            area_gained_m2: m.area_gained_m2,
+            area_lost_m2: m.area_lost_m2,
+            percent_complete: m.percent_complete,
+            cut_remaining_m3: m.cut_remaining_m3,
+            fill_remaining_m3: m.fill_remaining_m3,
         })
     }
 }

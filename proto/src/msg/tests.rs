@@ -139,6 +139,12 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
         tolerance_m: 0.1,
         productivity_m2_s: 0.02,
         machine: "ex1".into(),
+        interval_s: 5.0,
+        area_gained_m2: 0.12,
+        area_lost_m2: 0.02,
+        percent_complete: 25.0,
+        cut_remaining_m3: 1.5,
+        fill_remaining_m3: 0.25,
     });
     round_trip(&LoadingEvent {
         site: "s".into(),

@@ -2,12 +2,15 @@
 //! per sensor), and the ground truth its summary is checked against.
 
 use super::DemoArgs;
+use sitetwin_analytics::grading::config::{DesignConfig, MachineSources};
+use sitetwin_analytics::AnalyticsConfig;
 use sitetwin_core::registration::targets::SurveyedSphere;
 use sitetwin_core::Iso3;
 use sitetwin_edge_agent::SelfFilterConfig;
 use sitetwin_fusion_hub::calibration::CalibrationConfig;
 use sitetwin_sim::site::{preset, sensors_of, Mount, SiteSim, World, SCENARIO_NAMES};
 use sitetwin_sim::{Scenario, ScenarioConfig, Terrain};
+use std::path::Path;
 
 /// The source name of the loop's excavator.
 pub const LOOP_SOURCE: &str = "excavator1";
@@ -30,6 +33,8 @@ pub struct Plan {
     pub calibration: CalibrationConfig,
     /// Each mast's true `site_from_lidar`, to report the registrations' error against.
     pub mast_truth: Vec<(String, Iso3)>,
+    /// Which sources ride on which excavator, for attributing grading.
+    pub machines: Vec<MachineSources>,
 }
 
 impl Plan {
@@ -55,6 +60,7 @@ impl Plan {
                     self_filters: vec![SelfFilterConfig::default()],
                     calibration: CalibrationConfig::default(),
                     mast_truth: Vec::new(),
+                    machines: Vec::new(),
                 })
             }
             Some(name) => {
@@ -94,9 +100,53 @@ impl Plan {
                     frames: sensors.iter().map(|s| s.frame_count(duration_s)).sum(),
                     calibration,
                     mast_truth,
+                    machines: config
+                        .excavators
+                        .iter()
+                        .enumerate()
+                        .map(|(k, e)| MachineSources {
+                            id: e.id.clone(),
+                            sources: sensors
+                                .iter()
+                                .filter(|s| matches!(s.mount, Mount::Cab { machine } | Mount::Arm { machine } if machine == k))
+                                .map(|s| s.source.clone())
+                                .collect(),
+                        })
+                        .collect(),
                 })
             }
         }
+    }
+
+    /// Analytics for the run: the scenario's grading designs written as LandXML under `out/designs/`
+    /// (the files a site would hand over), and which sources ride on which machine.
+    pub fn analytics(&self, out: &Path) -> anyhow::Result<AnalyticsConfig> {
+        let Some(name) = &self.scenario else {
+            return Ok(AnalyticsConfig::default());
+        };
+        let site = SiteSim::named(name, self.sim.seed, Some(self.duration_s))?;
+        let files = crate::record::designs::write_grading_designs(out, site.world())?;
+        let designs = site
+            .world()
+            .designs
+            .iter()
+            .filter_map(|d| {
+                let (_, file) = files.iter().find(|(id, _)| *id == d.plane.id)?;
+                Some(DesignConfig {
+                    id: d.plane.id.clone(),
+                    file: file.into(),
+                    cell_m: d.cell_m,
+                    tolerance_m: d.tolerance_m,
+                    ..DesignConfig::default()
+                })
+            })
+            .collect();
+        Ok(AnalyticsConfig {
+            designs,
+            machines: self.machines.clone(),
+            base_dir: out.to_path_buf(),
+            ..AnalyticsConfig::default()
+        })
     }
 
     /// The true state at the end of the run.

@@ -94,6 +94,7 @@ pub struct Summary {
     map_error: MapError,
     registration: serde_json::Value,
     registration_lines: String,
+    grading: Vec<super::grading::GradingAccuracy>,
 }
 
 impl Summary {
@@ -134,6 +135,11 @@ impl Summary {
                 &plan.calibration.spheres,
                 &plan.mast_truth,
             ),
+            grading: truth
+                .world
+                .as_ref()
+                .map(|w| super::grading::grading_accuracy(&analytics.grading, w))
+                .unwrap_or_default(),
             registration_lines: {
                 let mut lines = String::new();
                 // Writing to a String cannot fail.
@@ -177,6 +183,7 @@ impl Summary {
             "map_rms_error_m": self.map_error.rms_m,
             "map_p95_error_m": self.map_error.p95_m,
             "registration": self.registration,
+            "grading": self.grading,
             "out": self.out,
         })
         .to_string()
@@ -228,6 +235,21 @@ impl fmt::Display for Summary {
             }
         )?;
         f.write_str(&self.registration_lines)?;
+        for g in &self.grading {
+            writeln!(
+                f,
+                "  grading    {}: {:.2} of {:.2} m² graded (truth {:.2} m², {:+.2} %); cell status agrees with truth for {:.2} % of {} cells seen; {} stale, {} unobserved",
+                g.design_id,
+                g.graded_area_m2,
+                g.design_area_m2,
+                g.truth_graded_area_m2,
+                g.area_error_percent,
+                g.cell_agreement_percent,
+                g.cells_seen,
+                g.stale,
+                g.unobserved
+            )?;
+        }
         writeln!(
             f,
             "  analytics  {} rows written to {} Parquet files under {}",

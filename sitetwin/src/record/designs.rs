@@ -51,13 +51,13 @@ fn write(dir: &Path, rel: &str, bytes: &[u8]) -> anyhow::Result<String> {
     Ok(rel.to_owned())
 }
 
-/// Writes the design files of `world` (at its start) under `dir/designs/`.
-pub fn write_designs(dir: &Path, world: &World) -> anyhow::Result<DesignFiles> {
+/// Writes `world`'s grading designs as LandXML TINs under `dir/designs/`; returns `(id, relative path)`.
+pub fn write_grading_designs(dir: &Path, world: &World) -> anyhow::Result<Vec<(String, String)>> {
     let designs_dir = dir.join("designs");
     std::fs::create_dir_all(&designs_dir)
         .with_context(|| format!("creating {}", designs_dir.display()))?;
     let written_s = SIM_EPOCH_NS / 1_000_000_000;
-    let mut files = DesignFiles::default();
+    let mut files = Vec::new();
     for d in &world.designs {
         let p = &d.plane;
         let (w, h) = (p.x_max_m - p.x_min_m, p.y_max_m - p.y_min_m);
@@ -67,10 +67,21 @@ pub fn write_designs(dir: &Path, world: &World) -> anyhow::Result<DesignFiles> {
         let xml = write_landxml(std::slice::from_ref(&tin), written_s)
             .with_context(|| format!("design {}", p.id))?;
         let rel = format!("designs/{}.xml", p.id);
-        files
-            .designs
-            .push((p.id.clone(), write(dir, &rel, xml.as_bytes())?));
+        files.push((p.id.clone(), write(dir, &rel, xml.as_bytes())?));
     }
+    Ok(files)
+}
+
+/// Writes the design files of `world` (at its start) under `dir/designs/`.
+pub fn write_designs(dir: &Path, world: &World) -> anyhow::Result<DesignFiles> {
+    let designs_dir = dir.join("designs");
+    std::fs::create_dir_all(&designs_dir)
+        .with_context(|| format!("creating {}", designs_dir.display()))?;
+    let written_s = SIM_EPOCH_NS / 1_000_000_000;
+    let mut files = DesignFiles {
+        designs: write_grading_designs(dir, world)?,
+        ..DesignFiles::default()
+    };
     if !world.columns.is_empty() {
         let name = &world.config().name;
         let ifc = ifc::write_ifc_columns(name, &column_specs(world), written_s)

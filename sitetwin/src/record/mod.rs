@@ -9,7 +9,7 @@
 //! wall clock.
 
 mod bag;
-mod designs;
+pub(crate) mod designs;
 mod messages;
 mod recorder;
 mod sampler;

@@ -73,7 +73,17 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let sources: Vec<String> = edge_cfgs.iter().map(|c| c.source.clone()).collect();
     let calibration = site.calibration(&sources);
     let spheres = calibration.spheres.clone();
-    let outcome = pipeline::run("replay", edge_cfgs, calibration, &args.out, 0, args.json).await?;
+    let analytics = site.analytics(&args.site)?;
+    let outcome = pipeline::run(
+        "replay",
+        edge_cfgs,
+        calibration,
+        analytics,
+        &args.out,
+        0,
+        args.json,
+    )
+    .await?;
     let wall_s = started.elapsed().as_secs_f64();
     let per_source: Vec<serde_json::Value> = sources
         .iter()

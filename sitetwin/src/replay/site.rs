@@ -19,6 +19,8 @@ pub struct ReplayInput {
     /// `[pose]`.
     pub pose: PoseConfig,
 }
+use sitetwin_analytics::grading::config::{DesignConfig, MachineSources};
+use sitetwin_analytics::AnalyticsConfig;
 use std::path::Path;
 
 /// The site file, as far as replay reads it.
@@ -37,6 +39,8 @@ pub struct ReplaySite {
     pub motion_skewed: Option<bool>,
     /// Calibration spheres as surveyed: the hub registers the masts from them.
     pub spheres: Vec<Sphere>,
+    /// Grading designs (`[[designs]]`: id, file, surface, cell_m, tolerance_m, origin_offset_m, boundary).
+    pub designs: Vec<DesignConfig>,
 }
 
 /// One LiDAR.
@@ -104,6 +108,28 @@ impl ReplaySite {
                 .collect(),
             ..CalibrationConfig::default()
         }
+    }
+
+    /// Analytics for this site: its designs (files relative to the site file at `path`) and which sources
+    /// belong to which machine.
+    pub fn analytics(&self, path: &Path) -> anyhow::Result<AnalyticsConfig> {
+        let mut machines: Vec<MachineSources> = Vec::new();
+        for s in &self.sources {
+            let Some(id) = &s.machine else { continue };
+            match machines.iter_mut().find(|m| &m.id == id) {
+                Some(m) => m.sources.push(s.source.clone()),
+                None => machines.push(MachineSources {
+                    id: id.clone(),
+                    sources: vec![s.source.clone()],
+                }),
+            }
+        }
+        Ok(AnalyticsConfig {
+            designs: self.designs.clone(),
+            machines,
+            base_dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            ..AnalyticsConfig::default()
+        })
     }
 
     /// Reads the file at `path`.

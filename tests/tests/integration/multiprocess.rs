@@ -2,7 +2,7 @@
 //! is checked with arrow-rs against what the edge says it sent.
 
 use arrow_array::{Float64Array, StringArray, TimestampNanosecondArray, UInt64Array};
-use sitetwin_tests::{column, free_port, read_parquet, read_parquet_dir, wait_for, Service};
+use sitetwin_tests::{column, free_port, read_parquet_dir, wait_for, Service};
 use std::path::Path;
 use std::time::Duration;
 
@@ -24,7 +24,7 @@ struct StatRow {
 
 fn pipeline_rows(path: &Path) -> anyhow::Result<Vec<StatRow>> {
     let mut rows = Vec::new();
-    for b in read_parquet(path)? {
+    for b in read_parquet_dir(path)? {
         let service = column::<StringArray>(&b, "service")?;
         let state = column::<StringArray>(&b, "state")?;
         let source = column::<StringArray>(&b, "source")?;
@@ -47,8 +47,10 @@ fn pipeline_rows(path: &Path) -> anyhow::Result<Vec<StatRow>> {
     Ok(rows)
 }
 
+/// The latest row of a service and source (`pipeline_stats` is a time series; parts sort by time).
 fn find<'a>(rows: &'a [StatRow], service: &str, source: &str) -> Option<&'a StatRow> {
     rows.iter()
+        .rev()
         .find(|r| r.service == service && r.source == source)
 }
 
@@ -91,7 +93,7 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
     let mut edge = Service::start("edge", d, &["edge", "--config", &cfg("edge.toml")])?;
 
     edge.wait_success(Duration::from_secs(180))?;
-    let stats = out.join(SITE).join("pipeline_stats/latest.parquet");
+    let stats = out.join("pipeline_stats").join(format!("site={SITE}"));
     // The hub's health reaches the archive once it has fused everything the edge reported as sent.
     wait_for(
         "the hub to report every frame",
@@ -140,7 +142,7 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
         sent.points
     );
 
-    let coverage = read_parquet_dir(&out.join(SITE).join("map_coverage"))?;
+    let coverage = read_parquet_dir(&out.join("map_coverage").join(format!("site={SITE}")))?;
     let mut times = Vec::new();
     let mut cells = Vec::new();
     let mut area = 0.0;

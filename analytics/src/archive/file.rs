@@ -1,9 +1,12 @@
-//! Atomic Parquet files.
+//! Atomic Parquet files: zstd, statistics on every column chunk and page, row groups of at most
+//! [`ROW_GROUP_ROWS`] rows (rows arrive sorted by time, so each group's min/max `time` lets a time filter
+//! skip it), the schema's metadata copied into the file's key–value metadata.
 
 use arrow_array::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::properties::WriterProperties;
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 
@@ -21,6 +24,14 @@ pub enum ArchiveError {
         #[source]
         source: std::io::Error,
     },
+    /// A table's rows do not form its documented batch.
+    #[error("building table {table}: {reason}")]
+    Table {
+        /// Table name.
+        table: &'static str,
+        /// What Arrow said.
+        reason: String,
+    },
     /// Arrow or Parquet refused the data.
     #[error("parquet {path}: {reason}")]
     Parquet {
@@ -36,6 +47,9 @@ fn io(op: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> ArchiveEr
     move |source| ArchiveError::Io { op, path, source }
 }
 
+/// Rows per row group at most.
+pub const ROW_GROUP_ROWS: usize = 65_536;
+
 /// Writes `batch` to `path` atomically: a hidden temporary file in the same directory is written,
 /// synced and renamed over `path`, and the directory is synced.
 pub fn write_parquet_atomic(path: &Path, batch: &RecordBatch) -> Result<u64, ArchiveError> {
@@ -47,8 +61,17 @@ pub fn write_parquet_atomic(path: &Path, batch: &RecordBatch) -> Result<u64, Arc
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp"));
     let file = File::create(&tmp).map_err(io("create", &tmp))?;
+    let key_values: Vec<KeyValue> = batch
+        .schema()
+        .metadata()
+        .iter()
+        .map(|(k, v)| KeyValue::new(k.clone(), v.clone()))
+        .collect();
     let props = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::default()))
+        .set_statistics_enabled(EnabledStatistics::Page)
+        .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+        .set_key_value_metadata((!key_values.is_empty()).then_some(key_values))
         .build();
     let parquet_err = |e: parquet::errors::ParquetError| ArchiveError::Parquet {
         path: path.to_path_buf(),

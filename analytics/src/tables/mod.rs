@@ -1,0 +1,47 @@
+//! Row types of the archived tables, their Arrow batches and their documentation ([`ALL`]). Column names
+//! are a public contract (docs/tables.md); change them only with a schema version bump.
+
+mod grading;
+mod service;
+
+pub use grading::{
+    GradingCellRow, GradingRow, SurfaceCellRow, GRADING_CELLS, GRADING_PRODUCTIVITY, SURFACE_CELLS,
+};
+pub use service::{state_name, CoverageRow, PipelineRow, MAP_COVERAGE, PIPELINE_STATS};
+
+use crate::archive::{Table, TableRows};
+use arrow_array::{
+    ArrayRef, Float64Array, RecordBatch, StringArray, TimestampNanosecondArray, UInt64Array,
+};
+use arrow_schema::ArrowError;
+use std::sync::Arc;
+
+pub(crate) fn time_column(ns: impl IntoIterator<Item = i64>) -> ArrayRef {
+    Arc::new(TimestampNanosecondArray::from_iter_values(ns).with_timezone("UTC"))
+}
+
+pub(crate) fn utf8<'a>(values: impl IntoIterator<Item = &'a str>) -> ArrayRef {
+    Arc::new(StringArray::from_iter_values(values))
+}
+
+pub(crate) fn u64s(values: impl IntoIterator<Item = u64>) -> ArrayRef {
+    Arc::new(UInt64Array::from_iter_values(values))
+}
+
+pub(crate) fn f64s(values: impl IntoIterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from_iter_values(values))
+}
+
+/// Every archived table with an empty batch of it (for the column types), in docs order.
+pub fn all() -> Result<Vec<(&'static Table, RecordBatch)>, ArrowError> {
+    fn entry<R: TableRows>() -> Result<(&'static Table, RecordBatch), ArrowError> {
+        Ok((R::TABLE, R::TABLE.annotate(R::batch(&[])?)?))
+    }
+    Ok(vec![
+        entry::<GradingRow>()?,
+        entry::<GradingCellRow>()?,
+        entry::<SurfaceCellRow>()?,
+        entry::<CoverageRow>()?,
+        entry::<PipelineRow>()?,
+    ])
+}
