@@ -108,3 +108,59 @@ impl Archive {
         Ok(written)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tables::CoverageRow;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+    const DAY_NS: i64 = 86_400_000_000_000;
+
+    fn row(stamp_ns: i64) -> CoverageRow {
+        CoverageRow {
+            site: "s1".into(),
+            layer: "elevation".into(),
+            coverage: crate::coverage::Coverage {
+                stamp_ns,
+                tiles: 1,
+                observed_cells: 2,
+                observed_area_m2: 0.005,
+                mean_height_m: 0.1,
+                tile_updates: 3,
+            },
+        }
+    }
+
+    #[test]
+    fn rows_across_midnight_go_to_two_date_partitions_and_a_left_temporary_is_removed(
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let dir = tempfile::tempdir()?;
+        let stale = dir.path().join("map_coverage/site=s1/date=1970-01-01");
+        std::fs::create_dir_all(&stale)?;
+        std::fs::write(stale.join(".part-1.parquet.tmp"), b"interrupted")?;
+        let mut archive = Archive::open(dir.path(), "s1")?;
+        assert!(!stale.join(".part-1.parquet.tmp").exists());
+        let files = archive.write(&[row(DAY_NS - 2), row(DAY_NS - 1), row(DAY_NS)])?;
+        assert_eq!(files.len(), 2);
+        assert!(files[0].to_string_lossy().contains("date=1970-01-01"));
+        assert!(files[1].to_string_lossy().contains("date=1970-01-02"));
+        assert_eq!(archive.rows_written(), 3);
+        let file = std::fs::File::open(&files[0])?;
+        let builder = ParquetRecordBatchReaderBuilder::try_new(file)?;
+        let kv = builder
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .cloned()
+            .unwrap_or_default();
+        let version = kv.iter().find(|k| k.key == "sitetwin.schema_version");
+        assert_eq!(version.and_then(|k| k.value.as_deref()), Some("2"));
+        let rows: usize = builder
+            .build()?
+            .map(|b| b.map(|b| b.num_rows()).unwrap_or(0))
+            .sum();
+        assert_eq!(rows, 2);
+        Ok(())
+    }
+}
