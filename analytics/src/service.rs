@@ -304,11 +304,9 @@ impl Analytics {
         archive: &mut Archive,
         grading: &mut Grading,
     ) -> Result<(), AnalyticsError> {
-        for rows in [&mut grading.rows] {
-            if !rows.is_empty() {
-                archive.write(rows)?;
-                rows.clear();
-            }
+        if !grading.rows.is_empty() {
+            archive.write(&grading.rows)?;
+            grading.rows.clear();
         }
         if !grading.cells.is_empty() {
             archive.write(&grading.cells)?;
