@@ -150,7 +150,7 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
         let t = column::<TimestampNanosecondArray>(b, "time")?;
         let c = column::<UInt64Array>(b, "observed_cells")?;
         let a = column::<Float64Array>(b, "observed_area_m2")?;
-        assert!(column::<StringArray>(b, "site")?
+        assert!(column::<StringArray>(b, "site_id")?
             .iter()
             .all(|s| s == Some(SITE)));
         for i in 0..b.num_rows() {
