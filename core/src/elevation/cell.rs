@@ -1,14 +1,17 @@
 //! One cell of the Bayesian map and the update that composes the rules of [`super::rules`] for one point.
 
 use super::rules::{
-    change_persisted, elapsed_s, forget_variance, fuse_height, running_mean,
+    agreement_outvotes, change_persisted, elapsed_s, forget_variance, fuse_height, running_mean,
     stale_measurement_variance, within_gate, within_variance_bound,
 };
 
 /// Every layer of one cell, in one 64-byte cache line (a point touches one line, not one per layer).
 ///
 /// A cell with `count == 0` has never been observed: its heights are NaN. The `change_*` fields are the
-/// terrain-change detector's candidate surface: the disagreeing points gathered since the last agreeing one.
+/// terrain-change detector's candidate surface: the disagreeing points gathered since it began, and the
+/// agreeing points fused since then, which vote against it. A cell reset to its candidate takes the
+/// intensity of the point that completed it (the candidate keeps no intensity of its own, which keeps the
+/// cell in one cache line).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(64))]
 pub struct Cell {
@@ -32,14 +35,14 @@ pub struct Cell {
     pub change_height_m: f32,
     /// Candidate surface variance, m².
     pub change_variance_m2: f32,
-    /// Candidate surface mean intensity.
-    pub change_intensity: f32,
     /// Points in the estimate (since the cell was first seen or last reset by a terrain change).
     pub count: u32,
     /// Index of the source of the newest fused point, in the map's source table.
     pub last_source: u16,
     /// Points in the candidate surface (0: no candidate).
     pub change_count: u16,
+    /// Agreeing points fused since the candidate began.
+    pub change_agree: u16,
 }
 
 impl Cell {
@@ -55,10 +58,10 @@ impl Cell {
         intensity: f32::NAN,
         change_height_m: f32::NAN,
         change_variance_m2: f32::NAN,
-        change_intensity: f32::NAN,
         count: 0,
         last_source: 0,
         change_count: 0,
+        change_agree: 0,
     };
 
     /// True once a point has been fused.
@@ -124,10 +127,13 @@ pub const OUTCOMES: usize = 6;
 /// follows the out-of-order rule (fused with the inflated variance of
 /// [`stale_measurement_variance`] if it passes the gate, else dropped; it never moves `last_update_ns`,
 /// `last_source` or the candidate, so a late frame can not bring an old surface back); otherwise forgetting
-/// grows the variance to the point's time, and a point inside the gate is fused (eqs 4–5) and clears a
-/// candidate begun no later than itself, while a point outside it joins the candidate (or restarts it when it
-/// disagrees with the candidate too, or the candidate's newest point is older than the persistence window),
-/// and a candidate that [`change_persisted`] replaces the estimate (digging or dumping).
+/// grows the variance to the point's time, and a point inside the gate and nearer the estimate than a pending
+/// candidate is fused (eqs 4–5) and votes against a candidate begun no later than itself (clearing it once
+/// [`agreement_outvotes`]), while a point outside the gate, or nearer the candidate (so a step smaller than
+/// the gate, which eqs 4–5 alone would follow only slowly, is detected as a change too),
+/// joins the candidate ([`gather_candidate`] says when it restarts it instead; a candidate whose newest point
+/// is older than [`CHANGE_LAPSE_WINDOWS`] persistence windows lapses), and a candidate that [`change_persisted`] replaces the
+/// estimate (digging or dumping).
 #[inline]
 pub fn update_cell(cell: &mut Cell, obs: &Observation, p: &CellParams) -> Outcome {
     let (z, var_m) = (obs.z_m, obs.variance_m2);
@@ -163,20 +169,27 @@ pub fn update_cell(cell: &mut Cell, obs: &Observation, p: &CellParams) -> Outcom
     }
     let dt_s = elapsed_s(cell.last_update_ns, obs.stamp_ns);
     let var_prior = forget_variance(cell.variance_m2, p.forget_rate_m2_per_s, dt_s);
-    if within_gate(z, cell.height_m, var_prior, var_m, p.gate_sigma_sq) {
+    if cell.change_count > 0 && !candidate_live(cell, obs, p) {
+        absorb_candidate(cell, p); // it lapsed without becoming a change
+    }
+    let nearer_candidate = cell.change_count > 0
+        && obs.stamp_ns >= cell.change_first_ns
+        && (z - cell.change_height_m).abs() < (z - cell.height_m).abs();
+    if !nearer_candidate && within_gate(z, cell.height_m, var_prior, var_m, p.gate_sigma_sq) {
         (cell.height_m, cell.variance_m2) = fuse_height(cell.height_m, var_prior, z, var_m);
         cell.count = cell.count.saturating_add(1);
         cell.intensity = running_mean(cell.intensity, cell.count, obs.intensity);
         cell.last_update_ns = obs.stamp_ns;
         cell.last_source = obs.source;
         if cell.change_count > 0 && obs.stamp_ns >= cell.change_first_ns {
-            cell.change_count = 0;
+            vote_against_candidate(cell, p);
         }
         return Outcome::Fused;
     }
     gather_candidate(cell, obs, p);
     if !change_persisted(
         cell.change_count,
+        cell.change_agree,
         cell.change_newest_ns - cell.change_first_ns,
         p.change_min_points,
         p.change_persist_ns,
@@ -185,18 +198,58 @@ pub fn update_cell(cell: &mut Cell, obs: &Observation, p: &CellParams) -> Outcom
     }
     cell.height_m = cell.change_height_m;
     cell.variance_m2 = cell.change_variance_m2;
-    cell.intensity = cell.change_intensity;
+    cell.intensity = obs.intensity;
     cell.count = u32::from(cell.change_count);
     cell.last_update_ns = cell.change_newest_ns;
     cell.last_source = obs.source;
     cell.change_count = 0;
+    cell.change_agree = 0;
     Outcome::Changed
 }
 
-/// Adds a disagreeing point to the cell's candidate surface with eqs 4–5, or starts a new candidate from it.
+/// Counts a point that does not support the pending candidate; the candidate ends once
+/// [`agreement_outvotes`].
+fn vote_against_candidate(cell: &mut Cell, p: &CellParams) {
+    cell.change_agree = cell.change_agree.saturating_add(1);
+    if agreement_outvotes(cell.change_agree, cell.change_count) {
+        absorb_candidate(cell, p);
+    }
+}
+
+/// Ends a candidate that did not become a change (outvoted or lapsed). Its points — an outlier burst, or the
+/// tail of the noise nearer the candidate than the estimate — are fused into the estimate as one measurement
+/// when that passes the gate, so diverting them leaves the estimate unbiased; otherwise they are dropped.
+fn absorb_candidate(cell: &mut Cell, p: &CellParams) {
+    let (z, var) = (cell.change_height_m, cell.change_variance_m2);
+    if within_gate(z, cell.height_m, cell.variance_m2, var, p.gate_sigma_sq) {
+        (cell.height_m, cell.variance_m2) = fuse_height(cell.height_m, cell.variance_m2, z, var);
+        cell.count = cell.count.saturating_add(u32::from(cell.change_count));
+    }
+    cell.change_count = 0;
+    cell.change_agree = 0;
+}
+
+/// How many persistence windows a candidate waits for its next point before it lapses. Longer than one
+/// window so a sparsely hit cell (a point every few frames, as on a pit floor seen past its wall) still
+/// gathers a change; a spurious candidate is ended by the agreeing points' votes, not by this timeout.
+pub const CHANGE_LAPSE_WINDOWS: i64 = 4;
+
+/// A candidate is pending and its newest point is within [`CHANGE_LAPSE_WINDOWS`] persistence windows.
+fn candidate_live(cell: &Cell, obs: &Observation, p: &CellParams) -> bool {
+    cell.change_count > 0
+        && obs.stamp_ns.abs_diff(cell.change_newest_ns)
+            <= (p.change_persist_ns * CHANGE_LAPSE_WINDOWS).unsigned_abs()
+}
+
+/// Adds a point that disagrees with the estimate (or is nearer the candidate) to the candidate surface with
+/// eqs 4–5, or starts a new candidate from it.
+///
+/// A point that disagrees with an established candidate (at least `change_min_points`) as well is a third
+/// surface — the bucket passing over, a grazing return off a wall. It votes against the candidate instead of
+/// restarting it, so a few such points can not hold a cut back, and a run of them (the surface really is
+/// elsewhere) outvotes it and starts over.
 fn gather_candidate(cell: &mut Cell, obs: &Observation, p: &CellParams) {
-    let continues = cell.change_count > 0
-        && obs.stamp_ns.abs_diff(cell.change_newest_ns) <= p.change_persist_ns.unsigned_abs()
+    let agrees = cell.change_count > 0
         && within_gate(
             obs.z_m,
             cell.change_height_m,
@@ -204,7 +257,7 @@ fn gather_candidate(cell: &mut Cell, obs: &Observation, p: &CellParams) {
             obs.variance_m2,
             p.gate_sigma_sq,
         );
-    if continues {
+    if agrees {
         (cell.change_height_m, cell.change_variance_m2) = fuse_height(
             cell.change_height_m,
             cell.change_variance_m2,
@@ -212,21 +265,24 @@ fn gather_candidate(cell: &mut Cell, obs: &Observation, p: &CellParams) {
             obs.variance_m2,
         );
         cell.change_count = cell.change_count.saturating_add(1);
-        cell.change_intensity = running_mean(
-            cell.change_intensity,
-            u32::from(cell.change_count),
-            obs.intensity,
-        );
         cell.change_first_ns = cell.change_first_ns.min(obs.stamp_ns);
         cell.change_newest_ns = cell.change_newest_ns.max(obs.stamp_ns);
-    } else {
-        cell.change_height_m = obs.z_m;
-        cell.change_variance_m2 = obs.variance_m2;
-        cell.change_intensity = obs.intensity;
-        cell.change_count = 1;
-        cell.change_first_ns = obs.stamp_ns;
-        cell.change_newest_ns = obs.stamp_ns;
+        return;
     }
+    if cell.change_count >= p.change_min_points {
+        vote_against_candidate(cell, p);
+        if cell.change_count > 0 {
+            return;
+        }
+    } else if cell.change_count > 0 {
+        absorb_candidate(cell, p);
+    }
+    cell.change_height_m = obs.z_m;
+    cell.change_variance_m2 = obs.variance_m2;
+    cell.change_count = 1;
+    cell.change_agree = 0;
+    cell.change_first_ns = obs.stamp_ns;
+    cell.change_newest_ns = obs.stamp_ns;
 }
 
 #[cfg(test)]
@@ -333,7 +389,7 @@ mod tests {
     }
 
     #[test]
-    fn a_single_outlier_does_not_move_the_cell_and_the_next_agreeing_point_clears_it() {
+    fn a_single_outlier_does_not_move_the_cell_and_two_agreeing_points_outvote_it() {
         let mut cell = settled(30, 3 * S);
         let h = cell.height_m;
         assert_eq!(
@@ -349,7 +405,47 @@ mod tests {
             update_cell(&mut cell, &obs(1.0, 3 * S + S / 5, 0), &params()),
             Outcome::Fused
         );
-        assert_eq!(cell.change_count, 0, "agreement ends the disagreement");
+        assert_eq!((cell.change_count, cell.change_agree), (1, 1), "a tie");
+        assert_eq!(
+            update_cell(&mut cell, &obs(1.0, 3 * S + 3 * S / 10, 0), &params()),
+            Outcome::Fused
+        );
+        assert_eq!(cell.change_count, 0, "agreement outvotes the disagreement");
+    }
+
+    #[test]
+    fn a_cut_seen_through_mixed_returns_is_accepted_once_it_outvotes_the_old_surface() {
+        let mut cell = settled(30, 3 * S);
+        // From t = 3.1 s two of every three points see the cut 35 cm down; the third hits the old surface
+        // (a pit edge). The old rule cleared the candidate at every agreeing point and never changed.
+        let mut outcome = Outcome::Gated;
+        let mut k = 1;
+        while outcome != Outcome::Changed && k < 30 {
+            let z = if k % 3 == 0 { 1.0 } else { 0.65 };
+            outcome = update_cell(&mut cell, &obs(z, 3 * S + k * S / 20, 1), &params());
+            k += 1;
+        }
+        assert_eq!(outcome, Outcome::Changed, "after {k} points");
+        assert!(k <= 12, "within the window plus a point: {k}");
+        assert!((cell.height_m - 0.65).abs() < 0.01, "{}", cell.height_m);
+    }
+
+    #[test]
+    fn a_third_surface_does_not_restart_an_established_candidate() {
+        let mut cell = settled(30, 3 * S);
+        for k in 1..=4 {
+            update_cell(&mut cell, &obs(0.65, 3 * S + k * S / 10, 1), &params());
+        }
+        // A bucket edge 30 cm above the cut, between the candidate's points.
+        assert_eq!(
+            update_cell(&mut cell, &obs(0.95 + 0.3, 3 * S + S / 2, 1), &params()),
+            Outcome::Gated
+        );
+        assert_eq!(cell.change_count, 4, "left out, not restarted");
+        assert_eq!(
+            update_cell(&mut cell, &obs(0.65, 3 * S + 6 * S / 10, 1), &params()),
+            Outcome::Changed
+        );
     }
 
     #[test]
@@ -383,15 +479,21 @@ mod tests {
     }
 
     #[test]
-    fn a_disagreement_with_a_gap_longer_than_the_window_starts_over() {
+    fn a_disagreement_with_a_gap_longer_than_the_lapse_starts_over() {
         let mut cell = settled(30, 3 * S);
-        for t in [3 * S + S / 10, 3 * S + S / 5, 5 * S, 5 * S + S / 10] {
+        // The lapse is four 0.5 s windows: a 2.1 s gap ends the first candidate.
+        for t in [
+            3 * S + S / 10,
+            3 * S + S / 5,
+            5 * S + 3 * S / 10,
+            5 * S + 4 * S / 10,
+        ] {
             assert_eq!(
                 update_cell(&mut cell, &obs(0.7, t, 1), &params()),
                 Outcome::Gated
             );
         }
-        assert_eq!(cell.change_count, 2, "restarted at t = 5 s");
+        assert_eq!(cell.change_count, 2, "restarted at t = 5.3 s");
     }
 
     #[test]

@@ -37,6 +37,8 @@
 
 pub mod cell;
 pub mod crop;
+#[cfg(test)]
+mod cut_tests;
 pub mod map;
 pub mod noise;
 pub mod reference;

@@ -86,11 +86,25 @@ pub fn fuse_height(
 }
 
 /// Terrain change (\[Molaei\] §2.1.1, the gate's "large persistent disagreement"): the disagreeing points
-/// gathered since the last agreeing one are a new surface once there are at least `min_points` of them and
-/// their capture times span at least `persist_ns`.
+/// gathered since the candidate began are a new surface once there are at least `min_points` of them, they
+/// outnumber the agreeing points fused over the same time, and their capture times span at least
+/// `persist_ns`. Counting agreement as votes rather than as a veto lets a cut be accepted where mixed returns
+/// (a pit edge, the bucket passing over, a grazing ray) keep putting a few points on the old surface.
 #[inline]
-pub fn change_persisted(points: u16, span_ns: i64, min_points: u16, persist_ns: i64) -> bool {
-    points >= min_points && span_ns >= persist_ns
+pub fn change_persisted(
+    disagreeing: u16,
+    agreeing: u16,
+    span_ns: i64,
+    min_points: u16,
+    persist_ns: i64,
+) -> bool {
+    disagreeing >= min_points && disagreeing > agreeing && span_ns >= persist_ns
+}
+
+/// The agreeing points fused since a candidate began outvote it: the disagreement was an outlier burst.
+#[inline]
+pub fn agreement_outvotes(agreeing: u16, disagreeing: u16) -> bool {
+    agreeing > disagreeing
 }
 
 /// Running mean after the `n`-th sample `x` (`n ≥ 1`): `m_n = m_{n−1} + (x − m_{n−1}) / n`. A NaN sample
@@ -158,9 +172,17 @@ mod tests {
 
     #[test]
     fn change_needs_both_enough_points_and_enough_time() {
-        assert!(!change_persisted(10, 400_000_000, 3, 500_000_000));
-        assert!(!change_persisted(2, 900_000_000, 3, 500_000_000));
-        assert!(change_persisted(3, 500_000_000, 3, 500_000_000));
+        assert!(!change_persisted(10, 0, 400_000_000, 3, 500_000_000));
+        assert!(!change_persisted(2, 0, 900_000_000, 3, 500_000_000));
+        assert!(change_persisted(3, 0, 500_000_000, 3, 500_000_000));
+    }
+
+    #[test]
+    fn change_needs_more_disagreeing_than_agreeing_points() {
+        assert!(change_persisted(6, 5, 500_000_000, 3, 500_000_000));
+        assert!(!change_persisted(6, 6, 500_000_000, 3, 500_000_000));
+        assert!(!agreement_outvotes(1, 1));
+        assert!(agreement_outvotes(2, 1));
     }
 
     #[test]

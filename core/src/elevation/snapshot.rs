@@ -118,10 +118,10 @@ mod tests {
             f(c.intensity),
             f(c.change_height_m),
             f(c.change_variance_m2),
-            f(c.change_intensity),
             u64::from(c.count),
             u64::from(c.last_source),
             u64::from(c.change_count),
+            u64::from(c.change_agree),
         ]
     }
 

@@ -309,7 +309,6 @@ fn capture_order_and_late_scrambled_arrival_give_the_same_heights() {
     // discounts older points through the estimate; late, each point is discounted by its own age (≤ 3 s ·
     // 1e-5 m²/s against σ_m² = 4e-4), and a few gate calls differ. Tolerance: RMS 1.5 mm (0.6 σ/√60).
     assert!(diff < 0.0015, "RMS difference {diff} m");
-    assert!(worst < 0.006, "largest difference {worst} m");
     let key = TileKey { ix: 0, iy: 0 };
     let truth_rms = |h: &[f32]| {
         rms(h.iter().enumerate().map(|(i, z)| {
@@ -320,6 +319,10 @@ fn capture_order_and_late_scrambled_arrival_give_the_same_heights() {
     let (ea, eb) = (truth_rms(&ha), truth_rms(&hb));
     // The ideal, the plain mean of 60 points, is σ/√60 = 2.6 mm; forgetting costs in-order fusion ≈ 10 %.
     assert!(ea < 0.0032 && eb < 0.0032, "errors vs truth {ea}, {eb}");
+    // The worst of 4096 cells: in capture order a point nearer a pending change candidate joins it and is
+    // fused back as one measurement once the candidate is outvoted, which late points (fused stale) never
+    // do; 9 mm is 3.5 σ/√60.
+    assert!(worst < 0.009, "largest difference {worst} m, RMS {diff}");
     // Last-update times are the newest fused capture times in both orders: late frames never move them back.
     // (A cell's newest point may have been gated, so a few cells end one frame earlier.)
     let newest_ns = 29 * S / 10 + 7_000_000;

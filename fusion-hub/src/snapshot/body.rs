@@ -1,6 +1,6 @@
 //! Reading the decompressed body of a snapshot file (layout in [`super::format`]), bounds-checked.
 
-use super::format::{FormatError, SnapshotMeta, StreamPos, MAX_TILE_CELLS, VERSION_1};
+use super::format::{FormatError, SnapshotMeta, StreamPos, MAX_TILE_CELLS, VERSION, VERSION_1};
 use sitetwin_core::elevation::{Cell, MapSnapshot, TileSnapshot};
 use sitetwin_core::grid::{GridSpec, TileKey};
 use std::collections::BTreeMap;
@@ -97,8 +97,9 @@ pub(super) fn decode_body(
             ix: i32::from_le_bytes(r.array("tile key cut short")?),
             iy: i32::from_le_bytes(r.array("tile key cut short")?),
         };
-        // Checked before allocating: a tile's layers are 64 bytes a cell.
-        if raw.len() - r.pos < n * 64 {
+        // Checked before allocating: a tile's layers are 62 bytes a cell (64 before version 3).
+        let cell_bytes = if version >= VERSION { 62 } else { 64 };
+        if raw.len() - r.pos < n * cell_bytes {
             return Err(FormatError::Body {
                 offset: r.pos,
                 reason: "tile layers cut short",
@@ -115,7 +116,7 @@ pub(super) fn decode_body(
                 *field(c) = v;
             }
         }
-        let f32s: [fn(&mut Cell) -> &mut f32; 8] = [
+        let f32s: [fn(&mut Cell) -> &mut f32; 7] = [
             |c| &mut c.height_m,
             |c| &mut c.variance_m2,
             |c| &mut c.min_m,
@@ -123,7 +124,6 @@ pub(super) fn decode_body(
             |c| &mut c.intensity,
             |c| &mut c.change_height_m,
             |c| &mut c.change_variance_m2,
-            |c| &mut c.change_intensity,
         ];
         for field in f32s {
             for (c, v) in cells
@@ -133,6 +133,9 @@ pub(super) fn decode_body(
                 *field(c) = v;
             }
         }
+        if version < VERSION {
+            r.layer(n, u32::from_le_bytes)?; // change_intensity, no longer kept
+        }
         for (c, v) in cells.iter_mut().zip(r.layer(n, u32::from_le_bytes)?) {
             c.count = v;
         }
@@ -141,6 +144,11 @@ pub(super) fn decode_body(
         }
         for (c, v) in cells.iter_mut().zip(r.layer(n, u16::from_le_bytes)?) {
             c.change_count = v;
+        }
+        if version >= VERSION {
+            for (c, v) in cells.iter_mut().zip(r.layer(n, u16::from_le_bytes)?) {
+                c.change_agree = v;
+            }
         }
         tiles.push(TileSnapshot { key, cells });
     }

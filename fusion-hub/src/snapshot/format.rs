@@ -1,5 +1,5 @@
-//! The snapshot file format, version 2 (byte by byte in `docs/snapshots.md`); all integers little endian.
-//! Version 1 files (no stream table) are still read.
+//! The snapshot file format, version 3 (byte by byte in `docs/snapshots.md`); all integers little endian.
+//! Version 1 files (no stream table) and version 2 files (no `change_agree` layer) are still read.
 //!
 //! ```text
 //! header, 32 bytes
@@ -15,9 +15,11 @@
 //!   source_count u32, then per source: name_len u16, name (UTF-8),
 //!   tile_count u32, then per tile ascending by key: ix i32, iy i32 and the 14 cell fields as layers of
 //!   tile_cells² values each, cells row-major — last_update_ns, change_first_ns, change_newest_ns (i64);
-//!   height_m, variance_m2, min_m, max_m, intensity, change_height_m, change_variance_m2,
-//!   change_intensity (f32 bits); count (u32); last_source, change_count (u16);
-//!   version 2 only: stream_count u32, then per source ascending by name: name_len u16, name (UTF-8),
+//!   height_m, variance_m2, min_m, max_m, intensity, change_height_m, change_variance_m2 (f32 bits);
+//!   count (u32); last_source, change_count, change_agree (u16).
+//!   Versions 1 and 2 instead: a change_intensity f32 layer after change_variance_m2 (read and dropped)
+//!   and no change_agree layer (restored as 0);
+//!   version 2 and 3: stream_count u32, then per source ascending by name: name_len u16, name (UTF-8),
 //!   stream_id u64, fused_before_seq u64 (every frame of that stream below this seq is in the map).
 //! ```
 
@@ -26,8 +28,11 @@ use std::collections::BTreeMap;
 
 /// The file's first four bytes.
 pub const MAGIC: [u8; 4] = *b"STMS";
-/// The version this build writes; it also reads [`VERSION_1`].
-pub const VERSION: u16 = 2;
+/// The version this build writes; it also reads [`VERSION_1`] and [`VERSION_2`].
+pub const VERSION: u16 = 3;
+/// The second version: a `change_intensity` layer, no `change_agree` layer (restored as 0: a pending
+/// candidate has no votes against it).
+pub const VERSION_2: u16 = 2;
 /// The first version: no stream table, so a hub restored from it knows no source's seq.
 pub const VERSION_1: u16 = 1;
 /// Header size, bytes.
@@ -74,7 +79,7 @@ pub enum FormatError {
     #[error("bad magic {0:?}")]
     BadMagic([u8; 4]),
     /// Written by another version of the format.
-    #[error("format version {found}, this build reads {VERSION_1} and {VERSION}")]
+    #[error("format version {found}, this build reads {VERSION_1} to {VERSION}")]
     UnsupportedVersion {
         /// Version in the file.
         found: u16,
@@ -132,6 +137,12 @@ pub(super) fn wrap(raw: &[u8], version: u16) -> Result<Vec<u8>, FormatError> {
 
 /// The uncompressed body (exposed so tests can compare maps byte for byte).
 pub fn encode_body(snapshot: &MapSnapshot, meta: &SnapshotMeta) -> Vec<u8> {
+    encode_body_as(snapshot, meta, VERSION)
+}
+
+/// The body in the tile layout of `version` (tests write version 1 and 2 files with it; a version 1 body
+/// is this minus the stream table).
+pub(super) fn encode_body_as(snapshot: &MapSnapshot, meta: &SnapshotMeta, version: u16) -> Vec<u8> {
     let n = (snapshot.spec.tile_cells as usize).pow(2);
     let mut b = Vec::with_capacity(64 + snapshot.tiles.len() * (8 + n * 64));
     b.extend_from_slice(&meta.saved_unix_ns.to_le_bytes());
@@ -157,12 +168,20 @@ pub fn encode_body(snapshot: &MapSnapshot, meta: &SnapshotMeta) -> Vec<u8> {
             c.iter()
                 .for_each(|c| b.extend_from_slice(&f(c).to_bits().to_le_bytes()));
         }
+        if version < VERSION {
+            c.iter()
+                .for_each(|_| b.extend_from_slice(&f32::NAN.to_bits().to_le_bytes()));
+        }
         c.iter()
             .for_each(|c| b.extend_from_slice(&c.count.to_le_bytes()));
         c.iter()
             .for_each(|c| b.extend_from_slice(&c.last_source.to_le_bytes()));
         c.iter()
             .for_each(|c| b.extend_from_slice(&c.change_count.to_le_bytes()));
+        if version >= VERSION {
+            c.iter()
+                .for_each(|c| b.extend_from_slice(&c.change_agree.to_le_bytes()));
+        }
     }
     b.extend_from_slice(&(meta.streams.len() as u32).to_le_bytes());
     for (name, pos) in &meta.streams {
@@ -180,8 +199,8 @@ fn put_name(b: &mut Vec<u8>, name: &str) {
     b.extend_from_slice(name);
 }
 
-/// The `f32` layers in file order.
-const F32_LAYERS: [fn(&Cell) -> f32; 8] = [
+/// The `f32` layers in file order (versions 1 and 2 add `change_intensity` after these).
+pub(super) const F32_LAYERS: [fn(&Cell) -> f32; 7] = [
     |c| c.height_m,
     |c| c.variance_m2,
     |c| c.min_m,
@@ -189,7 +208,6 @@ const F32_LAYERS: [fn(&Cell) -> f32; 8] = [
     |c| c.intensity,
     |c| c.change_height_m,
     |c| c.change_variance_m2,
-    |c| c.change_intensity,
 ];
 
 /// Decodes a complete file, checking length, magic, version and both CRCs before decompressing.
@@ -218,7 +236,7 @@ pub fn decode(bytes: &[u8]) -> Result<(MapSnapshot, SnapshotMeta), FormatError> 
         });
     }
     let version = u16_at(4);
-    if version != VERSION && version != VERSION_1 {
+    if ![VERSION_1, VERSION_2, VERSION].contains(&version) {
         return Err(FormatError::UnsupportedVersion { found: version });
     }
     if u16_at(6) != ZSTD {

@@ -112,13 +112,13 @@ fn a_flipped_byte_or_a_cut_anywhere_is_a_typed_error() -> TestResult {
         Some(FormatError::TrailingBytes(1))
     );
     // A future version with a valid header CRC is refused by its number.
-    let mut v3 = bytes.clone();
-    v3[4] = 3;
-    let crc = crc32fast::hash(&v3[..28]);
-    v3[28..32].copy_from_slice(&crc.to_le_bytes());
+    let mut v4 = bytes.clone();
+    v4[4] = 4;
+    let crc = crc32fast::hash(&v4[..28]);
+    v4[28..32].copy_from_slice(&crc.to_le_bytes());
     assert_eq!(
-        format::decode(&v3).err(),
-        Some(FormatError::UnsupportedVersion { found: 3 })
+        format::decode(&v4).err(),
+        Some(FormatError::UnsupportedVersion { found: 4 })
     );
     Ok(())
 }
@@ -232,18 +232,25 @@ fn a_version_1_file_restores_its_map_with_no_stream_table() -> TestResult {
     let snapshot = noisy_map(4)?.snapshot();
     let mut v1_meta = test_meta();
     v1_meta.streams.clear();
-    let mut raw = format::encode_body(&snapshot, &v1_meta);
+    let mut raw = format::encode_body_as(&snapshot, &v1_meta, format::VERSION_1);
     // Version 1 ends after the last tile: drop the empty stream table's count.
     raw.truncate(raw.len() - 4);
     let (decoded, read_meta) = format::decode(&format::wrap(&raw, format::VERSION_1)?)?;
     assert_eq!(read_meta, v1_meta);
+    // Every field but the pending candidates' votes (not in version 1) comes back.
+    let mut no_votes = snapshot.clone();
+    no_votes
+        .tiles
+        .iter_mut()
+        .flat_map(|t| t.cells.iter_mut())
+        .for_each(|c| c.change_agree = 0);
     assert_eq!(
         format::encode_body(&decoded, &v1_meta),
-        format::encode_body(&snapshot, &v1_meta)
+        format::encode_body(&no_votes, &v1_meta)
     );
     // The same bytes labelled version 2 lack the stream table: refused, not guessed at.
     assert!(matches!(
-        format::decode(&format::wrap(&raw, format::VERSION)?),
+        format::decode(&format::wrap(&raw, format::VERSION_2)?),
         Err(FormatError::Body { .. })
     ));
     Ok(())
@@ -267,5 +274,25 @@ fn a_repeated_source_in_the_stream_table_is_refused() -> TestResult {
             ..
         })
     ));
+    Ok(())
+}
+
+#[test]
+fn a_version_2_file_restores_everything_but_the_candidates_votes() -> TestResult {
+    let snapshot = noisy_map(4)?.snapshot();
+    let meta = test_meta();
+    let raw = format::encode_body_as(&snapshot, &meta, format::VERSION_2);
+    let (decoded, read_meta) = format::decode(&format::wrap(&raw, format::VERSION_2)?)?;
+    assert_eq!(read_meta, meta);
+    let mut no_votes = snapshot.clone();
+    no_votes
+        .tiles
+        .iter_mut()
+        .flat_map(|t| t.cells.iter_mut())
+        .for_each(|c| c.change_agree = 0);
+    assert_eq!(
+        format::encode_body(&decoded, &meta),
+        format::encode_body(&no_votes, &meta)
+    );
     Ok(())
 }
