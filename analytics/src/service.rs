@@ -7,7 +7,9 @@ use crate::grading::Grading;
 use crate::tables::{CoverageRow, PipelineRow};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
-use sitetwin_proto::msg::{GradingSample, Health, JointState, MapTile, ServiceState, SourceStats};
+use sitetwin_proto::msg::{
+    GradingSample, GradingStatusGrid, Health, JointState, MapTile, ServiceState, SourceStats,
+};
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
@@ -67,6 +69,8 @@ pub struct AnalyticsReport {
     pub grading: Vec<crate::grading::DesignOutcome>,
     /// Live grading samples published.
     pub grading_samples: u64,
+    /// Live status grids published.
+    pub grading_grids: u64,
 }
 
 type PipelineKey = (String, String, String, String);
@@ -139,7 +143,7 @@ impl Analytics {
                 s = tiles.recv_async() => match s {
                     Ok(s) => {
                         let samples = self.handle_tile(&s, &mut grading);
-                        samples_out.publish(&self.bus, samples).await?;
+                        samples_out.publish(&self.bus, samples, &grading).await?;
                     }
                     Err(_) => break,
                 },
@@ -162,10 +166,10 @@ impl Analytics {
         }
         while let Ok(Some(s)) = tiles.try_recv() {
             let samples = self.handle_tile(&s, &mut grading);
-            samples_out.publish(&self.bus, samples).await?;
+            samples_out.publish(&self.bus, samples, &grading).await?;
         }
         let last = grading.finish();
-        samples_out.publish(&self.bus, last).await?;
+        samples_out.publish(&self.bus, last, &grading).await?;
         while let Ok(Some(s)) = health.try_recv() {
             self.handle_health(&s);
         }
@@ -183,6 +187,7 @@ impl Analytics {
             coverage: self.tracker.coverage(),
             grading: grading.outcomes(),
             grading_samples: samples_out.published,
+            grading_grids: samples_out.grids_published,
         })
     }
 
@@ -336,19 +341,37 @@ impl Analytics {
     }
 }
 
-/// The live `GradingSample` publishers, one per design and machine, declared on first use.
+/// The live `GradingSample` publishers, one per design and machine, and the `GradingStatusGrid` publishers,
+/// one per design, declared on first use.
 #[derive(Default)]
 struct GradingOut {
     publishers: BTreeMap<(String, String), TypedPublisher<GradingSample>>,
+    grids: BTreeMap<String, TypedPublisher<GradingStatusGrid>>,
     published: u64,
+    grids_published: u64,
 }
 
 impl GradingOut {
+    /// Publishes `samples` and, after an evaluation, each design's status grid as of the newest sample.
     async fn publish(
         &mut self,
         bus: &Bus,
         samples: Vec<GradingSample>,
+        grading: &Grading,
     ) -> Result<(), AnalyticsError> {
+        if let Some(stamp_ns) = samples.iter().map(|s| s.stamp_ns).max() {
+            for g in grading.status_grids(stamp_ns) {
+                if !self.grids.contains_key(&g.design_id) {
+                    let k = keys::grading_status(&g.site, &g.design_id)?;
+                    let publisher = bus.publisher::<GradingStatusGrid>(k, Qos::STATE).await?;
+                    self.grids.insert(g.design_id.clone(), publisher);
+                }
+                if let Some(p) = self.grids.get(&g.design_id) {
+                    p.put(&g).await?;
+                    self.grids_published += 1;
+                }
+            }
+        }
         for s in samples {
             let key = (s.design_id.clone(), s.machine.clone());
             if !self.publishers.contains_key(&key) {

@@ -186,6 +186,13 @@ pub fn grading(site: &str, design: &str, machine: &str) -> Result<String, KeyErr
     ))
 }
 
+/// `sitetwin/v1/<site>/analytics/grading_status/<design>`: a design's `GradingStatusGrid`.
+pub fn grading_status(site: &str, design: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("design", design)?;
+    Ok(format!("{ROOT}/{site}/analytics/grading_status/{design}"))
+}
+
 /// `sitetwin/v1/<site>/analytics/grading/**`: every design's samples.
 pub fn grading_all(site: &str) -> Result<String, KeyError> {
     check_name("site", site)?;

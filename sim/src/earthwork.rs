@@ -72,6 +72,40 @@ impl Terrain {
         removed
     }
 
+    /// Trims the ground around the rectangle `[x0, x1, y0, y1]` to a batter: no node within `width_m` outside
+    /// it stands higher than the rectangle's nearest edge node plus `slope` times its distance from the
+    /// rectangle (what an operator leaves around a cut pad, instead of a vertical wall that would shade the
+    /// pad from a cab sensor and, in real soil, slump). Returns the volume removed, m³.
+    pub fn batter(&mut self, rect_m: [f64; 4], slope: f64, width_m: f64) -> f64 {
+        let [x0, x1, y0, y1] = rect_m;
+        let area = self.cell_m * self.cell_m;
+        let c = self.cell_m;
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let reach = 0.5 * (x1 - x0).max(y1 - y0) + width_m;
+        let mut removed = 0.0;
+        for (i, _) in self.nodes_within(cx, cy, reach * std::f64::consts::SQRT_2) {
+            let (x, y) = (
+                self.x0_m + (i % self.nx) as f64 * c,
+                self.y0_m + (i / self.nx) as f64 * c,
+            );
+            let (nx, ny) = (x.clamp(x0 + c, x1 - c), y.clamp(y0 + c, y1 - c));
+            let d = (x - x.clamp(x0, x1)).hypot(y - y.clamp(y0, y1));
+            if d <= 0.0 || d > width_m {
+                continue;
+            }
+            let limit = self.height_at(nx, ny) + slope * d;
+            let h = f64::from(self.heights[i]);
+            if h > limit + 1e-6 {
+                self.heights[i] = limit as f32;
+                removed += (h - f64::from(self.heights[i])) * area;
+            }
+        }
+        if removed > 0.0 {
+            self.refresh_around(cx, cy, reach * std::f64::consts::SQRT_2);
+        }
+        removed
+    }
+
     /// Adds `volume_m3` as a cone-shaped heap of `radius_m` around `(x_m, y_m)`. Returns the volume
     /// deposited, m³ (equal to `volume_m3` up to float32 rounding of the heights; 0 when the disc holds no
     /// node).
@@ -140,6 +174,44 @@ mod tests {
             0.0,
             "cutting again at the same floor removes nothing"
         );
+    }
+
+    #[test]
+    fn a_batter_slopes_the_walls_of_a_cut_rectangle_and_leaves_the_rest() {
+        let mut t = flat();
+        // A 2 m × 1 m pad cut 50 cm deep with vertical walls.
+        for k in 0..=20 {
+            for j in 0..=10 {
+                t.cut(
+                    4.0 + 0.1 * f64::from(k),
+                    0.1 * f64::from(j) - 0.5,
+                    0.05,
+                    -0.5,
+                );
+            }
+        }
+        let removed = t.batter([4.0, 6.0, -0.5, 0.5], 1.0, 0.6);
+        // 1:1 from the floor: 25 cm down at 25 cm out, the ground untouched 60 cm out and beyond.
+        assert!(
+            (t.height_at(3.75, 0.0) + 0.25).abs() < 0.02,
+            "{}",
+            t.height_at(3.75, 0.0)
+        );
+        assert!(
+            (t.height_at(6.1, 0.0) + 0.4).abs() < 0.02,
+            "{}",
+            t.height_at(6.1, 0.0)
+        );
+        assert_eq!(t.height_at(3.3, 0.0), 0.0);
+        assert_eq!(t.height_at(5.0, 1.2), 0.0);
+        assert!(
+            (t.height_at(5.0, 0.0) + 0.5).abs() < 1e-6,
+            "the floor is not touched"
+        );
+        // A triangular prism of 0.5 × 0.5 / 2 along the 6 m perimeter (0.75 m³) and four quarter cones at
+        // the corners (0.13 m³), less the grid's discretisation at the wall.
+        assert!((0.65..0.9).contains(&removed), "removed {removed} m³");
+        assert_eq!(t.batter([4.0, 6.0, -0.5, 0.5], 1.0, 0.6), 0.0, "idempotent");
     }
 
     #[test]

@@ -9,8 +9,10 @@ pub mod map;
 use crate::tables::{GradingCellRow, GradingRow, SurfaceCellRow};
 use config::{DesignConfig, GradingConfig, MachineSources};
 use map::MapMirror;
-use sitetwin_core::grading::{percent_complete, Grader, GradingRule, IntervalTotals, PointStatus};
-use sitetwin_proto::msg::{GradingSample, JointState, MapTile};
+use sitetwin_core::grading::{
+    percent_complete, status_grid, Grader, GradingRule, IntervalTotals, PointStatus,
+};
+use sitetwin_proto::msg::{GradingSample, GradingStatusGrid, JointState, MapTile};
 use std::path::Path;
 
 /// The machine id of changes no bucket passed over.
@@ -278,6 +280,29 @@ impl Grading {
                 last_observed_ns: last,
             });
         }
+    }
+
+    /// Each design's points as a status raster, stamped `stamp_ns` (the last evaluation's time).
+    pub fn status_grids(&self, stamp_ns: i64) -> Vec<GradingStatusGrid> {
+        self.designs
+            .iter()
+            .filter_map(|d| {
+                let g = status_grid(d.grader.points(), d.grader.states())?;
+                Some(GradingStatusGrid {
+                    site: self.site.clone(),
+                    design_id: d.config.id.clone(),
+                    stamp_ns,
+                    origin_x_m: g.origin_x_m,
+                    origin_y_m: g.origin_y_m,
+                    cell_m: g.cell_m,
+                    cols: g.cols,
+                    rows: g.rows,
+                    status: g.status,
+                    error_mm: g.error_mm,
+                    tolerance_m: d.config.tolerance_m,
+                })
+            })
+            .collect()
     }
 
     /// Each design's state now.

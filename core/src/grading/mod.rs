@@ -6,9 +6,10 @@
 //! point that leaves the tolerance becomes invalid again and subtracts it. The interval's totals — area
 //! gained and lost, productivity Q = A/T (eq 1), cut and fill still to do — are summed in [`interval`].
 //!
-//! [`plane`] holds the planar design and the cell-centre rule the simulator's truth uses.
+//! [`grid`] rasters the statuses for viewers. [`plane`] holds the planar design and the cell-centre rule the simulator's truth uses.
 
 pub mod grader;
+pub mod grid;
 pub mod interval;
 pub mod plane;
 pub mod points;
@@ -16,6 +17,7 @@ pub mod roi;
 pub mod status;
 
 pub use grader::{DesignSummary, Evaluation, Grader, GradingRule, PointState};
+pub use grid::{status_code, status_grid, StatusGrid};
 pub use interval::{cut_fill_m3, percent_complete, IntervalTotals, PointChange};
 pub use plane::{graded_area_m2, graded_cells, DesignPlane, GradedCell};
 pub use points::{DesignPoint, DesignPoints};

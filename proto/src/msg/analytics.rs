@@ -84,6 +84,108 @@ impl TryFrom<pb::GradingSample> for GradingSample {
 }
 wire_message!(GradingSample, pb::GradingSample, "GradingSample");
 
+/// Every design point's status as a raster (schema 1.6), for viewers colouring a map.
+///
+/// Cell (col, row) is centred at (`origin_x_m + col · cell_m`, `origin_y_m + row · cell_m`), site frame,
+/// row-major with rows running north.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GradingStatusGrid {
+    /// Site name.
+    pub site: String,
+    /// Design surface id.
+    pub design_id: String,
+    /// Time of the evaluation, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// Centre of cell (0, 0), m.
+    pub origin_x_m: f64,
+    /// Centre of cell (0, 0), m.
+    pub origin_y_m: f64,
+    /// Raster spacing, m.
+    pub cell_m: f64,
+    /// Columns.
+    pub cols: u32,
+    /// Rows.
+    pub rows: u32,
+    /// Per cell: 0 no design point, 1 unobserved, 2 invalid, 3 valid, 4 stale.
+    pub status: Vec<u8>,
+    /// Per cell, actual − design, mm (0 where never observed or no point).
+    pub error_mm: Vec<i32>,
+    /// Tolerance of the design, m.
+    pub tolerance_m: f64,
+}
+
+impl From<&GradingStatusGrid> for pb::GradingStatusGrid {
+    fn from(g: &GradingStatusGrid) -> Self {
+        pb::GradingStatusGrid {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: g.site.clone(),
+            design_id: g.design_id.clone(),
+            stamp_ns: g.stamp_ns,
+            origin_x_m: g.origin_x_m,
+            origin_y_m: g.origin_y_m,
+            cell_m: g.cell_m,
+            cols: g.cols,
+            rows: g.rows,
+            status: g.status.clone(),
+            error_mm: g.error_mm.clone(),
+            tolerance_m: g.tolerance_m,
+        }
+    }
+}
+
+impl TryFrom<pb::GradingStatusGrid> for GradingStatusGrid {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::GradingStatusGrid) -> Result<Self, ProtoError> {
+        let invalid = |field, reason: String| ProtoError::InvalidField {
+            message: "GradingStatusGrid",
+            field,
+            reason,
+        };
+        let cells = u64::from(m.cols) * u64::from(m.rows);
+        if m.status.len() as u64 != cells {
+            return Err(invalid(
+                "status",
+                format!("{} bytes for {} × {} cells", m.status.len(), m.cols, m.rows),
+            ));
+        }
+        if m.error_mm.len() as u64 != cells {
+            return Err(invalid(
+                "error_mm",
+                format!("{} values for {cells} cells", m.error_mm.len()),
+            ));
+        }
+        if !(m.cell_m.is_finite() && m.cell_m > 0.0) {
+            return Err(invalid(
+                "cell_m",
+                format!("{} is not a positive spacing", m.cell_m),
+            ));
+        }
+        if let Some(bad) = m.status.iter().find(|s| **s > 4) {
+            return Err(invalid("status", format!("unknown status code {bad}")));
+        }
+        Ok(Self {
+            site: m.site,
+            design_id: m.design_id,
+            stamp_ns: m.stamp_ns,
+            origin_x_m: m.origin_x_m,
+            origin_y_m: m.origin_y_m,
+            cell_m: m.cell_m,
+            cols: m.cols,
+            rows: m.rows,
+            status: m.status,
+            error_mm: m.error_mm,
+            tolerance_m: m.tolerance_m,
+        })
+    }
+}
+wire_message!(
+    GradingStatusGrid,
+    pb::GradingStatusGrid,
+    "GradingStatusGrid"
+);
+
 /// What kind of loading event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoadingEventKind {

@@ -12,8 +12,8 @@ mod query;
 
 pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
-    ColumnProgress, GradingSample, Health, LoadingEvent, LoadingEventKind, Notification,
-    ServiceState, Severity, SourceStats,
+    ColumnProgress, GradingSample, GradingStatusGrid, Health, LoadingEvent, LoadingEventKind,
+    Notification, ServiceState, Severity, SourceStats,
 };
 pub use chunk::{split_frame, CloudChunk};
 pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};

@@ -146,6 +146,31 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
         cut_remaining_m3: 1.5,
         fill_remaining_m3: 0.25,
     });
+    let grid = GradingStatusGrid {
+        site: "s".into(),
+        design_id: "pad".into(),
+        stamp_ns: 5,
+        origin_x_m: 4.05,
+        origin_y_m: -1.95,
+        cell_m: 0.1,
+        cols: 3,
+        rows: 2,
+        status: vec![0, 1, 2, 3, 4, 3],
+        error_mm: vec![0, 0, 150, -20, 0, 8],
+        tolerance_m: 0.1,
+    };
+    round_trip(&grid);
+    let short = GradingStatusGrid {
+        status: vec![1; 5],
+        ..grid.clone()
+    };
+    assert!(matches!(
+        GradingStatusGrid::decode(&short.encode()),
+        Err(ProtoError::InvalidField {
+            field: "status",
+            ..
+        })
+    ));
     round_trip(&LoadingEvent {
         site: "s".into(),
         truck_id: "t1".into(),

@@ -104,8 +104,8 @@ impl Default for GradingDesignConfig {
     fn default() -> Self {
         Self {
             id: "pad1".into(),
-            center_m: [4.8, 0.0],
-            size_m: [4.0, 2.0],
+            center_m: [5.0, 0.0],
+            size_m: [2.0, 4.0],
             depth_m: 0.5,
             cell_m: 0.1,
             tolerance_m: 0.1,
@@ -155,6 +155,9 @@ pub struct ExcavatorConfig {
     pub task: TaskConfig,
     /// Cab LiDAR, if fitted.
     pub cab_lidar: Option<LidarModel>,
+    /// Downward tilt of the cab LiDAR on its roof mount, degrees (15° looks far ahead; a grading machine
+    /// tilts it further to see the ground in front of its bucket).
+    pub cab_pitch_down_deg: f64,
     /// Arm-mounted 2D profilometer (\[Niskanen\]), if fitted.
     pub profilometer: Option<LidarModel>,
     /// GNSS receiver.
@@ -186,6 +189,7 @@ impl Default for ExcavatorConfig {
             drive_in_s: 15.0,
             task: TaskConfig::Idle,
             cab_lidar: Some(LidarModel::horizon()),
+            cab_pitch_down_deg: 15.0,
             profilometer: None,
             gnss: GnssModel::default(),
             imu: ImuModel::default(),

@@ -46,6 +46,8 @@ pub struct Excavator {
     pitch_rad: f64,
     joints_rad: [f64; 4],
     passes: VecDeque<Pass>,
+    /// The grading passes are done and the bucket has been swung aside.
+    done_parked: bool,
     cycles: u64,
     rng: ChaCha8Rng,
     /// Material in the bucket, m³.
@@ -70,6 +72,9 @@ pub fn pose_on_ground(terrain: &Terrain, x: f64, y: f64, yaw: f64) -> Iso3 {
 /// The park posture's edge position and pitch (machine frame): bucket resting in front.
 const PARK_TIP_M: [f64; 3] = [4.0, 0.0, 0.8];
 const PARK_PITCH_RAD: f64 = -1.9;
+/// Where a grading operator leaves the bucket when the pad is done: swung to the side, off the ground and out
+/// of the cab LiDAR's view of the pad (machine frame).
+const DONE_TIP_M: [f64; 3] = [1.0, 3.5, 1.0];
 
 impl Excavator {
     /// Places the machine on the initial terrain: it starts `drive_in_m` behind its work position.
@@ -99,6 +104,7 @@ impl Excavator {
             pitch_rad: PARK_PITCH_RAD,
             joints_rad,
             passes: VecDeque::new(),
+            done_parked: false,
             cycles: 0,
             rng: ChaCha8Rng::seed_from_u64(id_seed),
             carried_m3: 0.0,
@@ -232,6 +238,15 @@ impl Excavator {
                     );
                     let dump = machine_from_site * spoil;
                     cycle(&pass, DumpAt::Point(dump.coords.into()), spill)
+                }
+                None if !self.done_parked => {
+                    self.done_parked = true;
+                    vec![Move {
+                        tip_m: DONE_TIP_M,
+                        pitch_rad: PARK_PITCH_RAD,
+                        duration_s: 4.0,
+                        event: MoveEvent::None,
+                    }]
                 }
                 None => vec![hold],
             },

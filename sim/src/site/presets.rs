@@ -1,7 +1,8 @@
 //! The named scenarios, each a [`SiteConfig`] with a seed and a duration.
 //!
-//! - `grading`: \[Molaei\]'s experiment. A 2 m × 4 m target, 10 cm grid and tolerance, design 50 cm below the
-//!   initial flat ground, one PC138US-class excavator with a cab LiDAR grading it in lanes and layers.
+//! - `grading`: \[Molaei\]'s experiment. A 2 m × 4 m target (2 m deep from the machine, 4 m across, where the
+//!   cab LiDAR, tilted 40° down, sees it), 10 cm grid and tolerance, design 50 cm below the initial flat
+//!   ground, one PC138US-class excavator with a 1.2 m grading bucket grading it in lanes and layers.
 //! - `loading`: \[OPERA\]'s use case. A ZX200-class excavator digs a mound and loads trucks arriving in
 //!   sequence; two mast LiDARs over the pit, three over the truck stand, seven calibration spheres.
 //! - `columns`: \[Photogrammetry\]'s use case. A 4 × 3 grid of columns rising over six project days, three mast
@@ -91,6 +92,11 @@ fn grading_machine(
             design_id: design_id.into(),
             spoil_m,
         },
+        // Tilted so its 25° fan (27.5°–52.5° down from 2.8 m) covers the pad's floor 50 cm down from
+        // 2.5 m to 6.3 m ahead of the sensor, where it grades.
+        cab_pitch_down_deg: 40.0,
+        // A grading (ditch-cleaning) bucket: wide, for few lanes.
+        bucket_width_m: 1.2,
         ..ExcavatorConfig::default()
     }
 }
@@ -132,7 +138,7 @@ fn fleet(stand_m: [f64; 2]) -> TruckFleetConfig {
 fn grading() -> SiteConfig {
     SiteConfig {
         name: "grading".into(),
-        duration_s: 420.0,
+        duration_s: 600.0,
         terrain: flat(100.0, 0.05),
         designs: vec![GradingDesignConfig::default()],
         excavators: vec![grading_machine(
@@ -235,7 +241,7 @@ fn columns() -> SiteConfig {
 fn site() -> SiteConfig {
     let hap = LidarModel::hap();
     let mut pad = GradingDesignConfig {
-        center_m: [-15.2, -15.0],
+        center_m: [-15.0, -15.0],
         ..GradingDesignConfig::default()
     };
     pad.id = "pad1".into();

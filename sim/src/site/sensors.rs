@@ -77,9 +77,14 @@ impl SensorInfo {
     }
 }
 
-/// The cab LiDAR mount: 2.8 m up, 1.2 m forward, pitched 15° down (as [`crate::Scenario`]).
-pub fn cab_mount() -> Iso3 {
-    crate::Scenario::machine_from_sensor()
+/// The cab LiDAR mount: where [`crate::Scenario`] puts it (2.8 m up, 1.2 m forward), pitched
+/// `pitch_down_deg` down.
+pub fn cab_mount(pitch_down_deg: f64) -> Iso3 {
+    let nominal = crate::Scenario::machine_from_sensor();
+    Iso3::from_parts(
+        nominal.translation,
+        UnitQuaternion::from_euler_angles(0.0, pitch_down_deg.to_radians(), 0.0),
+    )
 }
 
 /// The profilometer on the arm: 0.9 m down the arm from the boom joint, on its outer side, looking down
@@ -122,7 +127,7 @@ pub fn mast_mount(mast: &MastConfig) -> Iso3 {
 fn excavator_sensors(k: usize, e: &ExcavatorConfig, seed: u64) -> Vec<SensorInfo> {
     let mut out = Vec::new();
     if let Some(lidar) = e.cab_lidar {
-        let truth = cab_mount();
+        let truth = cab_mount(e.cab_pitch_down_deg);
         let error = mount_error(
             name_seed(seed, &e.id),
             e.extrinsic_error_m,

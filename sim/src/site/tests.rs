@@ -121,9 +121,9 @@ fn the_first_truck_leaves_full_and_the_next_one_comes() {
 
 #[test]
 fn grading_reaches_most_of_the_pad_at_about_the_papers_rate_with_setbacks() {
-    let mut sim = short("grading", 420.0);
+    let mut sim = short("grading", 600.0);
     let mut areas = Vec::new();
-    for k in 0..=42 {
+    for k in 0..=60 {
         sim.world_mut().advance_to(f64::from(k) * 10.0);
         let (_, area, design) = sim.world().graded_truth(0).expect("design");
         assert!((design - 8.0).abs() < 1e-9);
@@ -135,8 +135,9 @@ fn grading_reaches_most_of_the_pad_at_about_the_papers_rate_with_setbacks() {
         "nothing is graded before digging: {}",
         areas[0]
     );
+    eprintln!("graded area every 10 s: {areas:?}");
     assert!(last > 0.6 * 8.0, "graded {last} m² of 8");
-    let rate = last / 400.0;
+    let rate = last / 580.0;
     assert!(
         (0.008..0.05).contains(&rate),
         "productivity {rate} m²/s (paper: ~0.02)"

@@ -16,6 +16,13 @@ use sitetwin_core::Iso3;
 
 /// Physics rate, Hz (also the joint sensors' default rate).
 pub const PHYSICS_HZ: f64 = 200.0;
+/// Physics steps between batter trims around graded pads (0.25 s).
+const BATTER_EVERY_STEPS: u64 = 50;
+/// Rise over run of the batter around a graded pad (1:2, usual for clay; a cab sensor looking down at
+/// about 50° sees the pad's floor right up to the foot of a slope this gentle).
+const BATTER_SLOPE: f64 = 0.5;
+/// How far out from a pad the batter reaches, m (a cut up to 1 m deep at 1:2).
+const BATTER_WIDTH_M: f64 = 2.0;
 
 /// A truck of the fleet.
 #[derive(Debug, Clone)]
@@ -226,11 +233,32 @@ impl World {
                 self.release(r, fleet.as_ref(), t);
             }
         }
+        if self.steps.is_multiple_of(BATTER_EVERY_STEPS) {
+            self.trim_batters();
+        }
         self.ledger.cut_m3 = self.excavators.iter().map(|e| e.cut_m3).sum();
         if let Some(fleet) = &fleet {
             self.update_fleet(fleet, t);
         }
         self.log_joints(t);
+    }
+
+    /// Slopes the walls around each pad a grading excavator works (1:2, as operators leave them), crediting
+    /// the trimmed volume to that excavator's cut.
+    fn trim_batters(&mut self) {
+        for e in &mut self.excavators {
+            let TaskConfig::Grading { design_id, .. } = &e.config.task else {
+                continue;
+            };
+            if let Some(d) = self.designs.iter().find(|d| &d.plane.id == design_id) {
+                let p = &d.plane;
+                let rect = [p.x_min_m, p.x_max_m, p.y_min_m, p.y_max_m];
+                e.cut_m3 += self
+                    .scene
+                    .terrain
+                    .batter(rect, BATTER_SLOPE, BATTER_WIDTH_M);
+            }
+        }
     }
 
     fn log_joints(&mut self, t: f64) {
