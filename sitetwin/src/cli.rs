@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::{align, bench, demo, record, replay, services};
+use crate::{align, bench, demo, export, record, replay, report, services};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -37,6 +37,11 @@ pub enum Command {
     /// Record simulated scenarios as ROS 2 bags with designs and ground truth.
     #[command(subcommand)]
     Sim(record::SimCommand),
+    /// Export archived tables as files other tools open (GeoTIFF, LandXML, XYZ).
+    #[command(subcommand)]
+    Export(export::ExportCommand),
+    /// Render an archive's grading as PNG charts and maps with an index.html.
+    Report(report::ReportArgs),
 }
 
 impl Command {
@@ -64,5 +69,7 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Align(args) => align::run(&args),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Sim(cmd) => record::run(cmd),
+        Command::Export(cmd) => export::run(cmd),
+        Command::Report(args) => report::run(&args),
     }
 }

@@ -1,14 +1,17 @@
 //! `sitetwin`: the one command-line interface of the system.
 
 mod align;
+mod archive;
 mod bench;
 mod cli;
 mod config;
 mod demo;
+mod export;
 mod pipeline;
 mod record;
 mod registration;
 mod replay;
+mod report;
 mod services;
 
 use clap::Parser;

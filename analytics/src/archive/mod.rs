@@ -6,10 +6,12 @@
 //! ```
 //!
 //! Rows are buffered by the caller and written at each flush as one part file per date they fall on.
-//! Opening an archive removes the temporary files an interrupted writer left behind.
+//! Opening an archive removes the temporary files an interrupted writer left behind. [`read`] walks the
+//! partitions back and decodes rows ([`read::FromBatch`]).
 
 mod file;
 pub mod layout;
+pub mod read;
 pub mod schema;
 
 pub use file::{write_parquet_atomic, ArchiveError, ROW_GROUP_ROWS};

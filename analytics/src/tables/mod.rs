@@ -1,6 +1,7 @@
 //! Row types of the archived tables, their Arrow batches and their documentation ([`ALL`]). Column names
 //! are a public contract (docs/tables.md); change them only with a schema version bump.
 
+mod decode;
 mod grading;
 mod service;
 

@@ -1,0 +1,107 @@
+//! `sitetwin report --data <archive> [--site S] --out <dir>`: an archive's grading as pictures, after
+//! \[Molaei\] §4 (Figs 12–14), and an `index.html` with each design's final numbers.
+//!
+//! | file | size (px) | shows |
+//! |---|---|---|
+//! | `productivity.png` | 1200 × 700 | (gained − lost) / interval per design, m²/s (Fig 12) |
+//! | `graded_area.png` | 1200 × 700 | graded area vs time, design area dashed (Fig 13) |
+//! | `status_map.png` | 1400 × 1200 | design-point status at four snapshots, 2 × 2 (Fig 14) |
+//! | `cut_fill.png` | 1200 × 900 | actual − design at the last snapshot, cm, with colour and scale bars |
+//!
+//! Data: `grading_productivity` (all rows of the site) and up to four `grading_cells` snapshots spread
+//! over the run, the last of them also for cut/fill. Drawing is plotters into an RGB buffer with the
+//! vendored font (`style.rs`), encoded as PNG.
+
+mod charts;
+mod data;
+mod html;
+mod legend;
+mod maps;
+mod style;
+
+use crate::archive::{check_root, pick_site};
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use sitetwin_analytics::archive::read;
+use sitetwin_analytics::tables::{GradingRow, GRADING_PRODUCTIVITY};
+use std::path::PathBuf;
+
+/// Arguments of `sitetwin report`.
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// The archive root (analytics' `out_dir`, the demo's `--out`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Site to report on (needed when the archive holds more than one).
+    #[arg(long)]
+    pub site: Option<String>,
+    /// Directory for the PNGs and index.html (created).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Picture sizes, px.
+const CHART_PX: (u32, u32) = (1200, 700);
+const STATUS_PX: (u32, u32) = (1400, 1200);
+const CUT_FILL_PX: (u32, u32) = (1200, 900);
+
+/// Reads the archive and writes the report.
+pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
+    check_root(&args.data)?;
+    style::register_font()?;
+    let site = pick_site(&args.data, GRADING_PRODUCTIVITY.name, args.site.as_deref())?;
+    let rows: Vec<GradingRow> = read::read_rows(&args.data, Some(&site))?;
+    let designs = data::design_series(&rows);
+    let (snapshots, last) = data::cell_snapshots(&args.data, &site)?;
+    tracing::info!(
+        site,
+        rows = rows.len(),
+        designs = designs.len(),
+        snapshots = snapshots.len(),
+        "grading read"
+    );
+    let mut axis = charts::TimeAxis::of(&designs);
+    if designs.is_empty() {
+        axis.t0_ns = snapshots.first().map_or(0, |s| s.time_ns);
+    }
+    let out = &args.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+
+    let bar = ProgressBar::new(5);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} report {pos}/{len} {wide_msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let step = |name: &str| {
+        bar.set_message(name.to_string());
+        tracing::debug!(file = name, "drawing");
+    };
+    let [productivity, graded, status, cut_fill] = html::PICTURES.map(|(f, _)| out.join(f));
+    step("productivity.png");
+    style::render_png(&productivity, CHART_PX, |a| {
+        charts::productivity(a, &designs, &site)
+    })?;
+    bar.inc(1);
+    step("graded_area.png");
+    style::render_png(&graded, CHART_PX, |a| {
+        charts::graded_area(a, &designs, &site)
+    })?;
+    bar.inc(1);
+    step("status_map.png");
+    style::render_png(&status, STATUS_PX, |a| {
+        maps::status_map(a, &snapshots, &axis, &site)
+    })?;
+    bar.inc(1);
+    step("cut_fill.png");
+    style::render_png(&cut_fill, CUT_FILL_PX, |a| {
+        maps::cut_fill(a, last.as_ref(), &axis, &site)
+    })?;
+    bar.inc(1);
+    step("index.html");
+    let index = out.join("index.html");
+    let page = html::index_html(&site, &designs, last.as_ref());
+    crate::export::write_file(&index, page.as_bytes())?;
+    bar.finish_and_clear();
+    println!("{}", index.display());
+    Ok(())
+}

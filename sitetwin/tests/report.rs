@@ -1,0 +1,235 @@
+//! `sitetwin report` as a user runs it, on an archive written by the analytics archive writer: two
+//! designs graded by a sweeping excavator over two minutes, with every status, cut and fill, and
+//! negative productivity when graded area is lost. Every PNG must decode at its size and not be blank,
+//! and index.html must link them and carry each design's final numbers.
+//!
+//! `SITETWIN_KEEP_REPORT=<dir>` copies the report there, to look at.
+
+mod common;
+use common::sitetwin;
+use sitetwin_analytics::archive::Archive;
+use sitetwin_analytics::tables::{GradingCellRow, GradingRow};
+use std::collections::HashSet;
+use std::path::Path;
+
+type TestResult = Result<(), Box<dyn std::error::Error>>;
+
+/// 2026-01-01T00:00:00Z, the simulator's epoch.
+const T0_NS: i64 = 1_767_225_600_000_000_000;
+const RUN_S: i64 = 120;
+
+/// A design: id, west edge, grid step, columns × rows (rows from y = -1 m).
+struct Design {
+    id: &'static str,
+    x0_m: f64,
+    step_m: f64,
+    cols: usize,
+    rows: usize,
+}
+
+const DESIGNS: [Design; 2] = [
+    Design {
+        id: "pad_a",
+        x0_m: 2.0,
+        step_m: 0.1,
+        cols: 40,
+        rows: 20,
+    },
+    Design {
+        id: "pad_b",
+        x0_m: 7.0,
+        step_m: 0.2,
+        cols: 10,
+        rows: 10,
+    },
+];
+
+/// Status and error of point `(i, j)` of design `d` at `t_s`: the bucket sweeps east at 4 m per run;
+/// points it passed are valid except every seventh (invalid), those it passed in the last 0.3 m are
+/// stale; ahead of it the near half is observed with cut remaining, the rest unobserved. Spoil fell
+/// on pad_a's west end from 100 s to 115 s (valid area lost), and pad_b's south rows are overfilled.
+fn state(d: &Design, i: usize, j: usize, t_s: f64) -> (&'static str, f64) {
+    let x = d.x0_m + (i as f64 + 0.5) * d.step_m;
+    let sweep = 2.0 + 7.0 * t_s / RUN_S as f64;
+    let wobble = (((i * 7 + j * 13) % 11) as f64 - 5.0) / 100.0;
+    let dropped = d.id == "pad_a" && (100.0..115.0).contains(&t_s) && x < 2.5;
+    match x {
+        _ if dropped => ("invalid", 0.2 + wobble),
+        x if x < sweep - 0.3 && d.id == "pad_b" && t_s > 90.0 && j < 4 => {
+            ("invalid", -0.15 + wobble)
+        }
+        x if x < sweep - 0.3 && (i + 3 * j).is_multiple_of(7) => ("invalid", 0.12 + wobble),
+        x if x < sweep - 0.3 => ("valid", wobble / 2.0),
+        x if x < sweep => ("stale", 0.05 + wobble),
+        x if x < sweep + 1.5 => ("invalid", 0.25 + 2.0 * wobble),
+        _ => ("unobserved", f64::NAN),
+    }
+}
+
+fn cells_at(t_s: i64) -> Vec<GradingCellRow> {
+    let mut out = Vec::new();
+    for d in &DESIGNS {
+        for j in 0..d.rows {
+            for i in 0..d.cols {
+                let (status, error_m) = state(d, i, j, t_s as f64);
+                out.push(GradingCellRow {
+                    time_ns: T0_NS + t_s * 1_000_000_000,
+                    design_id: d.id.into(),
+                    x_m: d.x0_m + (i as f64 + 0.5) * d.step_m,
+                    y_m: -1.0 + (j as f64 + 0.5) * d.step_m,
+                    z_design_m: 10.0,
+                    z_actual_m: 10.0 + error_m,
+                    status,
+                    last_observed_ns: error_m.is_finite().then_some(T0_NS + t_s * 900_000_000),
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Valid area, cut and fill of design `d` at `t_s`.
+fn totals(d: &Design, t_s: f64) -> (f64, f64, f64) {
+    let area = d.step_m * d.step_m;
+    let (mut valid, mut cut, mut fill) = (0.0, 0.0, 0.0);
+    for j in 0..d.rows {
+        for i in 0..d.cols {
+            let (status, e) = state(d, i, j, t_s);
+            valid += f64::from(u8::from(status == "valid")) * area;
+            cut += e.max(0.0) * area * f64::from(u8::from(e.is_finite()));
+            fill += (-e).max(0.0) * area * f64::from(u8::from(e.is_finite()));
+        }
+    }
+    (valid, cut, fill)
+}
+
+fn productivity_rows() -> Vec<GradingRow> {
+    let mut out = Vec::new();
+    for t in (5..=RUN_S).step_by(5) {
+        for d in &DESIGNS {
+            let (graded, cut, fill) = totals(d, t as f64);
+            let (before, _, _) = totals(d, (t - 5) as f64);
+            let design_area = (d.cols * d.rows) as f64 * d.step_m * d.step_m;
+            let net = graded - before;
+            for (machine, share) in [("ex1", 0.8), ("unattributed", 0.2)] {
+                out.push(GradingRow {
+                    time_ns: T0_NS + t * 1_000_000_000,
+                    site_id: "north".into(),
+                    design_id: d.id.into(),
+                    machine_id: machine.into(),
+                    interval_s: 5.0,
+                    area_gained_m2: net.max(0.0) * share,
+                    area_lost_m2: (-net).max(0.0) * share,
+                    productivity_m2_per_s: net * share / 5.0,
+                    graded_area_m2: graded,
+                    design_area_m2: design_area,
+                    percent_complete: graded / design_area * 100.0,
+                    cut_remaining_m3: cut,
+                    fill_remaining_m3: fill,
+                });
+            }
+        }
+    }
+    out
+}
+
+fn write_archive(root: &Path) -> TestResult {
+    let mut archive = Archive::open(root, "north")?;
+    archive.write(&productivity_rows())?;
+    for t in (20..=RUN_S).step_by(20) {
+        archive.write(&cells_at(t))?;
+    }
+    Ok(())
+}
+
+/// Width, height and the number of distinct colours of a PNG.
+fn png_stats(path: &Path) -> Result<(u32, u32, usize), Box<dyn std::error::Error>> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path)?));
+    let mut reader = decoder.read_info()?;
+    let mut buf = vec![0; reader.output_buffer_size().ok_or("PNG too large")?];
+    let info = reader.next_frame(&mut buf)?;
+    let channels = info.color_type.samples();
+    let colours: HashSet<&[u8]> = buf[..info.buffer_size()].chunks(channels).collect();
+    Ok((info.width, info.height, colours.len()))
+}
+
+#[test]
+fn a_report_has_four_decodable_non_blank_pngs_and_an_index_with_the_final_numbers() -> TestResult {
+    let dir = tempfile::tempdir()?;
+    let (data, out) = (dir.path().join("archive"), dir.path().join("report"));
+    write_archive(&data)?;
+    let run = sitetwin(&[
+        "report",
+        "--data",
+        &data.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let expected = [
+        ("productivity.png", (1200, 700)),
+        ("graded_area.png", (1200, 700)),
+        ("status_map.png", (1400, 1200)),
+        ("cut_fill.png", (1200, 900)),
+    ];
+    let index = std::fs::read_to_string(out.join("index.html"))?;
+    for (name, size) in expected {
+        let (w, h, colours) = png_stats(&out.join(name))?;
+        assert_eq!((w, h), size, "{name}");
+        // Antialiased text and data in several colours: a blank or one-colour picture has a handful.
+        assert!(colours > 40, "{name}: only {colours} colours");
+        assert!(
+            index.contains(&format!("src=\"{name}\"")),
+            "{name} not in index.html"
+        );
+    }
+    // The final numbers per design, as the last interval has them.
+    let last = productivity_rows();
+    for d in &DESIGNS {
+        let row = last
+            .iter()
+            .rev()
+            .find(|r| r.design_id == d.id)
+            .ok_or("no row")?;
+        assert!(index.contains(&format!("<td>{}</td>", d.id)), "{index}");
+        assert!(
+            index.contains(&format!("{:.2}", row.graded_area_m2)),
+            "{index}"
+        );
+        assert!(
+            index.contains(&format!("{:.1}", row.percent_complete)),
+            "{index}"
+        );
+        assert!(
+            index.contains(&format!("{:.3}", row.fill_remaining_m3)),
+            "{index}"
+        );
+    }
+    if let Some(keep) = std::env::var_os("SITETWIN_KEEP_REPORT") {
+        std::fs::create_dir_all(&keep)?;
+        for entry in std::fs::read_dir(&out)? {
+            let entry = entry?;
+            std::fs::copy(entry.path(), Path::new(&keep).join(entry.file_name()))?;
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn a_report_on_an_archive_without_grading_names_the_missing_table() -> TestResult {
+    let dir = tempfile::tempdir()?;
+    let data = dir.path().display().to_string();
+    let out = dir.path().join("report").display().to_string();
+    let run = sitetwin(&["report", "--data", &data, "--out", &out]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(stderr.contains("no table grading_productivity"), "{stderr}");
+    let run = sitetwin(&["report", "--data", "/nonexistent/archive", "--out", &out]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && stderr.contains("/nonexistent/archive"),
+        "{stderr}"
+    );
+    Ok(())
+}
