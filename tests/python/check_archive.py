@@ -1,10 +1,11 @@
 """Reads a sitetwin archive with DuckDB, Polars and PyArrow, as data scientists will, and checks it.
 
-Usage: check_archive.py <archive-dir> <site> <expected-frames> [--summary demo.json]
+Usage: check_archive.py <archive-dir> <site> <expected-frames> [--summary demo.json [--accuracy]]
 
 Every table is read through its Hive partitions (`<table>/site=<id>/date=YYYY-MM-DD/part-*.parquet`).
 With --summary (the JSON `sitetwin demo --json` printed), the grading tables' totals are compared with
-what the Rust side reported. Prints 'N passed, N failed' and exits non-zero on any failure.
+what the Rust side reported; with --accuracy also the issue's bounds against the simulator's truth (graded
+area within 1 %, status agreement >= 99 % over the points the sensors saw). Prints 'N passed, N failed' and exits non-zero on any failure.
 """
 import argparse
 import glob
@@ -22,6 +23,7 @@ ap.add_argument("root")
 ap.add_argument("site")
 ap.add_argument("expected_frames", type=int)
 ap.add_argument("--summary")
+ap.add_argument("--accuracy", action="store_true")
 args = ap.parse_args()
 root, site = args.root, args.site
 
@@ -94,6 +96,10 @@ if args.summary:
         check(f"{design}: polars finds the final snapshot's valid area", abs(valid_m2 - final) < 1e-6, (valid_m2, final))
         statuses = set(last["status"].unique().to_list())
         check(f"{design}: statuses are the documented ones", statuses <= {"valid", "invalid", "unobserved", "stale"}, statuses)
+        if args.accuracy:
+            check(f"{design}: graded area within 1 % of the truth", abs(g["area_error_percent"]) <= 1.0, g)
+            check(f"{design}: status agreement >= 99 % where seen", g["cell_agreement_percent"] >= 99.0, g)
+            check(f"{design}: most points seen", g["cells_seen"] >= 0.95 * last.height, g)
         surface = ds.dataset(f"{root}/surface_cells", format="parquet", partitioning="hive").to_table()
         check("pyarrow reads surface_cells", surface.num_rows > 0, surface.num_rows)
 
