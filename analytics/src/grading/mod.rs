@@ -4,6 +4,8 @@
 
 pub mod config;
 pub mod design;
+#[cfg(test)]
+mod design_tests;
 pub mod map;
 
 use crate::tables::{GradingCellRow, GradingRow, SurfaceCellRow};
