@@ -6,7 +6,7 @@
 //! point that leaves the tolerance becomes invalid again and subtracts it. The interval's totals — area
 //! gained and lost, productivity Q = A/T (eq 1), cut and fill still to do — are summed in [`interval`].
 //!
-//! [`grid`] rasters the statuses for viewers. [`plane`] holds the planar design and the cell-centre rule the simulator's truth uses.
+//! [`grid`] rasters the statuses for viewers. [`plane`] holds the planar design and the per-cell rule the simulator's truth uses (with [`roi_mean_of`], eq 8 on the true terrain).
 
 pub mod grader;
 pub mod grid;
@@ -19,7 +19,7 @@ pub mod status;
 pub use grader::{DesignSummary, Evaluation, Grader, GradingRule, PointState};
 pub use grid::{status_code, status_grid, StatusGrid};
 pub use interval::{cut_fill_m3, percent_complete, IntervalTotals, PointChange};
-pub use plane::{graded_area_m2, graded_cells, DesignPlane, GradedCell};
+pub use plane::{graded_area_m2, graded_cells, roi_mean_of, DesignPlane, GradedCell};
 pub use points::{DesignPoint, DesignPoints};
 pub use roi::{roi_mean_height, MapCell, RoiHeight};
 pub use status::{next_status, Evidence, PointStatus};

@@ -1,8 +1,9 @@
-//! A planar design and the cell-centre rule (\[Molaei\] §2.3): the design's footprint is tiled with square cells;
+//! A planar design and the per-cell rule (\[Molaei\] §2.3): the design's footprint is tiled with square cells;
 //! a cell counts as graded when the surface lies within the tolerance of the design there.
 //!
-//! The surface is sampled at each cell's centre ([`graded_cells`]); this is the rule the simulator's truth and
-//! the analysis share, so both can be compared cell by cell.
+//! [`graded_cells`] judges the height a surface function gives at each cell's centre; the simulator's truth
+//! passes it the ROI mean of the true terrain ([`roi_mean_of`], eq 8), the quantity the analysis estimates
+//! from the map, so both can be compared cell by cell.
 
 /// A planar design surface over an axis-aligned rectangle of the site frame:
 /// `z(x, y) = z0_m + slope_x·(x − x_min_m) + slope_y·(y − y_min_m)`.
@@ -64,6 +65,29 @@ pub struct GradedCell {
     pub deviation_m: f64,
     /// Within tolerance.
     pub valid: bool,
+}
+
+/// The mean of a continuous `surface` over the square of side `side_m` centred on `(x_m, y_m)`, by
+/// `n × n` midpoint samples: \[Molaei\] eq 8's Z_actual, applied to a known surface (the simulator's truth)
+/// rather than to the map. With a bilinear terrain of spacing `s`, midpoints `side_m / n ≤ s / 2` apart keep
+/// the error below a millimetre for slopes under 1:1.
+pub fn roi_mean_of(
+    surface: impl Fn(f64, f64) -> f64,
+    x_m: f64,
+    y_m: f64,
+    side_m: f64,
+    n: u32,
+) -> f64 {
+    let n = n.max(1);
+    let step = side_m / f64::from(n);
+    let start = -0.5 * side_m + 0.5 * step;
+    let mut sum = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            sum += surface(x_m + start + step * f64::from(i), y_m + start + step * f64::from(j));
+        }
+    }
+    sum / f64::from(n * n)
 }
 
 /// Cells of `cell_m` covering the design's footprint (whole cells only), each judged by

@@ -89,16 +89,17 @@ impl Scenario {
         &mut self.scene.terrain
     }
 
-    /// The true graded cells of `design` on the current true surface (\[Molaei\] §2.3, cell-centre rule of
-    /// [`sitetwin_core::grading::graded_cells`]).
+    /// The true graded cells of `design` on the current true surface (\[Molaei\] §2.3 with eq 8's ROI mean of
+    /// the true terrain, as the site simulator's truth).
     pub fn graded_truth(
         &self,
         design: &sitetwin_core::grading::DesignPlane,
         cell_m: f64,
         tolerance_m: f64,
     ) -> Vec<sitetwin_core::grading::GradedCell> {
+        let terrain = &self.scene.terrain;
         sitetwin_core::grading::graded_cells(design, cell_m, tolerance_m, |x, y| {
-            self.scene.terrain.height_at(x, y)
+            sitetwin_core::grading::roi_mean_of(|x, y| terrain.height_at(x, y), x, y, cell_m, 10)
         })
     }
 

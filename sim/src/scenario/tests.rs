@@ -183,8 +183,9 @@ fn graded_truth_follows_earthwork_on_the_true_terrain() {
         "removed {removed} m³"
     );
     let area = graded_area_m2(&sim.graded_truth(&design, 0.1, 0.1), 0.1);
-    // Cells whose centres lie inside the cut disc (bilinear edges soften it by under a grid cell).
-    let disc = std::f64::consts::PI * 0.64;
+    // Cells whose ROI mean is within 10 cm of 50 cm down: at least 80 % of the ROI cut, so centres at least
+    // 3 cm inside the disc's edge (bilinear edges soften it by under a grid cell).
+    let disc = std::f64::consts::PI * 0.77 * 0.77;
     assert!(
         (area - disc).abs() < 0.25,
         "graded {area} m² vs disc {disc} m²"

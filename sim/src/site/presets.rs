@@ -97,6 +97,10 @@ fn grading_machine(
         cab_pitch_down_deg: 40.0,
         // A grading (ditch-cleaning) bucket: wide, for few lanes.
         bucket_width_m: 1.2,
+        // A machine-control installation calibrates its cab sensor (the default 2 cm / 0.5° error of a tape
+        // measure would bias heights 4 cm at the pad's 5 m range, close to the ±10 cm tolerance).
+        extrinsic_error_m: 0.005,
+        extrinsic_error_deg: 0.1,
         ..ExcavatorConfig::default()
     }
 }

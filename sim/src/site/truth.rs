@@ -7,7 +7,7 @@ use crate::scene::{Material, Scene, SceneView};
 use crate::terrain::{Terrain, TerrainConfig};
 use crate::truck::{Vessel, VesselConfig};
 use nalgebra::Point3;
-use sitetwin_core::grading::{graded_area_m2, graded_cells, GradedCell};
+use sitetwin_core::grading::{graded_area_m2, graded_cells, roi_mean_of, GradedCell};
 use sitetwin_core::Iso3;
 
 /// A truck's true load.
@@ -35,12 +35,15 @@ pub struct ColumnTruth {
 }
 
 impl World {
-    /// The true graded cells of design `k` on the current surface (\[Molaei\] §2.3, the cell-centre rule of
-    /// [`graded_cells`]), with the graded and the design area, m².
+    /// The true graded cells of design `k` on the current surface, with the graded and the design area, m²:
+    /// \[Molaei\] §2.3's rule with eq 8's Z_actual, the mean of the true terrain over each point's ROI
+    /// ([`roi_mean_of`], 10 × 10 samples a cell), judged by [`graded_cells`]. (The height at the centre alone
+    /// differs from the ROI mean by centimetres where a cut's edge crosses the ROI.)
     pub fn graded_truth(&self, k: usize) -> Option<(Vec<GradedCell>, f64, f64)> {
         let d = self.designs.get(k)?;
+        let terrain = self.terrain();
         let cells = graded_cells(&d.plane, d.cell_m, d.tolerance_m, |x, y| {
-            self.terrain().height_at(x, y)
+            roi_mean_of(|x, y| terrain.height_at(x, y), x, y, d.cell_m, 10)
         });
         let area = graded_area_m2(&cells, d.cell_m);
         Some((cells, area, d.plane.area_m2()))
