@@ -84,7 +84,10 @@ pub fn roi_mean_of(
     let mut sum = 0.0;
     for j in 0..n {
         for i in 0..n {
-            sum += surface(x_m + start + step * f64::from(i), y_m + start + step * f64::from(j));
+            sum += surface(
+                x_m + start + step * f64::from(i),
+                y_m + start + step * f64::from(j),
+            );
         }
     }
     sum / f64::from(n * n)

@@ -245,6 +245,3 @@ fn point_labels_name_the_surface_each_point_lies_on() {
     );
     assert!(on_ground > 100_000, "{on_ground} ground points");
 }
-
-
-
