@@ -111,22 +111,8 @@ fn describe(p: &Value, ours: &GradingCellRow) -> String {
     )
 }
 
-/// Everything but the status agreement holds today: area, never-seen points, design area.
 #[test]
-fn grading_holds_its_area_bound_on_a_third_party_recording() {
-    check_third_party(false);
-}
-
-/// The ≥ 99 % status agreement fails at 98.5 %: the 2.5D map fuses a step face's returns (range noise puts
-/// them into the 5 cm cell beside the face) into the floor cell next to it, so the few points whose ROI
-/// borders a 35 cm face read +11 to +14 cm. Issue "Analytics I: grading" stays open on it.
-#[test]
-#[ignore = "known failure: cells beside a step face facing the sensor take the face's returns (issue #6 open)"]
-fn grading_holds_its_agreement_bound_on_a_third_party_recording() {
-    check_third_party(true);
-}
-
-fn check_third_party(require_agreement: bool) {
+fn grading_holds_its_accuracy_bounds_on_a_third_party_recording() {
     let dir = tempfile::tempdir().expect("tempdir");
     let truth = write_recording(dir.path());
     let summary = replay(dir.path());
@@ -207,7 +193,7 @@ fn check_third_party(require_agreement: bool) {
         }
     }
     let agreement = agree as f64 / seen.max(1) as f64;
-    if require_agreement && agreement < MIN_AGREEMENT {
+    if agreement < MIN_AGREEMENT {
         failures.push(format!(
             "status agreement {agree}/{seen} = {:.2} % < {:.0} %; disagreeing:\n  {}",
             100.0 * agreement,

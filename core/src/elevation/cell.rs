@@ -43,6 +43,8 @@ pub struct Cell {
     pub change_count: u16,
     /// Agreeing points fused since the candidate began.
     pub change_agree: u16,
+    /// Points since the candidate began that agreed with neither it nor the estimate (a third surface).
+    pub change_other: u16,
 }
 
 impl Cell {
@@ -62,6 +64,7 @@ impl Cell {
         last_source: 0,
         change_count: 0,
         change_agree: 0,
+        change_other: 0,
     };
 
     /// True once a point has been fused.
@@ -204,7 +207,17 @@ pub fn update_cell(cell: &mut Cell, obs: &Observation, p: &CellParams) -> Outcom
     cell.last_source = obs.source;
     cell.change_count = 0;
     cell.change_agree = 0;
+    cell.change_other = 0;
     Outcome::Changed
+}
+
+/// How many times the candidate's points the third-surface points since it began must number before the
+/// candidate starts over from one of them.
+pub const THIRD_SURFACE_RATIO: u16 = 3;
+
+/// Third-surface points outnumber the candidate's [`THIRD_SURFACE_RATIO`] times over.
+fn third_surface_dominates(other: u16, candidate: u16) -> bool {
+    u32::from(other) > u32::from(THIRD_SURFACE_RATIO) * u32::from(candidate)
 }
 
 /// Counts a point that does not support the pending candidate; the candidate ends once
@@ -227,6 +240,7 @@ fn absorb_candidate(cell: &mut Cell, p: &CellParams) {
     }
     cell.change_count = 0;
     cell.change_agree = 0;
+    cell.change_other = 0;
 }
 
 /// How many persistence windows a candidate waits for its next point before it lapses. Longer than one
@@ -244,10 +258,11 @@ fn candidate_live(cell: &Cell, obs: &Observation, p: &CellParams) -> bool {
 /// Adds a point that disagrees with the estimate (or is nearer the candidate) to the candidate surface with
 /// eqs 4–5, or starts a new candidate from it.
 ///
-/// A point that disagrees with an established candidate (at least `change_min_points`) as well is a third
-/// surface — the bucket passing over, a grazing return off a wall. It votes against the candidate instead of
-/// restarting it, so a few such points can not hold a cut back, and a run of them (the surface really is
-/// elsewhere) outvotes it and starts over.
+/// A point that disagrees with a pending candidate as well is a third surface. Below the candidate it is a ray that went through it, so the candidate is not solid ground there
+/// (bucket residue held over a cut): it votes against it, and once outvoted the candidate starts over.
+/// Above it — the bucket passing over, the returns of a step face spread by range noise into the cell beside
+/// it, which can be most of such a cell's returns — it neither restarts the candidate nor votes; only when
+/// such points outnumber the candidate's own [`THIRD_SURFACE_RATIO`] times over does it start over.
 fn gather_candidate(cell: &mut Cell, obs: &Observation, p: &CellParams) {
     let agrees = cell.change_count > 0
         && within_gate(
@@ -269,18 +284,28 @@ fn gather_candidate(cell: &mut Cell, obs: &Observation, p: &CellParams) {
         cell.change_newest_ns = cell.change_newest_ns.max(obs.stamp_ns);
         return;
     }
-    if cell.change_count >= p.change_min_points {
-        vote_against_candidate(cell, p);
-        if cell.change_count > 0 {
-            return;
+    if cell.change_count > 0 {
+        if obs.z_m < cell.change_height_m {
+            // Seen through: the candidate can not be solid ground there.
+            vote_against_candidate(cell, p);
+            if cell.change_count > 0 {
+                return;
+            }
+        } else {
+            cell.change_other = cell.change_other.saturating_add(1);
+            if !third_surface_dominates(cell.change_other, cell.change_count) {
+                return;
+            }
         }
-    } else if cell.change_count > 0 {
+    }
+    if cell.change_count > 0 {
         absorb_candidate(cell, p);
     }
     cell.change_height_m = obs.z_m;
     cell.change_variance_m2 = obs.variance_m2;
     cell.change_count = 1;
     cell.change_agree = 0;
+    cell.change_other = 0;
     cell.change_first_ns = obs.stamp_ns;
     cell.change_newest_ns = obs.stamp_ns;
 }

@@ -105,7 +105,7 @@ mod tests {
     use crate::elevation::ScanFrame;
 
     /// Every field of a cell as raw bits, so NaN layers compare too.
-    fn bits(c: &Cell) -> [u64; 14] {
+    fn bits(c: &Cell) -> [u64; 15] {
         let f = |v: f32| u64::from(v.to_bits());
         [
             c.last_update_ns as u64,
@@ -122,10 +122,11 @@ mod tests {
             u64::from(c.last_source),
             u64::from(c.change_count),
             u64::from(c.change_agree),
+            u64::from(c.change_other),
         ]
     }
 
-    fn map_bits(map: &ElevationMap) -> Vec<(TileKey, Vec<[u64; 14]>)> {
+    fn map_bits(map: &ElevationMap) -> Vec<(TileKey, Vec<[u64; 15]>)> {
         let s = map.snapshot();
         s.tiles
             .iter()

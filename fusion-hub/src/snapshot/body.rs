@@ -97,8 +97,8 @@ pub(super) fn decode_body(
             ix: i32::from_le_bytes(r.array("tile key cut short")?),
             iy: i32::from_le_bytes(r.array("tile key cut short")?),
         };
-        // Checked before allocating: a tile's layers are 62 bytes a cell (64 before version 3).
-        let cell_bytes = if version >= VERSION { 62 } else { 64 };
+        // Checked before allocating: a tile's layers are 64 bytes a cell (also before version 3).
+        let cell_bytes = 64;
         if raw.len() - r.pos < n * cell_bytes {
             return Err(FormatError::Body {
                 offset: r.pos,
@@ -148,6 +148,9 @@ pub(super) fn decode_body(
         if version >= VERSION {
             for (c, v) in cells.iter_mut().zip(r.layer(n, u16::from_le_bytes)?) {
                 c.change_agree = v;
+            }
+            for (c, v) in cells.iter_mut().zip(r.layer(n, u16::from_le_bytes)?) {
+                c.change_other = v;
             }
         }
         tiles.push(TileSnapshot { key, cells });

@@ -13,12 +13,12 @@
 //! body (zstd-compressed)
 //!   saved_unix_ns i64, data_stamp_ns i64, cell_size_m f64, tile_cells u32,
 //!   source_count u32, then per source: name_len u16, name (UTF-8),
-//!   tile_count u32, then per tile ascending by key: ix i32, iy i32 and the 14 cell fields as layers of
+//!   tile_count u32, then per tile ascending by key: ix i32, iy i32 and the 15 cell fields as layers of
 //!   tile_cells² values each, cells row-major — last_update_ns, change_first_ns, change_newest_ns (i64);
 //!   height_m, variance_m2, min_m, max_m, intensity, change_height_m, change_variance_m2 (f32 bits);
-//!   count (u32); last_source, change_count, change_agree (u16).
+//!   count (u32); last_source, change_count, change_agree, change_other (u16).
 //!   Versions 1 and 2 instead: a change_intensity f32 layer after change_variance_m2 (read and dropped)
-//!   and no change_agree layer (restored as 0);
+//!   and no change_agree or change_other layers (restored as 0);
 //!   version 2 and 3: stream_count u32, then per source ascending by name: name_len u16, name (UTF-8),
 //!   stream_id u64, fused_before_seq u64 (every frame of that stream below this seq is in the map).
 //! ```
@@ -30,8 +30,8 @@ use std::collections::BTreeMap;
 pub const MAGIC: [u8; 4] = *b"STMS";
 /// The version this build writes; it also reads [`VERSION_1`] and [`VERSION_2`].
 pub const VERSION: u16 = 3;
-/// The second version: a `change_intensity` layer, no `change_agree` layer (restored as 0: a pending
-/// candidate has no votes against it).
+/// The second version: a `change_intensity` layer, no `change_agree` and `change_other` layers (restored
+/// as 0: a pending candidate has no votes against it).
 pub const VERSION_2: u16 = 2;
 /// The first version: no stream table, so a hub restored from it knows no source's seq.
 pub const VERSION_1: u16 = 1;
@@ -181,6 +181,8 @@ pub(super) fn encode_body_as(snapshot: &MapSnapshot, meta: &SnapshotMeta, versio
         if version >= VERSION {
             c.iter()
                 .for_each(|c| b.extend_from_slice(&c.change_agree.to_le_bytes()));
+            c.iter()
+                .for_each(|c| b.extend_from_slice(&c.change_other.to_le_bytes()));
         }
     }
     b.extend_from_slice(&(meta.streams.len() as u32).to_le_bytes());

@@ -243,7 +243,7 @@ fn a_version_1_file_restores_its_map_with_no_stream_table() -> TestResult {
         .tiles
         .iter_mut()
         .flat_map(|t| t.cells.iter_mut())
-        .for_each(|c| c.change_agree = 0);
+        .for_each(|c| (c.change_agree, c.change_other) = (0, 0));
     assert_eq!(
         format::encode_body(&decoded, &v1_meta),
         format::encode_body(&no_votes, &v1_meta)
@@ -289,7 +289,7 @@ fn a_version_2_file_restores_everything_but_the_candidates_votes() -> TestResult
         .tiles
         .iter_mut()
         .flat_map(|t| t.cells.iter_mut())
-        .for_each(|c| c.change_agree = 0);
+        .for_each(|c| (c.change_agree, c.change_other) = (0, 0));
     assert_eq!(
         format::encode_body(&decoded, &meta),
         format::encode_body(&no_votes, &meta)
