@@ -2,13 +2,13 @@
 //! two sites, two snapshots of a holey 0.25 m grid with centres at `(i + ½)·cell` on both sides of the
 //! origin (as analytics computes them). XYZ and LandXML are read back with `sitetwin_formats`; the
 //! GeoTIFF with rasterio (GDAL) by `tests/python/check_geotiff.py`, against the Parquet rows through
-//! pyarrow, when the test venv (`scripts/test` installs it) is there.
+//! pyarrow, in the test venv (`scripts/test` installs it).
 
 mod common;
 use common::sitetwin;
 use sitetwin_analytics::archive::Archive;
 use sitetwin_analytics::tables::SurfaceCellRow;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
 type TestResult = Result<(), Box<dyn std::error::Error>>;
@@ -140,24 +140,12 @@ fn xyz_and_landxml_read_back_to_the_chosen_snapshots_cells() -> TestResult {
     Ok(())
 }
 
-fn python() -> Option<PathBuf> {
-    let venv = std::env::var_os("SITETWIN_VENV").map_or_else(
-        || Path::new(&std::env::var_os("HOME").unwrap_or_default()).join(".cache/sitetwin/venv"),
-        PathBuf::from,
-    );
-    let python = venv.join("bin/python");
-    python.exists().then_some(python)
-}
-
 #[test]
 fn geotiff_matches_the_parquet_rows_in_rasterio() -> TestResult {
     let dir = tempfile::tempdir()?;
     let root = dir.path().join("archive");
     write_archive(&root)?;
-    let Some(python) = python() else {
-        eprintln!("skipped: no test venv (scripts/test installs tests/python/requirements.txt)");
-        return Ok(());
-    };
+    let python = common::venv_python();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_geotiff.py");
     for (time, time_ns) in [
         (None, None),

@@ -7,11 +7,13 @@
 //! "Analytics I: grading": graded area within 1 % of the truth, status agreement ≥ 99 % over the points
 //! the sensor saw, never-seen points `unobserved`, and the design area the TIN's on the design grid.
 
+mod common;
+
 use serde_json::Value;
 use sitetwin_analytics::archive::read::read_rows;
 use sitetwin_analytics::tables::{GradingCellRow, GradingRow};
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 /// Aggregate graded area: within this share of the truth (issue "Analytics I: grading").
@@ -19,27 +21,10 @@ const AREA_TOLERANCE: f64 = 0.01;
 /// Per-point status agreement over the points the truth says the sensor saw, at least.
 const MIN_AGREEMENT: f64 = 0.99;
 
-fn python() -> PathBuf {
-    let venv = std::env::var_os("SITETWIN_VENV").map_or_else(
-        || {
-            let home = std::env::var_os("HOME").unwrap_or_default();
-            Path::new(&home).join(".cache/sitetwin/venv")
-        },
-        PathBuf::from,
-    );
-    let python = venv.join("bin/python");
-    assert!(
-        python.exists(),
-        "{} missing: run scripts/test, which installs tests/python/requirements.txt there",
-        python.display()
-    );
-    python
-}
-
 /// Writes the recording into `dir` and returns its truth.
 fn write_recording(dir: &Path) -> Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/write_grading_bag.py");
-    let out = Command::new(python())
+    let out = Command::new(common::venv_python())
         .arg(&script)
         .arg(dir)
         .output()

@@ -4,33 +4,18 @@
 //! times and `reflectivity`; Odometry poses; big-endian CDR; a rosbag2 folder — read back to the
 //! values the writer put in (`tests/python/write_rosbags_bag.py` writes them to expected.json).
 
+mod common;
+
 use sitetwin_core::Iso3;
 use sitetwin_edge_agent::source::{BagSource, InputStats, Source, SourceFrame};
 use sitetwin_edge_agent::{InputConfig, InputKind};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::sync::atomic::Ordering;
 
-fn python() -> PathBuf {
-    let venv = std::env::var_os("SITETWIN_VENV").map_or_else(
-        || {
-            let home = std::env::var_os("HOME").unwrap_or_default();
-            Path::new(&home).join(".cache/sitetwin/venv")
-        },
-        PathBuf::from,
-    );
-    let python = venv.join("bin/python");
-    assert!(
-        python.exists(),
-        "{} missing: run scripts/test, which installs tests/python/requirements.txt there",
-        python.display()
-    );
-    python
-}
-
 fn write_bag(dir: &Path) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/write_rosbags_bag.py");
-    let out = Command::new(python())
+    let out = Command::new(common::venv_python())
         .arg(&script)
         .arg(dir)
         .output()
