@@ -24,9 +24,14 @@ const MIN_AGREEMENT: f64 = 0.99;
 /// Writes the recording into `dir` and returns its truth.
 fn write_recording(dir: &Path) -> Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/write_grading_bag.py");
+    // `SITETWIN_GRADING_BAG_SEED` draws other noise and ray directions (the default is the script's own).
+    let seed: Vec<String> = std::env::var("SITETWIN_GRADING_BAG_SEED")
+        .into_iter()
+        .collect();
     let out = Command::new(common::venv_python())
         .arg(&script)
         .arg(dir)
+        .args(&seed)
         .output()
         .expect("run the grading bag writer");
     assert!(

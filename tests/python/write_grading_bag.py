@@ -1,6 +1,6 @@
 """Writes a grading recording with third-party tools only, plus its truth from this script's own geometry.
 
-    write_grading_bag.py OUT_DIR
+    write_grading_bag.py OUT_DIR [SEED]   (SEED: of the noise and ray directions, default 20260101)
 
 A fixed mast LiDAR looks down into a pit at a sloped design pad; the truth says, per design point,
 what a perfect grader would report at the end. Nothing here comes from sitetwin: the terrain, the
@@ -438,11 +438,11 @@ tolerance_m = {tolerance_m}
 """
 
 
-def main(out):
+def main(out, seed=20260101):
     out.mkdir(parents=True, exist_ok=True)
     tin_area = write_landxml(out / "design" / "pad.xml")
     (out / "site.toml").write_text(SITE_TOML.format(cell_m=CELL_M, tolerance_m=TOLERANCE_M))
-    rng = np.random.default_rng(20260101)
+    rng = np.random.default_rng(seed)
     frames = int(round(DURATION_S * FRAME_HZ))
     log, log_before, points = CellLog(), None, 0
     with Writer(out / "bag", version=8, storage_plugin=StoragePlugin.MCAP) as w:
@@ -502,4 +502,4 @@ def main(out):
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    main(Path(sys.argv[1]), *(int(a) for a in sys.argv[2:3]))
