@@ -23,24 +23,11 @@ const MIN_AGREEMENT: f64 = 0.99;
 
 /// Writes the recording into `dir` and returns its truth.
 fn write_recording(dir: &Path) -> Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/write_grading_bag.py");
     // `SITETWIN_GRADING_BAG_SEED` draws other noise and ray directions (the default is the script's own).
     let seed: Vec<String> = std::env::var("SITETWIN_GRADING_BAG_SEED")
         .into_iter()
         .collect();
-    let out = Command::new(common::venv_python())
-        .arg(&script)
-        .arg(dir)
-        .args(&seed)
-        .output()
-        .expect("run the grading bag writer");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(dir.join("truth.json")).expect("truth.json");
-    serde_json::from_str(&text).expect("JSON")
+    common::run_python_writer("write_grading_bag.py", dir, &seed, "truth.json")
 }
 
 /// Replays the recording in `dir` into `dir/archive`; returns the summary.

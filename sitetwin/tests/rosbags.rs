@@ -14,19 +14,7 @@ use std::process::Command;
 use std::sync::atomic::Ordering;
 
 fn write_bag(dir: &Path) -> serde_json::Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/write_rosbags_bag.py");
-    let out = Command::new(common::venv_python())
-        .arg(&script)
-        .arg(dir)
-        .output()
-        .expect("run the rosbags writer");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(dir.join("expected.json")).expect("expected.json");
-    serde_json::from_str(&text).expect("JSON")
+    common::run_python_writer("write_rosbags_bag.py", dir, &[], "expected.json")
 }
 
 fn floats(v: &serde_json::Value) -> Vec<f32> {

@@ -4,6 +4,33 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// Runs `tests/python/<script> <dir> <args…>` in the test venv (a third-party writer) and returns the JSON
+/// it left in `dir/<json_name>`; panics with the script's stderr when it fails.
+pub fn run_python_writer(
+    script: &str,
+    dir: &Path,
+    args: &[String],
+    json_name: &str,
+) -> serde_json::Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/python")
+        .join(script);
+    let out = Command::new(venv_python())
+        .arg(&path)
+        .arg(dir)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {script}: {e}"));
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join(json_name))
+        .unwrap_or_else(|e| panic!("{script} left no {json_name}: {e}"));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{json_name}: {e}"))
+}
+
 /// The test venv's Python (`$SITETWIN_VENV`, default `~/.cache/sitetwin/venv`, which `scripts/test`
 /// installs); panics with what to run when it is missing.
 pub fn venv_python() -> PathBuf {
