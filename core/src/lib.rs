@@ -33,6 +33,7 @@ pub mod geodesy;
 pub mod grading;
 pub mod grid;
 pub mod kinematics;
+pub mod loading;
 pub mod raycast;
 pub mod registration;
 pub mod selffilter;

@@ -63,7 +63,8 @@ fn register_masts(
 /// Site error per mast (source name, m), printing each mast's residuals.
 fn errors(c: &Conditions) -> Vec<(String, f64)> {
     let (results, spheres) = register_masts(42, c);
-    assert_eq!(results.len(), 5, "every mast resolves");
+    let masts = preset("loading", 42).map_or(0, |c| c.masts.len());
+    assert_eq!(results.len(), masts, "every mast resolves");
     results
         .iter()
         .map(|(done, nominal, truth)| {

@@ -72,6 +72,39 @@ impl Terrain {
         removed
     }
 
+    /// [`Self::cut`], removing at most `max_m3`: when the disc holds more above `floor_m`, the cut's floor
+    /// is raised to the level that removes exactly `max_m3` (a bucket fills and rides up out of the soil).
+    pub fn cut_at_most(
+        &mut self,
+        x_m: f64,
+        y_m: f64,
+        radius_m: f64,
+        floor_m: f64,
+        max_m3: f64,
+    ) -> f64 {
+        let area = self.cell_m * self.cell_m;
+        let heights: Vec<f64> = self
+            .nodes_within(x_m, y_m, radius_m)
+            .into_iter()
+            .map(|(i, _)| f64::from(self.heights[i]))
+            .collect();
+        let above = |f: f64| heights.iter().map(|h| (h - f).max(0.0)).sum::<f64>() * area;
+        if above(floor_m) <= max_m3.max(0.0) {
+            return self.cut(x_m, y_m, radius_m, floor_m);
+        }
+        // `above` falls from more than `max_m3` at `floor_m` to 0 at the highest node: bisect.
+        let (mut lo, mut hi) = (floor_m, heights.iter().copied().fold(floor_m, f64::max));
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if above(mid) > max_m3 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        self.cut(x_m, y_m, radius_m, hi)
+    }
+
     /// Trims the ground around the rectangle `[x0, x1, y0, y1]` to a batter: no node within `width_m` outside
     /// it stands higher than the rectangle's nearest edge node plus `slope` times its distance from the
     /// rectangle (what an operator leaves around a cut pad, instead of a vertical wall that would shade the
@@ -156,6 +189,20 @@ mod tests {
             ..TerrainConfig::default()
         };
         Terrain::new(&config, 1)
+    }
+
+    #[test]
+    fn a_capped_cut_removes_exactly_its_cap_from_the_top() {
+        let mut t = flat();
+        // 1.57 m³ lie above -0.5 m in the disc; a bucket with room for 0.8 m³ takes the top 0.8 of them.
+        let removed = t.cut_at_most(2.0, 3.0, 1.0, -0.5, 0.8);
+        assert!((removed - 0.8).abs() < 1e-6, "{removed}");
+        let level = t.height_at(2.0, 3.0);
+        assert!(level > -0.5 && level < -0.2, "{level}");
+        // Under the cap it is a plain cut.
+        assert!(
+            (t.cut_at_most(8.0, 3.0, 1.0, -0.1, 5.0) - std::f64::consts::PI * 0.1).abs() < 0.01
+        );
     }
 
     #[test]

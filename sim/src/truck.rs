@@ -101,6 +101,12 @@ impl Vessel {
         self.fill_m[iy as usize * self.nx + ix as usize]
     }
 
+    /// Levels the load flat (the bucket pressing the heaps down), keeping its volume.
+    pub fn level(&mut self) {
+        let mean = self.fill_m.iter().sum::<f64>() / self.fill_m.len().max(1) as f64;
+        self.fill_m.iter_mut().for_each(|h| *h = mean);
+    }
+
     /// Dumps `volume_m3` as a cone of `radius_m` centred at `(x_m, y_m)` (vessel frame). Material landing on
     /// a cell at the heap limit rolls to the nearest cells with room; what falls outside the walls, or finds
     /// the whole vessel full, spills. `kept + spilled = volume` exactly.

@@ -147,7 +147,7 @@ fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::R
     // 2 s (pit and stand) or once a simulated hour (columns) or minute (site).
     for (scenario, duration, sources, frames) in [
         ("grading", "1.5", 1, 15),
-        ("loading", "1.5", 7, 15 + 38 + 5),
+        ("loading", "1.5", 8, 15 + 38 + 6),
         ("columns", "7200", 3, 6),
         ("site", "1", 7, 10 + 10 + 25 + 4),
     ] {

@@ -149,12 +149,12 @@ fn a_loading_recording_is_deterministic_decodes_and_carries_the_simulators_point
     let sources = site["sources"].as_array().ok_or("no sources")?;
     let topics: Vec<&str> = sources.iter().filter_map(|s| s["topic"].as_str()).collect();
     assert!(
-        topics.contains(&"/excavator1_arm/points") && topics.len() == 7,
+        topics.contains(&"/excavator1_arm/points") && topics.len() == 8,
         "{topics:?}"
     );
-    assert_eq!(site["spheres"].as_array().map(Vec::len), Some(7));
-    assert_eq!(summary["truth_rows"]["poses"].as_u64(), Some(15 + 5));
-    assert_eq!(summary["truth_rows"]["extrinsics"].as_u64(), Some(7));
+    assert_eq!(site["spheres"].as_array().map(Vec::len), Some(11));
+    assert_eq!(summary["truth_rows"]["poses"].as_u64(), Some(15 + 6));
+    assert_eq!(summary["truth_rows"]["extrinsics"].as_u64(), Some(8));
     Ok(())
 }
 

@@ -188,7 +188,7 @@ fn replay_pushes_every_recorded_frame_through_the_pipeline() {
         .and_then(|r| r.message_counts())
         .expect("bag counts");
     let sources = summary["sources"].as_array().expect("sources");
-    assert_eq!(sources.len(), 7, "{summary}");
+    assert_eq!(sources.len(), 8, "{summary}");
     for s in sources {
         let name = s["source"].as_str().expect("name");
         let topic = format!("/{}/points", name.replace('-', "_"));

@@ -180,5 +180,34 @@ if trucks:
     vertices = next((int(line.split()[2]) for line in head if line.startswith("element vertex")), 0)
     check("truck template is a binary PLY with points",
           "format binary_little_endian 1.0" in head and vertices > 100, (head[:3], vertices))
+    # The vessel the loading analysis measures: four rim corners forming a rectangle above the floor, and
+    # the template's own points on the rim along them (the walls' tops, seen from the eight viewpoints).
+    import numpy as np
+    corners = np.array(trucks["vessel_corners_m"], dtype=float)
+    edges = np.roll(corners, -1, axis=0) - corners
+    check("vessel corners are a level rectangle",
+          corners.shape == (4, 3) and np.ptp(corners[:, 2]) < 1e-9
+          and all(abs(np.dot(edges[k, :2], edges[(k + 1) % 4, :2])) < 1e-6 for k in range(4)), corners)
+    check("vessel floor is below the rim", trucks["floor_z_m"] < corners[0, 2], trucks["floor_z_m"])
+    types = {"float": "<f4", "float32": "<f4", "double": "<f8", "uchar": "u1", "uint8": "u1"}
+    props = [line.split() for line in head if line.startswith("property")]
+    dtype = np.dtype([(p[2], types.get(p[1], "<f4")) for p in props])
+    with open(root / trucks["template"], "rb") as f:
+        data = f.read()
+    start = data.index(b"end_header") + len(b"end_header\n")
+    points = np.frombuffer(data[start:start + vertices * dtype.itemsize], dtype=dtype)
+    lo, hi = corners[:, :2].min(axis=0), corners[:, :2].max(axis=0)
+    margin = 0.15
+    near = ((points["x"] > lo[0] - margin) & (points["x"] < hi[0] + margin)
+            & (points["y"] > lo[1] - margin) & (points["y"] < hi[1] + margin))
+    inner = ((points["x"] > lo[0] + margin) & (points["x"] < hi[0] - margin)
+             & (points["y"] > lo[1] + margin) & (points["y"] < hi[1] - margin))
+    rim = near & ~inner & (np.abs(points["z"] - corners[0, 2]) < 0.03)
+    check("the template's rim tops lie along the corners", int(rim.sum()) > 50, int(rim.sum()))
+    check("the stand radius allows the drivers' offset", trucks["stand_radius_m"] >= 0.5, trucks["stand_radius_m"])
+    pit = site.get("pit")
+    check("the loading site has a pit dug by a listed machine",
+          pit is not None and len(pit["polygon_m"]) >= 3
+          and pit["machine"] in {m["id"] for m in site["machines"]}, pit)
 
 finish()

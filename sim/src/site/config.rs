@@ -249,8 +249,30 @@ pub struct TruckFleetConfig {
     pub leave_at_completion: f64,
     /// …or after standing this long, s.
     pub max_stand_s: f64,
+    /// Once full, a truck waits this long before it drives off (the operator swings clear; the driver
+    /// reacts to the horn), s.
+    pub leave_delay_s: f64,
+    /// Drivers stop off the stand's nominal pose by up to this much along and across the truck, m
+    /// (uniform, drawn per truck from the seed).
+    pub park_offset_m: f64,
+    /// …and turned by up to this much, degrees.
+    pub park_yaw_deg: f64,
+    /// How the operator fills each truck, in turn (truck k gets `load_patterns[k % len]`; empty: spread).
+    pub load_patterns: Vec<LoadPattern>,
     /// Vessel geometry.
     pub vessel: VesselConfig,
+}
+
+/// Where a loading operator drops the buckets into a vessel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoadPattern {
+    /// Over the emptiest of three spots along the vessel: several heaps that merge.
+    Spread,
+    /// Every bucket over the vessel's centre: one heap that spreads as it reaches the heap limit.
+    OneHeap,
+    /// Spread, then levelled flat with the bucket before the truck leaves.
+    Flattened,
 }
 
 impl Default for TruckFleetConfig {
@@ -264,6 +286,10 @@ impl Default for TruckFleetConfig {
             gap_s: 15.0,
             leave_at_completion: 0.9,
             max_stand_s: 600.0,
+            leave_delay_s: 0.0,
+            park_offset_m: 0.0,
+            park_yaw_deg: 0.0,
+            load_patterns: Vec::new(),
             vessel: VesselConfig::default(),
         }
     }

@@ -181,7 +181,9 @@ impl Excavator {
         let edge = Point3::from(edge.translation.vector);
         let ground = terrain.height_at(edge.x, edge.y);
         if edge.z < ground && self.carried_m3 < self.config.bucket_m3 {
-            let removed = terrain.cut(edge.x, edge.y, 0.5 * self.config.bucket_width_m, edge.z);
+            let room = self.config.bucket_m3 - self.carried_m3;
+            let half_width = 0.5 * self.config.bucket_width_m;
+            let removed = terrain.cut_at_most(edge.x, edge.y, half_width, edge.z, room);
             self.carried_m3 += removed;
             self.cut_m3 += removed;
         }

@@ -16,8 +16,8 @@ mod workers;
 mod world;
 
 pub use config::{
-    ExcavatorConfig, GradingDesignConfig, MastConfig, MoundConfig, SiteConfig, TaskConfig,
-    TruckFleetConfig, WorkersConfig,
+    ExcavatorConfig, GradingDesignConfig, LoadPattern, MastConfig, MoundConfig, SiteConfig,
+    TaskConfig, TruckFleetConfig, WorkersConfig,
 };
 pub use excavator::pose_on_ground;
 pub use presets::{preset, SCENARIO_NAMES};

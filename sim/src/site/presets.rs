@@ -3,15 +3,17 @@
 //! - `grading`: \[Molaei\]'s experiment. A 2 m × 4 m target (2 m deep from the machine, 4 m across, where the
 //!   cab LiDAR, tilted 40° down, sees it), 10 cm grid and tolerance, design 50 cm below the initial flat
 //!   ground, one PC138US-class excavator with a 1.2 m grading bucket grading it in lanes and layers.
-//! - `loading`: \[OPERA\]'s use case. A ZX200-class excavator digs a mound and loads trucks arriving in
-//!   sequence; two mast LiDARs over the pit, three over the truck stand, seven calibration spheres.
+//! - `loading`: \[OPERA\]'s use case. A ZX200-class excavator digs a mound and loads three trucks arriving in
+//!   sequence, each stopped off the stand's nominal pose and loaded its own way (several heaps, one heap,
+//!   levelled); two mast LiDARs over the pit, four over the truck stand (three of them 9 m high on both
+//!   sides of the truck), eleven calibration spheres.
 //! - `columns`: \[Photogrammetry\]'s use case. A 4 × 3 grid of columns rising over six project days, three mast
 //!   LiDARs scanning once an hour, some columns behind or ahead of plan, workers among them.
 //! - `site`: all of these on one site, with the column schedule compressed (one project day per 120 s).
 
 use super::config::{
-    ExcavatorConfig, GradingDesignConfig, MastConfig, MoundConfig, SiteConfig, TaskConfig,
-    TruckFleetConfig, WorkersConfig,
+    ExcavatorConfig, GradingDesignConfig, LoadPattern, MastConfig, MoundConfig, SiteConfig,
+    TaskConfig, TruckFleetConfig, WorkersConfig,
 };
 use crate::columns::ColumnFieldConfig;
 use crate::lidar::LidarModel;
@@ -79,6 +81,23 @@ fn mast(
     }
 }
 
+/// Where the loading stand's vessel is when a truck stops on the stand: the stand [1, 7.5] plus the vessel's
+/// centre in the truck frame (2.4 m behind the truck's centre).
+const VESSEL_CENTRE_M: [f64; 2] = [-1.4, 7.5];
+
+/// A 9 m HAP mast over a truck stand, pitched so the vessel sits in the upper part of its 25° view (the
+/// spheres farther out in the lower): from 9 m at about 8 m the near wall hides under 0.6 m of the floor,
+/// and masts on both sides of the truck see what the other's near wall hides.
+fn stand_mast(id: &str, position_m: [f64; 2], vessel_m: [f64; 2]) -> MastConfig {
+    let height_m = 9.0;
+    let distance = (vessel_m[0] - position_m[0]).hypot(vessel_m[1] - position_m[1]);
+    MastConfig {
+        height_m,
+        pitch_down_deg: ((height_m - 2.0) / distance).atan().to_degrees() - 6.0,
+        ..mast(id, position_m, vessel_m, LidarModel::hap(), 2.0)
+    }
+}
+
 fn grading_machine(
     id: &str,
     position_m: [f64; 2],
@@ -135,6 +154,16 @@ fn fleet(stand_m: [f64; 2]) -> TruckFleetConfig {
             rated_volume_m3: 6.0,
             cell_m: 0.1,
         },
+        // Drivers stop within ±0.5 m and ±10° of the stand; the operator fills the first truck in
+        // several heaps, the second in one, and levels the third's load.
+        leave_delay_s: 8.0,
+        park_offset_m: 0.5,
+        park_yaw_deg: 10.0,
+        load_patterns: vec![
+            LoadPattern::Spread,
+            LoadPattern::OneHeap,
+            LoadPattern::Flattened,
+        ],
         ..TruckFleetConfig::default()
     }
 }
@@ -159,7 +188,8 @@ fn loading() -> SiteConfig {
     let hap = LidarModel::hap();
     SiteConfig {
         name: "loading".into(),
-        duration_s: 360.0,
+        // Three trucks, one per load pattern, each filled in seven passes and gone.
+        duration_s: 640.0,
         terrain: TerrainConfig {
             extent_m: 120.0,
             ..TerrainConfig::default()
@@ -179,6 +209,12 @@ fn loading() -> SiteConfig {
             sphere("S6", -12.0, 4.0),
             // In front of the stand's sparse Mid-360, off the line of S2, S5 and S6 it otherwise sees.
             sphere("S7", -9.0, 7.0),
+            // Around the stand, for its high masts (each sees three or more).
+            sphere("S8", -4.0, 13.5),
+            sphere("S9", 8.0, 17.0),
+            sphere("S10", -6.0, 3.0),
+            // South of the swing, so mast_stand4 sees spheres on both sides of its view.
+            sphere("S11", 4.0, -2.0),
         ],
         excavators: vec![loading_machine("excavator1", [0.0, 0.0], [7.2, 0.0])],
         masts: vec![
@@ -191,8 +227,9 @@ fn loading() -> SiteConfig {
                 LidarModel::mid360(),
                 2.0,
             ),
-            mast("mast_stand2", [-11.0, 12.0], [-1.0, 7.5], hap, 2.0),
-            mast("mast_stand3", [9.0, 14.0], [-1.0, 7.5], hap, 2.0),
+            stand_mast("mast_stand2", [-9.0, 12.0], VESSEL_CENTRE_M),
+            stand_mast("mast_stand3", [3.0, 14.0], VESSEL_CENTRE_M),
+            stand_mast("mast_stand4", [-8.0, 2.0], VESSEL_CENTRE_M),
         ],
         trucks: Some(fleet([1.0, 7.5])),
         workers: WorkersConfig {

@@ -245,3 +245,65 @@ fn point_labels_name_the_surface_each_point_lies_on() {
     );
     assert!(on_ground > 100_000, "{on_ground} ground points");
 }
+
+#[test]
+fn drivers_stop_off_the_stand_within_half_a_metre_and_ten_degrees_each_differently() {
+    let world = World::new(preset("loading", 42).expect("known"));
+    let offsets: Vec<(f64, f64, f64)> = world
+        .trucks
+        .iter()
+        .map(|k| {
+            let t = k.stand_from_truck.translation.vector;
+            (t.x, t.y, k.stand_from_truck.rotation.euler_angles().2)
+        })
+        .collect();
+    assert_eq!(offsets.len(), 3);
+    for (dx, dy, yaw) in &offsets {
+        assert!(dx.abs() <= 0.5 && dy.abs() <= 0.5, "{offsets:?}");
+        assert!(yaw.abs() <= 10f64.to_radians(), "{offsets:?}");
+    }
+    assert!(
+        offsets.windows(2).all(|w| w[0] != w[1]),
+        "each driver stops elsewhere: {offsets:?}"
+    );
+    let patterns: Vec<LoadPattern> = world.trucks.iter().map(|k| k.pattern).collect();
+    assert_eq!(
+        patterns,
+        [
+            LoadPattern::Spread,
+            LoadPattern::OneHeap,
+            LoadPattern::Flattened
+        ]
+    );
+}
+
+#[test]
+fn a_full_truck_waits_its_delay_and_a_flattened_load_is_levelled_with_its_volume() {
+    let mut config = preset("loading", 42).expect("known");
+    let fleet = config.trucks.as_mut().expect("loading has trucks");
+    // Two buckets fill this vessel; the first truck's load is levelled.
+    fleet.vessel.rated_volume_m3 = 1.6;
+    fleet.load_patterns = vec![LoadPattern::Flattened];
+    let delay = fleet.leave_delay_s;
+    let mut world = World::new(config);
+    let mut t = 0.0;
+    while world.trucks[0].full_s.is_none() && t < 200.0 {
+        t += 1.0;
+        world.advance_to(t);
+    }
+    let truck = &world.trucks[0];
+    let full = truck.full_s.expect("full within 200 s");
+    assert_eq!(truck.leave_s, Some(full + delay));
+    let (_, _, fill) = truck.vessel.grid();
+    assert!(fill.iter().all(|h| (h - fill[0]).abs() < 1e-12), "levelled");
+    let volume = truck.vessel.volume_m3();
+    assert!(volume >= 0.9 * 1.6, "{volume}");
+    // It stands, untouched, until it leaves; the next truck comes `gap_s` later.
+    world.advance_to(full + delay - 0.5);
+    let truth = world.truck_truth();
+    assert!(truth[0].standing && (truth[0].volume_m3 - volume).abs() < 1e-12);
+    world.advance_to(full + delay + 0.5);
+    assert!(!world.truck_truth()[0].standing);
+    let gap = world.config().trucks.as_ref().map_or(0.0, |f| f.gap_s);
+    assert_eq!(world.trucks[1].arrive_s, Some(full + delay + gap));
+}

@@ -2,7 +2,7 @@
 //! and go, columns rising on their true schedule, workers walking. Physics steps at a fixed 200 Hz grid, so
 //! the state at time `t` is the same whichever times it was asked at (every edge agent can run its own copy).
 
-use super::config::{SiteConfig, TaskConfig, TruckFleetConfig};
+use super::config::{LoadPattern, SiteConfig, TaskConfig, TruckFleetConfig};
 use super::excavator::{DumpTarget, Excavator, Release};
 use super::render;
 use super::workers::WorkerPath;
@@ -35,6 +35,12 @@ pub struct Truck {
     pub arrive_s: Option<f64>,
     /// Departure, s.
     pub leave_s: Option<f64>,
+    /// When it became full (its load reached the fleet's `leave_at_completion`), s.
+    pub full_s: Option<f64>,
+    /// Where it stops, relative to the stand's nominal pose (the driver's offset and turn).
+    pub stand_from_truck: Iso3,
+    /// How the operator fills it.
+    pub pattern: LoadPattern,
 }
 
 /// A grading design with its rule's cell and tolerance.
@@ -129,16 +135,10 @@ impl World {
                 }
             }
         }
-        let trucks = config.trucks.as_ref().map_or_else(Vec::new, |fleet| {
-            (0..fleet.count)
-                .map(|k| Truck {
-                    id: format!("truck{}", k + 1),
-                    vessel: Vessel::new(fleet.vessel),
-                    arrive_s: (k == 0).then_some(fleet.first_arrival_s),
-                    leave_s: None,
-                })
-                .collect()
-        });
+        let trucks = config
+            .trucks
+            .as_ref()
+            .map_or_else(Vec::new, |fleet| fleet_trucks(fleet, config.seed));
         let columns = config
             .columns
             .as_ref()
@@ -290,7 +290,7 @@ impl World {
         if r.is_dump {
             if let Some(fleet) = fleet {
                 if let Some(k) = standing(&self.trucks, t) {
-                    let vessel_pose = stand_pose(fleet, self.stand_ground(fleet))
+                    let vessel_pose = parked_pose(fleet, &self.trucks[k], self.stand_ground(fleet))
                         * render::truck_from_vessel(&fleet.vessel);
                     let local = vessel_pose.inverse_transform_point(&r.at_m);
                     let out = self.trucks[k]
@@ -318,16 +318,26 @@ impl World {
             .height_at(fleet.stand_m[0], fleet.stand_m[1])
     }
 
+    /// A truck whose load reaches `leave_at_completion` (or that has stood `max_stand_s`) is full: a
+    /// `Flattened` load is levelled, and it leaves `leave_delay_s` later; the next arrives `gap_s` after.
     fn update_fleet(&mut self, fleet: &TruckFleetConfig, t: f64) {
         let Some(k) = standing(&self.trucks, t) else {
             return;
         };
-        let truck = &self.trucks[k];
+        let truck = &mut self.trucks[k];
+        if truck.full_s.is_some() {
+            return;
+        }
         let stood = t - truck.arrive_s.unwrap_or(t);
         if truck.vessel.completion() >= fleet.leave_at_completion || stood >= fleet.max_stand_s {
-            self.trucks[k].leave_s = Some(t);
+            truck.full_s = Some(t);
+            if truck.pattern == LoadPattern::Flattened {
+                truck.vessel.level();
+            }
+            let leave = t + fleet.leave_delay_s.max(0.0);
+            truck.leave_s = Some(leave);
             if let Some(next) = self.trucks.get_mut(k + 1) {
-                next.arrive_s = Some(t + fleet.gap_s);
+                next.arrive_s = Some(leave + fleet.gap_s);
             }
         }
     }
@@ -347,10 +357,10 @@ impl World {
         if offset.abs() > 40.0 {
             return None;
         }
-        let (c, s) = (fleet.heading_rad.cos(), fleet.heading_rad.sin());
+        // It drives along its own heading into (and out of) where it stops.
         Some(
-            Iso3::translation(offset * c, offset * s, 0.0)
-                * stand_pose(fleet, self.stand_ground(fleet)),
+            parked_pose(fleet, truck, self.stand_ground(fleet))
+                * Iso3::translation(offset, 0.0, 0.0),
         )
     }
 
@@ -403,6 +413,44 @@ fn stand_pose(fleet: &TruckFleetConfig, ground_m: f64) -> Iso3 {
     )
 }
 
+/// Where `truck` stops: the stand's pose with the driver's offset.
+fn parked_pose(fleet: &TruckFleetConfig, truck: &Truck, ground_m: f64) -> Iso3 {
+    stand_pose(fleet, ground_m) * truck.stand_from_truck
+}
+
+/// The fleet's trucks, each with its stop off the stand (uniform within `park_offset_m` and
+/// `park_yaw_deg`, from `seed`) and its load pattern.
+fn fleet_trucks(fleet: &TruckFleetConfig, seed: u64) -> Vec<Truck> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7u64.rotate_left(44));
+    let mut uniform = |half: f64| {
+        let u: f64 = rng.random_range(-1.0..=1.0);
+        u * half.max(0.0)
+    };
+    (0..fleet.count as usize)
+        .map(|k| {
+            let (dx, dy) = (uniform(fleet.park_offset_m), uniform(fleet.park_offset_m));
+            let yaw = uniform(fleet.park_yaw_deg).to_radians();
+            Truck {
+                id: format!("truck{}", k + 1),
+                vessel: Vessel::new(fleet.vessel),
+                arrive_s: (k == 0).then_some(fleet.first_arrival_s),
+                leave_s: None,
+                full_s: None,
+                stand_from_truck: Iso3::from_parts(
+                    Translation3::new(dx, dy, 0.0),
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+                ),
+                pattern: fleet
+                    .load_patterns
+                    .get(k % fleet.load_patterns.len().max(1))
+                    .copied()
+                    .unwrap_or(LoadPattern::Spread),
+            }
+        })
+        .collect()
+}
+
 /// The truck standing at `t`, if any.
 fn standing(trucks: &[Truck], t: f64) -> Option<usize> {
     trucks
@@ -410,8 +458,8 @@ fn standing(trucks: &[Truck], t: f64) -> Option<usize> {
         .position(|k| k.arrive_s.is_some_and(|a| a <= t) && k.leave_s.is_none_or(|l| l > t))
 }
 
-/// Where a loading cycle may dump: over the emptiest third of the standing truck's vessel, 0.9 m above
-/// its rim.
+/// Where a loading cycle may dump: 0.9 m above the rim of the standing truck's vessel, over its centre
+/// (`OneHeap`) or the emptiest of three spots along it; nowhere while the truck is full.
 fn dump_target(
     fleet: Option<&TruckFleetConfig>,
     trucks: &[Truck],
@@ -424,17 +472,24 @@ fn dump_target(
     let Some(k) = standing(trucks, t) else {
         return DumpTarget::Wait;
     };
+    let truck = &trucks[k];
+    if truck.full_s.is_some() {
+        return DumpTarget::Wait; // full: the next truck is awaited
+    }
     let v = &fleet.vessel;
-    let vessel = &trucks[k].vessel;
-    let spots = [0.3, 0.5, 0.7].map(|f| f * v.inner_length_m);
-    let x = spots
-        .into_iter()
-        .min_by(|a, b| {
-            let fill = |x: f64| vessel.fill_at(x, 0.5 * v.inner_width_m);
-            fill(*a).total_cmp(&fill(*b))
-        })
-        .unwrap_or(0.5 * v.inner_length_m);
-    let pose = stand_pose(fleet, ground_m) * render::truck_from_vessel(v);
+    let vessel = &truck.vessel;
+    let x = match truck.pattern {
+        LoadPattern::OneHeap => 0.5 * v.inner_length_m,
+        LoadPattern::Spread | LoadPattern::Flattened => [0.3, 0.5, 0.7]
+            .map(|f| f * v.inner_length_m)
+            .into_iter()
+            .min_by(|a, b| {
+                let fill = |x: f64| vessel.fill_at(x, 0.5 * v.inner_width_m);
+                fill(*a).total_cmp(&fill(*b))
+            })
+            .unwrap_or(0.5 * v.inner_length_m),
+    };
+    let pose = parked_pose(fleet, truck, ground_m) * render::truck_from_vessel(v);
     let p = pose * Point3::new(x, 0.5 * v.inner_width_m, v.depth_m + 0.9);
     DumpTarget::Truck(p)
 }

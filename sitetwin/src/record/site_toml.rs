@@ -45,6 +45,9 @@ pub struct SiteToml {
     /// The truck template and stand, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trucks: Option<Trucks>,
+    /// The soil pit trucks are loaded from, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pit: Option<Pit>,
 }
 
 fn motion_skewed_default() -> bool {
@@ -167,18 +170,67 @@ pub struct Columns {
     pub schedule: String,
 }
 
-/// The trucks' template and stand.
+/// The trucks' template and stand (\[OPERA\] §2.3.3: the empty truck P_d with its vessel corners O_d).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Trucks {
     /// Template PLY, truck frame.
     pub template: String,
+    /// The vessel's four inner rim corners, template frame, in order around the rim, `[x, y, z]` m.
+    pub vessel_corners_m: [[f64; 3]; 4],
+    /// The vessel floor's height, template frame, m.
+    pub floor_z_m: f64,
+    /// Rated vessel volume, m³.
+    pub rated_volume_m3: f64,
     /// Stand (truck centre), site frame, m.
     pub stand_m: [f64; 2],
     /// Heading at the stand, rad.
     pub heading_rad: f64,
-    /// Rated vessel volume, m³.
-    pub rated_volume_m3: f64,
+    /// Trucks stop within this distance of the stand, m.
+    pub stand_radius_m: f64,
+    /// The trucks' ids in the order they arrive (empty: numbered by arrival).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ids: Vec<String>,
+}
+
+/// The soil pit (\[OPERA\] §2.3.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pit {
+    /// Outline, site frame, `[[x, y], …]` m.
+    pub polygon_m: Vec<[f64; 2]>,
+    /// The excavator that digs it.
+    pub machine: String,
+}
+
+/// The vessel's inner rim corners and floor height in the template's (the truck's) frame.
+fn vessel_in_template(vessel: &sitetwin_sim::VesselConfig) -> ([[f64; 3]; 4], f64) {
+    let truck_from_vessel = sitetwin_sim::site::truck_from_vessel(vessel);
+    let (l, w, d) = (vessel.inner_length_m, vessel.inner_width_m, vessel.depth_m);
+    let corners = [[0.0, 0.0], [l, 0.0], [l, w], [0.0, w]].map(|[x, y]| {
+        let p = truck_from_vessel * nalgebra::Point3::new(x, y, d);
+        [p.x, p.y, p.z]
+    });
+    (corners, truck_from_vessel.translation.vector.z)
+}
+
+/// The pit around the mound a loading excavator digs: a square 1 m outside the mound's base.
+fn pit_of(config: &sitetwin_sim::site::SiteConfig) -> Option<Pit> {
+    let mound = config.mound.as_ref()?;
+    let machine = config
+        .excavators
+        .iter()
+        .find(|e| matches!(e.task, sitetwin_sim::site::TaskConfig::Loading { .. }))?;
+    let ([cx, cy], r) = (mound.center_m, mound.radius_m + 1.0);
+    Some(Pit {
+        polygon_m: vec![
+            [cx - r, cy - r],
+            [cx + r, cy - r],
+            [cx + r, cy + r],
+            [cx - r, cy + r],
+        ],
+        machine: machine.id.clone(),
+    })
 }
 
 fn lidar_name(lidar: &LidarModel) -> String {
@@ -275,12 +327,21 @@ impl SiteToml {
                 ifc: ifc.clone(),
                 schedule: schedule.clone(),
             }),
-            trucks: trucks.map(|(fleet, template)| Trucks {
-                template: template.clone(),
-                stand_m: fleet.stand_m,
-                heading_rad: fleet.heading_rad,
-                rated_volume_m3: fleet.vessel.rated_volume_m3,
+            trucks: trucks.map(|(fleet, template)| {
+                let (corners, floor_z_m) = vessel_in_template(&fleet.vessel);
+                Trucks {
+                    template: template.clone(),
+                    vessel_corners_m: corners,
+                    floor_z_m,
+                    rated_volume_m3: fleet.vessel.rated_volume_m3,
+                    stand_m: fleet.stand_m,
+                    heading_rad: fleet.heading_rad,
+                    // The drivers' offset, its diagonal, and a margin.
+                    stand_radius_m: fleet.park_offset_m * std::f64::consts::SQRT_2 + 1.0,
+                    ids: sim.world().trucks.iter().map(|k| k.id.clone()).collect(),
+                }
             }),
+            pit: pit_of(config),
         }
     }
 }
@@ -308,7 +369,18 @@ mod tests {
         );
         assert_eq!(arm.map(|s| s.lidar.as_str()), Some("profilometer"));
         assert_eq!(site.machines[0].dh_a_m, [0.05, 5.68, 2.91, 1.3]);
-        assert!(site.trucks.is_some() && site.columns.is_none());
+        assert!(site.columns.is_none());
+        let trucks = site.trucks.as_ref().expect("loading has trucks");
+        // The simulator's vessel: 3.6 × 2.1 m inside, floor 1.5 m up the truck frame, rim 0.7 m above it.
+        let [a, b, c, d] = trucks.vessel_corners_m;
+        assert_eq!((trucks.floor_z_m, a[2], c[2]), (1.5, 2.2, 2.2));
+        assert!(((b[0] - a[0]) - 3.6).abs() < 1e-9 && ((d[1] - a[1]) - 2.1).abs() < 1e-9);
+        assert_eq!(trucks.ids, ["truck1", "truck2", "truck3"]);
+        let pit = site.pit.as_ref().expect("loading has a pit");
+        assert_eq!(
+            (pit.machine.as_str(), pit.polygon_m.len()),
+            ("excavator1", 4)
+        );
         Ok(())
     }
 }
