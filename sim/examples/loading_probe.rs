@@ -6,13 +6,13 @@
 //! `cargo run --release -p sitetwin-sim --example loading_probe -- [duration_s 600] [print every n 1]`
 //!
 //! What it showed (issue #7's first increment): the empty vessel reads within 0.01 m³; with heaps the
-//! estimate runs 10–20 % high, from the steep cells (the simulator's heap is flat-topped 10 cm columns, whose
+//! estimate runs 8–28 % high, from the steep cells (the simulator's heap is flat-topped 10 cm columns, whose
 //! faces the masts see) and from padding cells hidden behind heaps with their higher neighbours.
 use nalgebra::Point3;
 use sitetwin_core::loading::{
     loaded_volume, ScanOutcome, SurveyConfig, VesselConfig, VesselModel, VesselSurvey,
 };
-use sitetwin_sim::site::SiteSim;
+use sitetwin_sim::site::{vessel_rim_in_truck, SiteSim};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -20,16 +20,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let every: usize = args.get(2).map_or(Ok(1), |s| s.parse())?;
     let masts = ["mast_stand1", "mast_stand2", "mast_stand3", "mast_stand4"];
     let mut sim = SiteSim::named("loading", 42, Some(duration))?.only(&masts)?;
-    let model = VesselModel::new(
-        [
-            [-4.2, -1.05, 2.2],
-            [-0.6, -1.05, 2.2],
-            [-0.6, 1.05, 2.2],
-            [-4.2, 1.05, 2.2],
-        ],
-        1.5,
-        6.0,
-    )?;
+    let fleet = sim
+        .world()
+        .config()
+        .trucks
+        .clone()
+        .ok_or("loading has trucks")?;
+    let (corners, floor_z_m) = vessel_rim_in_truck(&fleet.vessel);
+    let model = VesselModel::new(corners, floor_z_m, fleet.vessel.rated_volume_m3)?;
     let config = VesselConfig::default();
     let mut survey = VesselSurvey::new(SurveyConfig::default());
     let mut k_now = usize::MAX;

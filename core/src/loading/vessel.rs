@@ -221,14 +221,13 @@ pub fn loaded_volume(
     surface: &[Option<f64>],
     floor_offset_m: f64,
 ) -> VolumeEstimate {
-    let means = surface;
     let mask = vec![true; grid.len()];
-    let padded = pad(means, grid.nx, &mask, grid.nx.max(grid.ny));
+    let padded = pad(surface, grid.nx, &mask, grid.nx.max(grid.ny));
     let total: f64 = (0..grid.len()).map(|i| model.cell_area_m2(grid, i)).sum();
     let (mut volume, mut observed, mut unfilled) = (0.0, 0.0, 0.0);
     for i in 0..grid.len() {
         let a = model.cell_area_m2(grid, i);
-        if means.get(i).is_some_and(Option::is_some) {
+        if surface.get(i).is_some_and(Option::is_some) {
             observed += a;
         }
         match padded.get(i).copied().flatten() {

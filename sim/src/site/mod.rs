@@ -21,7 +21,7 @@ pub use config::{
 };
 pub use excavator::pose_on_ground;
 pub use presets::{preset, SCENARIO_NAMES};
-pub use render::truck_from_vessel;
+pub use render::{truck_from_vessel, vessel_rim_in_truck};
 pub use sensors::{sensors as sensors_of, Mount, SensorInfo};
 pub use truth::{truck_template_points, ColumnTruth, TruckTruth};
 pub use world::{Design, JointSample, SoilLedger, Truck, World, PHYSICS_HZ};

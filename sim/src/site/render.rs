@@ -71,6 +71,18 @@ pub fn truck_from_vessel(config: &VesselConfig) -> Iso3 {
     Iso3::translation(-4.2, -0.5 * config.inner_width_m, 1.5)
 }
 
+/// The vessel's four inner rim corners in the truck (template) frame, in order around the rim, and its floor
+/// height there: the O_d and floor of \[OPERA\] §2.3.3 that a site file gives the loading analysis.
+pub fn vessel_rim_in_truck(config: &VesselConfig) -> ([[f64; 3]; 4], f64) {
+    let truck_from_vessel = truck_from_vessel(config);
+    let (l, w, d) = (config.inner_length_m, config.inner_width_m, config.depth_m);
+    let corners = [[0.0, 0.0], [l, 0.0], [l, w], [0.0, w]].map(|[x, y]| {
+        let p = truck_from_vessel * Point3::new(x, y, d);
+        [p.x, p.y, p.z]
+    });
+    (corners, truck_from_vessel.translation.vector.z)
+}
+
 /// Chassis, cab, wheels, vessel walls and floor, and the heap inside (the vessel's true fill).
 pub fn truck(site_from_truck: &Iso3, vessel: &Vessel) -> Vec<Object> {
     let v = *vessel.config();

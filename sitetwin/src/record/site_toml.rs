@@ -203,17 +203,6 @@ pub struct Pit {
     pub machine: String,
 }
 
-/// The vessel's inner rim corners and floor height in the template's (the truck's) frame.
-fn vessel_in_template(vessel: &sitetwin_sim::VesselConfig) -> ([[f64; 3]; 4], f64) {
-    let truck_from_vessel = sitetwin_sim::site::truck_from_vessel(vessel);
-    let (l, w, d) = (vessel.inner_length_m, vessel.inner_width_m, vessel.depth_m);
-    let corners = [[0.0, 0.0], [l, 0.0], [l, w], [0.0, w]].map(|[x, y]| {
-        let p = truck_from_vessel * nalgebra::Point3::new(x, y, d);
-        [p.x, p.y, p.z]
-    });
-    (corners, truck_from_vessel.translation.vector.z)
-}
-
 /// The pit around the mound a loading excavator digs: a square 1 m outside the mound's base.
 fn pit_of(config: &sitetwin_sim::site::SiteConfig) -> Option<Pit> {
     let mound = config.mound.as_ref()?;
@@ -328,7 +317,7 @@ impl SiteToml {
                 schedule: schedule.clone(),
             }),
             trucks: trucks.map(|(fleet, template)| {
-                let (corners, floor_z_m) = vessel_in_template(&fleet.vessel);
+                let (corners, floor_z_m) = sitetwin_sim::site::vessel_rim_in_truck(&fleet.vessel);
                 Trucks {
                     template: template.clone(),
                     vessel_corners_m: corners,
