@@ -23,6 +23,12 @@ pub struct AnalyticsConfig {
     pub designs: Vec<crate::grading::config::DesignConfig>,
     /// Which edge sources belong to which machine (`[[machines]]`).
     pub machines: Vec<crate::grading::config::MachineSources>,
+    /// How loading is measured (`[loading]`).
+    pub loading: crate::loading::config::LoadingConfig,
+    /// The trucks' template and stand (`[trucks]`, as in the site file; absent: no truck analysis).
+    pub trucks: Option<crate::loading::config::Trucks>,
+    /// The soil pit (`[pit]`, as in the site file; absent: no excavation point).
+    pub pit: Option<crate::loading::config::Pit>,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
     /// directory).
     pub base_dir: PathBuf,
@@ -39,6 +45,9 @@ impl Default for AnalyticsConfig {
             grading: Default::default(),
             designs: Vec::new(),
             machines: Vec::new(),
+            loading: Default::default(),
+            trucks: None,
+            pit: None,
             base_dir: PathBuf::new(),
         }
     }
@@ -71,6 +80,9 @@ impl AnalyticsConfig {
                 self.grading.surface_resolution_m
             )));
         }
+        self.loading
+            .validate()
+            .map_err(crate::AnalyticsError::Config)?;
         for d in &self.designs {
             sitetwin_proto::keys::check_name("design", &d.id)?;
         }

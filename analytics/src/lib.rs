@@ -5,6 +5,8 @@
 //! (see `docs/tables.md` for every column):
 //! - `grading_productivity`, `grading_cells`, `surface_cells`: grading against the design surfaces
 //!   (\[Molaei\] §2.3) and the as-built surface.
+//! - `loading_events`, `truck_loads`, `truck_volumes`, `pit_cells`: soil loading (\[OPERA\] §2.3.2–3):
+//!   trucks found at the stand, their loads, passes and cycle times, and the pit.
 //! - `map_coverage`: observed cells and area of the elevation map over capture time.
 //! - `pipeline_stats`: per service and source, frames, points, bytes, decode errors, gaps and latency.
 //!
@@ -25,6 +27,7 @@ pub mod archive;
 mod config;
 mod coverage;
 pub mod grading;
+pub mod loading;
 mod service;
 pub mod tables;
 

@@ -4,11 +4,13 @@ use crate::archive::{Archive, ArchiveError};
 use crate::config::AnalyticsConfig;
 use crate::coverage::{Coverage, CoverageTracker};
 use crate::grading::Grading;
+use crate::loading::{LoadOutcome, Loading, LoadingOutput};
 use crate::tables::{CoverageRow, PipelineRow};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
 use sitetwin_proto::msg::{
-    GradingSample, GradingStatusGrid, Health, JointState, MapTile, ServiceState, SourceStats,
+    CloudFrame, GradingSample, GradingStatusGrid, Health, JointState, MachinePose, MapTile,
+    ServiceState, SourceStats,
 };
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, BTreeSet};
@@ -17,6 +19,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::watch;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 
 /// Why analytics stopped with an error.
@@ -31,6 +35,9 @@ pub enum AnalyticsError {
     /// A design could not be loaded.
     #[error(transparent)]
     Design(#[from] crate::grading::design::DesignError),
+    /// The loading analysis could not start.
+    #[error(transparent)]
+    Loading(#[from] crate::loading::LoadingError),
     /// Writing the archive failed.
     #[error(transparent)]
     Archive(#[from] ArchiveError),
@@ -44,6 +51,8 @@ pub enum AnalyticsError {
 pub struct AnalyticsMetrics {
     /// Tile messages received.
     pub tiles_received: AtomicU64,
+    /// Site-frame clouds received (only with trucks or a pit configured).
+    pub clouds_received: AtomicU64,
     /// Messages that failed to decode.
     pub decode_errors: AtomicU64,
     /// Rows written to Parquet.
@@ -71,6 +80,12 @@ pub struct AnalyticsReport {
     pub grading_samples: u64,
     /// Live status grids published.
     pub grading_grids: u64,
+    /// Every truck load (the standing one last).
+    pub loading: Vec<LoadOutcome>,
+    /// Live loading messages published.
+    pub loading_published: u64,
+    /// Site-frame clouds received.
+    pub clouds_received: u64,
 }
 
 type PipelineKey = (String, String, String, String);
@@ -85,6 +100,7 @@ pub struct Analytics {
     coverage_rows: Vec<CoverageRow>,
     pipeline: BTreeMap<PipelineKey, PipelineRow>,
     pipeline_dirty: BTreeSet<PipelineKey>,
+    newest_cloud_ns: i64,
 }
 
 impl Analytics {
@@ -99,6 +115,7 @@ impl Analytics {
             coverage_rows: Vec::new(),
             pipeline: BTreeMap::new(),
             pipeline_dirty: BTreeSet::new(),
+            newest_cloud_ns: i64::MIN,
         }
     }
 
@@ -122,6 +139,36 @@ impl Analytics {
             self.config.machines.clone(),
             &self.config.base_dir,
         )?;
+        let mut loading = Loading::new(
+            &site,
+            self.config.loading.clone(),
+            self.config.trucks.as_ref(),
+            self.config.pit.as_ref(),
+            self.pit_sources(),
+            self.config
+                .machines
+                .iter()
+                .flat_map(|m| m.sources.iter().cloned())
+                .collect(),
+            &self.config.base_dir,
+        )?;
+        let (clouds, poses) = if loading.is_active() {
+            (
+                Some(
+                    self.bus
+                        .subscribe(&keys::hub_site_cloud_all(&site)?)
+                        .await?,
+                ),
+                Some(
+                    self.bus
+                        .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Pose)?)
+                        .await?,
+                ),
+            )
+        } else {
+            (None, None)
+        };
+        let mut loading_out = 0u64;
         let joints = self
             .bus
             .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Joints)?)
@@ -148,12 +195,26 @@ impl Analytics {
                     Err(_) => break,
                 },
                 s = joints.recv_async() => match s {
-                    Ok(s) => if let Some(j) = self.decode::<JointState>(&s) { grading.on_joints(&j) },
+                    Ok(s) => if let Some(j) = self.decode::<JointState>(&s) {
+                        grading.on_joints(&j);
+                        loading.on_joints(&j);
+                    },
                     Err(_) => break,
+                },
+                s = next(&clouds) => match s {
+                    Some(s) => {
+                        self.handle_cloud(&s, &mut loading);
+                        loading_out += publish_loading(&self.bus, &mut loading).await?;
+                    }
+                    None => break,
+                },
+                s = next(&poses) => match s {
+                    Some(s) => if let Some(p) = self.decode::<MachinePose>(&s) { loading.on_pose(&p) },
+                    None => break,
                 },
                 s = health.recv_async() => match s { Ok(s) => self.handle_health(&s), Err(_) => break },
                 _ = flush.tick() => {
-                    self.flush(&mut archive, &mut grading)?;
+                    self.flush(&mut archive, &mut grading, &mut loading)?;
                     self.publish_health(&own_health, ServiceState::Running).await?;
                 }
                 _ = stop.changed() => break,
@@ -162,8 +223,16 @@ impl Analytics {
         while let Ok(Some(s)) = joints.try_recv() {
             if let Some(j) = self.decode::<JointState>(&s) {
                 grading.on_joints(&j);
+                loading.on_joints(&j);
             }
         }
+        if let Some(clouds) = &clouds {
+            while let Ok(Some(s)) = clouds.try_recv() {
+                self.handle_cloud(&s, &mut loading);
+            }
+        }
+        loading.finish(self.newest_cloud_ns);
+        loading_out += publish_loading(&self.bus, &mut loading).await?;
         while let Ok(Some(s)) = tiles.try_recv() {
             let samples = self.handle_tile(&s, &mut grading);
             samples_out.publish(&self.bus, samples, &grading).await?;
@@ -175,7 +244,7 @@ impl Analytics {
         }
         self.push_coverage_row();
         self.record_own_stats(ServiceState::Stopped);
-        self.flush(&mut archive, &mut grading)?;
+        self.flush(&mut archive, &mut grading, &mut loading)?;
         self.publish_health(&own_health, ServiceState::Stopped)
             .await?;
         let m = &self.metrics;
@@ -188,6 +257,9 @@ impl Analytics {
             grading: grading.outcomes(),
             grading_samples: samples_out.published,
             grading_grids: samples_out.grids_published,
+            loading: loading.outcomes().to_vec(),
+            loading_published: loading_out,
+            clouds_received: m.clouds_received.load(Ordering::Relaxed),
         })
     }
 
@@ -201,6 +273,47 @@ impl Analytics {
                 None
             }
         }
+    }
+
+    /// The edge sources of the pit's machine (`[[machines]]`), or the machine's name itself.
+    fn pit_sources(&self) -> Vec<String> {
+        let Some(pit) = &self.config.pit else {
+            return Vec::new();
+        };
+        self.config
+            .machines
+            .iter()
+            .find(|m| m.id == pit.machine)
+            .map_or_else(|| vec![pit.machine.clone()], |m| m.sources.clone())
+    }
+
+    fn handle_cloud(&mut self, sample: &Sample, loading: &mut Loading) {
+        let Some(frame) = self.decode::<CloudFrame>(sample) else {
+            return;
+        };
+        self.metrics.clouds_received.fetch_add(1, Ordering::Relaxed);
+        let cloud = match frame.points() {
+            Ok(c) => c,
+            Err(e) => {
+                self.metrics.decode_errors.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(source = %frame.source, seq = frame.seq, "cannot decode a site cloud: {e}");
+                return;
+            }
+        };
+        // The hub's clouds are in the site frame; a cloud with another pose is moved there.
+        let xyz = match frame.site_from_sensor {
+            Some(t) if t != sitetwin_core::Iso3::identity() => cloud
+                .xyz
+                .iter()
+                .map(|p| {
+                    let q = t * nalgebra::Point3::from(p.map(f64::from));
+                    [q.x as f32, q.y as f32, q.z as f32]
+                })
+                .collect(),
+            _ => cloud.xyz,
+        };
+        self.newest_cloud_ns = self.newest_cloud_ns.max(frame.stamp_ns);
+        loading.on_cloud(&frame.source, frame.stamp_ns, &xyz);
     }
 
     fn handle_tile(&mut self, sample: &Sample, grading: &mut Grading) -> Vec<GradingSample> {
@@ -308,7 +421,12 @@ impl Analytics {
         &mut self,
         archive: &mut Archive,
         grading: &mut Grading,
+        loading: &mut Loading,
     ) -> Result<(), AnalyticsError> {
+        write_taken(archive, &mut loading.events)?;
+        write_taken(archive, &mut loading.loads)?;
+        write_taken(archive, &mut loading.volumes)?;
+        write_taken(archive, &mut loading.pit_cells)?;
         if !grading.rows.is_empty() {
             archive.write(&grading.rows)?;
             grading.rows.clear();
@@ -386,4 +504,63 @@ impl GradingOut {
         }
         Ok(())
     }
+}
+
+/// Writes `rows` (sorted by time) as part files and empties them.
+fn write_taken<R: crate::archive::TableRows>(
+    archive: &mut Archive,
+    rows: &mut Vec<R>,
+) -> Result<(), AnalyticsError> {
+    if !rows.is_empty() {
+        rows.sort_by_key(|r| r.time_ns());
+        archive.write(rows)?;
+        rows.clear();
+    }
+    Ok(())
+}
+
+/// The next sample of an optional subscriber (never, without one); `None` when it closed.
+async fn next(sub: &Option<Subscriber<FifoChannelHandler<Sample>>>) -> Option<Sample> {
+    match sub {
+        Some(s) => s.recv_async().await.ok(),
+        None => std::future::pending().await,
+    }
+}
+
+/// Publishes the loading analysis' queued messages; returns how many.
+async fn publish_loading(bus: &Bus, loading: &mut Loading) -> Result<u64, AnalyticsError> {
+    use keys::LoadingTopic as T;
+    let site = loading.site().to_string();
+    let mut n = 0;
+    for out in std::mem::take(&mut loading.out) {
+        let sent = match &out {
+            LoadingOutput::Excavation(m) => {
+                let k = keys::loading(&site, T::ExcavationPoint, &m.machine)?;
+                bus.put(&k, m, Qos::STATE).await?
+            }
+            LoadingOutput::LoadingPoint(m) => {
+                let k = keys::loading(&site, T::LoadingPoint, &m.truck_id)?;
+                bus.put(&k, m, Qos::STATE).await?
+            }
+            LoadingOutput::Truck(m) => {
+                let k = keys::loading(&site, T::Truck, &m.truck_id)?;
+                bus.put(&k, m, Qos::STATE).await?
+            }
+            LoadingOutput::Volume(m) => {
+                let k = keys::loading(&site, T::Volume, &m.truck_id)?;
+                bus.put(&k, m, Qos::STATE).await?
+            }
+            LoadingOutput::Event(m) => {
+                if m.kind == sitetwin_proto::msg::LoadingEventKind::TruckCompleted {
+                    let k = keys::loading(&site, T::Complete, &m.truck_id)?;
+                    bus.put(&k, m, Qos::STATE).await?;
+                }
+                let k = keys::loading(&site, T::Events, &m.truck_id)?;
+                bus.put(&k, m, Qos::STATE).await?
+            }
+        };
+        let _ = sent;
+        n += 1;
+    }
+    Ok(n)
 }

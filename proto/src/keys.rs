@@ -199,6 +199,53 @@ pub fn grading_all(site: &str) -> Result<String, KeyError> {
     Ok(format!("{ROOT}/{site}/analytics/grading/**"))
 }
 
+/// What a loading key carries, under `sitetwin/v1/<site>/analytics/loading/<topic>/<subject>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadingTopic {
+    /// `ExcavationPoint`, per machine.
+    ExcavationPoint,
+    /// `LoadingPoint`, per truck.
+    LoadingPoint,
+    /// `TruckState`, per truck.
+    Truck,
+    /// `LoadVolume`, per truck.
+    Volume,
+    /// `LoadingEvent` of kind `TruckCompleted`, once per load, per truck.
+    Complete,
+    /// Every `LoadingEvent`, per truck.
+    Events,
+}
+
+impl LoadingTopic {
+    /// The key chunk.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::ExcavationPoint => "excavation_point",
+            Self::LoadingPoint => "loading_point",
+            Self::Truck => "truck",
+            Self::Volume => "volume",
+            Self::Complete => "complete",
+            Self::Events => "events",
+        }
+    }
+}
+
+/// `sitetwin/v1/<site>/analytics/loading/<topic>/<subject>`: the machine (excavation point) or truck id.
+pub fn loading(site: &str, topic: LoadingTopic, subject: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("subject", subject)?;
+    Ok(format!(
+        "{ROOT}/{site}/analytics/loading/{}/{subject}",
+        topic.as_str()
+    ))
+}
+
+/// `sitetwin/v1/<site>/analytics/loading/**`: everything a task manager needs from the loading analysis.
+pub fn loading_all(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/analytics/loading/**"))
+}
+
 /// What a received key names.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum ParsedKey {
@@ -347,6 +394,19 @@ mod tests {
             hub_site_cloud_all("s").unwrap_or_default(),
             "sitetwin/v1/s/hub/cloud/*"
         );
+    }
+
+    #[test]
+    fn loading_keys_sit_under_analytics_loading_and_match_its_wildcard() {
+        let k = loading("s", LoadingTopic::Volume, "truck1").unwrap_or_default();
+        assert_eq!(k, "sitetwin/v1/s/analytics/loading/volume/truck1");
+        let e = loading("s", LoadingTopic::ExcavationPoint, "ex1").unwrap_or_default();
+        assert_eq!(e, "sitetwin/v1/s/analytics/loading/excavation_point/ex1");
+        assert_eq!(
+            loading_all("s").unwrap_or_default(),
+            "sitetwin/v1/s/analytics/loading/**"
+        );
+        assert!(loading("s", LoadingTopic::Truck, "a/b").is_err());
     }
 
     #[test]

@@ -20,6 +20,9 @@ pub struct VesselConfig {
     pub rated_volume_m3: f64,
     /// Heap grid spacing, m.
     pub cell_m: f64,
+    /// Angle of repose of the dumped material, degrees: no slope of the load is steeper (default 35°,
+    /// dry earth and gravel lie at 30–40°).
+    pub repose_deg: f64,
 }
 
 impl Default for VesselConfig {
@@ -32,12 +35,15 @@ impl Default for VesselConfig {
             heap_above_rim_m: 0.5,
             rated_volume_m3: 12.0,
             cell_m: 0.1,
+            repose_deg: 35.0,
         }
     }
 }
 
 /// The material in a vessel: a heightfield of fill above the floor, in the vessel frame
-/// (x along the truck from the tailgate, y across from the left wall).
+/// (x along the truck from the tailgate, y across from the left wall). The fill of each cell is the
+/// surface's height at the cell's centre; the surface between centres is their bilinear interpolant, flat
+/// across the half-cell strips along the walls ([`sitetwin_core::raycast::HeightGrid`], what the masts see).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vessel {
     config: VesselConfig,
@@ -79,7 +85,8 @@ impl Vessel {
         (self.nx, self.ny, &self.fill_m)
     }
 
-    /// Volume of material in the vessel, m³ (the ground truth).
+    /// Volume of material in the vessel, m³ (the ground truth): the integral of the rendered surface, which
+    /// for the clamped bilinear interpolant is exactly `c² Σ fill` (each sample's hat integrates to `c²`).
     pub fn volume_m3(&self) -> f64 {
         self.fill_m.iter().sum::<f64>() * self.config.cell_m * self.config.cell_m
     }
@@ -89,7 +96,17 @@ impl Vessel {
         self.volume_m3() / self.config.rated_volume_m3.max(1e-9)
     }
 
-    /// Fill height at a vessel-frame position, m (0 outside).
+    /// The rendered surface over the fill grid (vessel frame, origin at the floor's corner).
+    pub fn surface(&self) -> sitetwin_core::raycast::HeightGrid<'_> {
+        sitetwin_core::raycast::HeightGrid {
+            cell_m: self.config.cell_m,
+            nx: self.nx,
+            ny: self.ny,
+            heights_m: &self.fill_m,
+        }
+    }
+
+    /// Fill height of the cell holding a vessel-frame position, m (0 outside).
     pub fn fill_at(&self, x_m: f64, y_m: f64) -> f64 {
         let (ix, iy) = (
             (x_m / self.config.cell_m).floor(),
@@ -169,9 +186,44 @@ impl Vessel {
                 rolling -= added * area;
             }
         }
+        self.settle();
         DumpOutcome {
             kept_m3: kept,
             spilled_m3: volume_m3.max(0.0) - kept,
+        }
+    }
+
+    /// Lets material slide down wherever the load between two neighbouring cell centres is steeper than
+    /// the angle of repose: each pass moves a fifth of every such pair's excess downhill (the walls hold
+    /// it in), until no slope exceeds it by more than 1 mm a cell. Volume is kept exactly, and no cell
+    /// rises above its highest neighbour, so the heap limit holds.
+    fn settle(&mut self) {
+        let step = self.config.repose_deg.clamp(1.0, 89.0).to_radians().tan() * self.config.cell_m;
+        let (nx, ny) = (self.nx, self.ny);
+        let mut flow = vec![0.0; self.fill_m.len()];
+        for _ in 0..5000 {
+            flow.iter_mut().for_each(|f| *f = 0.0);
+            let mut worst: f64 = 0.0;
+            for i in 0..self.fill_m.len() {
+                let (ix, iy) = (i % nx, i / nx);
+                for j in [(ix + 1 < nx).then(|| i + 1), (iy + 1 < ny).then(|| i + nx)]
+                    .into_iter()
+                    .flatten()
+                {
+                    let d = self.fill_m[i] - self.fill_m[j];
+                    let excess = d.abs() - step;
+                    if excess > 0.0 {
+                        worst = worst.max(excess);
+                        let m = 0.2 * excess * d.signum();
+                        flow[i] -= m;
+                        flow[j] += m;
+                    }
+                }
+            }
+            if worst < 1e-3 {
+                break;
+            }
+            self.fill_m.iter_mut().zip(&flow).for_each(|(h, f)| *h += f); // a cell gives at most 4 × 0.2 of its height: never below 0
         }
     }
 }
@@ -251,6 +303,57 @@ mod tests {
             edge.spilled_m3 > 0.3,
             "spill over the wall {}",
             edge.spilled_m3
+        );
+    }
+
+    #[test]
+    fn no_slope_of_the_load_is_steeper_than_the_angle_of_repose() {
+        let config = VesselConfig::default();
+        let mut vessel = Vessel::new(config);
+        let mut dumped = 0.0;
+        for k in 0..8 {
+            let out = vessel.dump(1.0 + 0.4 * f64::from(k % 3), 1.2, 0.6, 1.2);
+            dumped += out.kept_m3;
+        }
+        assert!(
+            (vessel.volume_m3() - dumped).abs() < 1e-9,
+            "settling keeps the volume"
+        );
+        let step = config.repose_deg.to_radians().tan() * config.cell_m + 1e-3;
+        let (nx, ny, fill) = vessel.grid();
+        for i in 0..nx * ny {
+            let right = (i % nx + 1 < nx).then(|| fill[i + 1]);
+            let up = (i / nx + 1 < ny).then(|| fill[i + nx]);
+            for h in [right, up].into_iter().flatten() {
+                assert!(
+                    (fill[i] - h).abs() <= step,
+                    "cell {i}: {} next to {h}",
+                    fill[i]
+                );
+            }
+        }
+        let limit = config.depth_m + config.heap_above_rim_m;
+        assert!(fill.iter().all(|&h| (0.0..=limit + 1e-12).contains(&h)));
+    }
+
+    #[test]
+    fn the_true_volume_is_the_integral_of_the_rendered_surface() {
+        let mut vessel = Vessel::new(VesselConfig::default());
+        vessel.dump(1.3, 0.8, 0.9, 1.5);
+        vessel.dump(4.6, 2.2, 0.7, 0.8); // against a corner
+        let surface = vessel.surface();
+        let k = 4; // sub-cells of c/4 never straddle a bilinear patch's edge: the midpoint rule is exact
+        let h = surface.cell_m / k as f64;
+        let mut integral = 0.0;
+        for j in 0..surface.ny * k {
+            for i in 0..surface.nx * k {
+                integral += surface.surface_at((i as f64 + 0.5) * h, (j as f64 + 0.5) * h) * h * h;
+            }
+        }
+        assert!(
+            (integral - vessel.volume_m3()).abs() < 1e-9,
+            "{integral} vs {}",
+            vessel.volume_m3()
         );
     }
 

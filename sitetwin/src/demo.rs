@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 mod grading;
+mod loading;
 mod plan;
 mod summary;
 

@@ -233,3 +233,96 @@ fn a_report_on_an_archive_without_grading_names_the_missing_table() -> TestResul
     );
     Ok(())
 }
+
+#[test]
+fn a_loading_archive_gets_the_volume_chart_the_pit_maps_and_a_table_of_loads() -> TestResult {
+    use sitetwin_analytics::tables::{PitCellRow, TruckLoadRow, TruckVolumeRow};
+    let dir = tempfile::tempdir()?;
+    let (data, out) = (dir.path().join("archive"), dir.path().join("report"));
+    let mut archive = Archive::open(&data, "quarry")?;
+    // Two trucks filled in steps of 1 m³ every 30 s, 2 s scans.
+    let mut volumes = Vec::new();
+    for (k, truck) in ["t1", "t2"].iter().enumerate() {
+        let start = T0_NS + k as i64 * 300_000_000_000;
+        for s in (0..200).step_by(2) {
+            let settled = f64::from(s / 30);
+            volumes.push(TruckVolumeRow {
+                time_ns: start + i64::from(s) * 1_000_000_000,
+                truck_id: (*truck).into(),
+                volume_m3: settled + 0.02 * f64::from(s % 3),
+                settled_m3: settled,
+                observed_share: 0.9,
+                unfilled_share: 0.0,
+                confidence: 0.9,
+            });
+        }
+    }
+    archive.write(&volumes)?;
+    let loads: Vec<TruckLoadRow> = ["t1", "t2"]
+        .iter()
+        .enumerate()
+        .map(|(k, truck)| TruckLoadRow {
+            time_ns: T0_NS + k as i64 * 300_000_000_000 + 200_000_000_000,
+            site_id: "quarry".into(),
+            truck_id: (*truck).into(),
+            arrived_ns: T0_NS + k as i64 * 300_000_000_000,
+            completed_ns: Some(T0_NS + k as i64 * 300_000_000_000 + 180_000_000_000),
+            departed_ns: Some(T0_NS + k as i64 * 300_000_000_000 + 200_000_000_000),
+            passes: 6,
+            final_volume_m3: 6.0 + 0.123 * k as f64,
+            capacity_m3: 6.5,
+            completion: (6.0 + 0.123 * k as f64) / 6.5,
+            confidence: 0.9,
+            cycle_times_s: vec![30.0; 6],
+        })
+        .collect();
+    archive.write(&loads)?;
+    let mut cells = Vec::new();
+    for (t, dig) in [(T0_NS, 0.0), (T0_NS + 500_000_000_000, 0.8)] {
+        for i in 0..20 {
+            for j in 0..20 {
+                let (x, y) = (f64::from(i) * 0.25, f64::from(j) * 0.25);
+                let mound = 2.0 - 0.3 * ((x - 2.5).hypot(y - 2.5));
+                cells.push(PitCellRow {
+                    time_ns: t,
+                    x_m: x,
+                    y_m: y,
+                    z_lowest_m: mound - dig * (x < 2.5) as u8 as f64,
+                });
+            }
+        }
+    }
+    archive.write(&cells)?;
+    let run = sitetwin(&[
+        "report",
+        "--data",
+        &data.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let index = std::fs::read_to_string(out.join("index.html"))?;
+    for (name, size) in [
+        ("truck_volumes.png", (1200, 700)),
+        ("pit_map.png", (1400, 700)),
+    ] {
+        let (w, h, colours) = png_stats(&out.join(name))?;
+        assert_eq!((w, h), size, "{name}");
+        assert!(colours > 40, "{name}: only {colours} colours");
+        assert!(
+            index.contains(&format!("src=\"{name}\"")),
+            "{name} not in index.html"
+        );
+    }
+    // No grading pictures for an archive without grading, and each load's numbers in the table.
+    assert!(!out.join("productivity.png").exists());
+    assert!(
+        index.contains("<td>t2</td>") && index.contains("6.123"),
+        "{index}"
+    );
+    Ok(())
+}

@@ -1,11 +1,10 @@
 //! The grading tables: productivity per interval, design-point snapshots, and the as-built surface.
 
-use super::{f64s, time_column, u64s, utf8};
+use super::{f64s, nullable_f64, nullable_time, time_column, u64s, utf8};
 use crate::archive::schema::col;
 use crate::archive::{Table, TableRows};
-use arrow_array::{ArrayRef, RecordBatch, TimestampNanosecondArray};
+use arrow_array::RecordBatch;
 use arrow_schema::ArrowError;
-use std::sync::Arc;
 
 /// `grading_productivity`.
 pub const GRADING_PRODUCTIVITY: Table = Table {
@@ -127,16 +126,6 @@ pub struct GradingCellRow {
     pub status: &'static str,
     /// ns, `None` before observed.
     pub last_observed_ns: Option<i64>,
-}
-
-fn nullable_f64(values: impl IntoIterator<Item = f64>) -> ArrayRef {
-    Arc::new(arrow_array::Float64Array::from_iter(
-        values.into_iter().map(|v| v.is_finite().then_some(v)),
-    ))
-}
-
-fn nullable_time(ns: impl IntoIterator<Item = Option<i64>>) -> ArrayRef {
-    Arc::new(TimestampNanosecondArray::from_iter(ns).with_timezone("UTC"))
 }
 
 impl TableRows for GradingCellRow {

@@ -2,11 +2,17 @@
 //! are a public contract (docs/tables.md); change them only with a schema version bump.
 
 mod decode;
+mod decode_loading;
 mod grading;
+mod loading;
 mod service;
 
 pub use grading::{
     GradingCellRow, GradingRow, SurfaceCellRow, GRADING_CELLS, GRADING_PRODUCTIVITY, SURFACE_CELLS,
+};
+pub use loading::{
+    LoadingEventRow, PitCellRow, TruckLoadRow, TruckVolumeRow, LOADING_EVENTS, PIT_CELLS,
+    TRUCK_LOADS, TRUCK_VOLUMES,
 };
 pub use service::{state_name, CoverageRow, PipelineRow, MAP_COVERAGE, PIPELINE_STATS};
 
@@ -29,6 +35,16 @@ pub(crate) fn u64s(values: impl IntoIterator<Item = u64>) -> ArrayRef {
     Arc::new(UInt64Array::from_iter_values(values))
 }
 
+pub(crate) fn nullable_f64(values: impl IntoIterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from_iter(
+        values.into_iter().map(|v| v.is_finite().then_some(v)),
+    ))
+}
+
+pub(crate) fn nullable_time(ns: impl IntoIterator<Item = Option<i64>>) -> ArrayRef {
+    Arc::new(TimestampNanosecondArray::from_iter(ns).with_timezone("UTC"))
+}
+
 pub(crate) fn f64s(values: impl IntoIterator<Item = f64>) -> ArrayRef {
     Arc::new(Float64Array::from_iter_values(values))
 }
@@ -42,6 +58,10 @@ pub fn all() -> Result<Vec<(&'static Table, RecordBatch)>, ArrowError> {
         entry::<GradingRow>()?,
         entry::<GradingCellRow>()?,
         entry::<SurfaceCellRow>()?,
+        entry::<LoadingEventRow>()?,
+        entry::<TruckLoadRow>()?,
+        entry::<TruckVolumeRow>()?,
+        entry::<PitCellRow>()?,
         entry::<CoverageRow>()?,
         entry::<PipelineRow>()?,
     ])

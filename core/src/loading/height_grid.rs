@@ -1,7 +1,8 @@
 //! A small dense 2.5D grid of per-cell heights over a rectangle, for the pit and the vessel ([OPERA] §2.3.2–3):
 //! each cell keeps the lowest, the highest and the mean height of the points that fell in it, so one pass over
-//! the points serves every rule; [`HeightGrid::pad`] fills unobserved cells from their neighbours and
-//! [`HeightGrid::smoothed`] is the box convolution the seed smooths with.
+//! the points serves every rule; [`pad`] fills unobserved cells from their neighbours (the seed's padding),
+//! [`pad_by_planes`] by extrapolating the surface around them (for volumes), and [`smoothed`] is the box
+//! convolution the seed smooths with.
 
 /// Which height of a cell's points a height map uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,6 +164,70 @@ pub fn pad(heights: &[Option<f64>], nx: usize, mask: &[bool], passes: usize) -> 
     out
 }
 
+/// Fills the unobserved cells of a `nx`-wide map among `mask`'s cells by extrapolating the observed surface
+/// around each: the least-squares plane through the observed cells of the smallest window of radius
+/// `radius` cells or more that holds at least six of them not on one line, evaluated at the cell and kept
+/// between `floor_m` (or the window's lowest cell, if lower) and the window's highest cell. Cells no window
+/// reaches stay `None`.
+///
+/// The seed's padding ([`pad`]) carries the edge of the observed region flat into the hidden one, which
+/// runs high wherever the hidden cells are the low ones: a load sloping down into a corner the walls
+/// shadow, a heap's far foot. A plane follows the slope there and is exact on any planar surface; the
+/// clamp keeps it from climbing past a crest it cannot see over.
+pub fn pad_by_planes(
+    heights: &[Option<f64>],
+    nx: usize,
+    mask: &[bool],
+    radius: usize,
+    floor_m: f64,
+) -> Vec<Option<f64>> {
+    let ny = heights.len() / nx.max(1);
+    let max_radius = nx.max(ny);
+    (0..heights.len())
+        .map(|i| {
+            if heights[i].is_some() || !mask.get(i).copied().unwrap_or(false) {
+                return heights[i];
+            }
+            (radius.max(1)..=max_radius).find_map(|r| plane_at(heights, nx, ny, i, r, floor_m))
+        })
+        .collect()
+}
+
+/// The clamped plane of [`pad_by_planes`] at cell `i` from the observed cells within `r` of it.
+fn plane_at(
+    heights: &[Option<f64>],
+    nx: usize,
+    ny: usize,
+    i: usize,
+    r: usize,
+    floor_m: f64,
+) -> Option<f64> {
+    let (ix, iy) = ((i % nx) as i64, (i / nx) as i64);
+    // Normal equations of z = a + b·dx + c·dy in offsets from the cell (a is the value at the cell).
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut rhs = nalgebra::Vector3::<f64>::zeros();
+    let (mut n, mut lo, mut hi) = (0usize, f64::INFINITY, f64::NEG_INFINITY);
+    for j in neighbours(i, nx, ny, r) {
+        let Some(z) = heights[j] else { continue };
+        let v = nalgebra::Vector3::new(
+            1.0,
+            (j % nx) as f64 - ix as f64,
+            (j / nx) as f64 - iy as f64,
+        );
+        m += v * v.transpose();
+        rhs += v * z;
+        n += 1;
+        lo = lo.min(z);
+        hi = hi.max(z);
+    }
+    // With integer offsets the determinant is at least 1 unless the cells are on one line.
+    if n < 6 || m.determinant() < 0.5 {
+        return None;
+    }
+    let a = (m.try_inverse()? * rhs)[0];
+    Some(a.clamp(lo.min(floor_m), hi))
+}
+
 /// The box convolution of radius `r` cells over the observed cells of a `nx`-wide map: each observed cell
 /// becomes the mean of the observed cells of its `(2r+1)²` window ([OPERA] §2.3.3 "smoothed via
 /// convolution"; unobserved cells stay unobserved).
@@ -231,5 +296,47 @@ mod tests {
         let s = smoothed(&flat, 3, 1);
         assert_eq!(s[4], Some(1.0));
         assert_eq!(s[0], Some(9.0 / 4.0), "a corner's window has four cells");
+    }
+
+    #[test]
+    fn planes_extrapolate_a_slope_and_stop_at_the_crest_and_the_floor() {
+        // 8 × 4 cells of z = 0.1·x + 0.05·y, the first three columns unobserved: filled exactly.
+        let (nx, ny) = (8, 4);
+        let plane = |i: usize| 0.1 * (i % nx) as f64 + 0.05 * (i / nx) as f64;
+        let h: Vec<Option<f64>> = (0..nx * ny)
+            .map(|i| (i % nx >= 3).then(|| plane(i)))
+            .collect();
+        let mask = vec![true; nx * ny];
+        let filled = pad_by_planes(&h, nx, &mask, 2, 0.0);
+        for (i, v) in filled.iter().enumerate() {
+            assert!(v.is_some_and(|v| (v - plane(i)).abs() < 1e-9), "{i}: {v:?}");
+        }
+        // Falling toward the hidden side below the floor: held at the floor.
+        let down: Vec<Option<f64>> = h.iter().map(|v| v.map(|z| z - 0.28)).collect();
+        let filled = pad_by_planes(&down, nx, &mask, 2, 0.0);
+        assert_eq!(filled[0], Some(0.0));
+        assert!(
+            filled[3 * nx + 2].is_some_and(|v| (v - 0.07).abs() < 1e-9),
+            "above the floor: the plane"
+        );
+        // Rising toward a crest it cannot see over: held at the window's highest cell.
+        let up: Vec<Option<f64>> = (0..nx * ny)
+            .map(|i| (i % nx < 5).then(|| plane(i)))
+            .collect();
+        let filled = pad_by_planes(&up, nx, &mask, 2, 0.0);
+        let highest = (0..nx * ny)
+            .filter(|&i| i % nx < 5)
+            .map(plane)
+            .fold(0.0, f64::max);
+        assert!(filled
+            .iter()
+            .all(|v| v.is_some_and(|v| v <= highest + 1e-12)));
+        // Masked cells and maps without six observed cells stay unfilled.
+        assert_eq!(
+            pad_by_planes(&h, nx, &vec![false; nx * ny], 2, 0.0)[0],
+            None
+        );
+        let few: Vec<Option<f64>> = (0..nx * ny).map(|i| (i < 5).then_some(1.0)).collect();
+        assert_eq!(pad_by_planes(&few, nx, &mask, 2, 0.0)[20], None);
     }
 }

@@ -20,7 +20,9 @@ mod vessel_tests;
 
 pub use height_grid::{CellRule, HeightGrid};
 pub use passes::{Pass, PassDetector};
-pub use pit::{excavation_point, pit_height_map, ExcavationPoint, PitConfig, Reach};
+pub use pit::{
+    excavation_point, pit_height_map, reach_from_links, ExcavationPoint, PitConfig, Reach,
+};
 pub use survey::{ScanOutcome, SurveyConfig, VesselSurvey};
 pub use vessel::{
     loaded_volume, loading_point, VesselConfig, VesselError, VesselModel, VolumeEstimate,

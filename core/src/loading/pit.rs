@@ -54,6 +54,17 @@ impl Reach {
     }
 }
 
+/// An excavator's reach `[nearest, farthest]` (m, horizontal from its swing centre) from its DH link
+/// lengths `a_m` (swing offset, boom, arm, bucket): farthest with the chain stretched out, Σ aᵢ;
+/// nearest an approximation — about 30 % of the boom in front of the swing offset, where a folded arm
+/// still brings the bucket down without striking the tracks.
+pub fn reach_from_links(a_m: &[f64]) -> [f64; 2] {
+    let far: f64 = a_m.iter().map(|a| a.abs()).sum();
+    let offset = a_m.first().map_or(0.0, |a| a.abs());
+    let boom = a_m.get(1).map_or(0.0, |a| a.abs());
+    [(offset + 0.3 * boom).min(far), far]
+}
+
 /// The excavation point and the map it came from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExcavationPoint {
@@ -161,6 +172,15 @@ mod tests {
     }
 
     const PIT: [[f64; 2]; 4] = [[5.0, -5.0], [15.0, -5.0], [15.0, 5.0], [5.0, 5.0]];
+
+    #[test]
+    fn reach_from_the_links_of_a_20_t_excavator() {
+        // ZX200-like: swing offset 0.05, boom 5.68, arm 2.91, bucket 1.3 m.
+        let [near, far] = reach_from_links(&[0.05, 5.68, 2.91, 1.3]);
+        assert!((far - 9.94).abs() < 1e-9, "{far}");
+        assert!((near - 1.754).abs() < 1e-9, "{near}");
+        assert_eq!(reach_from_links(&[]), [0.0, 0.0]);
+    }
 
     #[test]
     fn the_excavation_point_is_the_mounds_top_not_the_arm_over_it() {

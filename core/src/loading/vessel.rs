@@ -13,10 +13,13 @@
 //! Volume: Σ over the vessel's cells of (surface − floor) × cell area. The surface of a cell is the **mean**
 //! of its points, not the highest: the highest of n returns with σ range noise sits about σ·E[max of n]
 //! above the surface (2–3 cm at σ 2 cm, 3–5 % of a 6 m³ load over a 7.6 m² vessel), while the mean is
-//! unbiased. Cells no point reached are padded from observed neighbours and their share reported; the
-//! confidence is the observed share of the vessel's area.
+//! unbiased. Points far above their cell's lowest point in the same scan (a bucket waiting over the load)
+//! are left out. Cells no point reached are filled by extrapolating the observed surface around them (a
+//! local plane, [`super::height_grid::pad_by_planes`]; the seed pads them from their neighbours, which runs
+//! high where the walls shadow a load sloping into a corner) and their share reported; the confidence is
+//! the observed share of the vessel's area.
 
-use super::height_grid::{pad, smoothed, HeightGrid};
+use super::height_grid::{pad, pad_by_planes, smoothed, HeightGrid};
 use crate::Iso3;
 use nalgebra::{Point3, Vector3};
 
@@ -44,6 +47,10 @@ pub struct VesselConfig {
     /// Points lower than this below the floor are not in the vessel (the chassis under an overhanging wall,
     /// seen just past the outline), m (default 0.12: six times a 2 cm range noise seen at 40°).
     pub max_below_floor_m: f64,
+    /// Points more than this above the lowest point of their cell in the same scan are not load but
+    /// something over it (the bucket waiting above a full truck, the arm, falling soil), m (default 0.3: a
+    /// 10 cm cell on a 40° slope spans 12 cm, plus 6σ of a 2 cm range noise).
+    pub max_above_lowest_m: f64,
     /// The loading point keeps this far from the walls, m (default 0.5).
     pub loading_margin_m: f64,
     /// Half-width of the smoothing window of the loading-point map, cells (default 1).
@@ -57,6 +64,7 @@ impl Default for VesselConfig {
             wall_margin_m: 0.05,
             max_above_rim_m: 1.2,
             max_below_floor_m: 0.12,
+            max_above_lowest_m: 0.3,
             loading_margin_m: 0.5,
             smooth_cells: 1,
         }
@@ -158,8 +166,13 @@ impl VesselModel {
         HeightGrid::covering(0.0, self.length_m, 0.0, self.width_m, config.cell_m)
     }
 
-    /// Bins the site-frame points that fall inside the vessel (away from its walls, below the load's
-    /// ceiling) into `grid`, heights above the floor. Returns the points binned.
+    /// Bins the site-frame points of one scan that fall inside the vessel (away from its walls, below the
+    /// load's ceiling, at most [`VesselConfig::max_above_lowest_m`] above their cell's lowest point) into
+    /// `grid`, heights above the floor. Returns the points binned.
+    ///
+    /// The last rule keeps what hangs over the load out of the cells' means: a bucket waiting above a full
+    /// truck is in every scan of every mast, so the survey's median over scans cannot vote it out, and in
+    /// a cell where a mast sees both the load and the bucket the mean would mix them.
     pub fn bin(
         &self,
         grid: &mut HeightGrid,
@@ -171,18 +184,28 @@ impl VesselModel {
         let ceiling = self.depth_m + config.max_above_rim_m;
         let floor = -config.max_below_floor_m;
         let vessel_from_site = site_from_vessel.inverse();
+        let inside: Vec<(usize, Point3<f64>)> = site_xyz
+            .iter()
+            .map(|p| {
+                vessel_from_site * Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+            })
+            .filter(|q| {
+                q.x > m
+                    && q.x < self.length_m - m
+                    && q.y > m
+                    && q.y < self.width_m - m
+                    && q.z > floor
+                    && q.z < ceiling
+            })
+            .filter_map(|q| Some((grid.cell_of(q.x, q.y)?, q)))
+            .collect();
+        let mut lowest = vec![f64::INFINITY; grid.len()];
+        for (i, q) in &inside {
+            lowest[*i] = lowest[*i].min(q.z);
+        }
         let mut n = 0;
-        for p in site_xyz {
-            let q =
-                vessel_from_site * Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-            if q.x > m
-                && q.x < self.length_m - m
-                && q.y > m
-                && q.y < self.width_m - m
-                && q.z > floor
-                && q.z < ceiling
-                && grid.insert(q.x, q.y, q.z)
-            {
+        for (i, q) in &inside {
+            if q.z <= lowest[*i] + config.max_above_lowest_m && grid.insert(q.x, q.y, q.z) {
                 n += 1;
             }
         }
@@ -212,9 +235,14 @@ pub struct VolumeEstimate {
     pub confidence: f64,
 }
 
+/// Window radius of the planes that fill a volume's unobserved cells ([`pad_by_planes`]), cells.
+pub const PAD_PLANE_RADIUS: usize = 3;
+
 /// The loaded volume over `grid`'s cells of `surface` (per cell the surface above the floor, e.g.
-/// [`super::survey::VesselSurvey::surface`] or one grid's means): height times area, unobserved cells padded;
-/// `floor_offset_m` is added to the floor (an empty-vessel scan's correction of the template's floor).
+/// [`super::survey::VesselSurvey::surface`] or one grid's means): height times area, unobserved cells filled
+/// by the local plane of the observed ones around them ([`pad_by_planes`], not below the floor), any left
+/// by the seed's padding; `floor_offset_m` is added to the floor (an empty-vessel scan's correction of the
+/// template's floor).
 pub fn loaded_volume(
     model: &VesselModel,
     grid: &HeightGrid,
@@ -222,7 +250,8 @@ pub fn loaded_volume(
     floor_offset_m: f64,
 ) -> VolumeEstimate {
     let mask = vec![true; grid.len()];
-    let padded = pad(surface, grid.nx, &mask, grid.nx.max(grid.ny));
+    let planes = pad_by_planes(surface, grid.nx, &mask, PAD_PLANE_RADIUS, floor_offset_m);
+    let padded = pad(&planes, grid.nx, &mask, grid.nx.max(grid.ny));
     let total: f64 = (0..grid.len()).map(|i| model.cell_area_m2(grid, i)).sum();
     let (mut volume, mut observed, mut unfilled) = (0.0, 0.0, 0.0);
     for i in 0..grid.len() {

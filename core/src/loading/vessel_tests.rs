@@ -135,6 +135,84 @@ fn a_hidden_strip_is_padded_and_reported() {
     assert!((v.confidence - v.observed_share).abs() < 1e-12);
 }
 
+/// Points at 3 cm spacing with 2 cm vertical noise wherever `surface` gives a height (vessel frame), in the
+/// site frame of a truck at `site_from_template`.
+fn points_of(
+    m: &VesselModel,
+    site_from_template: &Iso3,
+    surface: impl Fn(f64, f64) -> Option<f64>,
+) -> Vec<[f32; 3]> {
+    let site_from_vessel = m.site_from_vessel(site_from_template);
+    let mut rng = SplitMix64::new(5);
+    let step = 0.03;
+    let (nx, ny) = ((m.length_m / step) as usize, (m.width_m / step) as usize);
+    let mut out = Vec::new();
+    for i in 0..nx {
+        for j in 0..ny {
+            let (x, y) = (i as f64 * step + 0.01, j as f64 * step + 0.01);
+            if let Some(z) = surface(x, y) {
+                let noise = 0.07 * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+                let p = site_from_vessel * Point3::new(x, y, z + noise);
+                out.push([p.x as f32, p.y as f32, p.z as f32]);
+            }
+        }
+    }
+    out
+}
+
+/// A load sloping down at 0.25 toward the tailgate (x = 0): 0.1 m there, 1.0 m at the front wall.
+fn slope(x: f64) -> f64 {
+    0.1 + 0.25 * x
+}
+
+#[test]
+fn hidden_cells_of_a_load_sloping_into_the_walls_shadow_follow_its_slope() {
+    // Regression: the seed's padding carried the shadow's edge (0.25 m at x = 0.6) flat to the wall, 2.6 %
+    // over the volume; the local plane follows the slope down.
+    let m = model();
+    let config = VesselConfig::default();
+    let pose = truck_pose();
+    let truth = m.width_m * (0.1 * m.length_m + 0.125 * m.length_m * m.length_m);
+    let mut grid = m.grid(&config);
+    let points = points_of(&m, &pose, |x, _| (x >= 0.6).then(|| slope(x)));
+    m.bin(&mut grid, &m.site_from_vessel(&pose), &points, &config);
+    let v = loaded_volume(&m, &grid, &grid.heights(CellRule::Mean), 0.0);
+    assert!(v.observed_share < 0.85, "{v:?}");
+    let err = (v.volume_m3 - truth) / truth;
+    assert!(
+        err.abs() <= 0.003,
+        "{:.3} vs {truth:.3} m³ ({:+.2} %)",
+        v.volume_m3,
+        err * 100.0
+    );
+}
+
+#[test]
+fn a_bucket_waiting_over_the_load_is_not_load() {
+    // Regression: a bucket held 0.9 m over the load (in every scan of a full truck) mixed into its cells'
+    // means, +6 % here.
+    let m = model();
+    let config = VesselConfig::default();
+    let pose = truck_pose();
+    let truth = m.width_m * (0.1 * m.length_m + 0.125 * m.length_m * m.length_m);
+    let bucket = |x: f64, y: f64| (1.2..1.9).contains(&x) && (0.6..1.4).contains(&y);
+    let mut points = points_of(&m, &pose, |x, _| Some(slope(x)));
+    // The bucket's underside and the load beside it, as a mast sees both in the cells under its edge.
+    points.extend(points_of(&m, &pose, |x, y| {
+        bucket(x, y).then(|| slope(x) + 0.9)
+    }));
+    let mut grid = m.grid(&config);
+    m.bin(&mut grid, &m.site_from_vessel(&pose), &points, &config);
+    let v = loaded_volume(&m, &grid, &grid.heights(CellRule::Mean), 0.0);
+    let err = (v.volume_m3 - truth) / truth;
+    assert!(
+        err.abs() <= 0.003,
+        "{:.3} vs {truth:.3} m³ ({:+.2} %)",
+        v.volume_m3,
+        err * 100.0
+    );
+}
+
 #[test]
 fn the_loading_point_is_the_low_ground_between_the_heaps() {
     let m = model();

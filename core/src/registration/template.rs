@@ -180,6 +180,24 @@ impl TemplateModel {
         &self.points
     }
 
+    /// The fitness of the template at a known pose in `target` (downsampled as for [`Self::find`], no
+    /// normals needed): the share of template points with a target point within the inlier distance.
+    /// Cheap next to a search (one k-d tree and one query per template point): for tracking an object
+    /// found before, e.g. whether a truck still stands where it was registered.
+    pub fn fitness_at(&self, target: &[[f32; 3]], target_from_template: &Iso3) -> f64 {
+        let target = downsample(target, self.config.voxel_m);
+        let Some(tree) = point_tree(&target) else {
+            return 0.0;
+        };
+        let (inliers, _) = score(
+            &self.points,
+            &tree,
+            target_from_template,
+            self.config.inlier_distance_m,
+        );
+        inliers as f64 / self.points.len().max(1) as f64
+    }
+
     /// Finds the template in `target` (a live cloud, normals turned by `target_orientation`): RANSAC on
     /// FPFH correspondences, then ICP (module docs).
     pub fn find(

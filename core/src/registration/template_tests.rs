@@ -190,6 +190,26 @@ fn finds_a_partly_seen_truck_among_clutter_within_5_cm_and_1_degree() {
 }
 
 #[test]
+fn fitness_at_a_known_pose_tracks_whether_the_truck_is_still_there() {
+    let model =
+        TemplateModel::new(&template(), &TemplateConfig::default()).expect("a big template");
+    let truth = site_from_truck(28.0, -16.0, 37.0);
+    let here = model.fitness_at(&stand_scene(Some(&truth)), &truth);
+    let gone = model.fitness_at(&stand_scene(None), &truth);
+    // A metre off along the truck, the faces no longer coincide.
+    let moved = model.fitness_at(
+        &stand_scene(Some(&(Iso3::translation(1.0, 0.0, 0.0) * truth))),
+        &truth,
+    );
+    assert!(here >= DETECTED, "fitness {here:.3} where the truck stands");
+    assert!(gone < 0.5 * DETECTED, "fitness {gone:.3} without the truck");
+    assert!(
+        moved < here,
+        "fitness {moved:.3} after the truck moved, {here:.3} before"
+    );
+}
+
+#[test]
 fn a_scene_without_the_truck_gives_a_low_fitness() {
     let found = match_template(
         &template(),

@@ -1,6 +1,6 @@
 //! Messages published by analytics, and the `Health` every service publishes.
 
-use crate::convert::{vec3_from_pb, vec3_to_pb, wire_enum, wire_message};
+use crate::convert::{wire_enum, wire_message};
 use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
 use std::collections::BTreeMap;
 
@@ -185,96 +185,6 @@ wire_message!(
     pb::GradingStatusGrid,
     "GradingStatusGrid"
 );
-
-/// What kind of loading event.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LoadingEventKind {
-    /// A truck arrived at the stand.
-    TruckArrived,
-    /// A bucket was dumped into the truck.
-    BucketDumped,
-    /// The truck reached its target load.
-    TruckCompleted,
-    /// The truck left the stand.
-    TruckLeft,
-}
-
-/// A truck-loading event.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LoadingEvent {
-    /// Site name.
-    pub site: String,
-    /// Truck id.
-    pub truck_id: String,
-    /// Loading machine.
-    pub machine: String,
-    /// Event kind.
-    pub kind: LoadingEventKind,
-    /// Time of the event, ns since the Unix epoch.
-    pub stamp_ns: i64,
-    /// Where the bucket dug, site frame, m.
-    pub excavation_point_m: Option<[f64; 3]>,
-    /// Where the bucket dumped, site frame, m.
-    pub loading_point_m: Option<[f64; 3]>,
-    /// Volume in the vessel after the event, m³.
-    pub loaded_volume_m3: f64,
-    /// Loaded share of the vessel's rated volume.
-    pub completion: f64,
-}
-
-impl From<&LoadingEvent> for pb::LoadingEvent {
-    fn from(e: &LoadingEvent) -> Self {
-        pb::LoadingEvent {
-            schema_major: SCHEMA_MAJOR,
-            schema_minor: SCHEMA_MINOR,
-            site: e.site.clone(),
-            truck_id: e.truck_id.clone(),
-            machine: e.machine.clone(),
-            kind: match e.kind {
-                LoadingEventKind::TruckArrived => pb::LoadingEventKind::TruckArrived,
-                LoadingEventKind::BucketDumped => pb::LoadingEventKind::BucketDumped,
-                LoadingEventKind::TruckCompleted => pb::LoadingEventKind::TruckCompleted,
-                LoadingEventKind::TruckLeft => pb::LoadingEventKind::TruckLeft,
-            } as i32,
-            stamp_ns: e.stamp_ns,
-            excavation_point_m: e.excavation_point_m.map(vec3_to_pb),
-            loading_point_m: e.loading_point_m.map(vec3_to_pb),
-            loaded_volume_m3: e.loaded_volume_m3,
-            completion: e.completion,
-        }
-    }
-}
-
-impl TryFrom<pb::LoadingEvent> for LoadingEvent {
-    type Error = ProtoError;
-
-    fn try_from(m: pb::LoadingEvent) -> Result<Self, ProtoError> {
-        let kind = match wire_enum!(pb::LoadingEventKind, m.kind, "LoadingEvent", "kind")? {
-            pb::LoadingEventKind::TruckArrived => LoadingEventKind::TruckArrived,
-            pb::LoadingEventKind::BucketDumped => LoadingEventKind::BucketDumped,
-            pb::LoadingEventKind::TruckCompleted => LoadingEventKind::TruckCompleted,
-            pb::LoadingEventKind::TruckLeft => LoadingEventKind::TruckLeft,
-            pb::LoadingEventKind::Unspecified => {
-                return Err(ProtoError::MissingField {
-                    message: "LoadingEvent",
-                    field: "kind",
-                })
-            }
-        };
-        Ok(Self {
-            kind,
-            site: m.site,
-            truck_id: m.truck_id,
-            machine: m.machine,
-            stamp_ns: m.stamp_ns,
-            excavation_point_m: vec3_from_pb(m.excavation_point_m),
-            loading_point_m: vec3_from_pb(m.loading_point_m),
-            loaded_volume_m3: m.loaded_volume_m3,
-            completion: m.completion,
-        })
-    }
-}
-wire_message!(LoadingEvent, pb::LoadingEvent, "LoadingEvent");
 
 /// Progress of one column against the model and schedule.
 #[derive(Debug, Clone, PartialEq)]

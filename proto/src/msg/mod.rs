@@ -8,16 +8,21 @@ mod analytics;
 mod chunk;
 mod edge;
 mod hub;
+mod loading;
 mod query;
 
 pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
-    ColumnProgress, GradingSample, GradingStatusGrid, Health, LoadingEvent, LoadingEventKind,
-    Notification, ServiceState, Severity, SourceStats,
+    ColumnProgress, GradingSample, GradingStatusGrid, Health, Notification, ServiceState, Severity,
+    SourceStats,
 };
 pub use chunk::{split_frame, CloudChunk};
 pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};
 pub use hub::{LayerData, MapTile, TileLayer};
+pub use loading::{
+    ExcavationPoint, LoadVolume, LoadingEvent, LoadingEventKind, LoadingPoint, TruckPhase,
+    TruckState,
+};
 pub use query::{MapLayer, MapQuery, MapQueryReply};
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::codec::CodecSpec;
-use crate::{ProtoError, WireMessage};
+use crate::{pb, ProtoError, WireMessage};
 use nalgebra::{Translation3, UnitQuaternion};
 use sitetwin_core::elevation::SiteRect;
 use sitetwin_core::grid::{GridSpec, Tile, TileKey};
@@ -181,6 +181,62 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
         loading_point_m: None,
         loaded_volume_m3: 1.2,
         completion: 0.2,
+        site_from_truck: Some(Iso3::translation(1.0, 7.5, 0.0)),
+        confidence: 0.9,
+        passes: 2,
+        cycle_s: 31.5,
+    });
+    round_trip(&ExcavationPoint {
+        site: "s".into(),
+        machine: "ex1".into(),
+        stamp_ns: 3,
+        point_m: [-8.0, 6.0, 1.4],
+        observed_cells: 900,
+        pit_cells: 1024,
+    });
+    round_trip(&LoadingPoint {
+        site: "s".into(),
+        truck_id: "t1".into(),
+        stamp_ns: 4,
+        point_m: [0.5, 7.4, 2.1],
+    });
+    let state = TruckState {
+        site: "s".into(),
+        truck_id: "t1".into(),
+        stamp_ns: 5,
+        phase: TruckPhase::Complete,
+        site_from_truck: Iso3::translation(1.0, 7.5, 0.0),
+        fitness: 0.8,
+        vessel_corners_m: [
+            [0.0, 0.0, 2.2],
+            [1.0, 0.0, 2.2],
+            [1.0, 1.0, 2.2],
+            [0.0, 1.0, 2.2],
+        ],
+        arrived_ns: 1,
+        passes: 6,
+    };
+    round_trip(&state);
+    let mut three = pb::TruckState::from(&state);
+    three.vessel_corners_m.pop();
+    assert!(matches!(
+        TruckState::decode(&prost::Message::encode_to_vec(&three)),
+        Err(ProtoError::InvalidField {
+            field: "vessel_corners_m",
+            ..
+        })
+    ));
+    round_trip(&LoadVolume {
+        site: "s".into(),
+        truck_id: "t1".into(),
+        stamp_ns: 6,
+        loaded_volume_m3: 4.2,
+        capacity_m3: 4.5,
+        completion: 4.2 / 4.5,
+        complete: false,
+        observed_share: 0.93,
+        unfilled_share: 0.0,
+        confidence: 0.93,
     });
     round_trip(&ColumnProgress {
         site: "s".into(),

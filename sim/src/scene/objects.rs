@@ -3,7 +3,9 @@
 
 use super::Material;
 use nalgebra::{Point3, Vector3};
-use sitetwin_core::raycast::{ray_box, ray_cylinder, ray_height_grid, ray_sphere, HeightGrid, Ray};
+use sitetwin_core::raycast::{
+    ray_box, ray_cylinder, ray_height_surface, ray_sphere, HeightGrid, Ray,
+};
 use sitetwin_core::Iso3;
 use std::sync::Arc;
 
@@ -33,8 +35,9 @@ pub enum Shape {
         /// Half extents along the box axes, m.
         half_m: Vector3<f64>,
     },
-    /// Flat-topped columns on a grid (a heap in a vessel); the grid's corner cell starts at the origin of
-    /// `site_from_grid`.
+    /// A height field sampled at the centres of a grid's cells and interpolated bilinearly between them
+    /// (a heap in a vessel; [`HeightGrid`] says exactly which surface); the grid's corner cell starts at
+    /// the origin of `site_from_grid`.
     Heap {
         /// Pose of the grid's corner.
         site_from_grid: Iso3,
@@ -44,7 +47,7 @@ pub enum Shape {
         nx: usize,
         /// Cells along y.
         ny: usize,
-        /// Column heights, row-major, m.
+        /// Heights at the cell centres, row-major, m.
         heights_m: Arc<[f64]>,
     },
 }
@@ -196,7 +199,7 @@ impl Object {
                     ny: *ny,
                     heights_m,
                 };
-                ray_height_grid(&origin, &dir, &grid)
+                ray_height_surface(&origin, &dir, &grid)
             }
         }
     }

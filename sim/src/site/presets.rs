@@ -152,7 +152,7 @@ fn fleet(stand_m: [f64; 2]) -> TruckFleetConfig {
             depth_m: 0.7,
             heap_above_rim_m: 0.4,
             rated_volume_m3: 6.0,
-            cell_m: 0.1,
+            ..VesselConfig::default()
         },
         // Drivers stop within ±0.5 m and ±10° of the stand; the operator fills the first truck in
         // several heaps, the second in one, and levels the third's load.

@@ -118,14 +118,16 @@ impl Plan {
         }
     }
 
-    /// Analytics for the run: the scenario's grading designs written as LandXML under `out/designs/`
-    /// (the files a site would hand over), and which sources ride on which machine.
+    /// Analytics for the run: the scenario's design files written under `out/designs/` (the files a site
+    /// would hand over: grading designs as LandXML, the truck template as PLY), the `[trucks]` and `[pit]`
+    /// its site file would hold, and which sources ride on which machine.
     pub fn analytics(&self, out: &Path) -> anyhow::Result<AnalyticsConfig> {
         let Some(name) = &self.scenario else {
             return Ok(AnalyticsConfig::default());
         };
         let site = SiteSim::named(name, self.sim.seed, Some(self.duration_s))?;
-        let files = crate::record::designs::write_grading_designs(out, site.world())?;
+        let written = crate::record::designs::write_designs(out, site.world())?;
+        let files = &written.designs;
         let designs = site
             .world()
             .designs
@@ -141,9 +143,12 @@ impl Plan {
                 })
             })
             .collect();
+        let site_toml = crate::record::site_toml::SiteToml::new(&site, "", &written, &[]);
         Ok(AnalyticsConfig {
             designs,
             machines: self.machines.clone(),
+            trucks: site_toml.trucks,
+            pit: site_toml.pit,
             base_dir: out.to_path_buf(),
             ..AnalyticsConfig::default()
         })

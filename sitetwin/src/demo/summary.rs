@@ -95,6 +95,7 @@ pub struct Summary {
     registration: serde_json::Value,
     registration_lines: String,
     grading: Vec<super::grading::GradingAccuracy>,
+    loading: Vec<super::loading::LoadAccuracy>,
 }
 
 impl Summary {
@@ -140,6 +141,11 @@ impl Summary {
                 .as_ref()
                 .map(|w| super::grading::grading_accuracy(&analytics.grading, w))
                 .unwrap_or_default(),
+            loading: truth
+                .world
+                .as_ref()
+                .map(|w| super::loading::load_accuracy(&analytics.loading, w))
+                .unwrap_or_default(),
             registration_lines: {
                 let mut lines = String::new();
                 // Writing to a String cannot fail.
@@ -184,6 +190,7 @@ impl Summary {
             "map_p95_error_m": self.map_error.p95_m,
             "registration": self.registration,
             "grading": self.grading,
+            "loading": self.loading,
             "out": self.out,
         })
         .to_string()
@@ -248,6 +255,25 @@ impl fmt::Display for Summary {
                 g.cells_seen,
                 g.stale,
                 g.unobserved
+            )?;
+        }
+        for l in &self.loading {
+            use super::loading::seconds;
+            writeln!(
+                f,
+                "  loading    {}: {:.3} m³ loaded (truth {:.3} m³, {:+.2} %) in {} passes, confidence {:.2}; arrived {} (truth {}), complete {} (truth {}), left {} (truth {})",
+                l.truck_id,
+                l.volume_m3,
+                l.truth_volume_m3,
+                l.error_percent,
+                l.passes,
+                l.confidence,
+                seconds(Some(l.arrived_s)),
+                seconds(l.truth_arrived_s),
+                seconds(l.complete_s),
+                seconds(l.truth_complete_s),
+                seconds(l.departed_s),
+                seconds(l.truth_departed_s),
             )?;
         }
         writeln!(

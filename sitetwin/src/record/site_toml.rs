@@ -170,47 +170,18 @@ pub struct Columns {
     pub schedule: String,
 }
 
-/// The trucks' template and stand (\[OPERA\] §2.3.3: the empty truck P_d with its vessel corners O_d).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Trucks {
-    /// Template PLY, truck frame.
-    pub template: String,
-    /// The vessel's four inner rim corners, template frame, in order around the rim, `[x, y, z]` m.
-    pub vessel_corners_m: [[f64; 3]; 4],
-    /// The vessel floor's height, template frame, m.
-    pub floor_z_m: f64,
-    /// Rated vessel volume, m³.
-    pub rated_volume_m3: f64,
-    /// Stand (truck centre), site frame, m.
-    pub stand_m: [f64; 2],
-    /// Heading at the stand, rad.
-    pub heading_rad: f64,
-    /// Trucks stop within this distance of the stand, m.
-    pub stand_radius_m: f64,
-    /// The trucks' ids in the order they arrive (empty: numbered by arrival).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub ids: Vec<String>,
-}
+pub use sitetwin_analytics::loading::config::{Pit, Trucks};
 
-/// The soil pit (\[OPERA\] §2.3.2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Pit {
-    /// Outline, site frame, `[[x, y], …]` m.
-    pub polygon_m: Vec<[f64; 2]>,
-    /// The excavator that digs it.
-    pub machine: String,
-}
-
-/// The pit around the mound a loading excavator digs: a square 1 m outside the mound's base.
-fn pit_of(config: &sitetwin_sim::site::SiteConfig) -> Option<Pit> {
+/// The pit around the mound a loading excavator digs: a square 1 m outside the mound's base, with the
+/// machine's reach from its kinematics.
+pub fn pit_of(config: &sitetwin_sim::site::SiteConfig) -> Option<Pit> {
     let mound = config.mound.as_ref()?;
     let machine = config
         .excavators
         .iter()
         .find(|e| matches!(e.task, sitetwin_sim::site::TaskConfig::Loading { .. }))?;
     let ([cx, cy], r) = (mound.center_m, mound.radius_m + 1.0);
+    let a_m: Vec<f64> = machine.model.links.iter().map(|l| l.a_m).collect();
     Some(Pit {
         polygon_m: vec![
             [cx - r, cy - r],
@@ -219,6 +190,26 @@ fn pit_of(config: &sitetwin_sim::site::SiteConfig) -> Option<Pit> {
             [cx - r, cy + r],
         ],
         machine: machine.id.clone(),
+        reach_m: Some(sitetwin_core::loading::reach_from_links(&a_m)),
+    })
+}
+
+/// The trucks of `sim`'s fleet with the template at `template` (relative to the site file), if it has
+/// trucks.
+pub fn trucks_of(sim: &SiteSim, template: &str) -> Option<Trucks> {
+    let fleet = sim.world().config().trucks.as_ref()?;
+    let (corners, floor_z_m) = sitetwin_sim::site::vessel_rim_in_truck(&fleet.vessel);
+    Some(Trucks {
+        template: template.into(),
+        vessel_corners_m: corners,
+        floor_z_m,
+        rated_volume_m3: fleet.vessel.rated_volume_m3,
+        stand_m: fleet.stand_m,
+        heading_rad: fleet.heading_rad,
+        // The drivers' offset, its diagonal, and a margin.
+        stand_radius_m: fleet.park_offset_m * std::f64::consts::SQRT_2 + 1.0,
+        ids: sim.world().trucks.iter().map(|k| k.id.clone()).collect(),
+        complete_at: fleet.leave_at_completion,
     })
 }
 
@@ -293,7 +284,6 @@ impl SiteToml {
                 tolerance_m: d.tolerance_m,
             })
         });
-        let trucks = config.trucks.as_ref().zip(files.truck_template.as_ref());
         let o = config.site_origin;
         SiteToml {
             scenario: config.name.clone(),
@@ -316,20 +306,10 @@ impl SiteToml {
                 ifc: ifc.clone(),
                 schedule: schedule.clone(),
             }),
-            trucks: trucks.map(|(fleet, template)| {
-                let (corners, floor_z_m) = sitetwin_sim::site::vessel_rim_in_truck(&fleet.vessel);
-                Trucks {
-                    template: template.clone(),
-                    vessel_corners_m: corners,
-                    floor_z_m,
-                    rated_volume_m3: fleet.vessel.rated_volume_m3,
-                    stand_m: fleet.stand_m,
-                    heading_rad: fleet.heading_rad,
-                    // The drivers' offset, its diagonal, and a margin.
-                    stand_radius_m: fleet.park_offset_m * std::f64::consts::SQRT_2 + 1.0,
-                    ids: sim.world().trucks.iter().map(|k| k.id.clone()).collect(),
-                }
-            }),
+            trucks: files
+                .truck_template
+                .as_deref()
+                .and_then(|t| trucks_of(sim, t)),
             pit: pit_of(config),
         }
     }

@@ -2,7 +2,7 @@
 //! is mounted, and each machine's topics. Reads the files `sitetwin sim record` writes and
 //! hand-written ones for bags from elsewhere; keys a replay does not need are ignored.
 
-use crate::record::site_toml::Sphere;
+use crate::record::site_toml::{Pit, Sphere, Trucks};
 use serde::Deserialize;
 use sitetwin_core::registration::targets::SurveyedSphere;
 use sitetwin_edge_agent::{InputConfig, InputKind, PoseConfig, PoseMode, SelfFilterConfig};
@@ -41,6 +41,10 @@ pub struct ReplaySite {
     pub spheres: Vec<Sphere>,
     /// Grading designs (`[[designs]]`: id, file, surface, cell_m, tolerance_m, origin_offset_m, boundary).
     pub designs: Vec<DesignConfig>,
+    /// The trucks' template and stand, for the loading analysis.
+    pub trucks: Option<Trucks>,
+    /// The soil pit, for the excavation point.
+    pub pit: Option<Pit>,
 }
 
 /// One LiDAR.
@@ -110,8 +114,8 @@ impl ReplaySite {
         }
     }
 
-    /// Analytics for this site: its designs (files relative to the site file at `path`) and which sources
-    /// belong to which machine.
+    /// Analytics for this site: its designs and truck template (files relative to the site file at `path`),
+    /// trucks, pit, and which sources belong to which machine.
     pub fn analytics(&self, path: &Path) -> anyhow::Result<AnalyticsConfig> {
         let mut machines: Vec<MachineSources> = Vec::new();
         for s in &self.sources {
@@ -126,6 +130,8 @@ impl ReplaySite {
         }
         Ok(AnalyticsConfig {
             designs: self.designs.clone(),
+            trucks: self.trucks.clone(),
+            pit: self.pit.clone(),
             machines,
             base_dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             ..AnalyticsConfig::default()

@@ -25,7 +25,7 @@ pub const PICTURES: [(&str, &str); 4] = [
 ];
 
 /// `text` with the HTML special characters escaped.
-fn escape(text: &str) -> String {
+pub fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -40,8 +40,27 @@ fn num(v: f64, decimals: usize) -> String {
     }
 }
 
-/// The page for `site`.
-pub fn index_html(site: &str, designs: &[DesignSeries], last: Option<&CellSnapshot>) -> String {
+/// The loading pictures in page order.
+pub const LOADING_PICTURES: [(&str, &str); 2] = [
+    (
+        "truck_volumes.png",
+        "Loaded volume per truck over time, rated volume dashed ([OPERA] §2.3.3)",
+    ),
+    (
+        "pit_map.png",
+        "The pit's lowest-point height map before and after ([OPERA] §2.3.2)",
+    ),
+];
+
+/// The page for `site`: the grading section when there are designs, then `loading` (HTML), then
+/// `pictures`.
+pub fn index_html(
+    site: &str,
+    designs: &[DesignSeries],
+    last: Option<&CellSnapshot>,
+    loading: &str,
+    pictures: &[(&str, &str)],
+) -> String {
     let site = escape(site);
     let mut page = format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
@@ -51,8 +70,18 @@ pub fn index_html(site: &str, designs: &[DesignSeries], last: Option<&CellSnapsh
          th, td {{ border: 1px solid #bbb; padding: 0.3em 0.7em; }}\n\
          td.n {{ text-align: right; font-variant-numeric: tabular-nums; }}\n\
          img {{ max-width: 100%; border: 1px solid #ddd; }}\n</style>\n</head>\n<body>\n\
-         <h1>Grading report, site {site}</h1>\n"
+         <h1>{title}, site {site}</h1>\n",
+        title = if designs.is_empty() {
+            "Site report"
+        } else {
+            "Grading report"
+        }
     );
+    if designs.is_empty() {
+        page.push_str(loading);
+        push_pictures(&mut page, pictures);
+        return page;
+    }
     let end = designs.iter().filter_map(|d| d.time_ns.last()).max();
     if let Some(&end) = end {
         let _ = writeln!(
@@ -92,7 +121,13 @@ pub fn index_html(site: &str, designs: &[DesignSeries], last: Option<&CellSnapsh
             count("unobserved")
         );
     }
-    for (file, caption) in PICTURES {
+    page.push_str(loading);
+    push_pictures(&mut page, pictures);
+    page
+}
+
+fn push_pictures(page: &mut String, pictures: &[(&str, &str)]) {
+    for (file, caption) in pictures {
         let caption = escape(caption);
         let _ = writeln!(
             page,
@@ -101,5 +136,4 @@ pub fn index_html(site: &str, designs: &[DesignSeries], last: Option<&CellSnapsh
         );
     }
     page.push_str("</body>\n</html>\n");
-    page
 }

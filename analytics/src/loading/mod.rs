@@ -1,0 +1,704 @@
+//! Soil loading (\[OPERA\] §2.3.2–3) on the hub's registered clouds: the excavation point in the pit, the
+//! truck found at the stand by template registration, its vessel surveyed by every source that sees it,
+//! the loaded volume, the loading point, bucket passes, cycle times and completion.
+//!
+//! [`Loading`] is fed the hub's site-frame clouds, the edges' joint states (a cloud captured while a bucket
+//! is over the vessel is not used for the volume) and poses (the digging machine's swing centre), and
+//! queues what it measured: live messages in [`Loading::out`], rows of `loading_events`, `truck_loads` and
+//! `pit_cells` for the archive.
+
+pub mod config;
+mod pit;
+mod stand;
+mod truck;
+
+use crate::tables::{LoadingEventRow, PitCellRow, TruckLoadRow, TruckVolumeRow};
+use config::{LoadingConfig, Pit, Trucks};
+use pit::PitView;
+use sitetwin_core::loading::{VesselConfig, VesselModel};
+use sitetwin_core::registration::template::{TemplateConfig, TemplateModel};
+use sitetwin_proto::msg::{
+    ExcavationPoint, JointState, LoadVolume, LoadingEvent, LoadingEventKind, LoadingPoint,
+    MachinePose, TruckPhase, TruckState,
+};
+use stand::{Detector, Search, StandView};
+use std::collections::VecDeque;
+use std::path::Path;
+pub use truck::{Estimate, PassEvent, TruckLoad};
+
+/// Template points this far inside the vessel's walls, floor and rim are its inside (hidden by a load), m.
+const VESSEL_INSIDE_M: f64 = 0.05;
+/// Joint states kept for gating clouds, s.
+const JOINT_MEMORY_S: f64 = 30.0;
+
+/// Why loading could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadingError {
+    /// The template file could not be read.
+    #[error("truck template {path}: {source}")]
+    Template {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: sitetwin_formats::FormatError,
+    },
+    /// The template or the vessel is unusable.
+    #[error("[trucks]: {0}")]
+    Trucks(String),
+    /// A setting is out of range.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// A live message of the loading analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoadingOutput {
+    /// On `analytics/loading/excavation_point/<machine>`.
+    Excavation(ExcavationPoint),
+    /// On `analytics/loading/loading_point/<truck>`.
+    LoadingPoint(LoadingPoint),
+    /// On `analytics/loading/truck/<truck>`.
+    Truck(TruckState),
+    /// On `analytics/loading/volume/<truck>`.
+    Volume(LoadVolume),
+    /// On `analytics/loading/events/<truck>` (and completions on `.../complete/<truck>`).
+    Event(LoadingEvent),
+}
+
+/// One finished (or, at shutdown, current) load, for reports and accuracy checks.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LoadOutcome {
+    /// Truck id.
+    pub truck_id: String,
+    /// Arrival, ns.
+    pub arrived_ns: i64,
+    /// Completion, ns.
+    pub complete_ns: Option<i64>,
+    /// Departure, ns (`None` while it stands).
+    pub departed_ns: Option<i64>,
+    /// The load, m³.
+    pub volume_m3: f64,
+    /// Confidence of the last estimate.
+    pub confidence: f64,
+    /// Passes counted.
+    pub passes: usize,
+    /// `site_from_template` at the stand.
+    pub site_from_truck: [f64; 4],
+}
+
+struct Fleet {
+    trucks: Trucks,
+    template: TemplateModel,
+    /// The template without the vessel's inside, which a load hides: for presence checks.
+    exterior: TemplateModel,
+    vessel: VesselModel,
+    vessel_config: VesselConfig,
+}
+
+/// Everything the loading analysis keeps.
+pub struct Loading {
+    site: String,
+    config: LoadingConfig,
+    fleet: Option<Fleet>,
+    pit: Option<PitView>,
+    /// Sources of the pit's machine (its poses centre the reach).
+    pit_sources: Vec<String>,
+    /// Sources carried by a machine: the vessel is measured by fixed LiDARs only (a cab LiDAR's pose is
+    /// the machine's estimate, centimetres and tenths of a degree off, and it sees the vessel edge-on).
+    moving_sources: Vec<String>,
+    stand: StandView,
+    detector: Detector,
+    next_detect_ns: Option<i64>,
+    truck: Option<TruckLoad>,
+    arrivals: usize,
+    buckets: VecDeque<(i64, [f64; 3])>,
+    excavation: Option<[f64; 3]>,
+    pit_before: bool,
+    /// Live messages waiting to be published.
+    pub out: Vec<LoadingOutput>,
+    /// `loading_events` rows waiting for the next flush.
+    pub events: Vec<LoadingEventRow>,
+    /// `truck_loads` rows waiting for the next flush.
+    pub loads: Vec<TruckLoadRow>,
+    /// `truck_volumes` rows waiting for the next flush.
+    pub volumes: Vec<TruckVolumeRow>,
+    /// `pit_cells` rows waiting for the next flush.
+    pub pit_cells: Vec<PitCellRow>,
+    outcomes: Vec<LoadOutcome>,
+}
+
+impl Loading {
+    /// Loading for `trucks` and `pit` (either may be absent); the template is read relative to
+    /// `base_dir`; `pit_sources` are the edge sources of the pit's machine, `moving_sources` those of every
+    /// machine (they do not measure trucks).
+    pub fn new(
+        site: &str,
+        config: LoadingConfig,
+        trucks: Option<&Trucks>,
+        pit: Option<&Pit>,
+        pit_sources: Vec<String>,
+        moving_sources: Vec<String>,
+        base_dir: &Path,
+    ) -> Result<Self, LoadingError> {
+        config.validate().map_err(LoadingError::Config)?;
+        let fleet = trucks.map(|t| fleet(t, base_dir)).transpose()?;
+        if let Some(p) = pit {
+            if p.polygon_m.len() < 3 {
+                return Err(LoadingError::Config(format!(
+                    "[pit] polygon_m has {} vertices, at least 3 needed",
+                    p.polygon_m.len()
+                )));
+            }
+        }
+        Ok(Self {
+            site: site.to_string(),
+            config,
+            fleet,
+            pit: pit.cloned().map(PitView::new),
+            pit_sources,
+            moving_sources,
+            stand: StandView::default(),
+            detector: Detector::default(),
+            next_detect_ns: None,
+            truck: None,
+            arrivals: 0,
+            buckets: VecDeque::new(),
+            excavation: None,
+            pit_before: false,
+            out: Vec::new(),
+            events: Vec::new(),
+            loads: Vec::new(),
+            volumes: Vec::new(),
+            pit_cells: Vec::new(),
+            outcomes: Vec::new(),
+        })
+    }
+
+    /// The site.
+    pub fn site(&self) -> &str {
+        &self.site
+    }
+
+    /// Whether trucks or a pit are configured.
+    pub fn is_active(&self) -> bool {
+        self.fleet.is_some() || self.pit.is_some()
+    }
+
+    /// A joint state: remembers where the bucket was.
+    pub fn on_joints(&mut self, joints: &JointState) {
+        let Some(tip) = joints.bucket_tip_site_m else {
+            return;
+        };
+        self.buckets.push_back((joints.stamp_ns, tip));
+        let oldest = joints.stamp_ns - (JOINT_MEMORY_S * 1e9) as i64;
+        while self.buckets.front().is_some_and(|b| b.0 < oldest) {
+            self.buckets.pop_front();
+        }
+    }
+
+    /// A machine pose: the pit machine's swing centre.
+    pub fn on_pose(&mut self, pose: &MachinePose) {
+        if let Some(pit) = &mut self.pit {
+            if self.pit_sources.iter().any(|s| s == &pose.source) || pit.machine() == pose.source {
+                pit.set_machine_pose(pose.site_from_machine);
+            }
+        }
+    }
+
+    /// A registered cloud of `source` (site frame) captured at `stamp_ns`.
+    pub fn on_cloud(&mut self, source: &str, stamp_ns: i64, site_xyz: &[[f32; 3]]) {
+        self.pit_cloud(stamp_ns, site_xyz);
+        let Some(fleet) = &self.fleet else {
+            return;
+        };
+        if self.moving_sources.iter().any(|s| s == source) {
+            return;
+        }
+        let c = &self.config;
+        self.stand.push(
+            source,
+            stamp_ns,
+            site_xyz,
+            fleet.trucks.stand_m,
+            c.crop_radius_m,
+            c.window_s,
+        );
+        let Some(truck) = &self.truck else {
+            self.search(stamp_ns);
+            return;
+        };
+        let gated = self.bucket_near(stamp_ns, truck);
+        if let (Some(fleet), Some(truck)) = (&self.fleet, &mut self.truck) {
+            if !gated {
+                truck.scan(
+                    &fleet.vessel,
+                    &fleet.vessel_config,
+                    source,
+                    stamp_ns,
+                    site_xyz,
+                );
+            }
+            if stamp_ns >= truck.next_check_ns {
+                self.check_presence(stamp_ns);
+            }
+        }
+    }
+
+    fn bucket_near(&self, stamp_ns: i64, truck: &TruckLoad) -> bool {
+        let Some(fleet) = &self.fleet else {
+            return false;
+        };
+        let gate = (self.config.bucket_gate_s * 1e9) as i64;
+        let corners = fleet.vessel.site_corners(&truck.site_from_truck);
+        let m = self.config.bucket_margin_m;
+        self.buckets
+            .iter()
+            .filter(|(t, _)| (t - stamp_ns).abs() <= gate)
+            .any(|(_, tip)| within_outline(&corners, tip[0], tip[1], m))
+    }
+
+    fn pit_cloud(&mut self, stamp_ns: i64, site_xyz: &[[f32; 3]]) {
+        let Some(pit) = &mut self.pit else {
+            return;
+        };
+        pit.push(stamp_ns, site_xyz, self.config.pit_window_s);
+        let due = *pit.next_ns.get_or_insert(stamp_ns);
+        if stamp_ns < due {
+            return;
+        }
+        pit.next_ns = Some(stamp_ns + (self.config.excavation_interval_s * 1e9) as i64);
+        let found = pit.excavation();
+        let machine = pit.machine().to_string();
+        if !self.pit_before {
+            self.pit_before = true;
+            self.snapshot_pit(stamp_ns);
+        }
+        let Some(p) = found else {
+            return;
+        };
+        self.excavation = Some(p.site_m);
+        self.out.push(LoadingOutput::Excavation(ExcavationPoint {
+            site: self.site.clone(),
+            machine,
+            stamp_ns,
+            point_m: p.site_m,
+            observed_cells: u32::try_from(p.observed_cells).unwrap_or(u32::MAX),
+            pit_cells: u32::try_from(p.pit_cells).unwrap_or(u32::MAX),
+        }));
+    }
+
+    fn snapshot_pit(&mut self, stamp_ns: i64) {
+        let Some(pit) = &self.pit else {
+            return;
+        };
+        for (x_m, y_m, z_m) in pit.cells() {
+            self.pit_cells.push(PitCellRow {
+                time_ns: stamp_ns,
+                x_m,
+                y_m,
+                z_lowest_m: z_m,
+            });
+        }
+    }
+
+    fn search(&mut self, stamp_ns: i64) {
+        let Some(fleet) = &self.fleet else {
+            return;
+        };
+        let due = *self.next_detect_ns.get_or_insert(stamp_ns);
+        if stamp_ns < due || self.stand.len() == 0 {
+            return;
+        }
+        self.next_detect_ns = Some(stamp_ns + (self.config.detect_interval_s * 1e9) as i64);
+        let started = std::time::Instant::now();
+        let search = self.detector.search(
+            &fleet.template,
+            &self.stand,
+            fleet.trucks.stand_m,
+            &self.config,
+        );
+        tracing::debug!(
+            ms = started.elapsed().as_secs_f64() * 1e3,
+            points = self.stand.len(),
+            "stand searched"
+        );
+        let found = match search {
+            Search::Arrived(m) => m,
+            Search::Candidate(m) => {
+                tracing::debug!(fitness = m.fitness, "truck candidate at the stand");
+                return;
+            }
+            Search::Nothing => return,
+        };
+        let pose = found.target_from_template;
+        let stand = fleet.trucks.stand_m;
+        let off_m = (pose.translation.x - stand[0]).hypot(pose.translation.y - stand[1]);
+        if off_m > fleet.trucks.stand_radius_m {
+            tracing::debug!(off_m, "a truck-like match outside the stand radius");
+            return;
+        }
+        self.arrivals += 1;
+        let id = fleet
+            .trucks
+            .ids
+            .get(self.arrivals - 1)
+            .cloned()
+            .unwrap_or_else(|| format!("truck{}", self.arrivals));
+        tracing::info!(truck = %id, fitness = found.fitness, off_m, "truck arrived at the stand");
+        let mut truck = TruckLoad::new(
+            id,
+            stamp_ns,
+            pose,
+            found.fitness,
+            &fleet.vessel,
+            self.config.min_pass_m3,
+            self.config.pass_confirm,
+        );
+        truck.next_check_ns = stamp_ns + (self.config.track_interval_s * 1e9) as i64;
+        self.truck = Some(truck);
+        self.event(LoadingEventKind::TruckArrived, stamp_ns, 0.0);
+        self.push_state(stamp_ns, TruckPhase::Loading);
+    }
+
+    fn check_presence(&mut self, stamp_ns: i64) {
+        let (Some(fleet), Some(truck)) = (&self.fleet, &mut self.truck) else {
+            return;
+        };
+        truck.next_check_ns = stamp_ns + (self.config.track_interval_s * 1e9) as i64;
+        // Each source that sent clouds since the last check, against its own first view of the truck: the
+        // fitness of a partial view depends on which faces the source sees, not on the truck alone.
+        let mut ratios: Vec<f64> = Vec::new();
+        for (source, points) in self
+            .stand
+            .new_by_source(truck.last_check_ns, self.config.above_ground_m)
+        {
+            // A source that sees nothing above the ground sees no truck (the stand is bare).
+            let fitness = match points.is_empty() {
+                true => 0.0,
+                false => fleet.exterior.fitness_at(&points, &truck.site_from_truck),
+            };
+            // A source's first view of the truck is its reference; one that never saw it says nothing.
+            let reference = *truck
+                .references
+                .entry(source.to_string())
+                .or_insert(fitness);
+            tracing::trace!(
+                source,
+                points = points.len(),
+                fitness,
+                reference,
+                stamp_ns,
+                "presence of one source"
+            );
+            if reference > 0.0 {
+                ratios.push(fitness / reference);
+            }
+        }
+        truck.last_check_ns = stamp_ns;
+        ratios.sort_by(f64::total_cmp);
+        let ratio = ratios.get(ratios.len() / 2).copied();
+        tracing::debug!(?ratio, sources = ratios.len(), "presence check");
+        if ratio.is_none_or(|r| r >= self.config.presence_share) {
+            truck.misses = (0, 0);
+            let (confirmed, passes) =
+                truck.confirm(self.config.min_survey_scans, self.config.min_observed_share);
+            self.publish_estimates(&confirmed, &passes);
+            return;
+        }
+        truck.discard_pending();
+        if truck.misses.0 == 0 {
+            truck.misses.1 = stamp_ns;
+        }
+        truck.misses.0 += 1;
+        tracing::debug!(
+            ?ratio,
+            misses = truck.misses.0,
+            "truck not found at its pose"
+        );
+        if truck.misses.0 >= self.config.lost_after {
+            let left_ns = truck.misses.1;
+            self.depart(left_ns);
+        }
+    }
+
+    fn publish_estimates(&mut self, confirmed: &[Estimate], passes: &[PassEvent]) {
+        let Some(fleet) = &self.fleet else {
+            return;
+        };
+        let capacity = fleet.trucks.rated_volume_m3;
+        let complete_m3 = fleet.trucks.complete_at * capacity;
+        let mut complete_now = None;
+        if let Some(truck) = &mut self.truck {
+            // The pass whose settled level reaches the threshold completes the load, at its first estimate.
+            if truck.complete_ns.is_none() {
+                if let Some(p) = passes.iter().find(|p| p.volume_m3 >= complete_m3) {
+                    truck.complete_ns = Some(p.stamp_ns);
+                    complete_now = Some(p.stamp_ns);
+                }
+            }
+            for e in confirmed {
+                if truck.complete_ns.is_none() && e.settled_m3 >= complete_m3 {
+                    truck.complete_ns = Some(e.stamp_ns);
+                    complete_now = Some(e.stamp_ns);
+                }
+                self.volumes.push(TruckVolumeRow {
+                    time_ns: e.stamp_ns,
+                    truck_id: truck.id.clone(),
+                    volume_m3: e.volume.volume_m3,
+                    settled_m3: e.settled_m3,
+                    observed_share: e.volume.observed_share,
+                    unfilled_share: e.volume.unfilled_share,
+                    confidence: e.volume.confidence,
+                });
+                self.out.push(LoadingOutput::Volume(LoadVolume {
+                    site: self.site.clone(),
+                    truck_id: truck.id.clone(),
+                    stamp_ns: e.stamp_ns,
+                    loaded_volume_m3: e.settled_m3,
+                    capacity_m3: capacity,
+                    completion: e.settled_m3 / capacity.max(1e-9),
+                    complete: truck.complete_ns.is_some(),
+                    observed_share: e.volume.observed_share,
+                    unfilled_share: e.volume.unfilled_share,
+                    confidence: e.volume.confidence,
+                }));
+                if let Some(p) = e.loading_point_m {
+                    self.out.push(LoadingOutput::LoadingPoint(LoadingPoint {
+                        site: self.site.clone(),
+                        truck_id: truck.id.clone(),
+                        stamp_ns: e.stamp_ns,
+                        point_m: p,
+                    }));
+                }
+            }
+        }
+        for p in passes {
+            self.event(LoadingEventKind::BucketDumped, p.stamp_ns, p.cycle_s);
+        }
+        if let Some(t) = complete_now {
+            self.event(LoadingEventKind::TruckCompleted, t, 0.0);
+            self.push_state(t, TruckPhase::Complete);
+        }
+    }
+
+    fn depart(&mut self, left_ns: i64) {
+        self.event(LoadingEventKind::TruckLeft, left_ns, 0.0);
+        self.push_state(left_ns, TruckPhase::Departed);
+        if let Some(truck) = self.truck.take() {
+            tracing::info!(truck = %truck.id, volume_m3 = truck.volume_m3(), passes = truck.passes.len(), "truck left the stand");
+            self.finish_load(&truck, Some(left_ns));
+        }
+        self.detector.reset();
+        self.next_detect_ns = Some(left_ns + (self.config.window_s * 1e9) as i64);
+    }
+
+    fn finish_load(&mut self, truck: &TruckLoad, departed_ns: Option<i64>) {
+        let Some(fleet) = &self.fleet else {
+            return;
+        };
+        let volume_m3 = truck.volume_m3().unwrap_or(0.0);
+        let cycles: Vec<f64> = truck.passes.iter().map(|p| p.cycle_s).collect();
+        self.loads.push(TruckLoadRow {
+            time_ns: departed_ns
+                .or(truck.latest().map(|e| e.stamp_ns))
+                .unwrap_or(truck.arrived_ns),
+            site_id: self.site.clone(),
+            truck_id: truck.id.clone(),
+            arrived_ns: truck.arrived_ns,
+            completed_ns: truck.complete_ns,
+            departed_ns,
+            passes: truck.passes.len() as u64,
+            final_volume_m3: volume_m3,
+            capacity_m3: fleet.trucks.rated_volume_m3,
+            completion: volume_m3 / fleet.trucks.rated_volume_m3.max(1e-9),
+            confidence: truck.latest().map_or(0.0, |e| e.volume.confidence),
+            cycle_times_s: cycles,
+        });
+        let t = truck.site_from_truck;
+        self.outcomes.push(LoadOutcome {
+            truck_id: truck.id.clone(),
+            arrived_ns: truck.arrived_ns,
+            complete_ns: truck.complete_ns,
+            departed_ns,
+            volume_m3,
+            confidence: truck.latest().map_or(0.0, |e| e.volume.confidence),
+            passes: truck.passes.len(),
+            site_from_truck: [
+                t.translation.x,
+                t.translation.y,
+                t.translation.z,
+                t.rotation.euler_angles().2,
+            ],
+        });
+    }
+
+    fn event(&mut self, kind: LoadingEventKind, stamp_ns: i64, cycle_s: f64) {
+        let (Some(fleet), Some(truck)) = (&self.fleet, &self.truck) else {
+            return;
+        };
+        let capacity = fleet.trucks.rated_volume_m3;
+        let volume_m3 = match kind {
+            LoadingEventKind::BucketDumped => truck.passes.last().map_or(0.0, |p| p.volume_m3),
+            _ => truck.volume_m3().unwrap_or(0.0),
+        };
+        let latest = truck.latest();
+        let event = LoadingEvent {
+            site: self.site.clone(),
+            truck_id: truck.id.clone(),
+            machine: self
+                .pit
+                .as_ref()
+                .map(|p| p.machine().to_string())
+                .unwrap_or_default(),
+            kind,
+            stamp_ns,
+            excavation_point_m: self.excavation,
+            loading_point_m: latest.and_then(|e| e.loading_point_m),
+            loaded_volume_m3: volume_m3,
+            completion: volume_m3 / capacity.max(1e-9),
+            site_from_truck: Some(truck.site_from_truck),
+            confidence: latest.map_or(0.0, |e| e.volume.confidence),
+            passes: u32::try_from(truck.passes.len()).unwrap_or(u32::MAX),
+            cycle_s,
+        };
+        self.events.push(LoadingEventRow::from(&event));
+        self.out.push(LoadingOutput::Event(event));
+    }
+
+    fn push_state(&mut self, stamp_ns: i64, phase: TruckPhase) {
+        let (Some(fleet), Some(truck)) = (&self.fleet, &self.truck) else {
+            return;
+        };
+        self.out.push(LoadingOutput::Truck(TruckState {
+            site: self.site.clone(),
+            truck_id: truck.id.clone(),
+            stamp_ns,
+            phase,
+            site_from_truck: truck.site_from_truck,
+            fitness: truck.fitness,
+            vessel_corners_m: fleet.vessel.site_corners(&truck.site_from_truck),
+            arrived_ns: truck.arrived_ns,
+            passes: u32::try_from(truck.passes.len()).unwrap_or(u32::MAX),
+        }));
+    }
+
+    /// At shutdown: confirms what the last presence check allows, records the standing truck's load (not
+    /// departed) and the pit's final map.
+    pub fn finish(&mut self, newest_ns: i64) {
+        if let Some(truck) = self.truck.take() {
+            self.truck = Some(truck);
+            self.check_presence(newest_ns);
+            if let Some(truck) = self.truck.take() {
+                self.finish_load(&truck, None);
+                self.truck = Some(truck);
+            }
+        }
+        self.snapshot_pit(newest_ns);
+    }
+
+    /// Every load so far (the standing one last, after [`Self::finish`]).
+    pub fn outcomes(&self) -> &[LoadOutcome] {
+        &self.outcomes
+    }
+}
+
+fn fleet(trucks: &Trucks, base_dir: &Path) -> Result<Fleet, LoadingError> {
+    let path = base_dir.join(&trucks.template);
+    let cloud = sitetwin_formats::read_cloud(&path).map_err(|source| LoadingError::Template {
+        path: path.clone(),
+        source,
+    })?;
+    let template = TemplateModel::new(&cloud.cloud.xyz, &TemplateConfig::default())
+        .map_err(|e| LoadingError::Trucks(format!("template {}: {e}", path.display())))?;
+    let vessel = VesselModel::new(
+        trucks.vessel_corners_m,
+        trucks.floor_z_m,
+        trucks.rated_volume_m3,
+    )
+    .map_err(|e| LoadingError::Trucks(e.to_string()))?;
+    let rim_z = trucks
+        .vessel_corners_m
+        .iter()
+        .map(|c| c[2])
+        .fold(f64::MIN, f64::max);
+    let outside: Vec<[f32; 3]> = cloud
+        .cloud
+        .xyz
+        .iter()
+        .filter(|p| {
+            let (x, y, z) = (f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            let inside = within_outline(&trucks.vessel_corners_m, x, y, -VESSEL_INSIDE_M)
+                && z > trucks.floor_z_m - VESSEL_INSIDE_M
+                && z < rim_z + VESSEL_INSIDE_M;
+            !inside
+        })
+        .copied()
+        .collect();
+    let exterior = TemplateModel::new(&outside, &TemplateConfig::default()).map_err(|e| {
+        LoadingError::Trucks(format!(
+            "template {} without the vessel's inside: {e}",
+            path.display()
+        ))
+    })?;
+    if !(trucks.complete_at.is_finite() && trucks.complete_at > 0.0) {
+        return Err(LoadingError::Trucks(format!(
+            "complete_at must be positive, got {}",
+            trucks.complete_at
+        )));
+    }
+    tracing::info!(template = %path.display(), points = template.points().len(), "truck template loaded");
+    Ok(Fleet {
+        trucks: trucks.clone(),
+        template,
+        exterior,
+        vessel,
+        // Points within 10 cm of the walls are left out (a registration a few centimetres off puts the inner
+        // walls' faces inside the outline), and nothing more than 0.6 m above the rim is load (heaped loads
+        // stand at most ~0.5 m above it; a bucket held over the vessel, higher, is not).
+        vessel_config: VesselConfig {
+            wall_margin_m: 0.1,
+            max_above_rim_m: 0.6,
+            ..VesselConfig::default()
+        },
+    })
+}
+
+/// True when `(x, y)` is inside the convex quadrilateral `corners` grown by `margin_m`.
+fn within_outline(corners: &[[f64; 3]; 4], x: f64, y: f64, margin_m: f64) -> bool {
+    let c: [f64; 2] = [
+        corners.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+        corners.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+    ];
+    (0..4).all(|k| {
+        let (a, b) = (corners[k], corners[(k + 1) % 4]);
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let len = ex.hypot(ey).max(1e-9);
+        // Signed distance of the point from the edge, positive on the centre's side.
+        let side = |px: f64, py: f64| (ex * (py - a[1]) - ey * (px - a[0])) / len;
+        let s = side(c[0], c[1]).signum();
+        s * side(x, y) >= -margin_m
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_outline_test_grows_by_the_margin_whatever_the_corner_order() {
+        let ccw = [
+            [0.0, 0.0, 2.0],
+            [3.0, 0.0, 2.0],
+            [3.0, 2.0, 2.0],
+            [0.0, 2.0, 2.0],
+        ];
+        let mut cw = ccw;
+        cw.reverse();
+        for corners in [ccw, cw] {
+            assert!(within_outline(&corners, 1.5, 1.0, 0.0));
+            assert!(!within_outline(&corners, 3.5, 1.0, 0.0));
+            assert!(within_outline(&corners, 3.5, 1.0, 0.6));
+            assert!(!within_outline(&corners, 1.5, -0.7, 0.6));
+        }
+    }
+}
