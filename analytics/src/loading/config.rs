@@ -84,7 +84,7 @@ pub struct LoadingConfig {
     pub min_pass_m3: f64,
     /// ... that holds for this many estimates.
     pub pass_confirm: usize,
-    /// A cloud captured within this long of a bucket over the vessel is not used for the volume, s.
+    /// A cloud captured within this long of a bucket over the vessel is not used for the volume, s (0: no gate).
     pub bucket_gate_s: f64,
     /// The bucket is over the vessel within this horizontal margin of its outline, m.
     pub bucket_margin_m: f64,

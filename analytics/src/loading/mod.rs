@@ -248,6 +248,9 @@ impl Loading {
         let Some(fleet) = &self.fleet else {
             return false;
         };
+        if self.config.bucket_gate_s <= 0.0 {
+            return false;
+        }
         let gate = (self.config.bucket_gate_s * 1e9) as i64;
         let corners = fleet.vessel.site_corners(&truck.site_from_truck);
         let m = self.config.bucket_margin_m;
@@ -482,6 +485,11 @@ impl Loading {
     }
 
     fn depart(&mut self, left_ns: i64) {
+        // A pass the departure cut short: its estimates agreed but were too few to confirm.
+        let min = self.config.pass_confirm.div_ceil(2).max(2);
+        if let Some(p) = self.truck.as_mut().and_then(|t| t.finish(min)) {
+            self.publish_estimates(&[], &[p]);
+        }
         self.event(LoadingEventKind::TruckLeft, left_ns, 0.0);
         self.push_state(left_ns, TruckPhase::Departed);
         if let Some(truck) = self.truck.take() {
@@ -489,6 +497,7 @@ impl Loading {
             self.finish_load(&truck, Some(left_ns));
         }
         self.detector.reset();
+        self.stand.forget_before(left_ns);
         self.next_detect_ns = Some(left_ns + (self.config.window_s * 1e9) as i64);
     }
 

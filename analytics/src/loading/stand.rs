@@ -67,6 +67,15 @@ impl StandView {
             .retain(|_, f| f.back().is_some_and(|b| b.0 >= newest_all - stale_ns));
     }
 
+    /// Drops every cloud captured before `stamp_ns` (a departed truck must not be found again in a lagging
+    /// source's older clouds).
+    pub(super) fn forget_before(&mut self, stamp_ns: i64) {
+        for frames in self.frames.values_mut() {
+            frames.retain(|f| f.0 >= stamp_ns);
+        }
+        self.frames.retain(|_, f| !f.is_empty());
+    }
+
     fn points(&self) -> impl Iterator<Item = &[f32; 3]> {
         self.frames.values().flatten().flat_map(|f| f.1.iter())
     }

@@ -223,6 +223,21 @@ impl TruckLoad {
         (confirmed, passes)
     }
 
+    /// The truck has left: a last pass whose estimates agreed but were too few to confirm (the truck drove
+    /// off soon after the dump) is taken from at least `min` of them; returns it.
+    pub fn finish(&mut self, min: usize) -> Option<PassEvent> {
+        let p = self.detector.finish(min)?;
+        let stamp_ns = self.arrived_ns + (p.t_s * 1e9) as i64;
+        let previous = self.passes.last().map_or(self.arrived_ns, |q| q.stamp_ns);
+        let pass = PassEvent {
+            stamp_ns,
+            volume_m3: p.volume_after_m3 - self.tare(),
+            cycle_s: (stamp_ns - previous) as f64 * 1e-9,
+        };
+        self.passes.push(pass);
+        Some(pass)
+    }
+
     /// The truck has moved: the held estimates are dropped.
     pub fn discard_pending(&mut self) {
         self.pending.clear();

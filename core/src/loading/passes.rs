@@ -47,6 +47,30 @@ impl PassDetector {
         self.level.map(|(v, _)| v)
     }
 
+    /// Ends the series (the truck left): a run of at least `min` agreeing estimates above the level, too
+    /// short to confirm, is taken as the last pass — the truck drove off before it could hold.
+    pub fn finish(&mut self, min: usize) -> Option<Pass> {
+        let level = self.level_m3()?;
+        let pending = std::mem::take(&mut self.pending);
+        if pending.len() < min.max(1) {
+            return None;
+        }
+        let after = pending.iter().map(|p| p.1).sum::<f64>() / pending.len() as f64;
+        if after <= level + self.min_step_m3 {
+            return None;
+        }
+        let first_s = pending[0].0;
+        self.level = Some((after, pending.len()));
+        let pass = Pass {
+            t_s: first_s,
+            volume_before_m3: level,
+            volume_after_m3: after,
+            cycle_s: self.last_pass_s.map(|t| first_s - t),
+        };
+        self.last_pass_s = Some(first_s);
+        Some(pass)
+    }
+
     /// Feeds one estimate; returns the pass it confirms, if any.
     pub fn update(&mut self, t_s: f64, volume_m3: f64) -> Option<Pass> {
         if !(t_s.is_finite() && volume_m3.is_finite()) {
@@ -100,6 +124,25 @@ fn spread(values: &[(f64, f64)]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_step_cut_short_by_the_end_counts_only_from_enough_agreeing_estimates() {
+        let mut d = PassDetector::new(0.2, 5);
+        for k in 0..6 {
+            assert_eq!(d.update(f64::from(k), 1.0), None);
+        }
+        // The last dump: three estimates at the new level before the truck leaves, fewer than `confirm`.
+        for k in 6..9 {
+            assert_eq!(d.update(f64::from(k), 2.0 + 0.01 * f64::from(k - 6)), None);
+        }
+        let mut short = d.clone();
+        assert_eq!(short.finish(4), None, "three estimates are not four");
+        let last = d.finish(2).expect("the step that held to the end");
+        assert!((last.volume_after_m3 - 2.01).abs() < 1e-9, "{last:?}");
+        assert_eq!(last.t_s, 6.0);
+        assert_eq!(d.level_m3(), Some(last.volume_after_m3));
+        assert_eq!(d.finish(2), None, "finished once");
+    }
 
     #[test]
     fn steps_that_hold_are_passes_with_cycle_times_and_noise_is_not() {
