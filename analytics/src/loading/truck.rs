@@ -12,7 +12,7 @@
 //! [`MAX_TARE_M`] of mean fill is not tared.
 
 use sitetwin_core::loading::{
-    loaded_volume, loading_point, PassDetector, SurveyConfig, VesselConfig, VesselModel,
+    loaded_volume, loading_point, Pass, PassDetector, SurveyConfig, VesselConfig, VesselModel,
     VesselSurvey, VolumeEstimate,
 };
 use sitetwin_core::Iso3;
@@ -207,15 +207,7 @@ impl TruckLoad {
                 self.tare_m3 = level.filter(|v| v.abs() <= MAX_TARE_M * self.floor_area_m2);
             }
             if let Some(p) = pass {
-                let stamp_ns = self.arrived_ns + (p.t_s * 1e9) as i64;
-                let previous = self.passes.last().map_or(self.arrived_ns, |q| q.stamp_ns);
-                let pass = PassEvent {
-                    stamp_ns,
-                    volume_m3: p.volume_after_m3 - self.tare(),
-                    cycle_s: (stamp_ns - previous) as f64 * 1e-9,
-                };
-                self.passes.push(pass);
-                passes.push(pass);
+                passes.push(self.record_pass(&p));
             }
             e.settled_m3 = self.volume_m3().unwrap_or(f64::NAN);
         }
@@ -227,6 +219,11 @@ impl TruckLoad {
     /// off soon after the dump) is taken from at least `min` of them; returns it.
     pub fn finish(&mut self, min: usize) -> Option<PassEvent> {
         let p = self.detector.finish(min)?;
+        Some(self.record_pass(&p))
+    }
+
+    /// Records the detector's pass `p` as the load's next, tared, with its cycle time.
+    fn record_pass(&mut self, p: &Pass) -> PassEvent {
         let stamp_ns = self.arrived_ns + (p.t_s * 1e9) as i64;
         let previous = self.passes.last().map_or(self.arrived_ns, |q| q.stamp_ns);
         let pass = PassEvent {
@@ -235,7 +232,7 @@ impl TruckLoad {
             cycle_s: (stamp_ns - previous) as f64 * 1e-9,
         };
         self.passes.push(pass);
-        Some(pass)
+        pass
     }
 
     /// The truck has moved: the held estimates are dropped.
