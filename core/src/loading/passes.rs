@@ -59,16 +59,26 @@ impl PassDetector {
         if after <= level + self.min_step_m3 {
             return None;
         }
-        let first_s = pending[0].0;
-        self.level = Some((after, pending.len()));
-        let pass = Pass {
+        self.adopt(level, &pending)
+    }
+
+    /// Makes the mean of `run` (agreeing estimates, oldest first) the level; the pass from `level` when it
+    /// rose by more than `min_step_m3` (a lower level is the load settling: levelled, spilled).
+    fn adopt(&mut self, level: f64, run: &[(f64, f64)]) -> Option<Pass> {
+        let (first_s, _) = *run.first()?;
+        let after = run.iter().map(|p| p.1).sum::<f64>() / run.len() as f64;
+        self.level = Some((after, run.len()));
+        if after <= level + self.min_step_m3 {
+            return None;
+        }
+        let cycle_s = self.last_pass_s.map(|t| first_s - t);
+        self.last_pass_s = Some(first_s);
+        Some(Pass {
             t_s: first_s,
             volume_before_m3: level,
             volume_after_m3: after,
-            cycle_s: self.last_pass_s.map(|t| first_s - t),
-        };
-        self.last_pass_s = Some(first_s);
-        Some(pass)
+            cycle_s,
+        })
     }
 
     /// Feeds one estimate; returns the pass it confirms, if any.
@@ -94,21 +104,8 @@ impl PassDetector {
         if self.pending.len() < self.confirm {
             return None;
         }
-        let after = self.pending.iter().map(|p| p.1).sum::<f64>() / self.pending.len() as f64;
-        let first_s = self.pending[0].0;
-        self.level = Some((after, self.pending.len()));
-        self.pending.clear();
-        if after <= level + self.min_step_m3 {
-            return None; // the load settled lower (levelled, spilled): a new level, not a pass
-        }
-        let pass = Pass {
-            t_s: first_s,
-            volume_before_m3: level,
-            volume_after_m3: after,
-            cycle_s: self.last_pass_s.map(|t| first_s - t),
-        };
-        self.last_pass_s = Some(first_s);
-        Some(pass)
+        let run = std::mem::take(&mut self.pending);
+        self.adopt(level, &run)
     }
 }
 
