@@ -161,6 +161,7 @@ pub struct EdgeAgent {
     metrics: Arc<EdgeMetrics>,
     source_stats: Arc<InputStats>,
     filter: crate::process::FrameFilter,
+    lockstep: Option<crate::lockstep::Member>,
 }
 
 impl EdgeAgent {
@@ -173,7 +174,15 @@ impl EdgeAgent {
             metrics: Arc::default(),
             source_stats: Arc::default(),
             filter,
+            lockstep: None,
         }
+    }
+
+    /// Runs this agent on `member`'s shared capture clock: a frame goes out only once every other
+    /// member has reached its capture time less the clock's slack (see [`crate::lockstep`]).
+    pub fn in_lockstep(mut self, member: crate::lockstep::Member) -> Self {
+        self.lockstep = Some(member);
+        self
     }
 
     /// Shared live counters.
@@ -328,6 +337,9 @@ impl EdgeAgent {
             }
         }
         drop(rx);
+        if let Some(member) = &self.lockstep {
+            member.leave();
+        }
         stop_source.store(true, Ordering::Relaxed);
         let _ = producer.join();
         drop(frames_tx);
@@ -429,8 +441,12 @@ impl EdgeAgent {
         }
     }
 
-    /// Sleeps so capture time advances at `speed_factor` × real time (no-op at 0).
+    /// Waits for the other agents on the shared clock, if any, then sleeps so capture time advances at
+    /// `speed_factor` × real time (no sleep at 0).
     async fn pace(&self, first: &mut Option<(i64, Instant)>, stamp_ns: i64) {
+        if let Some(member) = &self.lockstep {
+            member.wait_turn(stamp_ns).await;
+        }
         if self.config.speed_factor <= 0.0 {
             return;
         }

@@ -22,6 +22,7 @@ pub mod calibration;
 mod config;
 mod forward;
 mod input;
+pub mod lockstep;
 pub mod pose;
 pub mod process;
 pub mod queue;

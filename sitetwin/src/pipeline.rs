@@ -11,6 +11,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use sitetwin_analytics::{Analytics, AnalyticsConfig, AnalyticsReport};
 use sitetwin_bus::{Bus, ZenohConfig};
+use sitetwin_edge_agent::lockstep::Lockstep;
 use sitetwin_edge_agent::{EdgeAgent, EdgeConfig, EdgeReport};
 use sitetwin_fusion_hub::calibration::CalibrationConfig;
 use sitetwin_fusion_hub::{FusionHub, HubConfig, HubReport};
@@ -25,6 +26,9 @@ const STEP_TIMEOUT: Duration = Duration::from_secs(120);
 /// hanging. An edge with an empty queue waiting for its input (a paced replay between hourly scans) is
 /// not stalled. Longer than an edge's own drain timeout, which reports the better error first.
 const EDGE_STALL_TIMEOUT: Duration = Duration::from_secs(300);
+/// How far one edge's capture time may run ahead of the slowest edge's, s: less than a mast's scan
+/// period, so the hub and analytics see the sources' frames about in capture order.
+const LOCKSTEP_SLACK_S: f64 = 0.5;
 
 /// What a pipeline run produced.
 pub struct Outcome {
@@ -122,8 +126,11 @@ pub async fn run(
     let hub_task = tokio::spawn(hub.run(hub_rx));
     let mut edge_tasks = Vec::new();
     let mut edge_metrics = Vec::new();
-    for (cfg, bus) in edge_cfgs.into_iter().zip(&edge_buses) {
-        let edge = EdgeAgent::new(cfg, bus.clone());
+    // Inputs read faster than real time keep one capture clock, as sensors on a site do.
+    let clock = Lockstep::new(LOCKSTEP_SLACK_S);
+    let members: Vec<_> = edge_cfgs.iter().map(|_| clock.join()).collect();
+    for ((cfg, bus), member) in edge_cfgs.into_iter().zip(&edge_buses).zip(members) {
+        let edge = EdgeAgent::new(cfg, bus.clone()).in_lockstep(member);
         edge_metrics.push(edge.metrics());
         edge_tasks.push(tokio::spawn(edge.run(edge_rx.clone())));
     }

@@ -26,6 +26,9 @@ use std::collections::VecDeque;
 use std::path::Path;
 pub use truck::{Estimate, PassEvent, TruckLoad};
 
+/// How far beyond the stand radius a standing truck's body is looked for before the stand is searched, m.
+const OCCUPIED_MARGIN_M: f64 = 2.0;
+
 /// Joint states kept for gating clouds, s.
 const JOINT_MEMORY_S: f64 = 30.0;
 
@@ -218,7 +221,9 @@ impl Loading {
         };
         let gated = self.bucket_near(stamp_ns, truck);
         if let (Some(fleet), Some(truck)) = (&self.fleet, &mut self.truck) {
-            if !gated {
+            if gated {
+                tracing::trace!(source, stamp_ns, "scan gated: a bucket over the vessel");
+            } else {
                 truck.scan(
                     &fleet.vessel,
                     &fleet.vessel_config,
@@ -302,6 +307,15 @@ impl Loading {
             return;
         }
         self.next_detect_ns = Some(stamp_ns + (self.config.detect_interval_s * 1e9) as i64);
+        // A truck's body is within the stand radius of the stand; two metres more take its near end.
+        let near_m = fleet.trucks.stand_radius_m + OCCUPIED_MARGIN_M;
+        if !self
+            .stand
+            .occupied(fleet.trucks.stand_m, near_m, self.config.above_ground_m)
+        {
+            self.detector.reset();
+            return;
+        }
         let started = std::time::Instant::now();
         let search = self.detector.search(
             &fleet.template,
@@ -397,6 +411,7 @@ impl Loading {
             self.publish_estimates(&confirmed, &passes);
             return;
         }
+        tracing::debug!(held = truck.pending_len(), "held estimates dropped");
         truck.discard_pending();
         if truck.misses.0 == 0 {
             truck.misses.1 = stamp_ns;

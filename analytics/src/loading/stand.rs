@@ -100,6 +100,28 @@ impl StandView {
     }
 }
 
+/// Points above the ground near the stand below which it is bare and not searched.
+pub(super) const MIN_OCCUPIED_POINTS: usize = 200;
+
+impl StandView {
+    /// Whether at least [`MIN_OCCUPIED_POINTS`] of the view's points stand more than `above_m` above its
+    /// ground within `radius_m` of `centre_m`: a truck on the stand has its body there; a bare stand (the
+    /// time between trucks) is not searched, which is most of the time and most of the cost.
+    pub(super) fn occupied(&self, centre_m: [f64; 2], radius_m: f64, above_m: f64) -> bool {
+        let (points, _) = self.above_ground(above_m);
+        let r2 = radius_m * radius_m;
+        points
+            .iter()
+            .filter(|p| {
+                let (dx, dy) = (f64::from(p[0]) - centre_m[0], f64::from(p[1]) - centre_m[1]);
+                dx * dx + dy * dy <= r2
+            })
+            .take(MIN_OCCUPIED_POINTS)
+            .count()
+            >= MIN_OCCUPIED_POINTS
+    }
+}
+
 /// What a search of the stand found.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Search {

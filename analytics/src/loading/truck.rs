@@ -12,8 +12,8 @@
 //! [`MAX_TARE_M`] of mean fill is not tared.
 
 use sitetwin_core::loading::{
-    loaded_volume, loading_point, Pass, PassDetector, SurveyConfig, VesselConfig, VesselModel,
-    VesselSurvey, VolumeEstimate,
+    loaded_volume, loading_point, Pass, PassDetector, ScanOutcome, SurveyConfig, VesselConfig,
+    VesselModel, VesselSurvey, VolumeEstimate,
 };
 use sitetwin_core::Iso3;
 use std::collections::BTreeMap;
@@ -86,9 +86,11 @@ pub struct TruckLoad {
     site_from_vessel: Iso3,
     floor_area_m2: f64,
     tare_m3: Option<f64>,
-    /// One survey per source: a source's window restarts only when its own scans change, so a dump seen by
-    /// one mast does not throw away what the others saw.
+    /// One survey per source, each compared with its own earlier scans (two masts see different parts of a
+    /// flank's cell); a change any source sees restarts every window at that scan (`changed_s`).
     surveys: BTreeMap<String, VesselSurvey>,
+    /// When a source last saw the load change, s since the arrival: every survey starts over there.
+    changed_s: f64,
     detector: PassDetector,
     pending: Vec<Estimate>,
     /// Each source's exterior fitness at its first presence check, which later checks are measured against.
@@ -124,6 +126,7 @@ impl TruckLoad {
             history: Vec::new(),
             passes: Vec::new(),
             surveys: BTreeMap::new(),
+            changed_s: f64::NEG_INFINITY,
             detector: PassDetector::new(min_pass_m3, pass_confirm),
             pending: Vec::new(),
             references: Default::default(),
@@ -156,13 +159,26 @@ impl TruckLoad {
             return None;
         }
         let t_s = self.t_s(stamp_ns);
+        if t_s < self.changed_s {
+            return None; // captured before the load last changed (a source the hub delivered late)
+        }
         let survey = self
             .surveys
             .entry(source.to_string())
             .or_insert_with(|| VesselSurvey::new(SurveyConfig::default()));
-        survey.add(t_s, source, grid);
+        let outcome = survey.add(t_s, source, grid);
         let scans = survey.len();
         let layout = survey.layout()?.clone();
+        if outcome == ScanOutcome::Changed {
+            // The load changed for every source: one whose view of the change was too small to tell (a
+            // distant mast seeing a strip of the vessel) would hold the old level in the median.
+            self.changed_s = t_s;
+            for (other, survey) in &mut self.surveys {
+                if other != source {
+                    survey.forget_before(t_s);
+                }
+            }
+        }
         let surface = median_over(self.surveys.values().map(VesselSurvey::surface));
         let highest = median_over(self.surveys.values().map(VesselSurvey::highest));
         // The floor is the template's, moved by T (\[OPERA\] §2.3.3); the empty vessel reads within 0.01 m³.
@@ -180,6 +196,15 @@ impl TruckLoad {
                 config,
             ),
         };
+        tracing::trace!(
+            source,
+            t_s,
+            ?outcome,
+            scans,
+            volume_m3 = volume.volume_m3,
+            observed = volume.observed_share,
+            "vessel scan"
+        );
         self.pending.push(estimate);
         Some(estimate)
     }
@@ -233,6 +258,11 @@ impl TruckLoad {
         };
         self.passes.push(pass);
         pass
+    }
+
+    /// Estimates held for the next presence check.
+    pub fn pending_len(&self) -> usize {
+        self.pending.len()
     }
 
     /// The truck has moved: the held estimates are dropped.

@@ -123,6 +123,12 @@ impl VesselSurvey {
         outcome
     }
 
+    /// Drops the scans captured before `t_s`: another source saw the load change then, so this one's
+    /// earlier scans show a load that is gone, though its own view of the change was too small to tell.
+    pub fn forget_before(&mut self, t_s: f64) {
+        self.scans.retain(|s| s.t_s >= t_s);
+    }
+
     fn differs(&self, source: &str, scan: &HeightGrid) -> bool {
         let c = &self.config;
         self.compare(source, scan).is_some_and(|d| {
@@ -260,5 +266,20 @@ mod tests {
         // A new load level restarts it.
         assert_eq!(long.add(5.0, "a", flat(0.5, false)), ScanOutcome::Changed);
         assert_eq!((long.len(), long.since_s()), (1, Some(5.0)));
+    }
+
+    #[test]
+    fn forgetting_before_a_change_keeps_only_the_later_scans() {
+        let mut s = VesselSurvey::new(SurveyConfig::default());
+        for t in 0..4 {
+            s.add(f64::from(t), "a", flat(0.2, false));
+        }
+        s.forget_before(2.0);
+        assert_eq!((s.len(), s.since_s()), (2, Some(2.0)));
+        s.forget_before(10.0);
+        assert!(s.is_empty());
+        // The next scan starts a window of its own, compared with nothing.
+        assert_eq!(s.add(11.0, "a", flat(0.6, false)), ScanOutcome::Joined);
+        assert_eq!(s.len(), 1);
     }
 }

@@ -72,6 +72,10 @@ pub fn pose_on_ground(terrain: &Terrain, x: f64, y: f64, yaw: f64) -> Iso3 {
 /// The park posture's edge position and pitch (machine frame): bucket resting in front.
 const PARK_TIP_M: [f64; 3] = [4.0, 0.0, 0.8];
 const PARK_PITCH_RAD: f64 = -1.9;
+/// How high over the dig face a loading operator holds the bucket while no truck stands, m.
+const READY_HEIGHT_M: f64 = 1.5;
+/// How long the swing back over the dig face takes, s.
+const READY_SWING_S: f64 = 4.0;
 /// Where a grading operator leaves the bucket when the pad is done: swung to the side, off the ground and out
 /// of the cab LiDAR's view of the pad (machine frame).
 const DONE_TIP_M: [f64; 3] = [1.0, 3.5, 1.0];
@@ -268,7 +272,26 @@ impl Excavator {
                         let pass = self.dig_pass(dig_m, terrain, &machine_from_site);
                         cycle(&pass, DumpAt::Point(dump.coords.into()), spill)
                     }
-                    None => vec![hold],
+                    // No truck to load: the bucket swings back over the dig face and holds there, as an
+                    // operator does, not over a full truck driving off or the stand the next drives onto.
+                    None => {
+                        let ground = terrain.height_at(dig_m[0], dig_m[1]);
+                        let over_dig = machine_from_site
+                            * Point3::new(dig_m[0], dig_m[1], ground + READY_HEIGHT_M);
+                        let ready: [f64; 3] = over_dig.coords.into();
+                        let away = (0..3)
+                            .map(|k| (ready[k] - self.tip_m[k]).powi(2))
+                            .sum::<f64>()
+                            > 0.01;
+                        match away {
+                            true => vec![Move {
+                                tip_m: ready,
+                                duration_s: READY_SWING_S,
+                                ..hold
+                            }],
+                            false => vec![hold],
+                        }
+                    }
                 }
             }
         };

@@ -307,3 +307,38 @@ fn a_full_truck_waits_its_delay_and_a_flattened_load_is_levelled_with_its_volume
     let gap = world.config().trucks.as_ref().map_or(0.0, |f| f.gap_s);
     assert_eq!(world.trucks[1].arrive_s, Some(full + delay + gap));
 }
+
+#[test]
+fn the_operator_waits_for_the_next_truck_with_the_bucket_over_the_dig_face() {
+    let mut config = preset("loading", 42).expect("known");
+    let fleet = config.trucks.as_mut().expect("loading has trucks");
+    fleet.vessel.rated_volume_m3 = 1.6;
+    let delay = fleet.leave_delay_s;
+    let TaskConfig::Loading { dig_m, .. } = config.excavators[0].task.clone() else {
+        panic!("the loading machine loads");
+    };
+    let mut world = World::new(config);
+    let mut t = 0.0;
+    while world.trucks[0].full_s.is_none() && t < 200.0 {
+        t += 1.0;
+        world.advance_to(t);
+    }
+    let full = world.trucks[0].full_s.expect("full within 200 s");
+    // Before this fix the bucket stayed where it dumped, over the full truck (it hid the last bucket's
+    // soil from every mast) and over the stand the next truck drove onto.
+    world.advance_to(full + delay - 1.0);
+    let excavator = &world.excavators[0];
+    let edge = excavator.site_from_machine(full + delay - 1.0) * excavator.machine_from_links()[3];
+    let off_m = (edge.translation.x - dig_m[0]).hypot(edge.translation.y - dig_m[1]);
+    assert!(off_m < 1.0, "bucket edge {off_m:.2} m from the dig face");
+    let stand = world
+        .site_from_truck(0, full + delay - 1.0)
+        .expect("standing");
+    let from_truck_m = (edge.translation.vector - stand.translation.vector)
+        .xy()
+        .norm();
+    assert!(
+        from_truck_m > 4.0,
+        "bucket {from_truck_m:.2} m from the truck"
+    );
+}
