@@ -224,12 +224,18 @@ impl Loading {
             if gated {
                 tracing::trace!(source, stamp_ns, "scan gated: a bucket over the vessel");
             } else {
+                let presence = truck.references.get(source).and_then(|&reference| {
+                    let points = self.stand.newest_above(source, self.config.above_ground_m);
+                    let fitness = fleet.exterior.fitness_at(&points, &truck.site_from_truck);
+                    (reference > 0.0).then(|| fitness / reference)
+                });
                 truck.scan(
                     &fleet.vessel,
                     &fleet.vessel_config,
                     source,
                     stamp_ns,
                     site_xyz,
+                    presence,
                 );
             }
             if stamp_ns >= truck.next_check_ns {
@@ -411,8 +417,21 @@ impl Loading {
             self.publish_estimates(&confirmed, &passes);
             return;
         }
-        tracing::debug!(held = truck.pending_len(), "held estimates dropped");
-        truck.discard_pending();
+        let held = truck.pending_len();
+        let (confirmed, passes) = truck.confirm_present(
+            self.config.min_survey_scans,
+            self.config.min_observed_share,
+            self.config.presence_share,
+        );
+        tracing::debug!(
+            held,
+            kept = confirmed.len(),
+            "presence check failed: held estimates whose own cloud showed the truck kept"
+        );
+        self.publish_estimates(&confirmed, &passes);
+        let Some(truck) = &mut self.truck else {
+            return;
+        };
         if truck.misses.0 == 0 {
             truck.misses.1 = stamp_ns;
         }

@@ -80,6 +80,16 @@ impl StandView {
         self.frames.values().flatten().flat_map(|f| f.1.iter())
     }
 
+    /// `source`'s newest cloud's points more than `above_m` above the view's ground.
+    pub(super) fn newest_above(&self, source: &str, above_m: f64) -> Vec<[f32; 3]> {
+        let Some(newest) = self.frames.get(source).and_then(|f| f.back()) else {
+            return Vec::new();
+        };
+        let (_, ground) = self.above_ground(above_m);
+        let cut = (ground + above_m) as f32;
+        newest.1.iter().filter(|p| p[2] > cut).copied().collect()
+    }
+
     /// Points in the view.
     pub(super) fn len(&self) -> usize {
         self.points().count()

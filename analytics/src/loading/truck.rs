@@ -3,7 +3,9 @@
 //!
 //! Estimates are held back until the next presence check confirms the truck still stands where it was
 //! registered: a truck driving off is binned into a stale vessel frame for a few seconds before its fitness
-//! drops, and those estimates must not become the load.
+//! drops, and those estimates must not become the load. Each estimate carries its own cloud's presence score;
+//! when a check fails, the held estimates whose cloud still showed the truck at its pose are kept (the last
+//! level, scanned in the seconds before the truck drove off), the rest dropped.
 //!
 //! The load is the settled level of the volume series (a scan with the bucket over the vessel, or soil still
 //! falling, does not move it), less the **tare**: the level of the empty vessel before the first pass, as the
@@ -53,6 +55,9 @@ pub struct Estimate {
     pub scans: usize,
     /// The loading point, site frame, m.
     pub loading_point_m: Option<[f64; 3]>,
+    /// The scanning cloud's own exterior fitness at the truck's pose over its source's first (`None`
+    /// before that source's first presence check).
+    pub presence: Option<f64>,
 }
 
 /// A pass found in the volume series.
@@ -150,6 +155,7 @@ impl TruckLoad {
         source: &str,
         stamp_ns: i64,
         site_xyz: &[[f32; 3]],
+        presence: Option<f64>,
     ) -> Option<Estimate> {
         if stamp_ns < self.arrived_ns {
             return None;
@@ -195,6 +201,7 @@ impl TruckLoad {
                 &self.site_from_vessel,
                 config,
             ),
+            presence,
         };
         tracing::trace!(
             source,
@@ -217,9 +224,37 @@ impl TruckLoad {
         min_scans: usize,
         min_observed_share: f64,
     ) -> (Vec<Estimate>, Vec<PassEvent>) {
+        self.confirm_where(min_scans, min_observed_share, None)
+    }
+
+    /// The presence check failed (the truck is leaving): of the held estimates, those whose own cloud still
+    /// showed the truck at its pose (`presence` ≥ `min_presence`) are confirmed as by [`Self::confirm`], the
+    /// rest dropped. A truck driving off 8 s after its last dump leaves one or two rounds of scans of the
+    /// final load between the last passing check and the failing one; they are the load's last level.
+    pub fn confirm_present(
+        &mut self,
+        min_scans: usize,
+        min_observed_share: f64,
+        min_presence: f64,
+    ) -> (Vec<Estimate>, Vec<PassEvent>) {
+        self.confirm_where(min_scans, min_observed_share, Some(min_presence))
+    }
+
+    fn confirm_where(
+        &mut self,
+        min_scans: usize,
+        min_observed_share: f64,
+        min_presence: Option<f64>,
+    ) -> (Vec<Estimate>, Vec<PassEvent>) {
+        let present = |e: &Estimate| match min_presence {
+            None => true,
+            Some(m) => e.presence.is_some_and(|p| p >= m),
+        };
         let mut confirmed: Vec<Estimate> = std::mem::take(&mut self.pending)
             .into_iter()
-            .filter(|e| e.scans >= min_scans && e.volume.observed_share >= min_observed_share)
+            .filter(|e| {
+                e.scans >= min_scans && e.volume.observed_share >= min_observed_share && present(e)
+            })
             .collect();
         let mut passes = Vec::new();
         for e in &mut confirmed {
@@ -263,11 +298,6 @@ impl TruckLoad {
     /// Estimates held for the next presence check.
     pub fn pending_len(&self) -> usize {
         self.pending.len()
-    }
-
-    /// The truck has moved: the held estimates are dropped.
-    pub fn discard_pending(&mut self) {
-        self.pending.clear();
     }
 
     fn tare(&self) -> f64 {
