@@ -14,7 +14,6 @@ use sitetwin_analytics::archive::read::read_rows;
 use sitetwin_analytics::tables::{GradingCellRow, GradingRow};
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::Command;
 
 /// Aggregate graded area: within this share of the truth (issue "Analytics I: grading").
 const AREA_TOLERANCE: f64 = 0.01;
@@ -28,27 +27,6 @@ fn write_recording(dir: &Path) -> Value {
         .into_iter()
         .collect();
     common::run_python_writer("write_grading_bag.py", dir, &seed, "truth.json")
-}
-
-/// Replays the recording in `dir` into `dir/archive`; returns the summary.
-fn replay(dir: &Path) -> Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .arg("replay")
-        .arg(dir.join("bag"))
-        .arg("--site")
-        .arg(dir.join("site.toml"))
-        .arg("--out")
-        .arg(dir.join("archive"))
-        .arg("--json")
-        .output()
-        .expect("run sitetwin");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("summary JSON")
 }
 
 fn f64_of(v: &Value, key: &str) -> f64 {
@@ -92,7 +70,7 @@ fn describe(p: &Value, ours: &GradingCellRow) -> String {
 fn grading_holds_its_accuracy_bounds_on_a_third_party_recording() {
     let dir = tempfile::tempdir().expect("tempdir");
     let truth = write_recording(dir.path());
-    let summary = replay(dir.path());
+    let summary = common::replay_recording(dir.path());
     let frames = truth["frames"].as_u64().expect("frames");
     assert_eq!(summary["frames"].as_u64(), Some(frames), "{summary}");
     assert_eq!(summary["hub_frames"].as_u64(), Some(frames), "{summary}");

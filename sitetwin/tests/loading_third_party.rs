@@ -16,32 +16,12 @@ mod common;
 use serde_json::Value;
 use sitetwin_analytics::archive::read::read_rows;
 use sitetwin_analytics::tables::TruckLoadRow;
-use std::path::Path;
-use std::process::Command;
 
 /// Final volume against the truth's, as a share of it (the bound is 0.01; see the module doc).
 const VOLUME_TOLERANCE: f64 = 0.03;
 /// Arrival, completion and departure: at most this long after the truth (a match needs two searches 2 s
 /// apart, a departure two failed checks 4 s apart), s.
 const LATE_S: f64 = 10.0;
-
-fn replay(dir: &Path) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .arg("replay")
-        .arg(dir.join("bag"))
-        .arg("--site")
-        .arg(dir.join("site.toml"))
-        .arg("--out")
-        .arg(dir.join("archive"))
-        .arg("--json")
-        .output()
-        .expect("run sitetwin");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
 
 fn i64_of(v: &Value, key: &str) -> i64 {
     v[key]
@@ -62,7 +42,7 @@ fn assert_soon_after(what: &str, after_ns: i64, truth_ns: i64) {
 fn a_third_party_loading_bag_gives_each_trucks_passes_load_and_times() {
     let dir = tempfile::tempdir().expect("tempdir");
     let truth = common::run_python_writer("write_loading_bag.py", dir.path(), &[], "truth.json");
-    replay(dir.path());
+    common::replay_recording(dir.path());
     let loads: Vec<TruckLoadRow> =
         read_rows(&dir.path().join("archive"), None).unwrap_or_else(|e| panic!("truck_loads: {e}"));
     let trucks = truth["trucks"].as_array().expect("truth lists trucks");

@@ -57,3 +57,18 @@ pub fn sitetwin(args: &[&str]) -> Output {
         Err(e) => panic!("cannot run sitetwin: {e}"),
     }
 }
+
+/// Replays the recording a third-party writer left in `dir` (`dir/bag`, `dir/site.toml`) into
+/// `dir/archive` and returns the `--json` summary; panics with stderr when the replay fails.
+pub fn replay_recording(dir: &Path) -> serde_json::Value {
+    let path = |name: &str| dir.join(name).display().to_string();
+    let (bag, site, archive) = (path("bag"), path("site.toml"), path("archive"));
+    let out = sitetwin(&["replay", &bag, "--site", &site, "--out", &archive, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("summary JSON")
+}
