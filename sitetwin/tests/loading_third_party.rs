@@ -1,15 +1,14 @@
 //! Loading on a recording sitetwin had no hand in: `tests/python/write_loading_bag.py` (run in
 //! `$HOME/.cache/sitetwin/venv`, which `scripts/test` installs) ray-casts three stand masts over two trucks
-//! of its own shape, parked off the stand at different poses and filled in six passes of raised-cosine
-//! heaps with a bucket hovering before each drop, writes the bag with the `rosbags` package, the empty
+//! of its own shape, parked off the stand at different poses and filled in six passes (raised-cosine
+//! bumps that slump to the angle of repose) with a bucket hovering before each drop, writes the bag with the `rosbags` package, the empty
 //! truck's template as PLY and the site file, and integrates its own heap surface for the truth
 //! (truth.json). `sitetwin replay` runs the bag through edge, hub and analytics; the `truck_loads` rows
 //! are held to the truth.
 //!
-//! Measured (release, 2026-12-18, two runs): truckA +0.48 % and −0.01 %, truckB +2.04 % and +2.31 %, six
-//! passes each; arrivals 3–5 s, completions and departures 4–6 s after the truth. The bound is 1 %;
-//! truckB (parked 8° off the stand's heading) does not meet it yet, so [`VOLUME_TOLERANCE`] is 3 % until
-//! its +2 % is found (BENCHMARKS.md, "Loading accuracy").
+//! Measured (release, 2026-12-21, four noise seeds of the writer): truckA −0.48 to −0.89 %, truckB +0.45 to
+//! +0.66 %, six passes each; the default seed reads −0.50 % and +0.53 to +0.58 % over three runs. Arrivals
+//! 3–5 s, completions and departures 4–6 s after the truth (BENCHMARKS.md, "Loading accuracy").
 
 mod common;
 
@@ -17,8 +16,8 @@ use serde_json::Value;
 use sitetwin_analytics::archive::read::read_rows;
 use sitetwin_analytics::tables::TruckLoadRow;
 
-/// Final volume against the truth's, as a share of it (the bound is 0.01; see the module doc).
-const VOLUME_TOLERANCE: f64 = 0.03;
+/// Final volume against the truth's, as a share of it: the bound (the best vendor's claim).
+const VOLUME_TOLERANCE: f64 = 0.01;
 /// Arrival, completion and departure: at most this long after the truth (a match needs two searches 2 s
 /// apart, a departure two failed checks 4 s apart), s.
 const LATE_S: f64 = 10.0;

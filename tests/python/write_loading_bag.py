@@ -19,9 +19,12 @@ OUT_DIR/truth.json                 per truck: arrival, completion and departure 
 The truck (truck frame, metres): a chassis box x -3.6..2.6, y ±1.2, z 0.55..1.25 on four wheel boxes;
 a cab x 1.3..2.6, z 1.25..3.1; a vessel with 0.08 m walls, outside x -3.6..1.1, y ±1.25, z 1.25..2.35,
 inside x -3.52..1.02, y ±1.17, floor z 1.33, rim z 2.35 (4.54 × 2.34 × 1.02 m, rated 9.0 m³). The load
-is a height field over the inside: each pass drops a smooth bump (a raised cosine of radius 1.4–1.65 m,
-no steeper than soil's angle of repose, about 35°) of 1.0–1.15 m³ at its own spot, cut by the walls, the
-total capped 0.35 m above the rim; the truth integrates it on a 1 cm grid. A bucket (a 1.2 × 1.0 × 0.7 m box) hovers over the vessel for 3 s before each drop.
+is a height field over the inside, a 4 cm grid read bilinearly: each pass drops a smooth bump (a raised
+cosine of radius 1.4–1.65 m, 1.0–1.15 m³, cut by the walls) onto the pile at its own spot, and the pile
+then slumps to soil's angle of repose, 34° (a sandpile relaxation that keeps the volume; the walls hold
+it), capped 0.35 m above the rim. Without the slump, bumps dropped on one another summed to faces of
+45–60° that no soil stands at. The truth integrates the field on a 1 cm grid. A bucket (a 1.2 × 1.0 ×
+0.7 m box) hovers over the vessel for 3 s before each drop.
 
 Truck A stops 0.35 m ahead and 0.25 m right of the stand turned +6°, is filled in six passes spread
 along the vessel; truck B stops 0.4 m behind and 0.3 m left turned −8°, six passes onto two spots.
@@ -120,14 +123,72 @@ def bump(x, y, cx, cy, volume, radius):
     return np.where(r < radius, 0.5 * peak * (1.0 + np.cos(np.pi * r / radius)), 0.0)
 
 
+# The load's height field: a grid over the inside, cell centres INNER[0] + (i + ½)·LOAD_CELL_M.
+LOAD_CELL_M = 0.04
+LOAD_NX = round((INNER[1] - INNER[0]) / LOAD_CELL_M)
+LOAD_NY = round((INNER[3] - INNER[2]) / LOAD_CELL_M)
+REPOSE_RAD = math.radians(34.0)
+
+
+def slump(h, repose=REPOSE_RAD, tol_m=5e-4, max_rounds=20000):
+    """The pile `h` (LOAD_NY × LOAD_NX heights) after it slumps to the angle of repose: wherever the drop
+    to one of the 8 neighbours is steeper than `repose`, a quarter of the excess moves down it (the
+    sandpile's thermal-erosion rule); the walls hold the soil, so the volume is kept."""
+    h = h.copy()
+    steps = [(dy, dx, LOAD_CELL_M * math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+             if (dy, dx) != (0, 0)]
+    for _ in range(max_rounds):
+        moved = np.zeros_like(h)
+        worst = 0.0
+        for dy, dx, d in steps:
+            # excess of each cell over its neighbour at (+dy, +dx); only cells with that neighbour inside
+            src = h[max(0, -dy):LOAD_NY - max(0, dy), max(0, -dx):LOAD_NX - max(0, dx)]
+            dst = h[max(0, dy):LOAD_NY + min(0, dy), max(0, dx):LOAD_NX + min(0, dx)]
+            excess = np.maximum(src - dst - math.tan(repose) * d, 0.0)
+            worst = max(worst, float(excess.max()))
+            flow = excess / 8.0
+            moved[max(0, -dy):LOAD_NY - max(0, dy), max(0, -dx):LOAD_NX - max(0, dx)] -= flow
+            moved[max(0, dy):LOAD_NY + min(0, dy), max(0, dx):LOAD_NX + min(0, dx)] += flow
+        if worst < tol_m:
+            break
+        h += moved
+    return h
+
+
+_PILES = {}
+
+
+def pile(truck, passes_done):
+    """The load's height grid after the first `passes_done` passes: each drops its bump (cut by the walls)
+    onto the pile, which then slumps (cached per truck and pass)."""
+    key = (truck[0], passes_done)
+    if key not in _PILES:
+        if passes_done == 0:
+            _PILES[key] = np.zeros((LOAD_NY, LOAD_NX))
+        else:
+            _, cx, cy, v, r = truck[6][passes_done - 1]
+            xs = INNER[0] + (np.arange(LOAD_NX) + 0.5) * LOAD_CELL_M
+            ys = INNER[2] + (np.arange(LOAD_NY) + 0.5) * LOAD_CELL_M
+            gx, gy = np.meshgrid(xs, ys)
+            dropped = pile(truck, passes_done - 1) + bump(gx, gy, cx, cy, v, r)
+            _PILES[key] = np.minimum(slump(dropped), MAX_FILL_M)
+    return _PILES[key]
+
+
 def fill(truck, t_s, x, y):
-    """The load's height above the floor at vessel-frame (x, y) after the passes dropped by t_s."""
-    h = np.zeros(np.broadcast(x, y).shape)
-    for (tp, cx, cy, v, r) in truck[6]:
-        if tp <= t_s:
-            h = h + bump(x, y, cx, cy, v, r)
+    """The load's height above the floor at vessel-frame (x, y) after the passes dropped by t_s: the
+    pile's grid, bilinear between cell centres (held at the walls), 0 outside the inside."""
+    h = pile(truck, sum(1 for p in truck[6] if p[0] <= t_s))
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    fx = np.clip((x - INNER[0]) / LOAD_CELL_M - 0.5, 0.0, LOAD_NX - 1.0)
+    fy = np.clip((y - INNER[2]) / LOAD_CELL_M - 0.5, 0.0, LOAD_NY - 1.0)
+    ix = np.minimum(fx.astype(int), LOAD_NX - 2)
+    iy = np.minimum(fy.astype(int), LOAD_NY - 2)
+    ax, ay = fx - ix, fy - iy
+    z = ((h[iy, ix] * (1 - ax) + h[iy, ix + 1] * ax) * (1 - ay)
+         + (h[iy + 1, ix] * (1 - ax) + h[iy + 1, ix + 1] * ax) * ay)
     inside = (x >= INNER[0]) & (x <= INNER[1]) & (y >= INNER[2]) & (y <= INNER[3])
-    return np.where(inside, np.minimum(h, MAX_FILL_M), 0.0)
+    return np.where(inside, z, 0.0)
 
 
 def load_m3(truck, t_s):

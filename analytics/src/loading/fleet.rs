@@ -5,6 +5,7 @@ use super::config::Trucks;
 use super::LoadingError;
 use sitetwin_core::loading::{VesselConfig, VesselModel};
 use sitetwin_core::registration::template::{TemplateConfig, TemplateModel};
+use sitetwin_core::PointCloud;
 use std::path::Path;
 
 /// Template points this far inside the vessel's walls, floor and rim are its inside (hidden by a load), m.
@@ -14,6 +15,8 @@ const VESSEL_INSIDE_M: f64 = 0.05;
 pub(super) struct Fleet {
     pub(super) trucks: Trucks,
     pub(super) template: TemplateModel,
+    /// The template's points as read, for refining a found truck's pose ([`super::settle`]).
+    pub(super) template_cloud: PointCloud,
     /// The template without the vessel's inside, which a load hides: for presence checks.
     pub(super) exterior: TemplateModel,
     pub(super) vessel: VesselModel,
@@ -68,6 +71,7 @@ pub(super) fn fleet(trucks: &Trucks, base_dir: &Path) -> Result<Fleet, LoadingEr
     Ok(Fleet {
         trucks: trucks.clone(),
         template,
+        template_cloud: PointCloud::from_xyz(cloud.cloud.xyz.clone()),
         exterior,
         vessel,
         // Points within 10 cm of the walls are left out (a registration a few centimetres off puts the inner

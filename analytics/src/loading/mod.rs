@@ -11,6 +11,7 @@ pub mod config;
 mod fleet;
 mod pit;
 mod record;
+mod settle;
 mod stand;
 mod truck;
 
@@ -220,10 +221,19 @@ impl Loading {
             self.search(stamp_ns);
             return;
         };
+        let settle_ns = truck.arrived_ns + (c.window_s * 1e9) as i64;
+        if !truck.settled && stamp_ns >= settle_ns {
+            self.settle();
+        }
+        let Some(truck) = &self.truck else {
+            return;
+        };
         let gated = self.bucket_near(stamp_ns, truck);
         if let (Some(fleet), Some(truck)) = (&self.fleet, &mut self.truck) {
             if gated {
                 tracing::trace!(source, stamp_ns, "scan gated: a bucket over the vessel");
+            } else if !truck.settled {
+                tracing::trace!(source, stamp_ns, "scan before the truck's pose is refined");
             } else {
                 let presence = truck.references.get(source).and_then(|&reference| {
                     let points = self.stand.newest_above(source, self.config.above_ground_m);
@@ -241,6 +251,40 @@ impl Loading {
             }
             if stamp_ns >= truck.next_check_ns {
                 self.check_presence(stamp_ns);
+            }
+        }
+    }
+
+    /// Refines the standing truck's pose on the clouds captured since its arrival ([`settle`]); the
+    /// scans start then, in the refined vessel frame.
+    fn settle(&mut self) {
+        let (Some(fleet), Some(truck)) = (&self.fleet, &mut self.truck) else {
+            return;
+        };
+        truck.settled = true;
+        let view: Vec<[f32; 3]> = self
+            .stand
+            .new_by_source(truck.arrived_ns, self.config.above_ground_m)
+            .into_iter()
+            .flat_map(|(_, points)| points)
+            .collect();
+        let started = std::time::Instant::now();
+        match settle::settled_pose(&fleet.template_cloud, view, &truck.site_from_truck) {
+            Ok(pose) => {
+                let (shift_m, turn_rad) =
+                    sitetwin_core::registration::refine::pose_change(&truck.site_from_truck, &pose);
+                tracing::info!(
+                    truck = %truck.id,
+                    shift_mm = shift_m * 1e3,
+                    dz_mm = (pose.translation.z - truck.site_from_truck.translation.z) * 1e3,
+                    turn_deg = turn_rad.to_degrees(),
+                    ms = started.elapsed().as_secs_f64() * 1e3,
+                    "truck pose refined on the standing truck"
+                );
+                truck.reregister(pose, &fleet.vessel);
+            }
+            Err(e) => {
+                tracing::warn!(truck = %truck.id, "truck pose not refined, the search's kept: {e}")
             }
         }
     }

@@ -10,9 +10,11 @@
 //! The load is the settled level of the volume series (a scan with the bucket over the vessel, or soil still
 //! falling, does not move it), less the **tare**: the level of the empty vessel before the first pass, as the
 //! same masts see it through the same registered pose. A registration 1 cm high reads every cell 1 cm low,
-//! −0.08 m³ on a 7.6 m² floor; the tare cancels it. A truck that arrives with more than
-//! [`MAX_TARE_M`] of mean fill is not tared.
+//! −0.08 m³ on a 7.6 m² floor; the tare cancels it. An empty vessel read below its floor is always tared
+//! (no soil is negative: the pose is off); a truck that arrives with more than [`MAX_TARE_M`] of mean fill
+//! above it is not (it brought a load, which counts toward completion).
 
+use sitetwin_core::loading::height_grid::without_view_edges;
 use sitetwin_core::loading::{
     loaded_volume, loading_point, Pass, PassDetector, ScanOutcome, SurveyConfig, VesselConfig,
     VesselModel, VesselSurvey, VolumeEstimate,
@@ -20,7 +22,8 @@ use sitetwin_core::loading::{
 use sitetwin_core::Iso3;
 use std::collections::BTreeMap;
 
-/// Per cell, the median of the surfaces that observe it (the upper median of an even count).
+/// Per cell, the median of the surfaces that observe it (the mean of the middle two of an even count: of two
+/// masts' readings, the higher is no likelier right, and taking it read loads 0.3–0.7 % high).
 fn median_over(surfaces: impl Iterator<Item = Vec<Option<f64>>>) -> Vec<Option<f64>> {
     let surfaces: Vec<Vec<Option<f64>>> = surfaces.collect();
     let cells = surfaces.iter().map(Vec::len).max().unwrap_or(0);
@@ -34,7 +37,8 @@ fn median_over(surfaces: impl Iterator<Item = Vec<Option<f64>>>) -> Vec<Option<f
                 return None;
             }
             v.sort_by(f64::total_cmp);
-            Some(v[v.len() / 2])
+            let n = v.len();
+            Some(0.5 * (v[(n - 1) / 2] + v[n / 2]))
         })
         .collect()
 }
@@ -106,6 +110,8 @@ pub struct TruckLoad {
     pub(super) misses: (usize, i64),
     /// Capture time of the next presence check, ns.
     pub(super) next_check_ns: i64,
+    /// Whether the pose was refined on the standing truck ([`Self::reregister`]); scans wait for it.
+    pub(super) settled: bool,
 }
 
 impl TruckLoad {
@@ -138,7 +144,19 @@ impl TruckLoad {
             last_check_ns: i64::MIN,
             misses: (0, 0),
             next_check_ns: stamp_ns,
+            settled: false,
         }
+    }
+
+    /// The pose refined on the standing truck: the vessel frame moves there and what was measured in the
+    /// old one (surveys, held estimates, presence references) starts over. Before the first pass.
+    pub(super) fn reregister(&mut self, site_from_truck: Iso3, model: &VesselModel) {
+        self.site_from_truck = site_from_truck;
+        self.site_from_vessel = model.site_from_vessel(&site_from_truck);
+        self.surveys.clear();
+        self.pending.clear();
+        self.references.clear();
+        self.changed_s = f64::NEG_INFINITY;
     }
 
     fn t_s(&self, stamp_ns: i64) -> f64 {
@@ -185,7 +203,12 @@ impl TruckLoad {
                 }
             }
         }
-        let surface = median_over(self.surveys.values().map(VesselSurvey::surface));
+        // Each source's edge of view reads high (`without_view_edges`): the others, or the fill, have those cells.
+        let surface = median_over(
+            self.surveys
+                .values()
+                .map(|s| without_view_edges(&s.surface(), layout.nx)),
+        );
         let highest = median_over(self.surveys.values().map(VesselSurvey::highest));
         // The floor is the template's, moved by T (\[OPERA\] §2.3.3); the empty vessel reads within 0.01 m³.
         let volume = loaded_volume(model, &layout, &surface, 0.0);
@@ -264,7 +287,8 @@ impl TruckLoad {
             if self.passes.is_empty() {
                 // Before the first pass the vessel is as it arrived: its level is the tare, if it is empty.
                 let level = pass.map_or(self.detector.level_m3(), |p| Some(p.volume_before_m3));
-                self.tare_m3 = level.filter(|v| v.abs() <= MAX_TARE_M * self.floor_area_m2);
+                // Below the floor is no soil but the pose: always the tare. Above it, up to MAX_TARE_M.
+                self.tare_m3 = level.filter(|v| *v <= MAX_TARE_M * self.floor_area_m2);
             }
             if let Some(p) = pass {
                 passes.push(self.record_pass(&p));

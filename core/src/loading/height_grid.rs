@@ -1,8 +1,9 @@
 //! A small dense 2.5D grid of per-cell heights over a rectangle, for the pit and the vessel ([OPERA] §2.3.2–3):
 //! each cell keeps the lowest, the highest and the mean height of the points that fell in it, so one pass over
 //! the points serves every rule; [`pad`] fills unobserved cells from their neighbours (the seed's padding),
-//! [`pad_by_planes`] by extrapolating the surface around them (for volumes), and [`smoothed`] is the box
-//! convolution the seed smooths with.
+//! [`pad_by_planes`] by extrapolating the surface around them (for volumes), [`without_view_edges`] drops the
+//! cells at the edge of one view (seen only in part), and [`smoothed`] is the box convolution the seed smooths
+//! with.
 
 /// Which height of a cell's points a height map uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -245,6 +246,31 @@ pub fn smoothed(heights: &[Option<f64>], nx: usize, r: usize) -> Vec<Option<f64>
         .collect()
 }
 
+/// One view's map of a `nx`-wide grid less the edge of what it saw: each observed cell with an unobserved
+/// 4-neighbour becomes unobserved. There the view's rays graze a crest or pass a wall's rim, so the cell is
+/// seen only in part, and on a load falling away from the sensor the part seen is the higher one: such
+/// cells read 2–10 cm high (a ray grazing a convex crest lies above the surface on both sides of the point
+/// it touches, so range noise only lifts its returns). Cells on the grid's border count only their
+/// neighbours inside it. A vessel's cells along its walls, inside the wall margin where no point is binned,
+/// count as unobserved too: the ring next to them is where a load falls away into the far wall, seen
+/// grazing (on the third-party loading bag, keeping that ring read truckB 0.3 % higher). Fusing views, the
+/// trimmed cells are left to the views that see them squarely, or filled like hidden ones.
+pub fn without_view_edges(heights: &[Option<f64>], nx: usize) -> Vec<Option<f64>> {
+    let nx = nx.max(1);
+    let ny = heights.len() / nx;
+    let hidden = |x: usize, y: usize| heights[y * nx + x].is_none();
+    (0..heights.len())
+        .map(|i| {
+            let (x, y) = (i % nx, i / nx);
+            let edge = (x > 0 && hidden(x - 1, y))
+                || (x + 1 < nx && hidden(x + 1, y))
+                || (y > 0 && hidden(x, y - 1))
+                || (y + 1 < ny && hidden(x, y + 1));
+            heights[i].filter(|_| !edge)
+        })
+        .collect()
+}
+
 /// The cells of the `(2r+1)²` window around `i` (without `i`) inside an `nx × ny` grid.
 pub(super) fn neighbours(i: usize, nx: usize, ny: usize, r: usize) -> impl Iterator<Item = usize> {
     let (ix, iy) = ((i % nx.max(1)) as i64, (i / nx.max(1)) as i64);
@@ -338,5 +364,19 @@ mod tests {
         );
         let few: Vec<Option<f64>> = (0..nx * ny).map(|i| (i < 5).then_some(1.0)).collect();
         assert_eq!(pad_by_planes(&few, nx, &mask, 2, 0.0)[20], None);
+    }
+
+    #[test]
+    fn a_views_edge_cells_are_dropped_and_its_inside_and_the_grids_border_kept() {
+        // 5 × 4, observed but for the cell (3, 1) and the last row: the four cells around the hole and the
+        // row above the unobserved one are the view's edge; the grid's own border is not an edge.
+        let (nx, ny) = (5, 4);
+        let h: Vec<Option<f64>> = (0..nx * ny)
+            .map(|i| (i != nx + 3 && i / nx < 3).then_some(1.0))
+            .collect();
+        let t = without_view_edges(&h, nx);
+        let kept: Vec<usize> = (0..nx * ny).filter(|&i| t[i].is_some()).collect();
+        assert_eq!(kept, vec![0, 1, 2, 4, 5, 6], "{t:?}");
+        assert_eq!(without_view_edges(&[Some(2.0); 6], 3), vec![Some(2.0); 6]);
     }
 }

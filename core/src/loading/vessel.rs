@@ -236,7 +236,7 @@ pub struct VolumeEstimate {
 }
 
 /// Window radius of the planes that fill a volume's unobserved cells ([`pad_by_planes`]), cells.
-pub const PAD_PLANE_RADIUS: usize = 3;
+pub const PAD_PLANE_RADIUS: usize = 2;
 
 /// The loaded volume over `grid`'s cells of `surface` (per cell the surface above the floor, e.g.
 /// [`super::survey::VesselSurvey::surface`] or one grid's means): height times area, unobserved cells filled

@@ -41,6 +41,8 @@ pub struct Truck {
     pub stand_from_truck: Iso3,
     /// How the operator fills it.
     pub pattern: LoadPattern,
+    /// Buckets dumped into its vessel (some of each kept): the passes a loading analysis should count.
+    pub dumps: usize,
 }
 
 /// A grading design with its rule's cell and tolerance.
@@ -297,6 +299,9 @@ impl World {
                         .vessel
                         .dump(local.x, local.y, 1.0, r.volume_m3);
                     self.ledger.to_vessels_m3 += out.kept_m3;
+                    if out.kept_m3 > 0.0 {
+                        self.trucks[k].dumps += 1;
+                    }
                     if out.spilled_m3 > 0.0 {
                         self.land_on_ground(r.at_m, 1.2, out.spilled_m3);
                     }
@@ -446,6 +451,7 @@ fn fleet_trucks(fleet: &TruckFleetConfig, seed: u64) -> Vec<Truck> {
                     .get(k % fleet.load_patterns.len().max(1))
                     .copied()
                     .unwrap_or(LoadPattern::Spread),
+                dumps: 0,
             }
         })
         .collect()

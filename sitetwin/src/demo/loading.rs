@@ -18,6 +18,8 @@ pub struct LoadAccuracy {
     pub error_percent: f64,
     /// Passes counted.
     pub passes: usize,
+    /// Buckets the simulated excavator dumped into the truck.
+    pub truth_passes: usize,
     /// Arrival measured and true, s of simulated time.
     pub arrived_s: f64,
     /// True arrival, s.
@@ -55,6 +57,7 @@ pub fn load_accuracy(outcomes: &[LoadOutcome], world: &World) -> Vec<LoadAccurac
                     f64::NAN
                 },
                 passes: o.passes,
+                truth_passes: k.dumps,
                 arrived_s: sim_s(o.arrived_ns),
                 truth_arrived_s: k.arrive_s,
                 complete_s: o.complete_ns.map(sim_s),

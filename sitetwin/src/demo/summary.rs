@@ -261,12 +261,13 @@ impl fmt::Display for Summary {
             use super::loading::seconds;
             writeln!(
                 f,
-                "  loading    {}: {:.3} m³ loaded (truth {:.3} m³, {:+.2} %) in {} passes, confidence {:.2}; arrived {} (truth {}), complete {} (truth {}), left {} (truth {})",
+                "  loading    {}: {:.3} m³ loaded (truth {:.3} m³, {:+.2} %) in {} passes (truth {}), confidence {:.2}; arrived {} (truth {}), complete {} (truth {}), left {} (truth {})",
                 l.truck_id,
                 l.volume_m3,
                 l.truth_volume_m3,
                 l.error_percent,
                 l.passes,
+                l.truth_passes,
                 l.confidence,
                 seconds(Some(l.arrived_s)),
                 seconds(l.truth_arrived_s),
