@@ -10,7 +10,7 @@ use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
 use sitetwin_proto::msg::{
     CloudFrame, GradingSample, GradingStatusGrid, Health, JointState, MachinePose, MapTile,
-    ServiceState, SourceStats,
+    ServiceState, SourceStats, TruckTag,
 };
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, BTreeSet};
@@ -152,7 +152,7 @@ impl Analytics {
                 .collect(),
             &self.config.base_dir,
         )?;
-        let (clouds, poses) = if loading.is_active() {
+        let (clouds, poses, tags) = if loading.is_active() {
             (
                 Some(
                     self.bus
@@ -164,9 +164,14 @@ impl Analytics {
                         .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Pose)?)
                         .await?,
                 ),
+                Some(
+                    self.bus
+                        .subscribe(&keys::edge_all(&site, keys::EdgeTopic::TruckTag)?)
+                        .await?,
+                ),
             )
         } else {
-            (None, None)
+            (None, None, None)
         };
         let mut loading_out = 0u64;
         let joints = self
@@ -210,6 +215,10 @@ impl Analytics {
                 },
                 s = next(&poses) => match s {
                     Some(s) => if let Some(p) = self.decode::<MachinePose>(&s) { loading.on_pose(&p) },
+                    None => break,
+                },
+                s = next(&tags) => match s {
+                    Some(s) => if let Some(t) = self.decode::<TruckTag>(&s) { loading.on_tag(&t) },
                     None => break,
                 },
                 s = health.recv_async() => match s { Ok(s) => self.handle_health(&s), Err(_) => break },

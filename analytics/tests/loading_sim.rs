@@ -4,13 +4,15 @@
 //! gives to a few millimetres), fed to [`Loading`] as the analytics service feeds the hub's clouds.
 //!
 //! truck1 stops off the stand's nominal pose (the drivers stop within ±0.5 m and ±10°) and is filled in
-//! several heaps. The template is the one `sim record` writes. Measured (release, 2026-12-18): arrival 3 s
-//! after the truth, the volume at departure within 1 % of the vessel's true load, departure within 10 s.
+//! several heaps. The template is the one `sim record` writes. A tag read on the approach names it. Measured
+//! (debug, 2026-12-21): −0.59 % at departure, 8 passes for its 8 buckets, arrival 7 s, completion 5 s and
+//! departure 3 s after the truth.
 
 use nalgebra::Point3;
 use sitetwin_analytics::loading::config::{LoadingConfig, Trucks};
 use sitetwin_analytics::loading::Loading;
 use sitetwin_core::PointCloud;
+use sitetwin_proto::msg::TruckTag;
 use sitetwin_sim::site::{truck_template_points, vessel_rim_in_truck, SiteSim};
 use sitetwin_sim::SIM_EPOCH_NS;
 
@@ -61,6 +63,14 @@ fn the_first_truck_is_found_filled_to_within_1_percent_and_seen_leaving() -> Tes
         Vec::new(),
         dir.path(),
     )?;
+    // A plate reader on the approach reads the first truck 20 s before it stops: its name, not `ids`'.
+    let arrive_s = sim.world().trucks[0].arrive_s.ok_or("truck1 arrives")?;
+    loading.on_tag(&TruckTag {
+        site: "test".into(),
+        reader: "gate".into(),
+        stamp_ns: SIM_EPOCH_NS + ((arrive_s - 20.0) * 1e9) as i64,
+        truck_id: "T-0042".into(),
+    });
     let mut newest = 0;
     let mut truth_series: Vec<(i64, f64)> = Vec::new();
     while let Some(frame) = sim.next_frame() {
@@ -114,7 +124,7 @@ fn the_first_truck_is_found_filled_to_within_1_percent_and_seen_leaving() -> Tes
             v.observed_share
         );
     }
-    assert_eq!(load.truck_id, "truck1");
+    assert_eq!(load.truck_id, "T-0042");
     assert!(error.abs() <= 0.01, "volume off by {:+.2} %", 100.0 * error);
     let arrived = truth.arrive_s.ok_or("truck1 arrived")?;
     assert!((sim_s(load.arrived_ns) - arrived).abs() <= 8.0, "{load:?}");
@@ -130,7 +140,10 @@ fn the_first_truck_is_found_filled_to_within_1_percent_and_seen_leaving() -> Tes
         (complete - full).abs() <= 15.0,
         "complete at {complete} s, truth {full} s"
     );
-    assert!(load.passes >= 5, "{} passes", load.passes);
+    assert_eq!(
+        load.passes, truth.dumps,
+        "passes against the buckets dumped"
+    );
     // The archive rows tell the same story, in order.
     let kinds: Vec<&str> = loading.events.iter().map(|e| e.event).collect();
     assert_eq!(kinds.first(), Some(&"arrived"), "{kinds:?}");

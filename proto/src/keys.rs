@@ -22,6 +22,8 @@ pub enum EdgeTopic {
     Calibration,
     /// `Health`.
     Health,
+    /// `TruckTag`: a reader at the stand's approach names the next truck.
+    TruckTag,
 }
 
 impl EdgeTopic {
@@ -34,6 +36,7 @@ impl EdgeTopic {
             EdgeTopic::Joints => "joints",
             EdgeTopic::Calibration => "calibration",
             EdgeTopic::Health => "health",
+            EdgeTopic::TruckTag => "truck_tag",
         }
     }
 
@@ -45,6 +48,7 @@ impl EdgeTopic {
             Self::Joints,
             Self::Calibration,
             Self::Health,
+            Self::TruckTag,
         ]
         .into_iter()
         .find(|t| t.as_str() == s)

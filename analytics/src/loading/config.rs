@@ -92,6 +92,9 @@ pub struct LoadingConfig {
     pub pit_window_s: f64,
     /// An excavation point is computed and published this often, s.
     pub excavation_interval_s: f64,
+    /// A truck found at the stand is named by the newest `TruckTag` read at most this long before its
+    /// arrival (and since the previous truck left), s.
+    pub tag_max_age_s: f64,
 }
 
 impl Default for LoadingConfig {
@@ -116,6 +119,7 @@ impl Default for LoadingConfig {
             bucket_margin_m: 1.0,
             pit_window_s: 10.0,
             excavation_interval_s: 5.0,
+            tag_max_age_s: 300.0,
         }
     }
 }
@@ -133,6 +137,7 @@ impl LoadingConfig {
             ("loading.min_pass_m3", self.min_pass_m3),
             ("loading.pit_window_s", self.pit_window_s),
             ("loading.excavation_interval_s", self.excavation_interval_s),
+            ("loading.tag_max_age_s", self.tag_max_age_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be positive, got {v}"));

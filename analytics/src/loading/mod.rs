@@ -13,6 +13,7 @@ mod pit;
 mod record;
 mod settle;
 mod stand;
+mod tags;
 mod truck;
 
 use crate::tables::{LoadingEventRow, PitCellRow, TruckLoadRow, TruckVolumeRow};
@@ -21,7 +22,7 @@ use fleet::{fleet, within_outline, Fleet};
 use pit::PitView;
 use sitetwin_proto::msg::{
     ExcavationPoint, JointState, LoadVolume, LoadingEvent, LoadingEventKind, LoadingPoint,
-    MachinePose, TruckPhase, TruckState,
+    MachinePose, TruckPhase, TruckState, TruckTag,
 };
 use stand::{Detector, Search, StandView};
 use std::collections::VecDeque;
@@ -105,6 +106,9 @@ pub struct Loading {
     next_detect_ns: Option<i64>,
     truck: Option<TruckLoad>,
     arrivals: usize,
+    tags: tags::Tags,
+    /// When the last truck left, ns.
+    last_departure_ns: Option<i64>,
     buckets: VecDeque<(i64, [f64; 3])>,
     excavation: Option<[f64; 3]>,
     pit_before: bool,
@@ -156,6 +160,8 @@ impl Loading {
             next_detect_ns: None,
             truck: None,
             arrivals: 0,
+            tags: tags::Tags::default(),
+            last_departure_ns: None,
             buckets: VecDeque::new(),
             excavation: None,
             pit_before: false,
@@ -188,6 +194,12 @@ impl Loading {
         while self.buckets.front().is_some_and(|b| b.0 < oldest) {
             self.buckets.pop_front();
         }
+    }
+
+    /// A truck tag: names the next truck found at the stand ([`tags`]).
+    pub fn on_tag(&mut self, tag: &TruckTag) {
+        tracing::debug!(truck = %tag.truck_id, reader = %tag.reader, stamp_ns = tag.stamp_ns, "truck tag");
+        self.tags.push(tag.stamp_ns, &tag.truck_id);
     }
 
     /// A machine pose: the pit machine's swing centre.
@@ -395,12 +407,18 @@ impl Loading {
             return;
         }
         self.arrivals += 1;
-        let id = fleet
-            .trucks
-            .ids
-            .get(self.arrivals - 1)
-            .cloned()
-            .unwrap_or_else(|| format!("truck{}", self.arrivals));
+        let max_age_ns = (self.config.tag_max_age_s * 1e9) as i64;
+        let tagged = self
+            .tags
+            .take_for(stamp_ns, self.last_departure_ns, max_age_ns);
+        let id = tagged.unwrap_or_else(|| {
+            fleet
+                .trucks
+                .ids
+                .get(self.arrivals - 1)
+                .cloned()
+                .unwrap_or_else(|| format!("truck{}", self.arrivals))
+        });
         tracing::info!(truck = %id, fitness = found.fitness, off_m, "truck arrived at the stand");
         let mut truck = TruckLoad::new(
             id,
@@ -505,6 +523,7 @@ impl Loading {
             self.finish_load(&truck, Some(left_ns));
         }
         self.detector.reset();
+        self.last_departure_ns = Some(left_ns);
         self.stand.forget_before(left_ns);
         self.next_detect_ns = Some(left_ns + (self.config.window_s * 1e9) as i64);
     }

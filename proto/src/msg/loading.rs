@@ -383,3 +383,49 @@ impl TryFrom<pb::LoadVolume> for LoadVolume {
     }
 }
 wire_message!(LoadVolume, pb::LoadVolume, "LoadVolume");
+
+/// A truck identified on its way to the stand by a reader (plate camera, RFID gate, dispatch), on
+/// `edge/<reader>/truck_tag` (schema 1.8).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TruckTag {
+    /// Site name.
+    pub site: String,
+    /// The reader's name.
+    pub reader: String,
+    /// When the truck was read, ns since the Unix epoch.
+    pub stamp_ns: i64,
+    /// The truck's id: one key chunk (it names the truck's loading keys).
+    pub truck_id: String,
+}
+
+impl From<&TruckTag> for pb::TruckTag {
+    fn from(t: &TruckTag) -> Self {
+        pb::TruckTag {
+            schema_major: SCHEMA_MAJOR,
+            schema_minor: SCHEMA_MINOR,
+            site: t.site.clone(),
+            reader: t.reader.clone(),
+            stamp_ns: t.stamp_ns,
+            truck_id: t.truck_id.clone(),
+        }
+    }
+}
+
+impl TryFrom<pb::TruckTag> for TruckTag {
+    type Error = ProtoError;
+
+    fn try_from(m: pb::TruckTag) -> Result<Self, ProtoError> {
+        crate::keys::check_name("truck", &m.truck_id).map_err(|e| ProtoError::InvalidField {
+            message: "TruckTag",
+            field: "truck_id",
+            reason: e.to_string(),
+        })?;
+        Ok(Self {
+            site: m.site,
+            reader: m.reader,
+            stamp_ns: m.stamp_ns,
+            truck_id: m.truck_id,
+        })
+    }
+}
+wire_message!(TruckTag, pb::TruckTag, "TruckTag");

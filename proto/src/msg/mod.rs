@@ -21,7 +21,7 @@ pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCal
 pub use hub::{LayerData, MapTile, TileLayer};
 pub use loading::{
     ExcavationPoint, LoadVolume, LoadingEvent, LoadingEventKind, LoadingPoint, TruckPhase,
-    TruckState,
+    TruckState, TruckTag,
 };
 pub use query::{MapLayer, MapQuery, MapQueryReply};
 

@@ -226,6 +226,28 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
             ..
         })
     ));
+    round_trip(&TruckTag {
+        site: "s".into(),
+        reader: "gate".into(),
+        stamp_ns: 9,
+        truck_id: "T-17".into(),
+    });
+    let bad = pb::TruckTag {
+        truck_id: "a/b".into(),
+        ..pb::TruckTag::from(&TruckTag {
+            site: "s".into(),
+            reader: "gate".into(),
+            stamp_ns: 9,
+            truck_id: "x".into(),
+        })
+    };
+    assert!(matches!(
+        TruckTag::decode(&prost::Message::encode_to_vec(&bad)),
+        Err(ProtoError::InvalidField {
+            field: "truck_id",
+            ..
+        })
+    ));
     round_trip(&LoadVolume {
         site: "s".into(),
         truck_id: "t1".into(),
