@@ -23,7 +23,7 @@ use sitetwin_core::Iso3;
 use std::collections::BTreeMap;
 
 /// Per cell, the median of the surfaces that observe it (the mean of the middle two of an even count: of two
-/// masts' readings, the higher is no likelier right, and taking it read loads 0.3–0.7 % high).
+/// masts' readings, the higher is no likelier right, and taking it read the bag's loads 0.3–0.4 % high).
 fn median_over(surfaces: impl Iterator<Item = Vec<Option<f64>>>) -> Vec<Option<f64>> {
     let surfaces: Vec<Vec<Option<f64>>> = surfaces.collect();
     let cells = surfaces.iter().map(Vec::len).max().unwrap_or(0);
