@@ -282,9 +282,11 @@ impl Loading {
             .collect();
         let started = std::time::Instant::now();
         match settle::settled_pose(&fleet.template_cloud, view, &truck.site_from_truck) {
-            Ok(pose) => {
-                let (shift_m, turn_rad) =
-                    sitetwin_core::registration::refine::pose_change(&truck.site_from_truck, &pose);
+            Ok(settle::Settled {
+                pose,
+                shift_m,
+                turn_rad,
+            }) => {
                 tracing::info!(
                     truck = %truck.id,
                     shift_mm = shift_m * 1e3,

@@ -46,13 +46,24 @@ pub(super) enum SettleError {
     },
 }
 
+/// A refined pose and how far it moved from the searched one.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Settled {
+    /// `site_from_truck`.
+    pub(super) pose: Iso3,
+    /// Translation from the searched pose, m.
+    pub(super) shift_m: f64,
+    /// Rotation from the searched pose, rad.
+    pub(super) turn_rad: f64,
+}
+
 /// `site_from_truck` refined from `found` by GICP of the `template` against `view` (site-frame points of
 /// the standing truck above the ground).
 pub(super) fn settled_pose(
     template: &PointCloud,
     view: Vec<[f32; 3]>,
     found: &Iso3,
-) -> Result<Iso3, SettleError> {
+) -> Result<Settled, SettleError> {
     if view.len() < MIN_VIEW_POINTS {
         return Err(SettleError::TooFewPoints(view.len()));
     }
@@ -75,7 +86,11 @@ pub(super) fn settled_pose(
     if shift_m > MAX_SHIFT_M || turn_rad > MAX_TURN_RAD {
         return Err(SettleError::TooFar { shift_m, turn_rad });
     }
-    Ok(pose)
+    Ok(Settled {
+        pose,
+        shift_m,
+        turn_rad,
+    })
 }
 
 #[cfg(test)]
@@ -151,7 +166,9 @@ mod tests {
                 Translation3::new(0.03, -0.02, 0.06),
                 UnitQuaternion::from_euler_angles(0.008, -0.006, 0.01),
             );
-        let refined = settled_pose(&PointCloud::from_xyz(template), view, &found).expect("refined");
+        let refined = settled_pose(&PointCloud::from_xyz(template), view, &found)
+            .expect("refined")
+            .pose;
         let (shift_m, turn_rad) = pose_change(&site_from_truck, &refined);
         let dz_m = (refined.translation.z - site_from_truck.translation.z).abs();
         assert!(dz_m < 0.003, "height off by {dz_m:.4} m");
