@@ -13,6 +13,8 @@
 //!   eq 8, point status (valid, invalid, unobserved, stale), per-machine attribution, interval totals.
 //! - [`selffilter`]: removes the points a machine sees on its own links (\[Molaei\] §2.1.2).
 //! - [`ekf`]: the error-state Kalman filter (Solà 2017) giving `site_from_machine` from IMU and GNSS.
+//! - [`columns`]: concrete column progress (\[Photogrammetry\] §4.3, algorithms 1–4): offset shells,
+//!   alignment to the BIM model, confinement and the as-built height.
 //! - [`deskew`]: timestamped poses ([`deskew::PoseTrack`], SLERP) and de-skew of frames with per-point times.
 //!
 //! Invariant: nothing in this crate does I/O, spawns tasks or knows the wire format.
@@ -26,6 +28,7 @@
 //! ```
 
 pub mod cloud;
+pub mod columns;
 pub mod deskew;
 pub mod ekf;
 pub mod elevation;

@@ -98,6 +98,8 @@ enum State {
         nominal: Iso3,
         crops: Vec<Vec<Point3<f64>>>,
         frames: usize,
+        /// Points gathered at the last attempt: an attempt on the same points gives the same outcome.
+        tried_points: usize,
     },
     Done(SourceCalibration),
 }
@@ -132,14 +134,16 @@ impl Calibrator {
                 nominal: *nominal,
                 crops: vec![Vec::new(); config.spheres.len()],
                 frames: 0,
+                tried_points: 0,
             });
-        let (first, crops, frames) = match state {
+        let (first, crops, frames, tried_points) = match state {
             State::Done(done) => return Step::Fuse(done.site_from_lidar()),
             State::Gathering {
                 nominal,
                 crops,
                 frames,
-            } => (*nominal, crops, frames),
+                tried_points,
+            } => (*nominal, crops, frames, tried_points),
         };
         let moved_m = (first.translation.vector - nominal.translation.vector).norm();
         if moved_m > 0.01 {
@@ -163,6 +167,15 @@ impl Calibrator {
         if *frames < config.min_frames.min(config.max_frames) {
             return Step::Hold;
         }
+        // Retried only once the crops have grown by a quarter (or at the budget's end): the fits cost
+        // in proportion to the points, so retrying every frame cost O(frames²) and stalled the hub for
+        // seconds per frame on a mast that never finds all its spheres.
+        let gathered: usize = crops.iter().map(Vec::len).sum();
+        let last_chance = *frames >= config.max_frames;
+        if !last_chance && *tried_points > 0 && gathered * 4 < *tried_points * 5 {
+            return Step::Hold;
+        }
+        *tried_points = gathered.max(1);
         let outcome = register_spheres(crops, &config.spheres, &config.targets);
         let (used, fewest_inliers) = outcome.as_ref().map_or((0, 0), |r| {
             let used = r.spheres.iter().filter(|s| s.used);
@@ -197,6 +210,7 @@ impl Calibrator {
                 nominal,
                 crops,
                 frames,
+                ..
             } = state
             {
                 let outcome = if *frames == 0 {

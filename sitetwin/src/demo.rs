@@ -2,7 +2,7 @@
 //! [`crate::pipeline`]), on the embedded simulator: the foundation loop or a named site scenario.
 
 use crate::pipeline;
-use sitetwin_edge_agent::{EdgeConfig, PoseConfig, PoseMode};
+use sitetwin_edge_agent::{EdgeConfig, FullPolicy, PoseConfig, PoseMode, QueueConfig};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -51,6 +51,12 @@ pub fn parse_pose_mode(name: &str) -> Result<PoseMode, String> {
 
 const SITE: &str = "demo";
 
+/// Each edge's queue in the demo, bytes: the simulator renders faster than the hub fuses, and an input
+/// that can wait is paced by the hub's acknowledgements (the queue blocks when full) instead of queueing
+/// the whole run in memory — 432 HAP frames (41 MB) per mast on `columns`, where the hub then fell so far
+/// behind that links closed.
+const DEMO_QUEUE_BYTES: u64 = 16 << 20;
+
 /// Runs the demo and prints its summary.
 pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = Instant::now();
@@ -67,6 +73,11 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             pose: PoseConfig {
                 mode: args.pose,
                 ..PoseConfig::default()
+            },
+            queue: QueueConfig {
+                max_bytes: DEMO_QUEUE_BYTES,
+                policy_when_full: FullPolicy::Block,
+                ..QueueConfig::default()
             },
             ..EdgeConfig::default()
         })

@@ -251,8 +251,20 @@ fn column_field_config(origin_m: [f64; 2]) -> ColumnFieldConfig {
     }
 }
 
+/// A column mast: an hourly survey of 0.3 s (three HAP frames, 135 600 points) at the 10 mm range noise
+/// of \[Photogrammetry\]'s accuracy class.
+fn survey_mast(id: &str, position_m: [f64; 2], target_m: [f64; 2]) -> MastConfig {
+    let lidar = LidarModel {
+        range_noise_m: 0.01,
+        ..LidarModel::hap()
+    };
+    MastConfig {
+        frames_per_scan: 3,
+        ..mast(id, position_m, target_m, lidar, 3600.0)
+    }
+}
+
 fn columns() -> SiteConfig {
-    let hap = LidarModel::hap();
     let center = [0.0, 0.0];
     SiteConfig {
         name: "columns".into(),
@@ -264,9 +276,9 @@ fn columns() -> SiteConfig {
             sphere("S3", 0.0, -11.0),
         ],
         masts: vec![
-            mast("mast_col1", [-16.0, -12.0], center, hap, 3600.0),
-            mast("mast_col2", [16.0, -12.0], center, hap, 3600.0),
-            mast("mast_col3", [0.0, 16.0], center, hap, 3600.0),
+            survey_mast("mast_col1", [-16.0, -12.0], center),
+            survey_mast("mast_col2", [16.0, -12.0], center),
+            survey_mast("mast_col3", [0.0, 16.0], center),
         ],
         columns: Some(column_field_config([-9.0, -6.0])),
         workers: WorkersConfig {

@@ -1,0 +1,182 @@
+use super::test_support::{round, scan, square};
+use super::*;
+use crate::registration::rng::SplitMix64;
+use crate::Iso3;
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+fn confined(column: &ColumnModel, xyz: &[[f64; 3]], offset_m: f64) -> (Shells, Confinement) {
+    let shells = offset_shells(column, offset_m);
+    let c = confine(column, &shells, xyz);
+    (shells, c)
+}
+
+#[test]
+fn shells_offset_every_face_and_confinement_sorts_points() {
+    let c = square("A", 2.0, 3.0, 0.5);
+    let s = offset_shells(&c, 0.005);
+    let close = |a: Solid, b: [f64; 4]| match a {
+        Solid::Box {
+            half_x_m,
+            half_y_m,
+            z_min_m,
+            z_max_m,
+        } => [half_x_m, half_y_m, z_min_m, z_max_m]
+            .iter()
+            .zip(b)
+            .all(|(x, y)| (x - y).abs() < 1e-12),
+        Solid::Cylinder { .. } => false,
+    };
+    assert!(close(s.external, [0.305, 0.205, -0.005, 3.605]), "{s:?}");
+    assert!(close(s.internal, [0.295, 0.195, 0.005, 3.595]), "{s:?}");
+    let at = |x: f64, y: f64, z: f64| {
+        let p = c.site_from_column(&Point3::new(x, y, z));
+        [p.x, p.y, p.z]
+    };
+    // On the +x face, just inside, far outside (a scaffold pole 0.7 m out), and on the top of a partial lift.
+    let pts = [
+        at(0.302, 0.1, 1.0),
+        at(0.1, 0.0, 1.2),
+        at(1.0, 0.0, 1.0),
+        at(0.0, 0.1, 3.603),
+    ];
+    let k = confine(&c, &s, &pts);
+    assert_eq!((k.p0.len(), k.p1.len(), k.pn), (2, 1, 1));
+    assert!((k.p0[0][0] - 0.302).abs() < 1e-12, "{k:?}");
+    let r = round("R", 0.0, 0.0);
+    let s = offset_shells(&r, 0.01);
+    assert!(s.external.contains([0.259, 0.0, 1.0]) && !s.internal.contains([0.259, 0.0, 1.0]));
+    assert!(!s.external.contains([0.0, 0.261, 1.0]));
+    assert!((r.volume_m3(2.0) - std::f64::consts::PI * 0.0625 * 2.0).abs() < 1e-12);
+}
+
+/// On a dense, clean shell the seed's rule finds the top to its 10 mm step.
+#[test]
+fn the_seed_rule_finds_a_dense_clean_top() {
+    let c = square("A", 0.0, 0.0, 0.2);
+    let mut rng = SplitMix64::new(1);
+    let xyz = scan(&c, 2.4, 0.01, 0.001, 0.0005, &mut rng);
+    let (_, k) = confined(&c, &xyz, 0.005);
+    let h = height_seed(&k.p0, c.design_height_m, &HeightConfig::default()).expect("points");
+    assert!((h - 2.4).abs() <= 0.011, "{h}");
+}
+
+/// A laser scan's rows are centimetres apart and noisy: the seed's rule stops at the first sparse slice,
+/// far below the top, while the robust variant holds 2 mm per metre.
+#[test]
+fn on_sparse_noisy_shells_the_seed_rule_fails_and_the_robust_one_holds() {
+    let cfg = HeightConfig::default();
+    for (k, c) in [square("A", 0.0, 0.0, 0.3), round("R", 5.0, 1.0)]
+        .iter()
+        .enumerate()
+    {
+        let mut rng = SplitMix64::new(7 + k as u64);
+        let truth = 2.47;
+        let xyz = scan(c, truth, 0.05, 0.06, 0.010, &mut rng);
+        let (shells, conf) = confined(c, &xyz, 0.03);
+        let seed = height_seed(&conf.p0, c.design_height_m, &cfg).expect("points");
+        assert!(
+            seed < truth - 0.3,
+            "the seed's rule stopped at {seed} on {}",
+            c.id
+        );
+        let robust = height_robust(&conf, &shells, c.design_height_m, &cfg);
+        assert_eq!(robust.method, HeightMethod::TopFace);
+        assert!(
+            (robust.height_m - truth).abs() <= 0.002 * truth,
+            "{robust:?} on {}",
+            c.id
+        );
+    }
+}
+
+/// Without a top face (a scanner below the top) the windowed shell rule stays within its window; formwork
+/// hiding the newest lift's sides does not hide the top face.
+#[test]
+fn the_shell_rule_without_a_top_and_the_top_face_behind_formwork() {
+    let cfg = HeightConfig::default();
+    let c = square("A", 0.0, 0.0, 0.0);
+    let mut rng = SplitMix64::new(3);
+    let truth = 3.0;
+    let full = scan(&c, truth, 0.03, 0.03, 0.005, &mut rng);
+    let sides: Vec<[f64; 3]> = full
+        .iter()
+        .copied()
+        .filter(|p| !(p[0].abs() < 0.28 && p[1].abs() < 0.18 && p[2] > 10.5))
+        .collect();
+    let (shells, conf) = confined(&c, &sides, 0.02);
+    let h = height_robust(&conf, &shells, c.design_height_m, &cfg);
+    assert_eq!(h.method, HeightMethod::Shell);
+    // Within a row of the top (rows 3 cm apart).
+    assert!((h.height_m - truth).abs() <= 0.031, "{h:?}");
+    // The last 1.2 m behind formwork 6 cm out: its sides are outside the shell, the top face is seen.
+    let mut hidden: Vec<[f64; 3]> = full
+        .iter()
+        .copied()
+        .filter(|p| p[2] < 10.0 + truth - 1.2 || p[2] > 10.0 + truth - 0.01)
+        .collect();
+    for z in 0..40 {
+        hidden.push([0.36, 0.0, 10.0 + truth - 1.2 + z as f64 * 0.03]);
+    }
+    let (shells, conf) = confined(&c, &hidden, 0.02);
+    let h = height_robust(&conf, &shells, c.design_height_m, &cfg);
+    assert_eq!(h.method, HeightMethod::TopFace);
+    assert!((h.height_m - truth).abs() <= 0.002 * truth, "{h:?}");
+    let seed = height_seed(&conf.p0, c.design_height_m, &cfg).expect("points");
+    assert!(seed < truth - 1.1, "{seed}");
+    // Bare ground in the footprint: not started.
+    let (shells, conf) = confined(&c, &scan(&c, 0.0, 0.03, 0.03, 0.005, &mut rng), 0.02);
+    assert_eq!(
+        height_robust(&conf, &shells, c.design_height_m, &cfg).height_m,
+        0.0
+    );
+}
+
+/// A cloud moved by a few centimetres and a few tenths of a degree is brought back onto the model; a cloud
+/// already on it is left alone.
+#[test]
+fn alignment_recovers_a_displaced_column_area_and_skips_an_aligned_one() {
+    let columns = [
+        square("A", -6.0, -4.0, 0.0),
+        round("B", 0.0, -4.0),
+        square("C", 6.0, -4.0, 0.6),
+        square("D", -6.0, 4.0, 0.0),
+        round("E", 0.0, 4.0),
+        square("F", 6.0, 4.0, -0.2),
+    ];
+    let heights = [3.6, 2.4, 1.2, 3.6, 2.0, 0.8];
+    let mut rng = SplitMix64::new(11);
+    let truth: Vec<[f64; 3]> = columns
+        .iter()
+        .zip(heights)
+        .flat_map(|(c, h)| scan(c, h, 0.04, 0.05, 0.01, &mut rng))
+        .collect();
+    let cfg = AlignmentConfig::default();
+    let aligned = align_column_area(&columns, &heights, &truth, &cfg);
+    assert!(!aligned.applied, "{aligned:?}");
+    assert!(aligned.residual_m < 0.012, "{aligned:?}");
+    let error = Iso3::from_parts(
+        Vector3::new(0.06, -0.09, 0.04).into(),
+        UnitQuaternion::from_euler_angles(0.002, -0.003, 0.006),
+    );
+    let moved: Vec<[f64; 3]> = truth
+        .iter()
+        .map(|p| {
+            let q = error * Point3::from(*p);
+            [q.x, q.y, q.z]
+        })
+        .collect();
+    let a = align_column_area(&columns, &heights, &moved, &cfg);
+    assert!(a.applied, "{a:?}");
+    assert!(
+        a.residual_m < 0.012 && a.initial_residual_m > a.residual_m,
+        "{a:?}"
+    );
+    let back = a.aligned_from_site * error;
+    for c in &columns {
+        for z in [0.0, 3.6] {
+            let p = Point3::new(c.base_site_m[0], c.base_site_m[1], c.base_site_m[2] + z);
+            let miss = (back * p - p).norm();
+            assert!(miss < 0.003, "{} at {z} m: {miss} m", c.id);
+        }
+    }
+}
