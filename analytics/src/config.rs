@@ -29,6 +29,8 @@ pub struct AnalyticsConfig {
     pub trucks: Option<crate::loading::config::Trucks>,
     /// The soil pit (`[pit]`, as in the site file; absent: no excavation point).
     pub pit: Option<crate::loading::config::Pit>,
+    /// Notifications of column status changes (`[notify]`).
+    pub notify: crate::notify::NotifyConfig,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
     /// directory).
     pub base_dir: PathBuf,
@@ -48,6 +50,7 @@ impl Default for AnalyticsConfig {
             loading: Default::default(),
             trucks: None,
             pit: None,
+            notify: Default::default(),
             base_dir: PathBuf::new(),
         }
     }
@@ -83,6 +86,9 @@ impl AnalyticsConfig {
         self.loading
             .validate()
             .map_err(crate::AnalyticsError::Config)?;
+        self.notify
+            .validate()
+            .map_err(|e| crate::AnalyticsError::Config(e.to_string()))?;
         for d in &self.designs {
             sitetwin_proto::keys::check_name("design", &d.id)?;
         }

@@ -9,6 +9,7 @@
 //!   trucks found at the stand, their loads, passes and cycle times, and the pit.
 //! - `map_coverage`: observed cells and area of the elevation map over capture time.
 //! - `pipeline_stats`: per service and source, frames, points, bytes, decode errors, gaps and latency.
+//! - `notifications`: deliveries of column status notices by e-mail, webhook or log ([`notify`]).
 //!
 //! Every file is written to a temporary name, synced and renamed, so readers never see a partial file.
 //!
@@ -28,6 +29,7 @@ mod config;
 mod coverage;
 pub mod grading;
 pub mod loading;
+pub mod notify;
 mod service;
 pub mod tables;
 

@@ -5,6 +5,7 @@ mod decode;
 mod decode_loading;
 mod grading;
 mod loading;
+mod notifications;
 mod service;
 
 pub use grading::{
@@ -14,6 +15,7 @@ pub use loading::{
     LoadingEventRow, PitCellRow, TruckLoadRow, TruckVolumeRow, LOADING_EVENTS, PIT_CELLS,
     TRUCK_LOADS, TRUCK_VOLUMES,
 };
+pub use notifications::{NotificationRow, NOTIFICATIONS};
 pub use service::{state_name, CoverageRow, PipelineRow, MAP_COVERAGE, PIPELINE_STATS};
 
 use crate::archive::{Table, TableRows};
@@ -64,5 +66,6 @@ pub fn all() -> Result<Vec<(&'static Table, RecordBatch)>, ArrowError> {
         entry::<PitCellRow>()?,
         entry::<CoverageRow>()?,
         entry::<PipelineRow>()?,
+        entry::<NotificationRow>()?,
     ])
 }
