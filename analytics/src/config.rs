@@ -29,6 +29,8 @@ pub struct AnalyticsConfig {
     pub trucks: Option<crate::loading::config::Trucks>,
     /// The soil pit (`[pit]`, as in the site file; absent: no excavation point).
     pub pit: Option<crate::loading::config::Pit>,
+    /// Concrete columns against the BIM model and the schedule (`[columns]`, as in the site file).
+    pub columns: crate::columns::ColumnsConfig,
     /// Notifications of column status changes (`[notify]`).
     pub notify: crate::notify::NotifyConfig,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
@@ -50,6 +52,7 @@ impl Default for AnalyticsConfig {
             loading: Default::default(),
             trucks: None,
             pit: None,
+            columns: Default::default(),
             notify: Default::default(),
             base_dir: PathBuf::new(),
         }
@@ -84,6 +87,9 @@ impl AnalyticsConfig {
             )));
         }
         self.loading
+            .validate()
+            .map_err(crate::AnalyticsError::Config)?;
+        self.columns
             .validate()
             .map_err(crate::AnalyticsError::Config)?;
         self.notify

@@ -7,6 +7,8 @@
 //!   (\[Molaei\] §2.3) and the as-built surface.
 //! - `loading_events`, `truck_loads`, `truck_volumes`, `pit_cells`: soil loading (\[OPERA\] §2.3.2–3):
 //!   trucks found at the stand, their loads, passes and cycle times, and the pit.
+//! - `column_progress`: concrete columns against the BIM model and the schedule (\[Photogrammetry\] §4.3–5,
+//!   [`columns`]).
 //! - `map_coverage`: observed cells and area of the elevation map over capture time.
 //! - `pipeline_stats`: per service and source, frames, points, bytes, decode errors, gaps and latency.
 //! - `notifications`: deliveries of column status notices by e-mail, webhook or log ([`notify`]).
@@ -26,10 +28,12 @@
 
 pub mod archive;
 mod config;
+pub mod columns;
 mod coverage;
 pub mod grading;
 pub mod loading;
 pub mod notify;
+mod publish;
 mod service;
 pub mod tables;
 

@@ -4,7 +4,9 @@ use crate::archive::{Archive, ArchiveError};
 use crate::config::AnalyticsConfig;
 use crate::coverage::{Coverage, CoverageTracker};
 use crate::grading::Grading;
-use crate::loading::{LoadOutcome, Loading, LoadingOutput};
+use crate::columns::Columns;
+use crate::loading::{LoadOutcome, Loading};
+use crate::publish::{next, publish_columns, publish_loading, write_columns, write_taken, GradingOut};
 use crate::tables::{CoverageRow, PipelineRow};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
@@ -35,6 +37,9 @@ pub enum AnalyticsError {
     /// A design could not be loaded.
     #[error(transparent)]
     Design(#[from] crate::grading::design::DesignError),
+    /// The column analysis could not start.
+    #[error(transparent)]
+    Columns(#[from] crate::columns::load::ColumnsError),
     /// The loading analysis could not start.
     #[error(transparent)]
     Loading(#[from] crate::loading::LoadingError),
@@ -86,6 +91,12 @@ pub struct AnalyticsReport {
     pub loading_published: u64,
     /// Site-frame clouds received.
     pub clouds_received: u64,
+    /// Every column measurement (`column_progress` rows), in time order.
+    pub columns: Vec<crate::tables::ColumnProgressRow>,
+    /// Every notification delivery.
+    pub notifications: Vec<crate::tables::NotificationRow>,
+    /// Live column messages published.
+    pub columns_published: u64,
 }
 
 type PipelineKey = (String, String, String, String);
@@ -152,13 +163,24 @@ impl Analytics {
                 .collect(),
             &self.config.base_dir,
         )?;
-        let (clouds, poses, tags) = if loading.is_active() {
+        let mut columns = crate::columns::load::build(
+            &site,
+            &self.config.columns,
+            &self.config.notify,
+            &self.config.base_dir,
+        )?;
+        let mut columns_out = 0u64;
+        let clouds = if loading.is_active() || columns.is_active() {
+            Some(
+                self.bus
+                    .subscribe(&keys::hub_site_cloud_all(&site)?)
+                    .await?,
+            )
+        } else {
+            None
+        };
+        let (poses, tags) = if loading.is_active() {
             (
-                Some(
-                    self.bus
-                        .subscribe(&keys::hub_site_cloud_all(&site)?)
-                        .await?,
-                ),
                 Some(
                     self.bus
                         .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Pose)?)
@@ -171,7 +193,7 @@ impl Analytics {
                 ),
             )
         } else {
-            (None, None, None)
+            (None, None)
         };
         let mut loading_out = 0u64;
         let joints = self
@@ -208,8 +230,9 @@ impl Analytics {
                 },
                 s = next(&clouds) => match s {
                     Some(s) => {
-                        self.handle_cloud(&s, &mut loading);
+                        self.handle_cloud(&s, &mut loading, &mut columns);
                         loading_out += publish_loading(&self.bus, &mut loading).await?;
+                        columns_out += publish_columns(&self.bus, &mut columns).await?;
                     }
                     None => break,
                 },
@@ -223,6 +246,7 @@ impl Analytics {
                 },
                 s = health.recv_async() => match s { Ok(s) => self.handle_health(&s), Err(_) => break },
                 _ = flush.tick() => {
+                    write_columns(&mut archive, &mut columns)?;
                     self.flush(&mut archive, &mut grading, &mut loading)?;
                     self.publish_health(&own_health, ServiceState::Running).await?;
                 }
@@ -237,11 +261,15 @@ impl Analytics {
         }
         if let Some(clouds) = &clouds {
             while let Ok(Some(s)) = clouds.try_recv() {
-                self.handle_cloud(&s, &mut loading);
+                self.handle_cloud(&s, &mut loading, &mut columns);
             }
         }
         loading.finish(self.newest_cloud_ns);
         loading_out += publish_loading(&self.bus, &mut loading).await?;
+        columns.finish();
+        columns_out += publish_columns(&self.bus, &mut columns).await?;
+        columns.finish_notifications().await;
+        write_columns(&mut archive, &mut columns)?;
         while let Ok(Some(s)) = tiles.try_recv() {
             let samples = self.handle_tile(&s, &mut grading);
             samples_out.publish(&self.bus, samples, &grading).await?;
@@ -269,6 +297,9 @@ impl Analytics {
             loading: loading.outcomes().to_vec(),
             loading_published: loading_out,
             clouds_received: m.clouds_received.load(Ordering::Relaxed),
+            columns: columns.history().to_vec(),
+            notifications: columns.deliveries().to_vec(),
+            columns_published: columns_out,
         })
     }
 
@@ -296,7 +327,7 @@ impl Analytics {
             .map_or_else(|| vec![pit.machine.clone()], |m| m.sources.clone())
     }
 
-    fn handle_cloud(&mut self, sample: &Sample, loading: &mut Loading) {
+    fn handle_cloud(&mut self, sample: &Sample, loading: &mut Loading, columns: &mut Columns) {
         let Some(frame) = self.decode::<CloudFrame>(sample) else {
             return;
         };
@@ -323,6 +354,7 @@ impl Analytics {
         };
         self.newest_cloud_ns = self.newest_cloud_ns.max(frame.stamp_ns);
         loading.on_cloud(&frame.source, frame.stamp_ns, &xyz);
+        columns.on_cloud(&frame.source, frame.stamp_ns, unix_now_ns(), &xyz);
     }
 
     fn handle_tile(&mut self, sample: &Sample, grading: &mut Grading) -> Vec<GradingSample> {
@@ -468,108 +500,3 @@ impl Analytics {
     }
 }
 
-/// The live `GradingSample` publishers, one per design and machine, and the `GradingStatusGrid` publishers,
-/// one per design, declared on first use.
-#[derive(Default)]
-struct GradingOut {
-    publishers: BTreeMap<(String, String), TypedPublisher<GradingSample>>,
-    grids: BTreeMap<String, TypedPublisher<GradingStatusGrid>>,
-    published: u64,
-    grids_published: u64,
-}
-
-impl GradingOut {
-    /// Publishes `samples` and, after an evaluation, each design's status grid as of the newest sample.
-    async fn publish(
-        &mut self,
-        bus: &Bus,
-        samples: Vec<GradingSample>,
-        grading: &Grading,
-    ) -> Result<(), AnalyticsError> {
-        if let Some(stamp_ns) = samples.iter().map(|s| s.stamp_ns).max() {
-            for g in grading.status_grids(stamp_ns) {
-                if !self.grids.contains_key(&g.design_id) {
-                    let k = keys::grading_status(&g.site, &g.design_id)?;
-                    let publisher = bus.publisher::<GradingStatusGrid>(k, Qos::STATE).await?;
-                    self.grids.insert(g.design_id.clone(), publisher);
-                }
-                if let Some(p) = self.grids.get(&g.design_id) {
-                    p.put(&g).await?;
-                    self.grids_published += 1;
-                }
-            }
-        }
-        for s in samples {
-            let key = (s.design_id.clone(), s.machine.clone());
-            if !self.publishers.contains_key(&key) {
-                let k = keys::grading(&s.site, &s.design_id, &s.machine)?;
-                let publisher = bus.publisher::<GradingSample>(k, Qos::STATE).await?;
-                self.publishers.insert(key.clone(), publisher);
-            }
-            if let Some(p) = self.publishers.get(&key) {
-                p.put(&s).await?;
-                self.published += 1;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Writes `rows` (sorted by time) as part files and empties them.
-fn write_taken<R: crate::archive::TableRows>(
-    archive: &mut Archive,
-    rows: &mut Vec<R>,
-) -> Result<(), AnalyticsError> {
-    if !rows.is_empty() {
-        rows.sort_by_key(|r| r.time_ns());
-        archive.write(rows)?;
-        rows.clear();
-    }
-    Ok(())
-}
-
-/// The next sample of an optional subscriber (never, without one); `None` when it closed.
-async fn next(sub: &Option<Subscriber<FifoChannelHandler<Sample>>>) -> Option<Sample> {
-    match sub {
-        Some(s) => s.recv_async().await.ok(),
-        None => std::future::pending().await,
-    }
-}
-
-/// Publishes the loading analysis' queued messages; returns how many.
-async fn publish_loading(bus: &Bus, loading: &mut Loading) -> Result<u64, AnalyticsError> {
-    use keys::LoadingTopic as T;
-    let site = loading.site().to_string();
-    let mut n = 0;
-    for out in std::mem::take(&mut loading.out) {
-        let sent = match &out {
-            LoadingOutput::Excavation(m) => {
-                let k = keys::loading(&site, T::ExcavationPoint, &m.machine)?;
-                bus.put(&k, m, Qos::STATE).await?
-            }
-            LoadingOutput::LoadingPoint(m) => {
-                let k = keys::loading(&site, T::LoadingPoint, &m.truck_id)?;
-                bus.put(&k, m, Qos::STATE).await?
-            }
-            LoadingOutput::Truck(m) => {
-                let k = keys::loading(&site, T::Truck, &m.truck_id)?;
-                bus.put(&k, m, Qos::STATE).await?
-            }
-            LoadingOutput::Volume(m) => {
-                let k = keys::loading(&site, T::Volume, &m.truck_id)?;
-                bus.put(&k, m, Qos::STATE).await?
-            }
-            LoadingOutput::Event(m) => {
-                if m.kind == sitetwin_proto::msg::LoadingEventKind::TruckCompleted {
-                    let k = keys::loading(&site, T::Complete, &m.truck_id)?;
-                    bus.put(&k, m, Qos::STATE).await?;
-                }
-                let k = keys::loading(&site, T::Events, &m.truck_id)?;
-                bus.put(&k, m, Qos::STATE).await?
-            }
-        };
-        let _ = sent;
-        n += 1;
-    }
-    Ok(n)
-}

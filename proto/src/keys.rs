@@ -203,6 +203,36 @@ pub fn grading_all(site: &str) -> Result<String, KeyError> {
     Ok(format!("{ROOT}/{site}/analytics/grading/**"))
 }
 
+/// `sitetwin/v1/<site>/analytics/columns/<column>`: a column's `ColumnProgress` after each scan epoch.
+pub fn column(site: &str, column: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("column", column)?;
+    Ok(format!("{ROOT}/{site}/analytics/columns/{column}"))
+}
+
+/// `sitetwin/v1/<site>/analytics/columns/*`: every column's progress.
+pub fn columns_all(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/analytics/columns/*"))
+}
+
+/// A key chunk for an id that may hold anything (an IFC Name like `Stütze 'B'`, a GlobalId with `$`):
+/// every byte outside `[A-Za-z0-9_.-]` becomes `_`, cut to 64 bytes; empty becomes `_`.
+pub fn chunk_for(id: &str) -> String {
+    let mut out: String = id
+        .chars()
+        .map(|c| match c {
+            'A'..='Z' | 'a'..='z' | '0'..='9' | '_' | '-' | '.' => c,
+            _ => '_',
+        })
+        .take(64)
+        .collect();
+    if out.is_empty() {
+        out.push('_');
+    }
+    out
+}
+
 /// What a loading key carries, under `sitetwin/v1/<site>/analytics/loading/<topic>/<subject>`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoadingTopic {
@@ -398,6 +428,19 @@ mod tests {
             hub_site_cloud_all("s").unwrap_or_default(),
             "sitetwin/v1/s/hub/cloud/*"
         );
+    }
+
+    #[test]
+    fn column_keys_and_chunks_for_any_id() {
+        assert_eq!(
+            column("s", "CA1").unwrap_or_default(),
+            "sitetwin/v1/s/analytics/columns/CA1"
+        );
+        assert_eq!(chunk_for("Stütze 'B'"), "St_tze__B_");
+        assert_eq!(chunk_for("2O2Fr$t4X7Zf8NOew3FLOH"), "2O2Fr_t4X7Zf8NOew3FLOH");
+        assert_eq!(chunk_for(""), "_");
+        assert!(column("s", &chunk_for(&"é".repeat(80))).is_ok());
+        assert!(column("s", "a/b").is_err());
     }
 
     #[test]

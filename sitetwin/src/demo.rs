@@ -6,9 +6,11 @@ use sitetwin_edge_agent::{EdgeConfig, FullPolicy, PoseConfig, PoseMode, QueueCon
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod columns;
 mod grading;
 mod loading;
 mod plan;
+mod smtp;
 mod summary;
 
 /// Arguments of `sitetwin demo`.
@@ -82,7 +84,25 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             ..EdgeConfig::default()
         })
         .collect();
-    let analytics = plan.analytics(&args.out)?;
+    let mut analytics = plan.analytics(&args.out)?;
+    // Column notifications go by real SMTP to a server the demo runs on loopback.
+    let smtp = if analytics.columns.is_active() {
+        let sink = smtp::SmtpSink::start().await?;
+        analytics.notify.smtp = Some(sitetwin_analytics::notify::SmtpConfig {
+            host: "127.0.0.1".into(),
+            port: Some(sink.port),
+            security: sitetwin_analytics::notify::SmtpSecurity::Plain,
+            username: None,
+            password: None,
+            password_env: None,
+            from: "sitetwin demo <sitetwin@demo.invalid>".into(),
+            to: vec!["site-manager@demo.invalid".into()],
+        });
+        tracing::info!(port = sink.port, "column notifications go to the demo's SMTP server");
+        Some(sink)
+    } else {
+        None
+    };
     let outcome = pipeline::run(
         SITE,
         edge_cfgs,
@@ -104,6 +124,15 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         outcome.bytes_on_wire,
         &truth,
     );
+    let mails = smtp.as_ref().map(smtp::SmtpSink::mails).unwrap_or_default();
+    let summary = summary.with_columns(truth.world.as_ref().map(|w| {
+        columns::columns_report(
+            &outcome.analytics.columns,
+            &outcome.analytics.notifications,
+            &mails,
+            w,
+        )
+    }));
     if args.json {
         println!("{}", summary.to_json());
     } else {

@@ -220,15 +220,22 @@ impl Grading {
             .get_or_insert(start + secs_to_ns(self.config.cells_interval_s));
         if end_ns >= cells_due {
             self.snapshot_cells(end_ns);
-            self.next_cells_ns = Some(cells_due + secs_to_ns(self.config.cells_interval_s).max(1));
+            self.next_cells_ns = Some(next_due(
+                cells_due,
+                end_ns,
+                secs_to_ns(self.config.cells_interval_s),
+            ));
         }
         let surface_due = *self
             .next_surface_ns
             .get_or_insert(start + secs_to_ns(self.config.surface_interval_s));
         if end_ns >= surface_due {
             self.snapshot_surface(end_ns);
-            self.next_surface_ns =
-                Some(surface_due + secs_to_ns(self.config.surface_interval_s).max(1));
+            self.next_surface_ns = Some(next_due(
+                surface_due,
+                end_ns,
+                secs_to_ns(self.config.surface_interval_s),
+            ));
         }
         samples
     }
@@ -328,5 +335,28 @@ impl Grading {
                 }
             })
             .collect()
+    }
+}
+
+/// The first snapshot time after `end_ns` on the grid `due + k·interval`: after a jump in capture time (a
+/// mast scanning hourly) the next snapshot is one interval on, not every missed interval in turn.
+fn next_due(due_ns: i64, end_ns: i64, interval_ns: i64) -> i64 {
+    let interval_ns = interval_ns.max(1);
+    due_ns + ((end_ns - due_ns).max(0) / interval_ns + 1) * interval_ns
+}
+
+#[cfg(test)]
+mod snapshot_tests {
+    use super::next_due;
+
+    #[test]
+    fn snapshots_skip_the_intervals_a_jump_in_capture_time_missed() {
+        let s = 1_000_000_000;
+        // Due at 60 s, evaluated at 60 s: next at 120 s.
+        assert_eq!(next_due(60 * s, 60 * s, 60 * s), 120 * s);
+        // Due at 60 s, the next scan an hour on (3 660 s): next at 3 720 s, not 120 s (which made every
+        // evaluation of the next hour's scans take another snapshot).
+        assert_eq!(next_due(60 * s, 3_660 * s, 60 * s), 3_720 * s);
+        assert_eq!(next_due(60 * s, 3_659 * s, 60 * s), 3_660 * s);
     }
 }

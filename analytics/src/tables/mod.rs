@@ -1,6 +1,7 @@
 //! Row types of the archived tables, their Arrow batches and their documentation ([`ALL`]). Column names
 //! are a public contract (docs/tables.md); change them only with a schema version bump.
 
+mod columns;
 mod decode;
 mod decode_loading;
 mod grading;
@@ -8,6 +9,7 @@ mod loading;
 mod notifications;
 mod service;
 
+pub use columns::{ColumnProgressRow, COLUMN_PROGRESS};
 pub use grading::{
     GradingCellRow, GradingRow, SurfaceCellRow, GRADING_CELLS, GRADING_PRODUCTIVITY, SURFACE_CELLS,
 };
@@ -64,6 +66,7 @@ pub fn all() -> Result<Vec<(&'static Table, RecordBatch)>, ArrowError> {
         entry::<TruckLoadRow>()?,
         entry::<TruckVolumeRow>()?,
         entry::<PitCellRow>()?,
+        entry::<ColumnProgressRow>()?,
         entry::<CoverageRow>()?,
         entry::<PipelineRow>()?,
         entry::<NotificationRow>()?,

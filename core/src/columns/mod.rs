@@ -10,10 +10,12 @@
 //! - [`confine`]: Algorithm 3, P0 (between the surfaces), P1 (inside the internal one), Pn (outside).
 //! - [`height`]: Algorithm 4, the 10 mm density scan with the seed's stopping rule, and a variant robust to
 //!   sparse, noisy shells and to formwork hiding the newest lift.
+//! - [`progress`]: the planned height at a time, the delay, and the status against thresholds.
 
 pub mod align;
 pub mod confine;
 pub mod height;
+pub mod progress;
 pub mod shells;
 #[cfg(test)]
 mod test_support;
@@ -23,6 +25,9 @@ mod tests;
 pub use align::{align_column_area, Alignment, AlignmentConfig};
 pub use confine::{confine, Confinement, Zone};
 pub use height::{height_robust, height_seed, HeightConfig, HeightEstimate, HeightMethod};
+pub use progress::{
+    delay_days, planned_height_m, status, ColumnStatus, PlannedLift, StatusThresholds,
+};
 pub use shells::{offset_shells, Shells, Solid};
 
 use nalgebra::{Point3, Vector3};

@@ -2,6 +2,7 @@
 
 use crate::convert::{wire_enum, wire_message};
 use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
+pub use sitetwin_core::columns::ColumnStatus;
 use std::collections::BTreeMap;
 
 /// Grading progress against one design surface.
@@ -205,6 +206,44 @@ pub struct ColumnProgress {
     pub completion: f64,
     /// Delay against plan, days (positive = behind).
     pub delay_days: f64,
+    /// IFC GlobalId (empty without one).
+    pub global_id: String,
+    /// Volume at `height_m`, m³.
+    pub volume_m3: f64,
+    /// Planned height as a percentage of the design height.
+    pub planned_percent: f64,
+    /// Status against the schedule.
+    pub status: ColumnStatus,
+    /// Points of the P0 shell below the height.
+    pub points_in_shell: u64,
+}
+
+fn status_to_pb(s: ColumnStatus) -> pb::ColumnStatus {
+    match s {
+        ColumnStatus::NotStarted => pb::ColumnStatus::NotStarted,
+        ColumnStatus::OnSchedule => pb::ColumnStatus::OnSchedule,
+        ColumnStatus::Ahead => pb::ColumnStatus::Ahead,
+        ColumnStatus::Behind => pb::ColumnStatus::Behind,
+        ColumnStatus::Complete => pb::ColumnStatus::Complete,
+    }
+}
+
+fn status_from_pb(v: i32) -> Result<ColumnStatus, ProtoError> {
+    Ok(
+        match wire_enum!(pb::ColumnStatus, v, "ColumnProgress", "status")? {
+            pb::ColumnStatus::NotStarted => ColumnStatus::NotStarted,
+            pb::ColumnStatus::OnSchedule => ColumnStatus::OnSchedule,
+            pb::ColumnStatus::Ahead => ColumnStatus::Ahead,
+            pb::ColumnStatus::Behind => ColumnStatus::Behind,
+            pb::ColumnStatus::Complete => ColumnStatus::Complete,
+            pb::ColumnStatus::Unspecified => {
+                return Err(ProtoError::MissingField {
+                    message: "ColumnProgress",
+                    field: "status",
+                })
+            }
+        },
+    )
 }
 
 impl From<&ColumnProgress> for pb::ColumnProgress {
@@ -220,6 +259,11 @@ impl From<&ColumnProgress> for pb::ColumnProgress {
             planned_height_m: c.planned_height_m,
             completion: c.completion,
             delay_days: c.delay_days,
+            global_id: c.global_id.clone(),
+            volume_m3: c.volume_m3,
+            planned_percent: c.planned_percent,
+            status: status_to_pb(c.status).into(),
+            points_in_shell: c.points_in_shell,
         }
     }
 }
@@ -237,6 +281,11 @@ impl TryFrom<pb::ColumnProgress> for ColumnProgress {
             planned_height_m: m.planned_height_m,
             completion: m.completion,
             delay_days: m.delay_days,
+            global_id: m.global_id,
+            volume_m3: m.volume_m3,
+            planned_percent: m.planned_percent,
+            status: status_from_pb(m.status)?,
+            points_in_shell: m.points_in_shell,
         })
     }
 }

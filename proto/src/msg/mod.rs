@@ -13,6 +13,7 @@ mod query;
 
 pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
+    ColumnStatus,
     ColumnProgress, GradingSample, GradingStatusGrid, Health, Notification, ServiceState, Severity,
     SourceStats,
 };

@@ -269,6 +269,11 @@ fn every_message_round_trips_and_rejects_unknown_major_versions() {
         planned_height_m: 3.0,
         completion: 0.5,
         delay_days: 1.5,
+        global_id: "2O2Fr$t4X7Zf8NOew3FLOH".into(),
+        volume_m3: 0.72,
+        planned_percent: 75.0,
+        status: ColumnStatus::Behind,
+        points_in_shell: 812,
     });
     round_trip(&Notification {
         site: "s".into(),

@@ -144,11 +144,18 @@ impl Plan {
             })
             .collect();
         let site_toml = crate::record::site_toml::SiteToml::new(&site, "", &written, &[]);
+        let mut grading = sitetwin_analytics::grading::config::GradingConfig::default();
+        if site.world().config().seconds_per_day >= 86_400.0 && !site.world().columns.is_empty() {
+            // A project of days scanned hourly: one as-built surface per project day, not one per scan.
+            grading.surface_interval_s = 86_400.0;
+        }
         Ok(AnalyticsConfig {
             designs,
             machines: self.machines.clone(),
             trucks: site_toml.trucks,
             pit: site_toml.pit,
+            columns: site_toml.columns.unwrap_or_default(),
+            grading,
             base_dir: out.to_path_buf(),
             ..AnalyticsConfig::default()
         })

@@ -96,6 +96,7 @@ pub struct Summary {
     registration_lines: String,
     grading: Vec<super::grading::GradingAccuracy>,
     loading: Vec<super::loading::LoadAccuracy>,
+    columns: Option<super::columns::ColumnsReport>,
 }
 
 impl Summary {
@@ -157,7 +158,14 @@ impl Summary {
                 );
                 lines
             },
+            columns: None,
         }
+    }
+
+    /// The column heights against the truth, and the notifications.
+    pub fn with_columns(mut self, columns: Option<super::columns::ColumnsReport>) -> Self {
+        self.columns = columns.filter(|c| c.epochs > 0);
+        self
     }
 
     /// One JSON object with every figure.
@@ -191,6 +199,7 @@ impl Summary {
             "registration": self.registration,
             "grading": self.grading,
             "loading": self.loading,
+            "columns": self.columns,
             "out": self.out,
         })
         .to_string()
@@ -276,6 +285,9 @@ impl fmt::Display for Summary {
                 seconds(l.departed_s),
                 seconds(l.truth_departed_s),
             )?;
+        }
+        if let Some(c) = &self.columns {
+            write!(f, "{c}")?;
         }
         writeln!(
             f,

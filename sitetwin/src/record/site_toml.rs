@@ -160,16 +160,28 @@ pub struct DesignFile {
     pub tolerance_m: f64,
 }
 
-/// The column model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Columns {
-    /// IFC4 file.
-    pub ifc: String,
-    /// Pour schedule CSV.
-    pub schedule: String,
-}
+pub use sitetwin_analytics::columns::ColumnsConfig as Columns;
 
+/// The masts that look at the column field: the field's centre within half their horizontal view.
+fn column_masts(config: &sitetwin_sim::site::SiteConfig) -> Vec<String> {
+    let Some(field) = &config.columns else {
+        return Vec::new();
+    };
+    let centre = [
+        field.origin_m[0] + 0.5 * f64::from(field.columns_x.saturating_sub(1)) * field.spacing_m,
+        field.origin_m[1] + 0.5 * f64::from(field.columns_y.saturating_sub(1)) * field.spacing_m,
+    ];
+    config
+        .masts
+        .iter()
+        .filter(|m| {
+            let bearing = (centre[1] - m.position_m[1]).atan2(centre[0] - m.position_m[0]);
+            let off = (bearing - m.yaw_deg.to_radians()).sin().atan2((bearing - m.yaw_deg.to_radians()).cos());
+            off.abs().to_degrees() <= 0.5 * m.lidar.h_fov_deg
+        })
+        .map(|m| m.id.clone())
+        .collect()
+}
 pub use sitetwin_analytics::loading::config::{Pit, Trucks};
 
 /// The pit around the mound a loading excavator digs: a square 1 m outside the mound's base, with the
@@ -303,8 +315,10 @@ impl SiteToml {
             spheres: spheres.collect(),
             designs: designs.collect(),
             columns: files.columns.as_ref().map(|(ifc, schedule)| Columns {
-                ifc: ifc.clone(),
-                schedule: schedule.clone(),
+                ifc: ifc.into(),
+                schedule: schedule.into(),
+                sources: column_masts(config),
+                ..Columns::default()
             }),
             trucks: files
                 .truck_template

@@ -45,6 +45,10 @@ pub struct ReplaySite {
     pub trucks: Option<Trucks>,
     /// The soil pit, for the excavation point.
     pub pit: Option<Pit>,
+    /// The BIM columns and their schedule, for column progress.
+    pub columns: Option<sitetwin_analytics::columns::ColumnsConfig>,
+    /// Where column notifications go.
+    pub notify: Option<sitetwin_analytics::notify::NotifyConfig>,
 }
 
 /// One LiDAR.
@@ -132,6 +136,8 @@ impl ReplaySite {
             designs: self.designs.clone(),
             trucks: self.trucks.clone(),
             pit: self.pit.clone(),
+            columns: self.columns.clone().unwrap_or_default(),
+            notify: self.notify.clone().unwrap_or_default(),
             machines,
             base_dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             ..AnalyticsConfig::default()

@@ -1,0 +1,318 @@
+//! Concrete column progress against the BIM model and the schedule (\[Photogrammetry\] §4.3–5).
+//!
+//! The registered site-frame clouds of the column sources are gathered into scan epochs (clouds within
+//! `epoch_gap_s` of each other: the masts' hourly scans, or one imported file). When an epoch closes, each
+//! source's points are aligned with the model (Algorithm 2), merged, confined to each column's offset shells
+//! (Algorithms 1 and 3) and measured (Algorithm 4); each column gets a `column_progress` row, a live
+//! `ColumnProgress` on `sitetwin/v1/<site>/analytics/columns/<column>`, and — when its status changes to
+//! ahead or behind (or complete, with `[notify] on_complete`) — a notification.
+
+pub mod config;
+pub mod load;
+mod measure;
+
+pub use config::{ColumnsConfig, HeightRule};
+pub use measure::{measure_epoch, EpochOutcome};
+
+use crate::notify::{Notice, Notifier};
+use crate::tables::{ColumnProgressRow, NotificationRow};
+use sitetwin_core::columns::{
+    delay_days, offset_shells, planned_height_m, status, ColumnModel, ColumnStatus, PlannedLift,
+    Shells,
+};
+use sitetwin_proto::msg::ColumnProgress;
+use std::collections::BTreeMap;
+
+/// The scan epoch being gathered.
+#[derive(Debug, Default)]
+struct Epoch {
+    clouds: BTreeMap<String, Vec<[f64; 3]>>,
+    last_ns: i64,
+    /// Wall clock of the first cloud's arrival, ns (for the notification latency).
+    arrived_ns: i64,
+}
+
+/// The column analysis of one site.
+pub struct Columns {
+    site: String,
+    config: ColumnsConfig,
+    models: Vec<ColumnModel>,
+    shells: Vec<Shells>,
+    plans: Vec<Vec<PlannedLift>>,
+    /// The area's bounding box with a margin, site frame: x, y min and max.
+    area: [f64; 4],
+    epoch: Epoch,
+    statuses: Vec<Option<ColumnStatus>>,
+    notifier: Option<Notifier>,
+    /// Rows to archive.
+    pub rows: Vec<ColumnProgressRow>,
+    /// Deliveries to archive.
+    pub notifications: Vec<NotificationRow>,
+    /// Messages to publish.
+    pub out: Vec<ColumnProgress>,
+    /// Every row measured (for the run's report).
+    history: Vec<ColumnProgressRow>,
+    /// Every delivery finished (for the run's report).
+    delivered: Vec<NotificationRow>,
+    epochs: u64,
+}
+
+impl Columns {
+    /// The analysis of `models` against `plans` (one per model, possibly empty) for `site`.
+    pub fn new(
+        site: &str,
+        config: ColumnsConfig,
+        models: Vec<ColumnModel>,
+        plans: Vec<Vec<PlannedLift>>,
+        notifier: Option<Notifier>,
+    ) -> Self {
+        let shells = models
+            .iter()
+            .map(|m| offset_shells(m, config.offset_m))
+            .collect();
+        let reach = 1.0 + config.alignment.ring_outer_m;
+        let area = models.iter().fold(
+            [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+            |a, m| {
+                let (x, y, r) = (m.base_site_m[0], m.base_site_m[1], m.bounding_radius_m() + reach);
+                [a[0].min(x - r), a[1].min(y - r), a[2].max(x + r), a[3].max(y + r)]
+            },
+        );
+        let n = models.len();
+        Self {
+            site: site.to_string(),
+            config,
+            models,
+            shells,
+            plans,
+            area,
+            epoch: Epoch::default(),
+            statuses: vec![None; n],
+            notifier,
+            rows: Vec::new(),
+            notifications: Vec::new(),
+            out: Vec::new(),
+            history: Vec::new(),
+            delivered: Vec::new(),
+            epochs: 0,
+        }
+    }
+
+    /// An inactive analysis (no columns configured).
+    pub fn inactive(site: &str) -> Self {
+        Self::new(site, ColumnsConfig::default(), Vec::new(), Vec::new(), None)
+    }
+
+    /// Whether there are columns to measure.
+    pub fn is_active(&self) -> bool {
+        !self.models.is_empty()
+    }
+
+    /// The site.
+    pub fn site(&self) -> &str {
+        &self.site
+    }
+
+    /// The columns as designed.
+    pub fn models(&self) -> &[ColumnModel] {
+        &self.models
+    }
+
+    /// Scan epochs measured.
+    pub fn epochs(&self) -> u64 {
+        self.epochs
+    }
+
+    /// Every row measured so far.
+    pub fn history(&self) -> &[ColumnProgressRow] {
+        &self.history
+    }
+
+    /// Takes a site-frame cloud of `source` captured at `stamp_ns`, which arrived at `arrived_ns` (wall
+    /// clock); closes the epoch first when the cloud is more than `epoch_gap_s` after it.
+    pub fn on_cloud(&mut self, source: &str, stamp_ns: i64, arrived_ns: i64, xyz: &[[f32; 3]]) {
+        if !self.is_active()
+            || !(self.config.sources.is_empty() || self.config.sources.iter().any(|s| s == source))
+        {
+            return;
+        }
+        let gap_ns = (self.config.epoch_gap_s * 1e9) as i64;
+        if !self.epoch.clouds.is_empty() && stamp_ns.abs_diff(self.epoch.last_ns) > gap_ns as u64 {
+            self.close_epoch();
+        }
+        let [x0, y0, x1, y1] = self.area;
+        let kept = xyz.iter().filter_map(|p| {
+            let p = p.map(f64::from);
+            (p.iter().all(|v| v.is_finite())
+                && (x0..=x1).contains(&p[0])
+                && (y0..=y1).contains(&p[1]))
+            .then_some(p)
+        });
+        if self.epoch.clouds.is_empty() {
+            self.epoch.arrived_ns = arrived_ns;
+        }
+        self.epoch
+            .clouds
+            .entry(source.to_string())
+            .or_default()
+            .extend(kept);
+        self.epoch.last_ns = self.epoch.last_ns.max(stamp_ns);
+    }
+
+    /// Measures the epoch being gathered (at the end of the input).
+    pub fn finish(&mut self) {
+        if !self.epoch.clouds.is_empty() {
+            self.close_epoch();
+        }
+    }
+
+    /// Every notification delivery finished so far.
+    pub fn deliveries(&self) -> &[NotificationRow] {
+        &self.delivered
+    }
+
+    /// Moves the finished notification deliveries to `notifications`.
+    pub fn drain_notifications(&mut self) {
+        if let Some(n) = &mut self.notifier {
+            let rows = n.drain_rows();
+            self.delivered.extend(rows.iter().cloned());
+            self.notifications.extend(rows);
+        }
+    }
+
+    /// Waits for the outstanding deliveries (bounded by the retries' timeouts).
+    pub async fn finish_notifications(&mut self) {
+        if let Some(n) = self.notifier.take() {
+            let rows = n.finish().await;
+            self.delivered.extend(rows.iter().cloned());
+            self.notifications.extend(rows);
+        }
+    }
+
+    fn close_epoch(&mut self) {
+        let epoch = std::mem::take(&mut self.epoch);
+        let outcome = measure_epoch(&self.models, &self.shells, &epoch.clouds, &self.config);
+        self.epochs += 1;
+        let t_ns = epoch.last_ns;
+        for (k, measured) in outcome.columns.iter().enumerate() {
+            let m = &self.models[k];
+            let h = measured.estimate.height_m;
+            let plan = self.plans.get(k).map(Vec::as_slice).unwrap_or_default();
+            let planned_m = planned_height_m(plan, t_ns).min(m.design_height_m);
+            let design = m.design_height_m.max(1e-9);
+            let (percent, planned_percent) = (100.0 * h / design, 100.0 * planned_m / design);
+            let now = status(percent, planned_percent, &self.config.thresholds);
+            let row = ColumnProgressRow {
+                time_ns: t_ns,
+                column_id: m.id.clone(),
+                global_id: m.global_id.clone(),
+                height_m: h,
+                volume_m3: m.volume_m3(h),
+                design_height_m: m.design_height_m,
+                percent_complete: percent,
+                planned_percent,
+                status: now.name(),
+                points_in_shell: measured.estimate.shell_points as u64,
+                planned_height_m: planned_m,
+                delay_days: delay_days(plan, h, t_ns),
+                method: method_name(measured.estimate.method),
+                top_points: measured.estimate.top_points as u64,
+                alignment_residual_m: outcome.alignment_residual_m,
+                sources: epoch.clouds.len() as u64,
+            };
+            let previous = self.statuses[k].replace(now);
+            if previous != Some(now) {
+                self.notify(&row, previous, epoch.arrived_ns);
+            }
+            self.out.push(message(&self.site, &row, now));
+            self.history.push(row.clone());
+            self.rows.push(row);
+        }
+        tracing::info!(
+            epoch = self.epochs,
+            sources = epoch.clouds.len(),
+            residual_mm = outcome.alignment_residual_m * 1e3,
+            "column epoch measured"
+        );
+    }
+
+    fn notify(&mut self, row: &ColumnProgressRow, previous: Option<ColumnStatus>, arrived_ns: i64) {
+        let Some(notifier) = &mut self.notifier else {
+            return;
+        };
+        let subject = format!(
+            "[sitetwin {}] column {} is {}",
+            self.site,
+            row.column_id,
+            row.status.replace('_', " ")
+        );
+        let body = format!(
+            "Column {} ({}) measured {:.3} m of {:.3} m ({:.1} %) at {}; the schedule planned {:.3} m \
+             ({:.1} %), {:+.2} days.\nStatus: {} (was {}).\n",
+            row.column_id,
+            if row.global_id.is_empty() { "no GlobalId" } else { &row.global_id },
+            row.height_m,
+            row.design_height_m,
+            row.percent_complete,
+            rfc3339(row.time_ns),
+            row.planned_height_m,
+            row.planned_percent,
+            row.delay_days,
+            row.status,
+            previous.map_or("unknown", ColumnStatus::name),
+        );
+        notifier.notify(Notice {
+            site: self.site.clone(),
+            column_id: row.column_id.clone(),
+            global_id: row.global_id.clone(),
+            status: row.status.to_string(),
+            previous_status: previous.map(|p| p.name().to_string()),
+            scan_ns: row.time_ns,
+            arrived_ns,
+            subject,
+            body,
+            details: serde_json::json!({
+                "height_m": row.height_m,
+                "volume_m3": row.volume_m3,
+                "design_height_m": row.design_height_m,
+                "percent_complete": row.percent_complete,
+                "planned_percent": row.planned_percent,
+                "planned_height_m": row.planned_height_m,
+                "delay_days": row.delay_days,
+            }),
+        });
+    }
+}
+
+/// `ns` since the Unix epoch in RFC 3339 (UTC).
+fn rfc3339(ns: i64) -> String {
+    jiff::Timestamp::from_nanosecond(i128::from(ns)).map_or_else(|_| format!("{ns} ns"), |t| t.to_string())
+}
+
+fn method_name(m: sitetwin_core::columns::HeightMethod) -> &'static str {
+    use sitetwin_core::columns::HeightMethod as M;
+    match m {
+        M::Seed => "seed",
+        M::Shell => "shell",
+        M::TopFace => "top_face",
+        M::None => "none",
+    }
+}
+
+fn message(site: &str, row: &ColumnProgressRow, status: ColumnStatus) -> ColumnProgress {
+    ColumnProgress {
+        site: site.to_string(),
+        column_id: row.column_id.clone(),
+        stamp_ns: row.time_ns,
+        height_m: row.height_m,
+        design_height_m: row.design_height_m,
+        planned_height_m: row.planned_height_m,
+        completion: row.percent_complete / 100.0,
+        delay_days: row.delay_days,
+        global_id: row.global_id.clone(),
+        volume_m3: row.volume_m3,
+        planned_percent: row.planned_percent,
+        status,
+        points_in_shell: row.points_in_shell,
+    }
+}
