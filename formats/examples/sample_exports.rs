@@ -136,18 +136,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let columns = [
         IfcColumnSpec {
             id: "C1".into(),
+            global_id: String::new(),
             shape: ColumnShape::Rect {
                 width_m: 0.4,
                 depth_m: 0.6,
             },
             base_m: [12.0, 5.5, 100.25],
             height_m: 3.2,
+            yaw_rad: 0.0,
         },
         IfcColumnSpec {
             id: "C2".into(),
+            global_id: String::new(),
             shape: ColumnShape::Round { diameter_m: 0.5 },
             base_m: [18.0, 5.5, 100.25],
             height_m: 3.2,
+            yaw_rad: 0.0,
         },
     ];
     std::fs::write(

@@ -106,6 +106,7 @@ fn column_specs(world: &World) -> Vec<IfcColumnSpec> {
         .iter()
         .map(|c| IfcColumnSpec {
             id: c.id.clone(),
+            global_id: String::new(), // derived from the id, stable across exports
             shape: match c.shape {
                 ColumnShape::Rect { width_m, depth_m } => {
                     ifc::ColumnShape::Rect { width_m, depth_m }
@@ -114,6 +115,7 @@ fn column_specs(world: &World) -> Vec<IfcColumnSpec> {
             },
             base_m: [c.x_m, c.y_m, world.terrain().height_at(c.x_m, c.y_m)],
             height_m: c.design_height_m,
+            yaw_rad: 0.0, // the simulator's columns are axis-aligned
         })
         .collect()
 }
