@@ -31,6 +31,25 @@ pub fn run_python_writer(
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{json_name}: {e}"))
 }
 
+/// Runs `tests/python/<script> <args…>` in the test venv (a third-party writer) and returns its
+/// stdout; panics with the script's stderr when it fails.
+pub fn run_python_script(script: &str, args: &[String]) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/python")
+        .join(script);
+    let out = Command::new(venv_python())
+        .arg(&path)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {script}: {e}"));
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// The test venv's Python (`$SITETWIN_VENV`, default `~/.cache/sitetwin/venv`, which `scripts/test`
 /// installs); panics with what to run when it is missing.
 pub fn venv_python() -> PathBuf {
