@@ -36,6 +36,8 @@
 //! # Ok::<(), sitetwin_formats::FormatError>(())
 //! ```
 
+pub mod columns;
+mod csv;
 mod error;
 pub mod ifc;
 pub mod landxml;
