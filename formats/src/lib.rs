@@ -47,6 +47,7 @@ pub mod pcd;
 pub mod ply;
 pub mod ros2;
 mod scalar;
+pub mod schedule;
 #[cfg(test)]
 mod test_data;
 pub mod utc;

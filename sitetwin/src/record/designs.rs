@@ -7,6 +7,7 @@ use anyhow::Context;
 use sitetwin_core::PointCloud;
 use sitetwin_formats::ifc::{self, IfcColumnSpec};
 use sitetwin_formats::landxml::{grid_tin, write_landxml};
+use sitetwin_formats::schedule::POUR_SCHEDULE_HEADER;
 use sitetwin_formats::write_ply_binary;
 use sitetwin_sim::site::{truck_template_points, World};
 use sitetwin_sim::{ColumnShape, SIM_EPOCH_NS};
@@ -124,7 +125,8 @@ fn column_specs(world: &World) -> Vec<IfcColumnSpec> {
 /// on the recording's clock: the epoch plus `planned_day · seconds_per_day`.
 fn schedule_csv(world: &World) -> String {
     let seconds_per_day = world.config().seconds_per_day;
-    let mut csv = String::from("column_id,lift,planned_day,planned_date,lift_m,top_m\n");
+    // The header sitetwin_formats::schedule recognises as this layout.
+    let mut csv = format!("{POUR_SCHEDULE_HEADER}\n");
     for c in &world.columns {
         for (k, pour) in c.planned.iter().enumerate() {
             // The simulator's own planned height: lifts summed, a last lift within 1 nm of the
