@@ -1,8 +1,10 @@
 //! Readers and writers for the files sitetwin exchanges with other tools: point clouds (PCD,
 //! PLY, LAS, LAZ) at the crate root, and in modules ROS 2 bags ([`ros2`]: CDR messages in
-//! rosbag2-style MCAP), LandXML TIN surfaces ([`landxml`]) and IFC4 columns ([`ifc`]). Every
-//! writer is pure (bytes or text out, the time passed in), so the same input gives the same
-//! bytes; each module's errors are its own `thiserror` enum.
+//! rosbag2-style MCAP), LandXML TIN surfaces ([`landxml`]), IFC4 columns ([`ifc`]: placements
+//! and units followed as any exporter writes them), column lists in CSV or JSON ([`columns`])
+//! and construction schedules in CSV or MS Project XML ([`schedule`]). Every writer is pure
+//! (bytes or text out, the time passed in), so the same input gives the same bytes; each
+//! module's errors are its own `thiserror` enum.
 //!
 //! Point-cloud concepts:
 //! - [`read_cloud`] opens a file and picks the reader by extension (`.pcd`, `.ply`, `.las`,
