@@ -205,6 +205,9 @@ fn tilted_extrusions_are_refused() {
     // 0.01 in 1 is 0.57°: accepted, the height being the vertical extent.
     let cols = read_ifc_columns(&nested_project(MILLIMETRES, 1.0, "(0.,0.01,1.)")).expect("reads");
     assert!((cols[0].height_m - 3.0 / 1.0001f64.sqrt()).abs() < 1e-12);
+    // Extruded downwards: the base is the lower end, the height still 3 m.
+    let cols = read_ifc_columns(&nested_project(MILLIMETRES, 1.0, "(0.,0.,-1.)")).expect("reads");
+    assert!((cols[0].base_m[2] - 1.1).abs() < 1e-12 && (cols[0].height_m - 3.0).abs() < 1e-12);
     // A unit that is not a length unit in metres is an error, not a silent metre.
     let bad = nested_project(MILLIMETRES, 1.0, "(0.,0.,1.)").replace(".METRE.", ".GRAM.");
     assert!(matches!(
