@@ -7,6 +7,7 @@ use anyhow::Context;
 use sitetwin_core::PointCloud;
 use sitetwin_formats::ifc::{self, IfcColumnSpec};
 use sitetwin_formats::landxml::{grid_tin, write_landxml};
+use sitetwin_formats::schedule::POUR_SCHEDULE_HEADER;
 use sitetwin_formats::write_ply_binary;
 use sitetwin_sim::site::{truck_template_points, World};
 use sitetwin_sim::{ColumnShape, SIM_EPOCH_NS};
@@ -106,6 +107,7 @@ fn column_specs(world: &World) -> Vec<IfcColumnSpec> {
         .iter()
         .map(|c| IfcColumnSpec {
             id: c.id.clone(),
+            global_id: String::new(), // derived from the id, stable across exports
             shape: match c.shape {
                 ColumnShape::Rect { width_m, depth_m } => {
                     ifc::ColumnShape::Rect { width_m, depth_m }
@@ -114,6 +116,7 @@ fn column_specs(world: &World) -> Vec<IfcColumnSpec> {
             },
             base_m: [c.x_m, c.y_m, world.terrain().height_at(c.x_m, c.y_m)],
             height_m: c.design_height_m,
+            yaw_rad: 0.0, // the simulator's columns are axis-aligned
         })
         .collect()
 }
@@ -122,7 +125,8 @@ fn column_specs(world: &World) -> Vec<IfcColumnSpec> {
 /// on the recording's clock: the epoch plus `planned_day · seconds_per_day`.
 fn schedule_csv(world: &World) -> String {
     let seconds_per_day = world.config().seconds_per_day;
-    let mut csv = String::from("column_id,lift,planned_day,planned_date,lift_m,top_m\n");
+    // The header sitetwin_formats::schedule recognises as this layout.
+    let mut csv = format!("{POUR_SCHEDULE_HEADER}\n");
     for c in &world.columns {
         for (k, pour) in c.planned.iter().enumerate() {
             // The simulator's own planned height: lifts summed, a last lift within 1 nm of the
