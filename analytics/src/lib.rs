@@ -27,8 +27,8 @@
 //! ```
 
 pub mod archive;
-mod config;
 pub mod columns;
+mod config;
 mod coverage;
 pub mod grading;
 pub mod loading;

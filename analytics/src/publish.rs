@@ -82,7 +82,10 @@ pub(crate) async fn next(sub: &Option<Subscriber<FifoChannelHandler<Sample>>>) -
 }
 
 /// Publishes the loading analysis' queued messages; returns how many.
-pub(crate) async fn publish_loading(bus: &Bus, loading: &mut Loading) -> Result<u64, AnalyticsError> {
+pub(crate) async fn publish_loading(
+    bus: &Bus,
+    loading: &mut Loading,
+) -> Result<u64, AnalyticsError> {
     use keys::LoadingTopic as T;
     let site = loading.site().to_string();
     let mut n = 0;
@@ -120,7 +123,10 @@ pub(crate) async fn publish_loading(bus: &Bus, loading: &mut Loading) -> Result<
 }
 
 /// Publishes the column analysis' queued `ColumnProgress` messages; returns how many.
-pub(crate) async fn publish_columns(bus: &Bus, columns: &mut Columns) -> Result<u64, AnalyticsError> {
+pub(crate) async fn publish_columns(
+    bus: &Bus,
+    columns: &mut Columns,
+) -> Result<u64, AnalyticsError> {
     let mut n = 0;
     for m in std::mem::take(&mut columns.out) {
         let k = keys::column(&m.site, &keys::chunk_for(&m.column_id))?;
@@ -131,7 +137,10 @@ pub(crate) async fn publish_columns(bus: &Bus, columns: &mut Columns) -> Result<
 }
 
 /// Writes the column rows and the finished notification deliveries.
-pub(crate) fn write_columns(archive: &mut Archive, columns: &mut Columns) -> Result<(), AnalyticsError> {
+pub(crate) fn write_columns(
+    archive: &mut Archive,
+    columns: &mut Columns,
+) -> Result<(), AnalyticsError> {
     columns.drain_notifications();
     write_taken(archive, &mut columns.rows)?;
     write_taken(archive, &mut columns.notifications)

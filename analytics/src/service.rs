@@ -1,18 +1,20 @@
 //! The analytics service loop: subscribe, summarise, archive.
 
 use crate::archive::{Archive, ArchiveError};
+use crate::columns::Columns;
 use crate::config::AnalyticsConfig;
 use crate::coverage::{Coverage, CoverageTracker};
 use crate::grading::Grading;
-use crate::columns::Columns;
 use crate::loading::{LoadOutcome, Loading};
-use crate::publish::{next, publish_columns, publish_loading, write_columns, write_taken, GradingOut};
+use crate::publish::{
+    next, publish_columns, publish_loading, write_columns, write_taken, GradingOut,
+};
 use crate::tables::{CoverageRow, PipelineRow};
 use sitetwin_bus::{unix_now_ns, Bus, BusError, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, KeyError};
 use sitetwin_proto::msg::{
-    CloudFrame, GradingSample, GradingStatusGrid, Health, JointState, MachinePose, MapTile,
-    ServiceState, SourceStats, TruckTag,
+    CloudFrame, GradingSample, Health, JointState, MachinePose, MapTile, ServiceState, SourceStats,
+    TruckTag,
 };
 use sitetwin_proto::WireMessage;
 use std::collections::{BTreeMap, BTreeSet};
@@ -21,8 +23,6 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::watch;
-use zenoh::handlers::FifoChannelHandler;
-use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 
 /// Why analytics stopped with an error.
@@ -499,4 +499,3 @@ impl Analytics {
         Ok(())
     }
 }
-

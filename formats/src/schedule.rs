@@ -10,8 +10,8 @@
 //!   `planned_start`, `planned_finish`, optional `planned_height_m`, `activity_id`, `name`.
 //!   Dates are RFC 3339 / ISO 8601 ([`crate::utc::parse_datetime_ns`]). The pour schedule the
 //!   simulator's recorder writes (`column_id,lift,planned_day,planned_date,lift_m,top_m`) is
-//!   recognised by its header: one activity per pour, from the column's previous pour (or one
-//!   day before) to its date, reaching `top_m`.
+//!   recognised by its header: one activity per pour, planned as an instant on its date,
+//!   reaching `top_m`.
 //! - MSPDI ([`ScheduleKind::MsProjectXml`], [`read_ms_project_xml`]): every non-summary
 //!   `Project/Tasks/Task` linked to an element. The link is the `Value` of the task's
 //!   `ExtendedAttribute` with the configured `FieldID` ([`MsProjectOptions`]; by default any

@@ -176,7 +176,10 @@ impl Calibrator {
             return Step::Hold;
         }
         *tried_points = gathered.max(1);
-        let outcome = register_spheres(crops, &config.spheres, &config.targets);
+        let outcome = consistent(
+            register_spheres(crops, &config.spheres, &config.targets),
+            config,
+        );
         let (used, fewest_inliers) = outcome.as_ref().map_or((0, 0), |r| {
             let used = r.spheres.iter().filter(|s| s.used);
             (
@@ -192,7 +195,7 @@ impl Calibrator {
         let done = SourceCalibration {
             source: source.to_string(),
             nominal_site_from_lidar: first,
-            outcome: outcome.map_err(|e| e.to_string()),
+            outcome,
             frames: *frames,
         };
         log(&done);
@@ -216,8 +219,11 @@ impl Calibrator {
                 let outcome = if *frames == 0 {
                     Err("no frames gathered (input ended)".to_string())
                 } else {
-                    register_spheres(crops, &self.config.spheres, &self.config.targets)
-                        .map_err(|e| format!("{e} after {frames} frames (input ended)"))
+                    consistent(
+                        register_spheres(crops, &self.config.spheres, &self.config.targets),
+                        &self.config,
+                    )
+                    .map_err(|e| format!("{e} after {frames} frames (input ended)"))
                 };
                 let done = SourceCalibration {
                     source: source.clone(),
@@ -247,6 +253,29 @@ impl Calibrator {
         out
     }
 }
+
+/// A registration whose spheres disagree with the survey by more than [`MAX_RMS_FACTOR`] times
+/// `targets.max_residual_m` (RMS) is refused: with three spheres there is no redundancy to leave a false
+/// fit out (a worker's helmet, a column's edge), and fusing with it is worse than the nominal extrinsic —
+/// on `columns`, a 106 mm RMS registration put a mast 441 mm off where the nominal one was 230 mm.
+fn consistent<E: std::fmt::Display>(
+    outcome: Result<SphereRegistration, E>,
+    config: &CalibrationConfig,
+) -> Result<SphereRegistration, String> {
+    let reg = outcome.map_err(|e| e.to_string())?;
+    let bound_m = MAX_RMS_FACTOR * config.targets.max_residual_m;
+    if reg.rms_m > bound_m {
+        return Err(format!(
+            "the spheres disagree with the survey: RMS residual {:.1} mm over {:.1} mm",
+            reg.rms_m * 1e3,
+            bound_m * 1e3
+        ));
+    }
+    Ok(reg)
+}
+
+/// How many times `targets.max_residual_m` a registration's RMS residual may reach.
+pub const MAX_RMS_FACTOR: f64 = 2.5;
 
 fn log(done: &SourceCalibration) {
     match &done.outcome {

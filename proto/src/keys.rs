@@ -437,7 +437,10 @@ mod tests {
             "sitetwin/v1/s/analytics/columns/CA1"
         );
         assert_eq!(chunk_for("Stütze 'B'"), "St_tze__B_");
-        assert_eq!(chunk_for("2O2Fr$t4X7Zf8NOew3FLOH"), "2O2Fr_t4X7Zf8NOew3FLOH");
+        assert_eq!(
+            chunk_for("2O2Fr$t4X7Zf8NOew3FLOH"),
+            "2O2Fr_t4X7Zf8NOew3FLOH"
+        );
         assert_eq!(chunk_for(""), "_");
         assert!(column("s", &chunk_for(&"é".repeat(80))).is_ok());
         assert!(column("s", "a/b").is_err());

@@ -98,7 +98,10 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             from: "sitetwin demo <sitetwin@demo.invalid>".into(),
             to: vec!["site-manager@demo.invalid".into()],
         });
-        tracing::info!(port = sink.port, "column notifications go to the demo's SMTP server");
+        tracing::info!(
+            port = sink.port,
+            "column notifications go to the demo's SMTP server"
+        );
         Some(sink)
     } else {
         None

@@ -29,6 +29,9 @@ pub struct ColumnsConfig {
     pub sources: Vec<String>,
     /// Clouds closer in capture time than this belong to one scan epoch, s (default 300).
     pub epoch_gap_s: f64,
+    /// An epoch is measured once every source has sent a later cloud, or once any source is this far past
+    /// it, s (default 86 400: a mast that went quiet holds the others back a day at most).
+    pub epoch_max_wait_s: f64,
     /// Algorithm 1's offset of the internal and external surfaces from the BIM faces, m (default 0.03: the
     /// seed's 5 mm suits its millimetre photogrammetry; a 10 mm laser's points spread ±30 mm about a face).
     pub offset_m: f64,
@@ -49,6 +52,7 @@ impl Default for ColumnsConfig {
             schedule: PathBuf::new(),
             sources: Vec::new(),
             epoch_gap_s: 300.0,
+            epoch_max_wait_s: 86_400.0,
             offset_m: 0.03,
             method: HeightRule::default(),
             alignment: AlignmentConfig::default(),
@@ -68,11 +72,18 @@ impl ColumnsConfig {
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
             ("columns.epoch_gap_s", self.epoch_gap_s),
+            ("columns.epoch_max_wait_s", self.epoch_max_wait_s),
             ("columns.offset_m", self.offset_m),
             ("columns.height.step_m", self.height.step_m),
             ("columns.height.window_m", self.height.window_m),
-            ("columns.alignment.max_distance_m", self.alignment.max_distance_m),
-            ("columns.alignment.min_distance_m", self.alignment.min_distance_m),
+            (
+                "columns.alignment.max_distance_m",
+                self.alignment.max_distance_m,
+            ),
+            (
+                "columns.alignment.min_distance_m",
+                self.alignment.min_distance_m,
+            ),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

@@ -2,7 +2,7 @@
 //! Project XML), matched by column id or GlobalId.
 
 use super::{Columns, ColumnsConfig};
-use crate::notify::{NotifyConfig, Notifier};
+use crate::notify::{Notifier, NotifyConfig};
 use sitetwin_core::columns::{ColumnModel, PlannedLift, Section};
 use sitetwin_formats::columns::read_columns_file;
 use sitetwin_formats::ifc::{ColumnShape, IfcColumnSpec};
@@ -50,13 +50,18 @@ pub fn column_model(spec: &IfcColumnSpec) -> ColumnModel {
 
 /// Each model's planned lifts: the activities naming its id or GlobalId, by finish. An activity without a
 /// planned height raises the column by an equal share of the design height.
-pub fn plans_for(models: &[ColumnModel], activities: &[ScheduledActivity]) -> Vec<Vec<PlannedLift>> {
+pub fn plans_for(
+    models: &[ColumnModel],
+    activities: &[ScheduledActivity],
+) -> Vec<Vec<PlannedLift>> {
     models
         .iter()
         .map(|m| {
             let mut own: Vec<&ScheduledActivity> = activities
                 .iter()
-                .filter(|a| a.element == m.id || (!m.global_id.is_empty() && a.element == m.global_id))
+                .filter(|a| {
+                    a.element == m.id || (!m.global_id.is_empty() && a.element == m.global_id)
+                })
                 .collect();
             own.sort_by_key(|a| (a.planned_finish_ns, a.planned_start_ns));
             let n = own.len().max(1) as f64;
@@ -118,12 +123,19 @@ pub fn build(
     if !unplanned.is_empty() && !activities.is_empty() {
         tracing::warn!(columns = ?unplanned, "columns without a scheduled activity: planned as zero");
     }
-    let notifier = Notifier::start(notify.clone()).map_err(|e| ColumnsError::Notify(e.to_string()))?;
+    let notifier =
+        Notifier::start(notify.clone()).map_err(|e| ColumnsError::Notify(e.to_string()))?;
     tracing::info!(
         columns = models.len(),
         activities = activities.len(),
         model = %model_path.display(),
         "column analysis on"
     );
-    Ok(Columns::new(site, config.clone(), models, plans, Some(notifier)))
+    Ok(Columns::new(
+        site,
+        config.clone(),
+        models,
+        plans,
+        Some(notifier),
+    ))
 }

@@ -124,6 +124,8 @@ pub fn measure_epoch(
 
 fn centroid(xyz: &[[f64; 3]]) -> [f64; 3] {
     let n = xyz.len().max(1) as f64;
-    let s = xyz.iter().fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]]);
+    let s = xyz
+        .iter()
+        .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]]);
     [s[0] / n, s[1] / n, s[2] / n]
 }

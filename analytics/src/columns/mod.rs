@@ -23,10 +23,11 @@ use sitetwin_core::columns::{
 use sitetwin_proto::msg::ColumnProgress;
 use std::collections::BTreeMap;
 
-/// The scan epoch being gathered.
+/// A scan epoch being gathered: clouds of one scan time.
 #[derive(Debug, Default)]
 struct Epoch {
     clouds: BTreeMap<String, Vec<[f64; 3]>>,
+    first_ns: i64,
     last_ns: i64,
     /// Wall clock of the first cloud's arrival, ns (for the notification latency).
     arrived_ns: i64,
@@ -41,7 +42,11 @@ pub struct Columns {
     plans: Vec<Vec<PlannedLift>>,
     /// The area's bounding box with a margin, site frame: x, y min and max.
     area: [f64; 4],
-    epoch: Epoch,
+    /// Open epochs by their first capture time: a mast's frames held for its registration arrive hours
+    /// after the other masts' of the same scan.
+    open: BTreeMap<i64, Epoch>,
+    /// Each source's newest capture time.
+    newest_ns: BTreeMap<String, i64>,
     statuses: Vec<Option<ColumnStatus>>,
     notifier: Option<Notifier>,
     /// Rows to archive.
@@ -72,10 +77,24 @@ impl Columns {
             .collect();
         let reach = 1.0 + config.alignment.ring_outer_m;
         let area = models.iter().fold(
-            [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+            [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
             |a, m| {
-                let (x, y, r) = (m.base_site_m[0], m.base_site_m[1], m.bounding_radius_m() + reach);
-                [a[0].min(x - r), a[1].min(y - r), a[2].max(x + r), a[3].max(y + r)]
+                let (x, y, r) = (
+                    m.base_site_m[0],
+                    m.base_site_m[1],
+                    m.bounding_radius_m() + reach,
+                );
+                [
+                    a[0].min(x - r),
+                    a[1].min(y - r),
+                    a[2].max(x + r),
+                    a[3].max(y + r),
+                ]
             },
         );
         let n = models.len();
@@ -86,7 +105,8 @@ impl Columns {
             shells,
             plans,
             area,
-            epoch: Epoch::default(),
+            open: BTreeMap::new(),
+            newest_ns: BTreeMap::new(),
             statuses: vec![None; n],
             notifier,
             rows: Vec::new(),
@@ -129,7 +149,8 @@ impl Columns {
     }
 
     /// Takes a site-frame cloud of `source` captured at `stamp_ns`, which arrived at `arrived_ns` (wall
-    /// clock); closes the epoch first when the cloud is more than `epoch_gap_s` after it.
+    /// clock), into the epoch of its capture time (within `epoch_gap_s`), and measures the epochs every
+    /// source has moved past (see [`Self::close_passed`]).
     pub fn on_cloud(&mut self, source: &str, stamp_ns: i64, arrived_ns: i64, xyz: &[[f32; 3]]) {
         if !self.is_active()
             || !(self.config.sources.is_empty() || self.config.sources.iter().any(|s| s == source))
@@ -137,9 +158,6 @@ impl Columns {
             return;
         }
         let gap_ns = (self.config.epoch_gap_s * 1e9) as i64;
-        if !self.epoch.clouds.is_empty() && stamp_ns.abs_diff(self.epoch.last_ns) > gap_ns as u64 {
-            self.close_epoch();
-        }
         let [x0, y0, x1, y1] = self.area;
         let kept = xyz.iter().filter_map(|p| {
             let p = p.map(f64::from);
@@ -148,21 +166,65 @@ impl Columns {
                 && (y0..=y1).contains(&p[1]))
             .then_some(p)
         });
-        if self.epoch.clouds.is_empty() {
-            self.epoch.arrived_ns = arrived_ns;
-        }
-        self.epoch
+        let key = self
+            .open
+            .iter()
+            .find(|(_, e)| stamp_ns >= e.first_ns - gap_ns && stamp_ns <= e.last_ns + gap_ns)
+            .map(|(k, _)| *k);
+        let epoch = self
+            .open
+            .entry(key.unwrap_or(stamp_ns))
+            .or_insert_with(|| Epoch {
+                first_ns: stamp_ns,
+                last_ns: stamp_ns,
+                arrived_ns,
+                ..Epoch::default()
+            });
+        epoch
             .clouds
             .entry(source.to_string())
             .or_default()
             .extend(kept);
-        self.epoch.last_ns = self.epoch.last_ns.max(stamp_ns);
+        epoch.first_ns = epoch.first_ns.min(stamp_ns);
+        epoch.last_ns = epoch.last_ns.max(stamp_ns);
+        let newest = self.newest_ns.entry(source.to_string()).or_insert(stamp_ns);
+        *newest = (*newest).max(stamp_ns);
+        self.close_passed();
     }
 
-    /// Measures the epoch being gathered (at the end of the input).
+    /// Measures, oldest first, the epochs that every source has moved past by `epoch_gap_s` (the configured
+    /// sources, else every source seen), or that the newest cloud of any source is `epoch_max_wait_s` past
+    /// (a source that went quiet does not hold the others' results back for ever).
+    fn close_passed(&mut self) {
+        let gap_ns = (self.config.epoch_gap_s * 1e9) as i64;
+        let wait_ns = (self.config.epoch_max_wait_s * 1e9) as i64;
+        let newest_any = self.newest_ns.values().copied().max().unwrap_or(i64::MIN);
+        let slowest = match self.config.sources.is_empty() {
+            true => self.newest_ns.values().copied().min(),
+            false => self
+                .config
+                .sources
+                .iter()
+                .map(|s| self.newest_ns.get(s).copied().unwrap_or(i64::MIN))
+                .min(),
+        }
+        .unwrap_or(i64::MIN);
+        while let Some((&key, epoch)) = self.open.iter().next() {
+            let passed = slowest > epoch.last_ns.saturating_add(gap_ns)
+                || newest_any > epoch.last_ns.saturating_add(wait_ns);
+            if !passed {
+                break;
+            }
+            if let Some(epoch) = self.open.remove(&key) {
+                self.close_epoch(epoch);
+            }
+        }
+    }
+
+    /// Measures every epoch still open (at the end of the input), oldest first.
     pub fn finish(&mut self) {
-        if !self.epoch.clouds.is_empty() {
-            self.close_epoch();
+        while let Some((_, epoch)) = self.open.pop_first() {
+            self.close_epoch(epoch);
         }
     }
 
@@ -189,8 +251,7 @@ impl Columns {
         }
     }
 
-    fn close_epoch(&mut self) {
-        let epoch = std::mem::take(&mut self.epoch);
+    fn close_epoch(&mut self, epoch: Epoch) {
         let outcome = measure_epoch(&self.models, &self.shells, &epoch.clouds, &self.config);
         self.epochs += 1;
         let t_ns = epoch.last_ns;
@@ -286,7 +347,8 @@ impl Columns {
 
 /// `ns` since the Unix epoch in RFC 3339 (UTC).
 fn rfc3339(ns: i64) -> String {
-    jiff::Timestamp::from_nanosecond(i128::from(ns)).map_or_else(|_| format!("{ns} ns"), |t| t.to_string())
+    jiff::Timestamp::from_nanosecond(i128::from(ns))
+        .map_or_else(|_| format!("{ns} ns"), |t| t.to_string())
 }
 
 fn method_name(m: sitetwin_core::columns::HeightMethod) -> &'static str {
@@ -316,3 +378,6 @@ fn message(site: &str, row: &ColumnProgressRow, status: ColumnStatus) -> ColumnP
         points_in_shell: row.points_in_shell,
     }
 }
+
+#[cfg(test)]
+mod tests;

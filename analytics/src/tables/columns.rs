@@ -87,7 +87,10 @@ impl TableRows for ColumnProgressRow {
             ("percent_complete", f(|r| r.percent_complete)),
             ("planned_percent", f(|r| r.planned_percent)),
             ("status", utf8(rows.iter().map(|r| r.status))),
-            ("points_in_shell", u64s(rows.iter().map(|r| r.points_in_shell))),
+            (
+                "points_in_shell",
+                u64s(rows.iter().map(|r| r.points_in_shell)),
+            ),
             ("planned_height_m", f(|r| r.planned_height_m)),
             ("delay_days", f(|r| r.delay_days)),
             ("method", utf8(rows.iter().map(|r| r.method))),

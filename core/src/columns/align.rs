@@ -18,7 +18,8 @@ use nalgebra::{Matrix6, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AlignmentConfig {
-    /// Pair distance bound of the first iteration, m (default 0.30: a nominal mast extrinsic's error).
+    /// Pair distance bound of the first iteration, m (default 0.40: a nominal mast extrinsic off by 3 cm and
+    /// 0.5° at 40 m).
     pub max_distance_m: f64,
     /// Bound of the last iterations, m (default 0.04: 4σ of a 10 mm scanner).
     pub min_distance_m: f64,
@@ -39,7 +40,7 @@ pub struct AlignmentConfig {
 impl Default for AlignmentConfig {
     fn default() -> Self {
         Self {
-            max_distance_m: 0.30,
+            max_distance_m: 0.40,
             min_distance_m: 0.04,
             iterations: 12,
             ring_inner_m: 0.3,

@@ -152,10 +152,26 @@ mod tests {
     fn plan() -> Vec<PlannedLift> {
         // Three instant pours of 1.2 m on days 1, 2, 3, then a ramp to 4.0 m over day 4.
         vec![
-            PlannedLift { start_ns: DAY, finish_ns: DAY, top_m: 1.2 },
-            PlannedLift { start_ns: 2 * DAY, finish_ns: 2 * DAY, top_m: 2.4 },
-            PlannedLift { start_ns: 3 * DAY, finish_ns: 3 * DAY, top_m: 3.6 },
-            PlannedLift { start_ns: 4 * DAY, finish_ns: 5 * DAY, top_m: 4.0 },
+            PlannedLift {
+                start_ns: DAY,
+                finish_ns: DAY,
+                top_m: 1.2,
+            },
+            PlannedLift {
+                start_ns: 2 * DAY,
+                finish_ns: 2 * DAY,
+                top_m: 2.4,
+            },
+            PlannedLift {
+                start_ns: 3 * DAY,
+                finish_ns: 3 * DAY,
+                top_m: 3.6,
+            },
+            PlannedLift {
+                start_ns: 4 * DAY,
+                finish_ns: 5 * DAY,
+                top_m: 4.0,
+            },
         ]
     }
 

@@ -7,7 +7,6 @@ use crate::utc::parse_datetime_ns;
 use std::collections::HashMap;
 
 /// One day, ns: a first pour's activity starts this long before its date.
-const DAY_NS: i64 = 86_400_000_000_000;
 
 /// A row's cells by column name, with its line for errors.
 struct Row<'a> {
@@ -117,8 +116,8 @@ fn activities(
     Ok(out)
 }
 
-/// The simulator's pour schedule: one activity per pour, from the column's previous pour (by
-/// lift; one day before for the first) to this pour's date, reaching `top_m`.
+/// The simulator's pour schedule: one activity per pour, planned as an instant on its date (a pour
+/// raises the column by its lift at once), reaching `top_m`.
 fn pours(
     table: &Table,
     index: &HashMap<&str, usize>,
@@ -136,29 +135,13 @@ fn pours(
             .ok_or_else(|| row.bad("top_m", "empty"))?;
         parsed.push((column, lift, finish_ns, top_m));
     }
-    // Each pour's start: the previous lift's date of the same column.
-    let mut by_column: HashMap<&str, Vec<(u32, i64)>> = HashMap::new();
-    for (column, lift, finish_ns, _) in &parsed {
-        by_column
-            .entry(column)
-            .or_default()
-            .push((*lift, *finish_ns));
-    }
-    by_column
-        .values_mut()
-        .for_each(|lifts| lifts.sort_unstable());
-    let start_of = |column: &str, lift: u32, finish_ns: i64| {
-        let lifts = by_column.get(column).map(Vec::as_slice).unwrap_or_default();
-        let earlier = lifts.iter().rfind(|(l, _)| *l < lift);
-        earlier.map_or(finish_ns - DAY_NS, |(_, at)| *at)
-    };
     let activities = parsed
         .iter()
         .map(|(column, lift, finish_ns, top_m)| ScheduledActivity {
             activity_id: format!("{column}/{lift}"),
             name: format!("Pour {column} lift {lift}"),
             element: column.clone(),
-            planned_start_ns: start_of(column, *lift, *finish_ns).min(*finish_ns),
+            planned_start_ns: *finish_ns,
             planned_finish_ns: *finish_ns,
             planned_height_m: Some(*top_m),
         });
@@ -252,10 +235,10 @@ mod tests {
         assert_eq!(
             spans,
             [
-                ("C1", -24, 0, Some(1.2)),
-                ("C1", 0, 48, Some(2.4)),
-                ("C2", 0, 24, Some(1.5)),
-                ("C1", 48, 96, Some(3.6)),
+                ("C1", 0, 0, Some(1.2)),
+                ("C1", 48, 48, Some(2.4)),
+                ("C2", 24, 24, Some(1.5)),
+                ("C1", 96, 96, Some(3.6)),
             ]
         );
         assert_eq!(

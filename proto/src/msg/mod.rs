@@ -13,9 +13,8 @@ mod query;
 
 pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
-    ColumnStatus,
-    ColumnProgress, GradingSample, GradingStatusGrid, Health, Notification, ServiceState, Severity,
-    SourceStats,
+    ColumnProgress, ColumnStatus, GradingSample, GradingStatusGrid, Health, Notification,
+    ServiceState, Severity, SourceStats,
 };
 pub use chunk::{split_frame, CloudChunk};
 pub use edge::{CalibrationParent, CloudFrame, JointState, MachinePose, SensorCalibration};

@@ -159,7 +159,9 @@ impl fmt::Display for ColumnsReport {
                 f,
                 "             {} {} → {} by {} to {} (latency {:.2} s)",
                 n["column_id"].as_str().unwrap_or(""),
-                n["time_s"].as_f64().map_or(String::new(), |t| format!("at {:.1} h", t / 3600.0)),
+                n["time_s"]
+                    .as_f64()
+                    .map_or(String::new(), |t| format!("at {:.1} h", t / 3600.0)),
                 n["status"].as_str().unwrap_or(""),
                 n["channel"].as_str().unwrap_or(""),
                 n["recipient"].as_str().unwrap_or(""),
@@ -167,7 +169,11 @@ impl fmt::Display for ColumnsReport {
             )?;
         }
         if self.notifications.len() > 8 {
-            writeln!(f, "             … and {} more", self.notifications.len() - 8)?;
+            writeln!(
+                f,
+                "             … and {} more",
+                self.notifications.len() - 8
+            )?;
         }
         Ok(())
     }

@@ -51,10 +51,7 @@ impl SmtpSink {
     }
 }
 
-async fn serve(
-    stream: tokio::net::TcpStream,
-    store: Arc<Mutex<Vec<Mail>>>,
-) -> std::io::Result<()> {
+async fn serve(stream: tokio::net::TcpStream, store: Arc<Mutex<Vec<Mail>>>) -> std::io::Result<()> {
     let (read, mut write) = stream.into_split();
     let mut lines = BufReader::new(read).lines();
     write.write_all(b"220 sitetwin-demo ESMTP\r\n").await?;

@@ -176,7 +176,9 @@ fn column_masts(config: &sitetwin_sim::site::SiteConfig) -> Vec<String> {
         .iter()
         .filter(|m| {
             let bearing = (centre[1] - m.position_m[1]).atan2(centre[0] - m.position_m[0]);
-            let off = (bearing - m.yaw_deg.to_radians()).sin().atan2((bearing - m.yaw_deg.to_radians()).cos());
+            let off = (bearing - m.yaw_deg.to_radians())
+                .sin()
+                .atan2((bearing - m.yaw_deg.to_radians()).cos());
             off.abs().to_degrees() <= 0.5 * m.lidar.h_fov_deg
         })
         .map(|m| m.id.clone())
