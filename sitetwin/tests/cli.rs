@@ -144,11 +144,11 @@ fn demo_runs_end_to_end_and_its_map_matches_ground_truth() -> std::io::Result<()
 fn demo_runs_every_named_scenario_with_one_edge_agent_per_sensor() -> std::io::Result<()> {
     let dir = tempfile::tempdir()?;
     // (scenario, duration, sources, frames): cab LiDARs at 10 Hz, the profilometer at 25 Hz, masts every
-    // 2 s (pit and stand) or once a simulated hour (columns) or minute (site).
+    // 2 s (pit and stand), three frames once a simulated hour (columns), or once a minute (site).
     for (scenario, duration, sources, frames) in [
         ("grading", "1.5", 1, 15),
         ("loading", "1.5", 8, 15 + 38 + 6),
-        ("columns", "7200", 3, 6),
+        ("columns", "7200", 3, 18),
         ("site", "1", 7, 10 + 10 + 25 + 4),
     ] {
         let out_dir = dir.path().join(scenario);

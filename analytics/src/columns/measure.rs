@@ -3,7 +3,7 @@
 
 use super::config::{ColumnsConfig, HeightRule};
 use sitetwin_core::columns::{
-    align_column_area, confine, height_robust, height_seed, ColumnModel, Confinement,
+    align_column_area, confine, height_robust, height_seed, seen, ColumnModel, Confinement,
     HeightEstimate, HeightMethod, Shells,
 };
 use std::collections::BTreeMap;
@@ -40,6 +40,12 @@ fn heights(
             let c: Confinement = confine(m, s, &near(m, xyz));
             match config.method {
                 HeightRule::Robust => height_robust(&c, s, m.design_height_m, &config.height),
+                HeightRule::Seed if !seen(&c, s, &config.height) => HeightEstimate {
+                    height_m: 0.0,
+                    method: HeightMethod::Unseen,
+                    shell_points: 0,
+                    top_points: 0,
+                },
                 HeightRule::Seed => {
                     let h = height_seed(&c.p0, m.design_height_m, &config.height)
                         .unwrap_or(0.0)

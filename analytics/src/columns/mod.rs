@@ -3,23 +3,22 @@
 //! The registered site-frame clouds of the column sources are gathered into scan epochs (clouds within
 //! `epoch_gap_s` of each other: the masts' hourly scans, or one imported file). When an epoch closes, each
 //! source's points are aligned with the model (Algorithm 2), merged, confined to each column's offset shells
-//! (Algorithms 1 and 3) and measured (Algorithm 4); each column gets a `column_progress` row, a live
+//! (Algorithms 1 and 3) and measured (Algorithm 4; a start is confirmed by the next epoch, [`rows`]); each
+//! column gets a `column_progress` row, a live
 //! `ColumnProgress` on `sitetwin/v1/<site>/analytics/columns/<column>`, and — when its status changes to
 //! ahead or behind (or complete, with `[notify] on_complete`) — a notification.
 
 pub mod config;
 pub mod load;
 mod measure;
+mod rows;
 
 pub use config::{ColumnsConfig, HeightRule};
 pub use measure::{measure_epoch, EpochOutcome};
 
 use crate::notify::{Notice, Notifier};
 use crate::tables::{ColumnProgressRow, NotificationRow};
-use sitetwin_core::columns::{
-    delay_days, offset_shells, planned_height_m, status, ColumnModel, ColumnStatus, PlannedLift,
-    Shells,
-};
+use sitetwin_core::columns::{offset_shells, ColumnModel, ColumnStatus, PlannedLift, Shells};
 use sitetwin_proto::msg::ColumnProgress;
 use std::collections::BTreeMap;
 
@@ -60,6 +59,12 @@ pub struct Columns {
     /// Every delivery finished (for the run's report).
     delivered: Vec<NotificationRow>,
     epochs: u64,
+    /// Column measurements skipped because nothing of the column was seen.
+    unseen: u64,
+    /// Per column, a start held for the next epoch's confirmation, with its epoch's arrival.
+    pending: Vec<Option<(ColumnProgressRow, i64)>>,
+    /// Per column, whether a height was ever written.
+    built: Vec<bool>,
 }
 
 impl Columns {
@@ -115,6 +120,9 @@ impl Columns {
             history: Vec::new(),
             delivered: Vec::new(),
             epochs: 0,
+            unseen: 0,
+            pending: vec![None; n],
+            built: vec![false; n],
         }
     }
 
@@ -141,6 +149,11 @@ impl Columns {
     /// Scan epochs measured.
     pub fn epochs(&self) -> u64 {
         self.epochs
+    }
+
+    /// Column measurements skipped so far because nothing of the column was seen.
+    pub fn unseen(&self) -> u64 {
+        self.unseen
     }
 
     /// Every row measured so far.
@@ -226,6 +239,12 @@ impl Columns {
         while let Some((_, epoch)) = self.open.pop_first() {
             self.close_epoch(epoch);
         }
+        // Starts no later epoch could confirm are written as measured.
+        for k in 0..self.pending.len() {
+            if let Some((row, arrived_ns)) = self.pending[k].take() {
+                self.emit(k, row, arrived_ns);
+            }
+        }
     }
 
     /// Every notification delivery finished so far.
@@ -254,47 +273,55 @@ impl Columns {
     fn close_epoch(&mut self, epoch: Epoch) {
         let outcome = measure_epoch(&self.models, &self.shells, &epoch.clouds, &self.config);
         self.epochs += 1;
-        let t_ns = epoch.last_ns;
         for (k, measured) in outcome.columns.iter().enumerate() {
-            let m = &self.models[k];
-            let h = measured.estimate.height_m;
+            if measured.estimate.method == sitetwin_core::columns::HeightMethod::Unseen {
+                self.unseen += 1;
+                continue;
+            }
             let plan = self.plans.get(k).map(Vec::as_slice).unwrap_or_default();
-            let planned_m = planned_height_m(plan, t_ns).min(m.design_height_m);
-            let design = m.design_height_m.max(1e-9);
-            let (percent, planned_percent) = (100.0 * h / design, 100.0 * planned_m / design);
-            let now = status(percent, planned_percent, &self.config.thresholds);
-            let row = ColumnProgressRow {
-                time_ns: t_ns,
-                column_id: m.id.clone(),
-                global_id: m.global_id.clone(),
-                height_m: h,
-                volume_m3: m.volume_m3(h),
-                design_height_m: m.design_height_m,
-                percent_complete: percent,
-                planned_percent,
-                status: now.name(),
-                points_in_shell: measured.estimate.shell_points as u64,
-                planned_height_m: planned_m,
-                delay_days: delay_days(plan, h, t_ns),
-                method: method_name(measured.estimate.method),
-                top_points: measured.estimate.top_points as u64,
+            let context = rows::RowContext {
+                model: &self.models[k],
+                plan,
+                thresholds: &self.config.thresholds,
+                time_ns: epoch.last_ns,
                 alignment_residual_m: outcome.alignment_residual_m,
                 sources: epoch.clouds.len() as u64,
             };
-            let previous = self.statuses[k].replace(now);
-            if previous != Some(now) {
-                self.notify(&row, previous, epoch.arrived_ns);
+            let row = rows::progress_row(&context, &measured.estimate);
+            let started = row.height_m > 0.0;
+            if let Some((held, arrived_ns)) = self.pending[k].take() {
+                let held = match started {
+                    true => held,
+                    false => rows::unbuilt(held, plan, &self.config.thresholds),
+                };
+                self.emit(k, held, arrived_ns);
             }
-            self.out.push(message(&self.site, &row, now));
-            self.history.push(row.clone());
-            self.rows.push(row);
+            if started && !self.built[k] {
+                self.pending[k] = Some((row, epoch.arrived_ns));
+                continue;
+            }
+            self.emit(k, row, epoch.arrived_ns);
         }
         tracing::info!(
             epoch = self.epochs,
+            unseen = self.unseen,
             sources = epoch.clouds.len(),
             residual_mm = outcome.alignment_residual_m * 1e3,
             "column epoch measured"
         );
+    }
+
+    /// Writes, publishes and (on a status change) notifies one row of column `k`.
+    fn emit(&mut self, k: usize, row: ColumnProgressRow, arrived_ns: i64) {
+        let now = rows::row_status(&row);
+        self.built[k] |= row.height_m > 0.0;
+        let previous = self.statuses[k].replace(now);
+        if previous != Some(now) {
+            self.notify(&row, previous, arrived_ns);
+        }
+        self.out.push(message(&self.site, &row, now));
+        self.history.push(row.clone());
+        self.rows.push(row);
     }
 
     fn notify(&mut self, row: &ColumnProgressRow, previous: Option<ColumnStatus>, arrived_ns: i64) {
@@ -349,16 +376,6 @@ impl Columns {
 fn rfc3339(ns: i64) -> String {
     jiff::Timestamp::from_nanosecond(i128::from(ns))
         .map_or_else(|_| format!("{ns} ns"), |t| t.to_string())
-}
-
-fn method_name(m: sitetwin_core::columns::HeightMethod) -> &'static str {
-    use sitetwin_core::columns::HeightMethod as M;
-    match m {
-        M::Seed => "seed",
-        M::Shell => "shell",
-        M::TopFace => "top_face",
-        M::None => "none",
-    }
 }
 
 fn message(site: &str, row: &ColumnProgressRow, status: ColumnStatus) -> ColumnProgress {

@@ -24,6 +24,9 @@ pub struct Confinement {
     pub p1: Vec<[f64; 3]>,
     /// How many points fell in Pn.
     pub pn: usize,
+    /// The Pn points just outside the external surface's sides (within `ring_m`, column frame): formwork
+    /// around a fresh lift shows there.
+    pub ring: Vec<[f64; 3]>,
 }
 
 /// The zone of `p` (column frame).
@@ -38,17 +41,28 @@ pub fn zone_of(shells: &Shells, p: [f64; 3]) -> Zone {
 }
 
 /// Algorithm 3: classifies the site-frame points `site_xyz` against `column`'s `shells` (steps 2–4) and
-/// returns P0 and P1 in the column frame with the count of Pn.
+/// returns P0 and P1 in the column frame with the count of Pn,
+/// and the Pn points within [`RING_M`] outside its sides.
 pub fn confine(column: &ColumnModel, shells: &Shells, site_xyz: &[[f64; 3]]) -> Confinement {
     let mut out = Confinement::default();
+    let ring = super::shells::grow(&shells.external, RING_M);
     for p in site_xyz {
         let q = column.column_from_site(&Point3::from(*p));
         let q = [q.x, q.y, q.z];
         match zone_of(shells, q) {
             Zone::P0 => out.p0.push(q),
             Zone::P1 => out.p1.push(q),
-            Zone::Pn => out.pn += 1,
+            Zone::Pn => {
+                out.pn += 1;
+                if ring.contains(q) {
+                    out.ring.push(q);
+                }
+            }
         }
     }
     out
 }
+
+/// How far outside the external surface [`Confinement::ring`] reaches, m: formwork panels stand 2–10 cm
+/// off the faces.
+pub const RING_M: f64 = 0.12;

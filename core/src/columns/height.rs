@@ -7,7 +7,9 @@
 //!
 //! [`height_robust`] keeps the ratio but applies it to densities over windows of many slices, and takes
 //! the top face: the points inside the column's footprint, shrunk by a margin, form a horizontal surface at
-//! the concrete's top whatever hides the sides (formwork, scaffolding, a worker) — its median height is H.
+//! the concrete's top whatever hides the sides (formwork, scaffolding, a worker) — its median height is H,
+//! provided a body stands under it (shell points, or formwork around a fresh lift), which a worker standing
+//! where a column will rise does not.
 
 use super::{Confinement, Shells};
 
@@ -31,6 +33,9 @@ pub struct HeightConfig {
     pub min_top_points: usize,
     /// Heights below this count as not started, m (default 0.05).
     pub min_height_m: f64,
+    /// A top face needs this many points of a body below it — the shell above 0.1 m, or formwork just
+    /// outside it (default 6): a worker standing where a column will rise has neither.
+    pub min_support_points: usize,
 }
 
 impl Default for HeightConfig {
@@ -44,6 +49,7 @@ impl Default for HeightConfig {
             top_band_m: 0.06,
             min_top_points: 6,
             min_height_m: 0.05,
+            min_support_points: 6,
         }
     }
 }
@@ -60,6 +66,8 @@ pub enum HeightMethod {
     TopFace,
     /// Nothing above `min_height_m`: not started.
     None,
+    /// Nothing of the column, nor the ground in its footprint, was seen ([`seen`]): no measurement.
+    Unseen,
 }
 
 /// A measured height.
@@ -172,6 +180,18 @@ fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(
     median(face).map(|m| (m, n))
 }
 
+/// Whether anything of the column was seen: a point inside its footprint (shrunk by `top_margin_m`) at
+/// any height — concrete, or the ground where it will stand — or a point of its shell above 0.1 m. Ground
+/// just outside the faces is in P0 too, but says nothing about the column.
+pub fn seen(c: &Confinement, shells: &Shells, config: &HeightConfig) -> bool {
+    let inner = super::shells::section_footprint(shells, config.top_margin_m);
+    c.p0.iter().any(|p| p[2] >= 0.1)
+        || c.p0
+            .iter()
+            .chain(&c.p1)
+            .any(|p| inner.footprint_contains(p[0], p[1]))
+}
+
 /// The robust variant of Algorithm 4 (see the module docs): the top face when one is seen, else the
 /// windowed shell rule. Heights below `min_height_m` are "not started" (0).
 pub fn height_robust(
@@ -180,9 +200,23 @@ pub fn height_robust(
     design_height_m: f64,
     config: &HeightConfig,
 ) -> HeightEstimate {
+    if !seen(c, shells, config) {
+        return HeightEstimate {
+            height_m: 0.0,
+            method: HeightMethod::Unseen,
+            shell_points: 0,
+            top_points: 0,
+        };
+    }
     let max_h = design_height_m + config.top_band_m;
     let shell = shell_top(&c.p0, max_h, config);
     let face = top_face(c, shells, config);
+    // A top face stands on a body: shell points, or formwork hiding them, below it.
+    let face = face.filter(|&(h, _)| {
+        let below = |p: &&[f64; 3]| p[2] >= 0.1 && p[2] <= h - 0.05;
+        c.p0.iter().filter(below).count() + c.ring.iter().filter(below).count()
+            >= config.min_support_points
+    });
     let (height_m, method, top_points) = match (face, shell) {
         (Some((h, n)), _) => (h, HeightMethod::TopFace, n),
         (None, Some(h)) => (h, HeightMethod::Shell, 0),

@@ -24,7 +24,7 @@ mod tests;
 
 pub use align::{align_column_area, Alignment, AlignmentConfig};
 pub use confine::{confine, Confinement, Zone};
-pub use height::{height_robust, height_seed, HeightConfig, HeightEstimate, HeightMethod};
+pub use height::{height_robust, height_seed, seen, HeightConfig, HeightEstimate, HeightMethod};
 pub use progress::{
     delay_days, planned_height_m, status, ColumnStatus, PlannedLift, StatusThresholds,
 };

@@ -139,3 +139,8 @@ pub fn section_footprint(shells: &Shells, margin_m: f64) -> Solid {
     };
     shrink(&shells.external, offset_m + margin_m)
 }
+
+/// `solid` with its sides moved out by `margin_m` (its heights kept).
+pub fn grow(solid: &Solid, margin_m: f64) -> Solid {
+    shrink(solid, -margin_m)
+}

@@ -180,3 +180,35 @@ fn alignment_recovers_a_displaced_column_area_and_skips_an_aligned_one() {
         }
     }
 }
+
+/// A worker standing where a column will rise shows a flat top 1.75 m up but no body of the column under it
+/// (no shell, no formwork): not started. A column nothing of which is seen is unseen, not zero.
+#[test]
+fn a_worker_in_the_footprint_is_no_column_and_nothing_seen_is_unseen() {
+    let cfg = HeightConfig::default();
+    let c = round("R", 0.0, 0.0);
+    let mut rng = SplitMix64::new(5);
+    let mut xyz = scan(&c, 0.0, 0.03, 0.03, 0.005, &mut rng);
+    for k in 0..40 {
+        let a = f64::from(k) * std::f64::consts::TAU / 40.0;
+        for z in 0..35 {
+            xyz.push([0.2 * a.cos(), 0.2 * a.sin(), 10.0 + f64::from(z) * 0.05]);
+        }
+        xyz.push([0.1 * a.cos(), 0.1 * a.sin(), 11.75]);
+    }
+    let (shells, conf) = confined(&c, &xyz, 0.03);
+    let h = height_robust(&conf, &shells, c.design_height_m, &cfg);
+    assert_eq!((h.height_m, h.method), (0.0, HeightMethod::None), "{h:?}");
+    // Only the ground just outside the faces (P0's bottom band) and far points: nothing of the column.
+    let [hx, _] = c.section.half_extents_m();
+    let far = [
+        [50.0, 50.0, 10.0],
+        [hx + 0.01, 0.0, 10.0],
+        [0.0, -hx - 0.02, 10.005],
+    ];
+    let (shells, conf) = confined(&c, &far, 0.03);
+    assert_eq!(
+        height_robust(&conf, &shells, c.design_height_m, &cfg).method,
+        HeightMethod::Unseen
+    );
+}

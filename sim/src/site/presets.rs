@@ -258,8 +258,13 @@ fn survey_mast(id: &str, position_m: [f64; 2], target_m: [f64; 2]) -> MastConfig
         range_noise_m: 0.01,
         ..LidarModel::hap()
     };
+    // 8 m up and pitched 20°, the 25° view spans 7.5°–32.5° below the horizon: the tops of 3.6 m columns
+    // 30 m away (8°) are in it. From 6 m pitched 22° (9.5°–34.5°) they were not beyond 14 m, and the
+    // tallest columns read their sides' highest visible row.
     MastConfig {
         frames_per_scan: 3,
+        height_m: 8.0,
+        pitch_down_deg: 20.0,
         ..mast(id, position_m, target_m, lidar, 3600.0)
     }
 }

@@ -41,6 +41,8 @@ pub struct ColumnsReport {
     pub beyond_bound: usize,
     /// Measurements of columns not yet started that read a height.
     pub false_starts: usize,
+    /// The measurements beyond 2 mm/m and the false starts, worst first (at most 12).
+    pub worst: Vec<serde_json::Value>,
     /// Notification deliveries (channel, recipient, column, status, delivered, latency).
     pub notifications: Vec<serde_json::Value>,
     /// Mails the demo's SMTP server received: subjects.
@@ -66,15 +68,35 @@ pub fn columns_report(
 ) -> ColumnsReport {
     let mut per_m = Vec::new();
     let mut false_starts = 0;
+    let mut worst: Vec<(f64, serde_json::Value)> = Vec::new();
     let mut last: Vec<ColumnAccuracy> = Vec::new();
     for r in rows {
         let Some(truth) = truth_at(world, &r.column_id, r.time_ns) else {
             continue;
         };
-        if truth > 0.0 {
-            per_m.push((r.height_m - truth).abs() * 1e3 / truth);
+        let error_mm_per_m = if truth > 0.0 {
+            let e = (r.height_m - truth).abs() * 1e3 / truth;
+            per_m.push(e);
+            e
         } else if r.height_m > 0.0 {
             false_starts += 1;
+            f64::INFINITY
+        } else {
+            0.0
+        };
+        if error_mm_per_m > 2.0 {
+            worst.push((
+                error_mm_per_m,
+                serde_json::json!({
+                    "column_id": r.column_id,
+                    "time_h": (r.time_ns - SIM_EPOCH_NS) as f64 / 3.6e12,
+                    "height_m": r.height_m,
+                    "truth_height_m": truth,
+                    "method": r.method,
+                    "top_points": r.top_points,
+                    "points_in_shell": r.points_in_shell,
+                }),
+            ));
         }
         let a = ColumnAccuracy {
             column_id: r.column_id.clone(),
@@ -89,9 +111,11 @@ pub fn columns_report(
             None => last.push(a),
         }
     }
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut sorted = per_m.clone();
     sorted.sort_by(f64::total_cmp);
     let mut epochs: Vec<i64> = rows.iter().map(|r| r.time_ns).collect();
+    epochs.sort_unstable();
     epochs.dedup();
     ColumnsReport {
         columns: last,
@@ -101,6 +125,7 @@ pub fn columns_report(
         median_error_mm_per_m: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
         beyond_bound: per_m.iter().filter(|e| **e > 2.0).count(),
         false_starts,
+        worst: worst.into_iter().take(12).map(|(_, w)| w).collect(),
         notifications: notifications
             .iter()
             .map(|n| {
@@ -135,6 +160,9 @@ impl fmt::Display for ColumnsReport {
             self.beyond_bound,
             self.false_starts
         )?;
+        for w in &self.worst {
+            writeln!(f, "             beyond: {w}")?;
+        }
         for c in &self.columns {
             writeln!(
                 f,
