@@ -59,8 +59,13 @@ pub struct InputConfig {
     pub intensity_field: String,
     /// Frame rate given to point-cloud files (`files`), Hz.
     pub files_frame_hz: f64,
-    /// Capture time of the first file (`files`), ns since the Unix epoch; 0 is now.
+    /// Capture time of the first file (`files`), ns since the Unix epoch; 0 is now. With one file (as
+    /// `sitetwin import-cloud` sends) this stamps its only frame.
     pub files_start_unix_ns: i64,
+    /// Where the files' coordinate frame sits on the site (`files`): every frame then carries this pose as
+    /// its `site_from_machine` (a georeferenced photogrammetry export is the identity). None (default): the
+    /// frames carry no pose, as a sensor's own recordings, and the hub does not fuse them.
+    pub files_site_pose: Option<FilesSitePose>,
     /// The ROS domain (`ROS_DOMAIN_ID`) of the robot's topics (`ros2`). Default 0.
     pub ros_domain_id: u32,
     /// How the source joins the robot's Zenoh network (`ros2`), on its own session: by default
@@ -93,11 +98,43 @@ impl Default for InputConfig {
             intensity_field: String::new(),
             files_frame_hz: 10.0,
             files_start_unix_ns: 0,
+            files_site_pose: None,
             ros_domain_id: 0,
             ros_zenoh: ZenohConfig::default(),
             live_latency_ms: 200,
             live_idle_timeout_s: 0.0,
         }
+    }
+}
+
+/// The files' frame on the site (`[input.files_site_pose]`): a translation and a turn about site `z`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilesSitePose {
+    /// Site x of the files' origin, m.
+    pub x_m: f64,
+    /// Site y of the files' origin, m.
+    pub y_m: f64,
+    /// Site z of the files' origin, m.
+    pub z_m: f64,
+    /// Heading of the files' x axis from site x towards site y, degrees.
+    pub yaw_deg: f64,
+}
+
+impl FilesSitePose {
+    /// `site_from_file`.
+    pub fn site_from_file(&self) -> sitetwin_core::Iso3 {
+        sitetwin_core::Iso3::new(
+            nalgebra::Vector3::new(self.x_m, self.y_m, self.z_m),
+            nalgebra::Vector3::z() * self.yaw_deg.to_radians(),
+        )
+    }
+
+    /// Whether every number is finite.
+    pub fn is_finite(&self) -> bool {
+        [self.x_m, self.y_m, self.z_m, self.yaw_deg]
+            .iter()
+            .all(|v| v.is_finite())
     }
 }
 
@@ -125,6 +162,9 @@ impl InputConfig {
             }
             InputKind::Bag | InputKind::Files if self.path.as_os_str().is_empty() => {
                 Err("input.path must name the bag or point-cloud files".into())
+            }
+            InputKind::Files if self.files_site_pose.is_some_and(|p| !p.is_finite()) => {
+                Err("input.files_site_pose must be finite".into())
             }
             InputKind::Files if !(self.files_frame_hz.is_finite() && self.files_frame_hz > 0.0) => {
                 Err(format!(

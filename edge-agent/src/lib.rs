@@ -32,7 +32,7 @@ pub mod source;
 
 pub use agent::{EdgeAgent, EdgeError, EdgeMetrics, EdgeReport};
 pub use config::{CodecConfig, EdgeConfig, FilterConfig};
-pub use input::{InputConfig, InputKind};
+pub use input::{FilesSitePose, InputConfig, InputKind};
 pub use pose::{PoseConfig, PoseError, PoseEstimator, PoseMetrics, PoseMode};
 pub use queue::{FullPolicy, QueueConfig};
 pub use selffilter::SelfFilterConfig;

@@ -110,3 +110,34 @@ fn a_path_without_clouds_is_a_clear_error() {
         "{err}"
     );
 }
+
+#[test]
+fn a_files_site_pose_poses_every_frame() {
+    let input = InputConfig {
+        kind: InputKind::Files,
+        path: real("simple.laz"),
+        files_start_unix_ns: 1_772_472_600_000_000_000,
+        files_site_pose: Some(sitetwin_edge_agent::FilesSitePose {
+            x_m: 10.0,
+            yaw_deg: 90.0,
+            ..Default::default()
+        }),
+        ..InputConfig::default()
+    };
+    let mut source = FileSource::open(&input).unwrap_or_else(|e| panic!("{e}"));
+    let (frames, stats) = source.collect_frames().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(frames.len(), 1);
+    assert_eq!(frames[0].stamp_ns, 1_772_472_600_000_000_000);
+    assert_eq!(stats.frames_without_pose.load(Ordering::Relaxed), 0);
+    // The pose takes the file's origin in: site = site_from_file · (origin + xyz), in metres.
+    let loaded = sitetwin_formats::read_cloud(&real("simple.laz")).expect("laz");
+    let scale = sitetwin_edge_agent::source::files::metres_per_unit(loaded.units.as_deref());
+    let p0 = loaded.cloud.xyz[0].map(f64::from);
+    let world = nalgebra::Vector3::from(std::array::from_fn::<f64, 3, _>(|k| {
+        (loaded.origin[k] + p0[k]) * scale
+    }));
+    let expected = nalgebra::Point3::new(10.0 - world.y, world.x, world.z);
+    let pose = frames[0].site_from_machine.expect("posed");
+    let got = pose * nalgebra::Point3::from(frames[0].cloud.xyz[0].map(f64::from));
+    assert!((got - expected).norm() < 1e-6, "{got} vs {expected}");
+}

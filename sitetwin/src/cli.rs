@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::{align, bench, demo, export, record, replay, report, services};
+use crate::{align, bench, demo, export, import, record, replay, report, services};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -29,6 +29,9 @@ pub enum Command {
     Router(services::RouterArgs),
     /// Replay a ROS 2 bag (MCAP) through edge agents, hub and analytics into a Parquet archive.
     Replay(replay::ReplayArgs),
+    /// Publish one point-cloud file (LAS/LAZ/PLY/PCD in the site frame) into a running site as one frame
+    /// of an edge source; exits once the hub acknowledged it.
+    ImportCloud(import::ImportCloudArgs),
     /// Fine registration of two point-cloud files: prints target_from_source, fitness, RMSE and time.
     Align(align::AlignArgs),
     /// Measure speed and size on your hardware.
@@ -66,6 +69,7 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Analytics(args) => services::analytics(args).await,
         Command::Router(args) => services::router(args).await,
         Command::Replay(args) => replay::run(args).await,
+        Command::ImportCloud(args) => import::run(args).await,
         Command::Align(args) => align::run(&args),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Sim(cmd) => record::run(cmd),

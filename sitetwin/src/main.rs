@@ -7,6 +7,7 @@ mod cli;
 mod config;
 mod demo;
 mod export;
+mod import;
 mod pipeline;
 mod record;
 mod registration;

@@ -21,7 +21,8 @@ pub struct ServiceArgs {
 }
 
 impl ServiceArgs {
-    fn apply(&self, zenoh: &mut ZenohConfig) {
+    /// Puts `--connect` into `zenoh` (when given).
+    pub fn apply(&self, zenoh: &mut ZenohConfig) {
         if !self.connect.is_empty() {
             zenoh.connect.clone_from(&self.connect);
         }

@@ -326,3 +326,98 @@ fn a_loading_archive_gets_the_volume_chart_the_pit_maps_and_a_table_of_loads() -
     );
     Ok(())
 }
+
+#[test]
+fn a_column_archive_gets_a_progress_table_a_chart_per_column_and_the_notifications() -> TestResult {
+    use sitetwin_analytics::tables::{ColumnProgressRow, NotificationRow};
+    let dir = tempfile::tempdir()?;
+    let (data, out) = (dir.path().join("archive"), dir.path().join("report"));
+    let mut archive = Archive::open(&data, "tower")?;
+    // Four columns scanned daily for six days: C1..C3 rise 0.5 m a day against a plan of 0.6 m; C4 never
+    // starts.
+    const DAY_NS: i64 = 86_400_000_000_000;
+    let mut rows = Vec::new();
+    for day in 0..6i32 {
+        for (k, id) in ["C1", "C2", "C3", "C4"].iter().enumerate() {
+            let height_m = match *id {
+                "C4" => 0.0,
+                _ => (0.5 * f64::from(day) + 0.1 * k as f64).min(3.0),
+            };
+            let planned_m = (0.6 * f64::from(day)).min(3.0);
+            rows.push(ColumnProgressRow {
+                time_ns: T0_NS + i64::from(day) * DAY_NS,
+                column_id: (*id).into(),
+                global_id: format!("0GUID{k}"),
+                height_m,
+                volume_m3: height_m * 0.36,
+                design_height_m: 3.0,
+                percent_complete: 100.0 * height_m / 3.0,
+                planned_percent: 100.0 * planned_m / 3.0,
+                status: if height_m < planned_m {
+                    "behind"
+                } else {
+                    "on_schedule"
+                },
+                points_in_shell: 1000,
+                planned_height_m: planned_m,
+                delay_days: (planned_m - height_m) / 0.6,
+                method: "top_face",
+                top_points: 200,
+                alignment_residual_m: 0.004,
+                sources: 1,
+            });
+        }
+    }
+    archive.write(&rows)?;
+    archive.write(&[NotificationRow {
+        time_ns: T0_NS + 2 * DAY_NS,
+        channel: "email",
+        recipient: "site-manager@example.invalid".into(),
+        column_id: "C4".into(),
+        status: "behind".into(),
+        delivered: true,
+        attempts: 1,
+        error: None,
+        sent_ns: T0_NS + 2 * DAY_NS,
+        latency_s: 0.25,
+    }])?;
+    let run = sitetwin(&[
+        "report",
+        "--data",
+        &data.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let index = std::fs::read_to_string(out.join("index.html"))?;
+    assert!(index.contains("<h2>Column progress</h2>"), "{index}");
+    for id in ["C1", "C2", "C3", "C4"] {
+        assert!(index.contains(&format!("<td>{id}</td>")), "{id}: {index}");
+    }
+    // The latest rows: C3 at day 5 is 2.7 m of 3.0 m (90.0 %) against a plan of 100.0 %.
+    assert!(
+        index.contains("2.700") && index.contains("90.0") && index.contains("0GUID2"),
+        "{index}"
+    );
+    assert!(
+        index.contains("<h2>Notifications</h2>") && index.contains("site-manager@example.invalid")
+    );
+    // One chart with a panel per column: two rows of three.
+    let (w, h, colours) = png_stats(&out.join("column_progress.png"))?;
+    assert_eq!((w, h), (1200, 120 + 2 * 330));
+    assert!(colours > 40, "only {colours} colours");
+    assert!(index.contains("src=\"column_progress.png\""), "{index}");
+    assert!(!out.join("productivity.png").exists());
+    if let Some(keep) = std::env::var_os("SITETWIN_KEEP_REPORT") {
+        std::fs::create_dir_all(&keep)?;
+        std::fs::copy(
+            out.join("column_progress.png"),
+            Path::new(&keep).join("column_progress.png"),
+        )?;
+    }
+    Ok(())
+}

@@ -79,16 +79,35 @@ fn scan(m: &ColumnModel, height_m: f64, shift_m: [f64; 3]) -> Vec<[f32; 3]> {
 #[tokio::test]
 async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
     let models = vec![
-        model("A1", 0.0, Section::Rect { width_m: 0.5, depth_m: 0.4 }),
+        model(
+            "A1",
+            0.0,
+            Section::Rect {
+                width_m: 0.5,
+                depth_m: 0.4,
+            },
+        ),
         model("R1", 6.0, Section::Round { diameter_m: 0.5 }),
     ];
     // A1 planned to 1.5 m at hour 1 and 3 m at hour 3; R1 to 3 m at hour 3.
     let plans = vec![
         vec![
-            PlannedLift { start_ns: H, finish_ns: H, top_m: 1.5 },
-            PlannedLift { start_ns: 3 * H, finish_ns: 3 * H, top_m: 3.0 },
+            PlannedLift {
+                start_ns: H,
+                finish_ns: H,
+                top_m: 1.5,
+            },
+            PlannedLift {
+                start_ns: 3 * H,
+                finish_ns: 3 * H,
+                top_m: 3.0,
+            },
         ],
-        vec![PlannedLift { start_ns: 3 * H, finish_ns: 3 * H, top_m: 3.0 }],
+        vec![PlannedLift {
+            start_ns: 3 * H,
+            finish_ns: 3 * H,
+            top_m: 3.0,
+        }],
     ];
     let config = ColumnsConfig {
         sources: vec!["a".into(), "b".into()],
@@ -106,7 +125,12 @@ async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
     };
     let feed = |c: &mut Columns, source: &str, hour: i64, shift: [f64; 3]| {
         for (k, m) in models.iter().enumerate() {
-            c.on_cloud(source, hour * H + k as i64, 0, &scan(m, truth(hour, k), shift));
+            c.on_cloud(
+                source,
+                hour * H + k as i64,
+                0,
+                &scan(m, truth(hour, k), shift),
+            );
         }
     };
     feed(&mut c, "a", 1, [0.0; 3]);
@@ -114,7 +138,11 @@ async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
     assert!(c.history().is_empty(), "hour 1 waits for b");
     feed(&mut c, "b", 1, [0.04, -0.02, 0.01]);
     feed(&mut c, "b", 2, [0.04, -0.02, 0.01]);
-    assert_eq!(c.epochs(), 1, "hour 1 is measured once b has moved past it; hour 2 is not past yet");
+    assert_eq!(
+        c.epochs(),
+        1,
+        "hour 1 is measured once b has moved past it; hour 2 is not past yet"
+    );
     c.finish();
     assert_eq!(c.epochs(), 2);
     let rows = c.history();
@@ -125,9 +153,17 @@ async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
         let t = truth(hour, k);
         assert_eq!(r.sources, 2, "{r:?}");
         let bound = (0.002 * t).max(1e-9);
-        assert!((r.height_m - t).abs() <= bound, "{} at hour {hour}: {} vs {t}", r.column_id, r.height_m);
+        assert!(
+            (r.height_m - t).abs() <= bound,
+            "{} at hour {hour}: {} vs {t}",
+            r.column_id,
+            r.height_m
+        );
     }
-    let status: Vec<(&str, &str)> = rows.iter().map(|r| (r.column_id.as_str(), r.status)).collect();
+    let status: Vec<(&str, &str)> = rows
+        .iter()
+        .map(|r| (r.column_id.as_str(), r.status))
+        .collect();
     assert_eq!(
         status,
         [
@@ -143,5 +179,9 @@ async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
         .iter()
         .map(|n| (n.column_id.as_str(), n.status.as_str()))
         .collect();
-    assert_eq!(sent, [("R1", "ahead")], "complete is not notified without on_complete");
+    assert_eq!(
+        sent,
+        [("R1", "ahead")],
+        "complete is not notified without on_complete"
+    );
 }

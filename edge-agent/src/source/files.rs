@@ -3,7 +3,9 @@
 //!
 //! LAS/LAZ coordinates come back in metres relative to the file's origin (feet are converted when
 //! the CRS says so); the CRS the header names is logged once per file. A file that does not read
-//! is counted and skipped.
+//! is counted and skipped. With `input.files_site_pose` every frame carries that pose, after the file's
+//! own origin (`world = origin + xyz`, see `sitetwin_formats::LoadedCloud`), as its `site_from_machine`,
+//! so the hub fuses it like a posed sensor's; without it the origin is dropped and the frame has no pose.
 
 use super::{InputStats, Source, SourceError, SourceFrame};
 use crate::input::InputConfig;
@@ -16,6 +18,7 @@ pub struct FileSource {
     files: Vec<PathBuf>,
     period_ns: i64,
     start_ns: i64,
+    site_from_file: Option<sitetwin_core::Iso3>,
 }
 
 /// Metres per unit of a CRS's linear unit, as `LoadedCloud::units` names it.
@@ -62,10 +65,15 @@ impl FileSource {
             files,
             period_ns: (1e9 / config.files_frame_hz) as i64,
             start_ns,
+            site_from_file: config.files_site_pose.map(|p| p.site_from_file()),
         })
     }
 
-    fn frame(path: &Path, stamp_ns: i64) -> Result<SourceFrame, sitetwin_formats::FormatError> {
+    fn frame(
+        path: &Path,
+        stamp_ns: i64,
+        site_from_file: Option<sitetwin_core::Iso3>,
+    ) -> Result<SourceFrame, sitetwin_formats::FormatError> {
         let LoadedCloud {
             mut cloud,
             crs,
@@ -78,6 +86,12 @@ impl FileSource {
             let s = scale as f32;
             cloud.xyz.iter_mut().flatten().for_each(|v| *v *= s);
         }
+        // The points are `world = origin + xyz` (LAS keeps f32 precise so): the frame's pose on the site
+        // takes the origin in.
+        let site_from_machine = site_from_file.map(|site_from_file| {
+            let [x, y, z] = origin.map(|v| v * scale);
+            site_from_file * sitetwin_core::Iso3::translation(x, y, z)
+        });
         if let Some(crs) = crs {
             let head: String = crs.chars().take(120).collect();
             tracing::info!(
@@ -92,6 +106,7 @@ impl FileSource {
             frame_id: path
                 .file_stem()
                 .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
+            site_from_machine,
             cloud,
             ..SourceFrame::default()
         })
@@ -106,10 +121,12 @@ impl Source for FileSource {
     ) -> Result<(), SourceError> {
         for (k, path) in self.files.iter().enumerate() {
             let stamp_ns = self.start_ns + k as i64 * self.period_ns;
-            match Self::frame(path, stamp_ns) {
+            match Self::frame(path, stamp_ns, self.site_from_file) {
                 Ok(frame) => {
                     stats.frames.fetch_add(1, Ordering::Relaxed);
-                    stats.frames_without_pose.fetch_add(1, Ordering::Relaxed);
+                    if frame.site_from_machine.is_none() {
+                        stats.frames_without_pose.fetch_add(1, Ordering::Relaxed);
+                    }
                     if !sink(frame) {
                         break;
                     }

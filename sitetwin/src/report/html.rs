@@ -52,13 +52,13 @@ pub const LOADING_PICTURES: [(&str, &str); 2] = [
     ),
 ];
 
-/// The page for `site`: the grading section when there are designs, then `loading` (HTML), then
-/// `pictures`.
+/// The page for `site`: the grading section when there are designs, then `sections` (HTML: the loads and
+/// column tables), then `pictures`.
 pub fn index_html(
     site: &str,
     designs: &[DesignSeries],
     last: Option<&CellSnapshot>,
-    loading: &str,
+    sections: &str,
     pictures: &[(&str, &str)],
 ) -> String {
     let site = escape(site);
@@ -78,7 +78,7 @@ pub fn index_html(
         }
     );
     if designs.is_empty() {
-        page.push_str(loading);
+        page.push_str(sections);
         push_pictures(&mut page, pictures);
         return page;
     }
@@ -121,7 +121,7 @@ pub fn index_html(
             count("unobserved")
         );
     }
-    page.push_str(loading);
+    page.push_str(sections);
     push_pictures(&mut page, pictures);
     page
 }

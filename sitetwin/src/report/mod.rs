@@ -9,15 +9,19 @@
 //! | `cut_fill.png` | 1200 × 900 | actual − design at the last snapshot, cm, with colour and scale bars |
 //! | `truck_volumes.png` | 1200 × 700 | each truck's loaded volume over time, rated volume dashed (\[OPERA\] §2.3.3) |
 //! | `pit_map.png` | 1400 × 700 | the pit's lowest-point height map before and after (\[OPERA\] §2.3.2) |
+//! | `column_progress.png` | 1200 × (120 + 330 per row of 3 columns) | measured and planned completion per column (\[Photogrammetry\] §4.5) |
 //!
 //! The grading pictures come when the archive has `grading_productivity` rows, the loading ones when it
-//! has `truck_volumes`, `truck_loads` or `pit_cells` rows (and a table of the loads in `index.html`).
+//! has `truck_volumes`, `truck_loads` or `pit_cells` rows (and a table of the loads in `index.html`), the
+//! column chart when it has `column_progress` rows (with tables of each column's latest row and of the
+//! `notifications` in `index.html`).
 //!
 //! Data: `grading_productivity` (all rows of the site) and up to four `grading_cells` snapshots spread
 //! over the run, the last of them also for cut/fill. Drawing is plotters into an RGB buffer with the
 //! vendored font (`style.rs`), encoded as PNG.
 
 mod charts;
+mod columns;
 mod data;
 mod html;
 mod legend;
@@ -29,7 +33,9 @@ use crate::archive::{check_root, pick_site};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use sitetwin_analytics::archive::read;
-use sitetwin_analytics::tables::{GradingRow, GRADING_PRODUCTIVITY, TRUCK_VOLUMES};
+use sitetwin_analytics::tables::{
+    GradingRow, COLUMN_PROGRESS, GRADING_PRODUCTIVITY, TRUCK_VOLUMES,
+};
 use std::path::PathBuf;
 
 /// Arguments of `sitetwin report`.
@@ -58,10 +64,12 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     style::register_font()?;
     let has = |table: &str| read::sites(&args.data, table).is_ok_and(|s| !s.is_empty());
     let graded = has(GRADING_PRODUCTIVITY.name);
-    // A loading archive is reported on its own; an archive with neither names the grading table missing.
-    let table = match !graded && has(TRUCK_VOLUMES.name) {
-        true => TRUCK_VOLUMES.name,
-        false => GRADING_PRODUCTIVITY.name,
+    // A loading or column archive is reported on its own; an archive with none of them names the grading
+    // table missing.
+    let table = match (graded, has(TRUCK_VOLUMES.name), has(COLUMN_PROGRESS.name)) {
+        (false, true, _) => TRUCK_VOLUMES.name,
+        (false, false, true) => COLUMN_PROGRESS.name,
+        _ => GRADING_PRODUCTIVITY.name,
     };
     let site = pick_site(&args.data, table, args.site.as_deref())?;
     let rows: Vec<GradingRow> = match table == GRADING_PRODUCTIVITY.name {
@@ -69,6 +77,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         false => Vec::new(),
     };
     let loading = loading::read(&args.data, &site)?;
+    let columns = columns::read(&args.data, &site)?;
     let designs = data::design_series(&rows);
     let (snapshots, last) = match graded {
         true => data::cell_snapshots(&args.data, &site)?,
@@ -89,8 +98,11 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
 
     let mut pictures: Vec<(&str, &str)> = Vec::new();
-    let bar =
-        ProgressBar::new(1 + if graded { 4 } else { 0 } + if loading.is_empty() { 0 } else { 2 });
+    let bar = ProgressBar::new(
+        1 + if graded { 4 } else { 0 }
+            + if loading.is_empty() { 0 } else { 2 }
+            + u64::from(!columns.rows.is_empty()),
+    );
     bar.set_style(
         ProgressStyle::with_template("{spinner} report {pos}/{len} {wide_msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -111,15 +123,18 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         style::render_png(&pit, PIT_PX, |a| loading::pit_map(a, &loading, &site))?;
         bar.inc(1);
     }
+    if !columns.rows.is_empty() {
+        pictures.push(columns::PICTURE);
+        bar.set_message(columns::PICTURE.0);
+        style::render_png(&out.join(columns::PICTURE.0), columns.chart_px(), |a| {
+            columns::progress_chart(a, &columns, &site)
+        })?;
+        bar.inc(1);
+    }
     bar.set_message("index.html");
     let index = out.join("index.html");
-    let page = html::index_html(
-        &site,
-        &designs,
-        last.as_ref(),
-        &loading::loads_html(&loading),
-        &pictures,
-    );
+    let sections = loading::loads_html(&loading) + &columns::columns_html(&columns);
+    let page = html::index_html(&site, &designs, last.as_ref(), &sections, &pictures);
     crate::export::write_file(&index, page.as_bytes())?;
     bar.finish_and_clear();
     println!("{}", index.display());

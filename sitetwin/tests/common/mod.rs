@@ -66,12 +66,19 @@ pub fn venv_python() -> PathBuf {
     python
 }
 
+/// The `sitetwin` binary: `$SITETWIN_BIN` when set (as the multi-process harness of `tests/` takes it: a
+/// target directory shared by several checkouts may hold another's build at `CARGO_BIN_EXE_sitetwin`), else
+/// the one Cargo built for these tests.
+pub fn sitetwin_bin() -> PathBuf {
+    std::env::var_os("SITETWIN_BIN").map_or_else(
+        || PathBuf::from(env!("CARGO_BIN_EXE_sitetwin")),
+        PathBuf::from,
+    )
+}
+
 /// Runs `sitetwin <args>` and returns its exit status and output.
 pub fn sitetwin(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .args(args)
-        .output()
-    {
+    match Command::new(sitetwin_bin()).args(args).output() {
         Ok(out) => out,
         Err(e) => panic!("cannot run sitetwin: {e}"),
     }
