@@ -6,8 +6,6 @@ use crate::csv::{self, Table};
 use crate::utc::parse_datetime_ns;
 use std::collections::HashMap;
 
-/// One day, ns: a first pour's activity starts this long before its date.
-
 /// A row's cells by column name, with its line for errors.
 struct Row<'a> {
     line: usize,

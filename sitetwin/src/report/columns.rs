@@ -227,7 +227,8 @@ pub fn progress_chart(area: &Area<'_>, data: &ColumnsData, site: &str) -> anyhow
     let body = area.margin(10, 0, 0, 0).titled(&title, text(26))?;
     let rows = ids.len().div_ceil(PANELS_PER_ROW).max(1);
     let panels = body.split_evenly((rows, PANELS_PER_ROW));
-    for (k, (panel, id)) in panels.iter().zip(&ids).enumerate() {
+    let colour = design_colour(0);
+    for (panel, id) in panels.iter().zip(&ids) {
         let own: Vec<&ColumnRow> = data.rows.iter().filter(|r| r.column_id == *id).collect();
         let mut chart = ChartBuilder::on(panel)
             .caption(*id, text(20))
@@ -248,7 +249,6 @@ pub fn progress_chart(area: &Area<'_>, data: &ColumnsData, site: &str) -> anyhow
             .map(|r| (x(r.time_ns), r.planned_percent))
             .collect();
         chart.draw_series(DashedLineSeries::new(planned, 10, 6, INK.stroke_width(2)))?;
-        let colour = design_colour(k);
         let measured: Vec<(f64, f64)> = own
             .iter()
             .map(|r| (x(r.time_ns), r.percent_complete))
