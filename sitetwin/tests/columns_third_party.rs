@@ -8,13 +8,17 @@
 //! replay` runs the bag through edge, hub (sphere registration of the masts) and analytics; every
 //! `column_progress` row is held to the truth.
 //!
-//! Status (debug build, 2026-12-22, default seed): the test does not pass yet, for sitetwin reasons. Three of
-//! four replays stopped in the pipeline (twice "timed out after 120s waiting for analytics to receive the
-//! hub's final Health", zenoh closing a congested transport; once an edge agent's "hub has not received 4
-//! frame(s) … for 120 s"); analytics held ~10–18 M `surface_cells` rows (≈ 46 snapshots of the 380 k-cell
-//! map) by the end. The runs that completed read 1–3 m columns 3–7 mm off (over 2 mm/m) and lost a lift
-//! under formwork (−1.26 to −1.47 m, method `shell`) in epochs where only one or two masts' clouds were in
-//! the epoch (`sources` 1–2 of 3).
+//! Status (debug build, 2026-12-22, default seed): the test does not pass yet, for sitetwin reasons.
+//! - Three of four replays stopped in the pipeline: twice "timed out after 120s waiting for analytics to
+//!   receive the hub's final Health" (zenoh closing a congested transport), once an edge agent's "the hub
+//!   has not received 4 frame(s) … for 120 s". Analytics wrote 6–18 M `surface_cells` rows per part (≈ 46
+//!   snapshots of the 380 k-cell map over ten hourly epochs).
+//! - A completed run: 13 of the 50 rows of built columns out of tolerance. The top-face heights land on a
+//!   1 cm grid of site z (1.0170, 1.2170, 1.3970, 1.4870, 2.7870 m over the base at 0.153 m), so a lift
+//!   whose top lies between steps reads 2–7 mm off (K2 at 1.210 m: +7.3 mm; K3 1.395 m: +2.3 to +3.7 mm).
+//!   In epochs 7–9 only one or two of the three masts' clouds were in the epoch (`sources` 1–2), and the
+//!   newest lift under formwork was lost (method `shell`): K3 4.200 → 2.759 m, K2 3.600 → 2.338 m, R2
+//!   4.200 → 2.728 m; also R1 3.000 → 2.617 m and K3 4.200 → 4.058 m without formwork.
 
 mod common;
 
