@@ -26,6 +26,10 @@ pub struct SiteCloudConfig {
     /// Edge of the voxels the points are thinned to, one measured point each, m (default 0.05; 0 keeps every
     /// point).
     pub voxel_m: f64,
+    /// Quantisation of the published points, m (default 0.001; 0: the edge frame's own codec resolution).
+    /// The site frame's axes are the ones analyses measure along: at the edges' 1 cm a horizontal face (a
+    /// column's top) lands on a 1 cm grid of site z, and a column's height reads up to 5 mm off.
+    pub resolution_m: f64,
 }
 
 impl Default for SiteCloudConfig {
@@ -33,19 +37,24 @@ impl Default for SiteCloudConfig {
         Self {
             enabled: true,
             voxel_m: 0.05,
+            resolution_m: 0.001,
         }
     }
 }
 
 impl SiteCloudConfig {
-    /// Checks `voxel_m` is finite and not negative.
+    /// Checks `voxel_m` and `resolution_m` are finite and not negative.
     pub fn validate(&self) -> Result<(), HubError> {
-        if self.voxel_m.is_finite() && self.voxel_m >= 0.0 {
+        if self.voxel_m.is_finite()
+            && self.voxel_m >= 0.0
+            && self.resolution_m.is_finite()
+            && self.resolution_m >= 0.0
+        {
             Ok(())
         } else {
             Err(HubError::Config(format!(
-                "site_cloud.voxel_m must be finite and >= 0, got {}",
-                self.voxel_m
+                "site_cloud.voxel_m and resolution_m must be finite and >= 0, got {} and {}",
+                self.voxel_m, self.resolution_m
             )))
         }
     }
@@ -58,6 +67,7 @@ pub fn site_cloud_frame(
     frame: &CloudFrame,
     site_points: &PointCloud,
     voxel_m: f64,
+    resolution_m: f64,
 ) -> Result<CloudFrame, CodecError> {
     let keep = voxel_keep(&site_points.xyz, voxel_m);
     let kept = |i: &usize| keep.get(*i).copied().unwrap_or(false);
@@ -76,7 +86,14 @@ pub fn site_cloud_frame(
         frame.seq,
         frame.stamp_ns,
         &cloud,
-        frame.codec,
+        sitetwin_proto::codec::CodecSpec {
+            resolution_m: if resolution_m > 0.0 {
+                resolution_m
+            } else {
+                frame.codec.resolution_m
+            },
+            ..frame.codec
+        },
         Some(Iso3::identity()),
     )?;
     out.oldest_queued_seq = 0;
@@ -109,7 +126,12 @@ impl SiteClouds {
         if !self.config.enabled {
             return;
         }
-        match site_cloud_frame(frame, site_points, self.config.voxel_m) {
+        match site_cloud_frame(
+            frame,
+            site_points,
+            self.config.voxel_m,
+            self.config.resolution_m,
+        ) {
             Ok(cloud) => self.pending.push((source.to_string(), cloud)),
             Err(reason) => {
                 self.encode_errors += 1;
@@ -167,7 +189,7 @@ mod tests {
             ],
             intensity: Some(vec![1.0, 2.0, 3.0, 4.0]),
         };
-        let out = site_cloud_frame(&frame, &site, 0.05).expect("encodes");
+        let out = site_cloud_frame(&frame, &site, 0.05, 0.0).expect("encodes");
         assert_eq!(
             (out.frame_id.as_str(), out.seq, out.stamp_ns),
             ("site", 41, 7_000)
@@ -186,8 +208,26 @@ mod tests {
         }
         // voxel_m = 0 keeps every point, as sent.
         assert_eq!(
-            site_cloud_frame(&frame, &site, 0.0).map(|f| f.point_count),
+            site_cloud_frame(&frame, &site, 0.0, 0.0).map(|f| f.point_count),
             Ok(4)
+        );
+        // At the default 1 mm a horizontal face keeps its height: 1.2345 m, not 1.23 (the edge's 1 cm grid).
+        let top = PointCloud::from_xyz(vec![[3.0, 4.0, 1.2345]]);
+        let fine = site_cloud_frame(&frame, &top, 0.05, SiteCloudConfig::default().resolution_m)
+            .and_then(|f| f.points())
+            .expect("encodes and decodes");
+        assert!(
+            (fine.xyz[0][2] - 1.2345).abs() <= 0.0005 + 1e-6,
+            "{:?}",
+            fine.xyz
+        );
+        let coarse = site_cloud_frame(&frame, &top, 0.05, 0.0)
+            .and_then(|f| f.points())
+            .expect("encodes and decodes");
+        assert!(
+            (coarse.xyz[0][2] - 1.2345).abs() > 0.004,
+            "{:?}",
+            coarse.xyz
         );
     }
 

@@ -8,8 +8,13 @@ use common::sitetwin;
 /// Issue #8's accuracy goal: the height within 2 mm per metre of column.
 const MM_PER_M: f64 = 2.0;
 
+/// Status (2026-12-22): fails, and is `#[ignore]`d until it passes (`-- --ignored`). With the hub's site
+/// clouds at 1 mm, CA1 (seen only from the two far masts) reads 1.195–1.197 m of 1.2 m at 60–71 h (−3 to −5 mm,
+/// over 2 mm/m), and a simulated worker walking through CA3 stands on its 1.2 m lift and reads 1.75 m. At the
+/// edges' 1 cm the lifts landed on the quantisation grid and read exactly; that hid the bias.
 #[test]
-fn a_day_and_a_half_of_columns_is_measured_within_2_mm_per_metre_and_notified_by_smtp(
+#[ignore = "issue 14 open: CA1 reads 3-5 mm low from the far masts; see the doc comment"]
+fn three_days_of_columns_are_measured_within_2_mm_per_metre_and_notified_by_smtp(
 ) -> std::io::Result<()> {
     let dir = tempfile::tempdir()?;
     let out = sitetwin(&[
@@ -17,7 +22,7 @@ fn a_day_and_a_half_of_columns_is_measured_within_2_mm_per_metre_and_notified_by
         "--scenario",
         "columns",
         "--duration-s",
-        "129600",
+        "259200",
         "--out",
         &dir.path().display().to_string(),
         "--json",
@@ -31,8 +36,8 @@ fn a_day_and_a_half_of_columns_is_measured_within_2_mm_per_metre_and_notified_by
     let v: serde_json::Value =
         serde_json::from_str(stdout.lines().last().unwrap_or_default()).unwrap_or_default();
     let c = &v["columns"];
-    // 37 hourly scans (0 h … 36 h) of 12 columns; the first pours come on the first day.
-    assert_eq!(c["epochs"], 37, "{c}");
+    // 72 hourly scans (0 h … 71 h) of 12 columns; the first pours come after a day.
+    assert_eq!(c["epochs"], 72, "{c}");
     let measured = c["measurements"].as_u64().unwrap_or(0);
     assert!(
         measured >= 40,

@@ -65,7 +65,8 @@ fn scan(m: &ColumnModel, height_m: f64, shift_m: [f64; 3]) -> Vec<[f32; 3]> {
     for i in -25..=25 {
         for j in -25..=25 {
             let (x, y) = (f64::from(i) * 0.1, f64::from(j) * 0.1);
-            if x.hypot(y) > hx.max(hy) + 0.4 {
+            // The ground around, and where the column will stand while it is not there.
+            if x.hypot(y) > hx.max(hy) + 0.4 || height_m <= 0.0 {
                 put(x, y, jitter(), &mut out);
             }
         }

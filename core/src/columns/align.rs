@@ -29,9 +29,10 @@ pub struct AlignmentConfig {
     pub ring_inner_m: f64,
     /// …to this far, m (default 1.5).
     pub ring_outer_m: f64,
-    /// Corrections below this translation are not applied, m (default 0.002).
+    /// Corrections below this translation (at the area's centre) are not applied, m (default 0.0005).
     pub tolerance_m: f64,
-    /// …and below this rotation, rad (default 0.0002: 2 mm at 10 m).
+    /// …and below this rotation, rad (default 0.00005: 0.5 mm at 10 m; at 0.0002 a corner column 10 m
+    /// out kept a mast's 2 mm tilt and read 3 mm low).
     pub tolerance_rad: f64,
     /// Pairs needed to solve (default 200).
     pub min_pairs: usize,
@@ -45,8 +46,8 @@ impl Default for AlignmentConfig {
             iterations: 12,
             ring_inner_m: 0.3,
             ring_outer_m: 1.5,
-            tolerance_m: 0.002,
-            tolerance_rad: 2e-4,
+            tolerance_m: 0.0005,
+            tolerance_rad: 5e-5,
             min_pairs: 200,
         }
     }

@@ -176,8 +176,27 @@ fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(
         .copied()
         .filter(|&v| v <= top && v >= top - band)
         .collect();
-    let n = face.len();
-    median(face).map(|m| (m, n))
+    trimmed_median(face)
+}
+
+/// The median of `z`, then twice again over the points within 3 robust σ (1.4826 × MAD, at least 3 mm) of
+/// it, with how many remain: the band's low tail — side points a grazing ray's noise carried inside the
+/// footprint, a formwork rim — pulls a plain median down by millimetres.
+fn trimmed_median(z: Vec<f64>) -> Option<(f64, usize)> {
+    let mut m = median(z.clone())?;
+    let mut kept = z.len();
+    for _ in 0..2 {
+        let mad = median(z.iter().map(|v| (v - m).abs()).collect())?;
+        let bound = (3.0 * 1.4826 * mad).max(0.003);
+        let inner: Vec<f64> = z
+            .iter()
+            .copied()
+            .filter(|v| (v - m).abs() <= bound)
+            .collect();
+        kept = inner.len();
+        m = median(inner)?;
+    }
+    Some((m, kept))
 }
 
 /// Whether anything of the column was seen: a point inside its footprint (shrunk by `top_margin_m`) at
