@@ -8,18 +8,11 @@ use sitetwin_core::columns::{
 };
 use std::collections::BTreeMap;
 
-/// What an epoch found for one column.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measured {
-    /// The height by the configured rule.
-    pub estimate: HeightEstimate,
-}
-
 /// The epoch's outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpochOutcome {
-    /// Per column, in model order.
-    pub columns: Vec<Measured>,
+    /// Per column, in model order, the height by the configured rule.
+    pub columns: Vec<HeightEstimate>,
     /// Mean alignment residual over the sources that aligned, m (NaN: none).
     pub alignment_residual_m: f64,
     /// Per source: the alignment's correction, m at the area's centre and rad.
@@ -113,10 +106,7 @@ pub fn measure_epoch(
             [q.x, q.y, q.z]
         }));
     }
-    let columns = heights(models, shells, &merged, config)
-        .into_iter()
-        .map(|estimate| Measured { estimate })
-        .collect();
+    let columns = heights(models, shells, &merged, config);
     EpochOutcome {
         columns,
         alignment_residual_m: if residuals.is_empty() {

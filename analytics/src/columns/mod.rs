@@ -273,8 +273,8 @@ impl Columns {
     fn close_epoch(&mut self, epoch: Epoch) {
         let outcome = measure_epoch(&self.models, &self.shells, &epoch.clouds, &self.config);
         self.epochs += 1;
-        for (k, measured) in outcome.columns.iter().enumerate() {
-            if measured.estimate.method == sitetwin_core::columns::HeightMethod::Unseen {
+        for (k, estimate) in outcome.columns.iter().enumerate() {
+            if estimate.method == sitetwin_core::columns::HeightMethod::Unseen {
                 self.unseen += 1;
                 continue;
             }
@@ -287,7 +287,7 @@ impl Columns {
                 alignment_residual_m: outcome.alignment_residual_m,
                 sources: epoch.clouds.len() as u64,
             };
-            let row = rows::progress_row(&context, &measured.estimate);
+            let row = rows::progress_row(&context, estimate);
             let started = row.height_m > 0.0;
             if let Some((held, arrived_ns)) = self.pending[k].take() {
                 let held = match started {
