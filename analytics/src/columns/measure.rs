@@ -80,11 +80,14 @@ pub fn measure_epoch(
     let mut merged = Vec::new();
     let mut residuals = Vec::new();
     let mut corrections = BTreeMap::new();
+    // The side faces each source is aligned on stop at the tops all sources see together: one mast alone
+    // sees the top of few columns.
+    let unaligned: Vec<[f64; 3]> = clouds.values().flatten().copied().collect();
+    let tops: Vec<f64> = heights(models, shells, &unaligned, config)
+        .iter()
+        .map(|h| h.height_m)
+        .collect();
     for (source, xyz) in clouds {
-        let tops: Vec<f64> = heights(models, shells, xyz, config)
-            .iter()
-            .map(|h| h.height_m)
-            .collect();
         let a = align_column_area(models, &tops, xyz, &config.alignment);
         if a.residual_m.is_finite() {
             residuals.push(a.residual_m);

@@ -398,3 +398,5 @@ fn message(site: &str, row: &ColumnProgressRow, status: ColumnStatus) -> ColumnP
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_sim;

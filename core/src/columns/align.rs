@@ -7,8 +7,14 @@
 //! which fixes height, roll and pitch that vertical faces leave free). Step 1 moves the cloud by the mean
 //! offset of the pairs (the centroid step); the iterations solve the linearised point-to-plane least
 //! squares (Low 2004, eq 5) about the area's centre, with the pairs re-found and their distance bound
-//! tightened each time. A correction smaller than the tolerance is not applied: the cloud was already
-//! registered.
+//! tightened each time. Each pair is weighted by the Geman–McClure kernel of its distance (scale a third of
+//! the bound), so clutter on the model's surfaces — formwork a few centimetres outside a face, a worker's
+//! feet in the ring — pulls little. A cloud already registered (most of its pairs within the last bound at
+//! the start) skips the centroid step and the wide bounds, which would let that clutter capture it, and is
+//! refined at the last bound in height, roll and pitch only: the heights depend on those, the ring fixes
+//! them with thousands of pairs, while x, y and yaw rest on the faces of the few columns standing, where
+//! formwork and scaffolding slid a registered cloud by centimetres (site mast clouds, epochs of day 3). A
+//! correction smaller than the tolerance is not applied.
 
 use super::{ColumnModel, Section};
 use crate::Iso3;
@@ -36,6 +42,9 @@ pub struct AlignmentConfig {
     pub tolerance_rad: f64,
     /// Pairs needed to solve (default 200).
     pub min_pairs: usize,
+    /// A cloud counts as registered when this share of its pairs within `max_distance_m` lies within
+    /// `min_distance_m` (default 0.6).
+    pub registered_share: f64,
 }
 
 impl Default for AlignmentConfig {
@@ -49,6 +58,7 @@ impl Default for AlignmentConfig {
             tolerance_m: 0.0005,
             tolerance_rad: 5e-5,
             min_pairs: 200,
+            registered_share: 0.6,
         }
     }
 }
@@ -165,25 +175,61 @@ fn rms(pairs: &[Pair]) -> f64 {
     (pairs.iter().map(|p| p.distance_m.powi(2)).sum::<f64>() / pairs.len() as f64).sqrt()
 }
 
+/// The Geman–McClure weight of a residual `r` at scale `s`: (s² / (s² + r²))² (Black & Rangarajan 1996,
+/// the IRLS weight of ρ(r) = r² / (s² + r²)).
+fn geman_mcclure(r: f64, s: f64) -> f64 {
+    let s2 = s * s;
+    (s2 / (s2 + r * r)).powi(2)
+}
+
 /// One Gauss–Newton step of point-to-plane least squares about `pivot`: the small rotation ω and
-/// translation τ minimising Σ (dᵢ + ((pᵢ − c) × nᵢ)·ω + nᵢ·τ)².
-fn solve_step(pairs: &[Pair], pivot: &Vector3<f64>) -> Option<Iso3> {
+/// translation τ minimising Σ wᵢ (dᵢ + ((pᵢ − c) × nᵢ)·ω + nᵢ·τ)², wᵢ the Geman–McClure weight at `scale_m`.
+/// With `vertical_only` the step keeps x, y and yaw (ω_z, τ_x, τ_y) at zero.
+fn solve_step(
+    pairs: &[Pair],
+    pivot: &Vector3<f64>,
+    scale_m: f64,
+    vertical_only: bool,
+) -> Option<Iso3> {
     let mut a = Matrix6::<f64>::zeros();
     let mut b = Vector6::<f64>::zeros();
     for pair in pairs {
         let arm = (pair.p - pivot).cross(&pair.n);
         let j = Vector6::new(arm.x, arm.y, arm.z, pair.n.x, pair.n.y, pair.n.z);
-        a += j * j.transpose();
-        b -= j * pair.distance_m;
+        let w = geman_mcclure(pair.distance_m, scale_m);
+        a += w * j * j.transpose();
+        b -= w * j * pair.distance_m;
     }
     // A small damping keeps an unobserved rotation (one column, no ring) at zero instead of singular.
     a += Matrix6::identity() * 1e-6 * a.trace().max(1e-12);
+    if vertical_only {
+        for k in [2, 3, 4] {
+            let d = a[(k, k)].max(1e-12);
+            a.row_mut(k).fill(0.0);
+            a.column_mut(k).fill(0.0);
+            a[(k, k)] = d;
+            b[k] = 0.0;
+        }
+    }
     let x = a.cholesky()?.solve(&b);
     let rotation = UnitQuaternion::from_scaled_axis(Vector3::new(x[0], x[1], x[2]));
     let tau = Vector3::new(x[3], x[4], x[5]);
     // p' = R(p − c) + c + τ
     let shift = pivot - rotation * pivot + tau;
     Some(Iso3::from_parts(Translation3::from(shift), rotation))
+}
+
+/// Step 1 of Algorithm 2, the centroid step: the translation by the pairs' mean offset along their normals,
+/// each pair weighted by the Geman–McClure kernel at `scale_m`.
+fn centroid_step(pairs: &[Pair], scale_m: f64) -> Iso3 {
+    let (mut sum, mut weight) = (Vector3::zeros(), 0.0);
+    for p in pairs {
+        let w = geman_mcclure(p.distance_m, scale_m);
+        sum += w * p.n * p.distance_m;
+        weight += w;
+    }
+    let offset = -sum / weight.max(1e-12);
+    Iso3::translation(offset.x, offset.y, offset.z)
 }
 
 /// Algorithm 2: aligns `site_xyz` (one source's points of the column area, site frame) with `columns`,
@@ -223,27 +269,28 @@ pub fn align_column_area(
         return not_applied(identity, rms(&tight), first.len());
     }
     let pivot = first.iter().map(|p| p.p).sum::<Vector3<f64>>() / first.len() as f64;
-    // Step 1: the centroid step, the pairs' mean offset along their normals.
-    let mean_offset = first
-        .iter()
-        .map(|p| p.n * p.distance_m)
-        .sum::<Vector3<f64>>();
-    let mut t = Iso3::translation(
-        -mean_offset.x / first.len() as f64,
-        -mean_offset.y / first.len() as f64,
-        -mean_offset.z / first.len() as f64,
-    );
+    let registered = tight.len() >= config.min_pairs
+        && tight.len() as f64 >= config.registered_share * first.len() as f64;
+    let mut t = match registered {
+        true => identity,
+        false => centroid_step(&first, config.max_distance_m / 3.0),
+    };
     let iterations = config.iterations.max(1);
     for i in 0..iterations {
         let f = i as f64 / (iterations - 1).max(1) as f64;
-        let bound = config.max_distance_m
-            * (config.min_distance_m / config.max_distance_m).powf((2.0 * f).min(1.0));
+        let bound = match registered {
+            true => config.min_distance_m,
+            false => {
+                config.max_distance_m
+                    * (config.min_distance_m / config.max_distance_m).powf((2.0 * f).min(1.0))
+            }
+        };
         let last = pairs(columns, tops_m, site_xyz, &t, bound, config);
         if last.len() < config.min_pairs {
             return not_applied(identity, rms(&tight), last.len());
         }
         let moved_pivot = t * Point3::from(pivot);
-        match solve_step(&last, &moved_pivot.coords) {
+        match solve_step(&last, &moved_pivot.coords, bound / 3.0, registered) {
             Some(step) => t = step * t,
             None => return not_applied(identity, rms(&tight), last.len()),
         }

@@ -211,6 +211,15 @@ pub fn seen(c: &Confinement, shells: &Shells, config: &HeightConfig) -> bool {
             .any(|p| inner.footprint_contains(p[0], p[1]))
 }
 
+/// Whether the ground inside the footprint (shrunk by `top_margin_m`) was seen: a point there below
+/// `min_height_m`.
+fn ground_seen(c: &Confinement, shells: &Shells, config: &HeightConfig) -> bool {
+    let inner = super::shells::section_footprint(shells, config.top_margin_m);
+    c.p0.iter()
+        .chain(&c.p1)
+        .any(|p| p[2] < config.min_height_m && inner.footprint_contains(p[0], p[1]))
+}
+
 /// The robust variant of Algorithm 4 (see the module docs): the top face when one is seen, else the
 /// windowed shell rule. Heights below `min_height_m` are "not started" (0).
 pub fn height_robust(
@@ -239,6 +248,16 @@ pub fn height_robust(
     let (height_m, method, top_points) = match (face, shell) {
         (Some((h, n)), _) => (h, HeightMethod::TopFace, n),
         (None, Some(h)) => (h, HeightMethod::Shell, 0),
+        // Nothing to measure: "not started" needs the ground where the column would stand, else a column
+        // hidden behind taller ones (a few stray points of it seen) would read 0.
+        (None, None) if !ground_seen(c, shells, config) => {
+            return HeightEstimate {
+                height_m: 0.0,
+                method: HeightMethod::Unseen,
+                shell_points: 0,
+                top_points: 0,
+            }
+        }
         (None, None) => (0.0, HeightMethod::None, 0),
     };
     let height_m = height_m.clamp(0.0, design_height_m);

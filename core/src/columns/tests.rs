@@ -1,4 +1,4 @@
-use super::test_support::{round, scan, square};
+use super::test_support::{gauss, round, scan, square};
 use super::*;
 use crate::registration::rng::SplitMix64;
 use crate::Iso3;
@@ -211,4 +211,105 @@ fn a_worker_in_the_footprint_is_no_column_and_nothing_seen_is_unseen() {
         height_robust(&conf, &shells, c.design_height_m, &cfg).method,
         HeightMethod::Unseen
     );
+}
+
+/// A column hidden behind taller ones, a few stray points of its top and sides seen, is unseen — not "not
+/// started" (it read 0 before: CC2 of the columns scenario, days 5–6).
+#[test]
+fn a_column_glimpsed_too_little_to_measure_is_unseen_not_zero() {
+    let cfg = HeightConfig::default();
+    let c = square("Q", 0.0, 0.0, 0.3);
+    let mut rng = SplitMix64::new(8);
+    let full = scan(&c, 1.2, 0.03, 0.05, 0.005, &mut rng);
+    let glimpse: Vec<[f64; 3]> = full
+        .iter()
+        .filter(|p| p[2] > 10.2)
+        .step_by(97)
+        .take(5)
+        .copied()
+        .collect();
+    assert!(glimpse.len() == 5, "{}", glimpse.len());
+    let (shells, conf) = confined(&c, &glimpse, 0.03);
+    let h = height_robust(&conf, &shells, c.design_height_m, &cfg);
+    assert_eq!(h.method, HeightMethod::Unseen, "{h:?}");
+    // The whole scan measures it.
+    let (shells, conf) = confined(&c, &full, 0.03);
+    let h = height_robust(&conf, &shells, c.design_height_m, &cfg);
+    assert!((h.height_m - 1.2).abs() < 0.003, "{h:?}");
+}
+
+/// A mast's registration off by 0.2 mrad of roll (3 mm across the area) is corrected at every column, with
+/// formwork boards 6 cm outside the faces turned to the mast and the tops of two columns known. (The
+/// simulator's scan that made the former alignment slide is in analytics' `tests_sim`.)
+#[test]
+fn alignment_corrects_a_registration_tilt_despite_formwork() {
+    let columns: Vec<ColumnModel> = (0..12)
+        .map(|k| {
+            let (x, y) = (-9.0 + 6.0 * (k % 4) as f64, -6.0 + 6.0 * (k / 4) as f64);
+            match k % 2 {
+                0 => square(&format!("S{k}"), x, y, 0.0),
+                _ => round(&format!("R{k}"), x, y),
+            }
+        })
+        .collect();
+    let heights = [1.2, 3.6, 2.4, 1.2, 3.6, 2.4, 1.2, 3.6, 2.4, 1.2, 3.6, 2.4];
+    let mut rng = SplitMix64::new(23);
+    let mut truth = Vec::new();
+    for (c, h) in columns.iter().zip(heights) {
+        // Seen from +y, as a mast there sees it: the faces turned away are hidden.
+        let [cx, cy, _] = c.base_site_m;
+        truth.extend(
+            scan(c, h, 0.04, 0.05, 0.01, &mut rng)
+                .into_iter()
+                .filter(|p| {
+                    let ground = (p[0] - cx).hypot(p[1] - cy) > 0.7;
+                    let top = p[2] > h - 0.03;
+                    // The board hides the last lift's face behind it.
+                    let hidden = p[1] - cy > 0.0 && p[2] > h - 1.2;
+                    ground || top || (p[1] - cy > -0.05 && !hidden)
+                }),
+        );
+        // A board on the +y face: 6 cm out, over the last lift, 1.5 cm apart.
+        let [hx, hy] = c.section.half_extents_m();
+        for i in 0..((2.0 * hx / 0.015) as usize) {
+            for j in 0..((1.2 / 0.015) as usize) {
+                let (u, z) = (-hx + 0.015 * i as f64, h - 1.2 + 0.015 * j as f64);
+                let [x, y, _] = c.base_site_m;
+                truth.push([x + u, y + hy + 0.06 + 0.01 * gauss(&mut rng), z]);
+            }
+        }
+    }
+    // Roll about a mast 8 m up at (0, 16): z error −0.2 mrad × x.
+    let mast = Vector3::new(0.0, 16.0, 8.0);
+    let tilt = Iso3::translation(mast.x, mast.y, mast.z)
+        * Iso3::from_parts(
+            Vector3::zeros().into(),
+            UnitQuaternion::from_euler_angles(0.0, 0.0002, 0.0),
+        )
+        * Iso3::translation(-mast.x, -mast.y, -mast.z);
+    let tilted: Vec<[f64; 3]> = truth
+        .iter()
+        .map(|p| {
+            let q = tilt * Point3::from(*p);
+            [q.x, q.y, q.z]
+        })
+        .collect();
+    // The tops one mast measures: two columns'; the others bound no faces.
+    let tops: Vec<f64> = (0..12)
+        .map(|k| if k == 2 || k == 6 { heights[k] } else { 0.0 })
+        .collect();
+    let a = align_column_area(&columns, &tops, &tilted, &AlignmentConfig::default());
+    assert!(a.applied, "{a:?}");
+    let back = a.aligned_from_site * tilt;
+    for c in &columns {
+        let p = Point3::from(c.base_site_m);
+        let miss = back * p - p;
+        assert!(miss.z.abs() < 0.0005, "{}: {} mm high", c.id, miss.z * 1e3);
+        assert!(
+            miss.xy().norm() < 0.002,
+            "{}: {} mm aside",
+            c.id,
+            miss.xy().norm() * 1e3
+        );
+    }
 }

@@ -5,8 +5,8 @@
 use super::config::{LoadPattern, SiteConfig, TaskConfig, TruckFleetConfig};
 use super::excavator::{DumpTarget, Excavator, Release};
 use super::render;
-use super::workers::WorkerPath;
-use crate::columns::{column_field, Column};
+use super::workers::{KeepOut, WorkerPath};
+use crate::columns::{column_field, Column, ColumnShape};
 use crate::scene::{Object, Scene};
 use crate::terrain::Terrain;
 use crate::truck::Vessel;
@@ -145,7 +145,8 @@ impl World {
             .columns
             .as_ref()
             .map_or_else(Vec::new, |c| column_field(c, config.seed));
-        let workers = WorkerPath::crew(&config.workers, config.seed);
+        let keep_out: Vec<KeepOut> = columns.iter().map(keep_out).collect();
+        let workers = WorkerPath::crew(&config.workers, config.seed, &keep_out);
         let scene = Scene::new(terrain, &config.spheres);
         let mut static_objects = scene.sphere_objects();
         for m in &config.masts {
@@ -407,6 +408,19 @@ impl World {
             objects.push(render::worker(x, y, self.scene.terrain.height_at(x, y)));
         }
         objects
+    }
+}
+
+/// The disc around a column a worker (0.25 m in radius) keeps out of: the section's half-diagonal plus the
+/// body and a hand's breadth.
+fn keep_out(column: &Column) -> KeepOut {
+    let half_diagonal_m = match column.shape {
+        ColumnShape::Rect { width_m, depth_m } => 0.5 * width_m.hypot(depth_m),
+        ColumnShape::Round { diameter_m } => 0.5 * diameter_m,
+    };
+    KeepOut {
+        center_m: [column.x_m, column.y_m],
+        radius_m: half_diagonal_m + 0.25 + 0.15,
     }
 }
 
