@@ -365,6 +365,8 @@ fn a_column_archive_gets_a_progress_table_a_chart_per_column_and_the_notificatio
                 top_points: 200,
                 alignment_residual_m: 0.004,
                 sources: 1,
+                height_sigma_m: 0.0005,
+                fused_scans: 1,
             });
         }
     }

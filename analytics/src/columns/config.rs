@@ -43,6 +43,10 @@ pub struct ColumnsConfig {
     pub height: HeightConfig,
     /// Status thresholds (`[columns.thresholds]`).
     pub thresholds: StatusThresholds,
+    /// A scan's height is fused with the column's earlier scans of the same height when the two differ by
+    /// at most this many combined standard deviations (`sitetwin_core::columns::fuse_height`; default 3;
+    /// 0: every scan stands alone).
+    pub fusion_gate_sigmas: f64,
 }
 
 impl Default for ColumnsConfig {
@@ -58,6 +62,7 @@ impl Default for ColumnsConfig {
             alignment: AlignmentConfig::default(),
             height: HeightConfig::default(),
             thresholds: StatusThresholds::default(),
+            fusion_gate_sigmas: 3.0,
         }
     }
 }

@@ -38,6 +38,7 @@ fn heights(
                     method: HeightMethod::Unseen,
                     shell_points: 0,
                     top_points: 0,
+                    sigma_m: f64::NAN,
                 },
                 HeightRule::Seed => {
                     let h = height_seed(&c.p0, m.design_height_m, &config.height)
@@ -53,6 +54,11 @@ fn heights(
                         },
                         shell_points: c.p0.iter().filter(|p| p[2] <= h).count(),
                         top_points: 0,
+                        sigma_m: if started {
+                            config.height.step_m
+                        } else {
+                            f64::NAN
+                        },
                     }
                 }
             }

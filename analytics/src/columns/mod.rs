@@ -18,7 +18,10 @@ pub use measure::{measure_epoch, EpochOutcome};
 
 use crate::notify::{Notice, Notifier};
 use crate::tables::{ColumnProgressRow, NotificationRow};
-use sitetwin_core::columns::{offset_shells, ColumnModel, ColumnStatus, PlannedLift, Shells};
+use sitetwin_core::columns::{
+    fuse_height, offset_shells, ColumnModel, ColumnStatus, HeightEstimate, HeightMethod,
+    HeightTrack, PlannedLift, Shells,
+};
 use sitetwin_proto::msg::ColumnProgress;
 use std::collections::BTreeMap;
 
@@ -65,6 +68,8 @@ pub struct Columns {
     pending: Vec<Option<(ColumnProgressRow, i64)>>,
     /// Per column, whether a height was ever written.
     built: Vec<bool>,
+    /// Per column, its height fused over the scans since its last change.
+    tracks: Vec<Option<HeightTrack>>,
 }
 
 impl Columns {
@@ -123,6 +128,7 @@ impl Columns {
             unseen: 0,
             pending: vec![None; n],
             built: vec![false; n],
+            tracks: vec![None; n],
         }
     }
 
@@ -274,10 +280,11 @@ impl Columns {
         let outcome = measure_epoch(&self.models, &self.shells, &epoch.clouds, &self.config);
         self.epochs += 1;
         for (k, estimate) in outcome.columns.iter().enumerate() {
-            if estimate.method == sitetwin_core::columns::HeightMethod::Unseen {
+            if estimate.method == HeightMethod::Unseen {
                 self.unseen += 1;
                 continue;
             }
+            let (estimate, fused_scans) = self.fused(k, estimate);
             let plan = self.plans.get(k).map(Vec::as_slice).unwrap_or_default();
             let context = rows::RowContext {
                 model: &self.models[k],
@@ -287,13 +294,16 @@ impl Columns {
                 alignment_residual_m: outcome.alignment_residual_m,
                 sources: epoch.clouds.len() as u64,
             };
-            let row = rows::progress_row(&context, estimate);
+            let row = rows::progress_row(&context, &estimate, fused_scans);
             let started = row.height_m > 0.0;
             if let Some((held, arrived_ns)) = self.pending[k].take() {
                 let held = match started {
                     true => held,
                     false => rows::unbuilt(held, plan, &self.config.thresholds),
                 };
+                if !started {
+                    self.tracks[k] = None;
+                }
                 self.emit(k, held, arrived_ns);
             }
             if started && !self.built[k] {
@@ -309,6 +319,32 @@ impl Columns {
             residual_mm = outcome.alignment_residual_m * 1e3,
             "column epoch measured"
         );
+    }
+
+    /// `estimate` of column `k` with its height fused into the column's track (a measured height), or the
+    /// track ended (not started).
+    fn fused(&mut self, k: usize, estimate: &HeightEstimate) -> (HeightEstimate, u32) {
+        let measured = matches!(
+            estimate.method,
+            HeightMethod::TopFace | HeightMethod::Shell | HeightMethod::Seed
+        );
+        if !measured || self.config.fusion_gate_sigmas <= 0.0 {
+            self.tracks[k] = None;
+            return (*estimate, u32::from(measured));
+        }
+        let t = fuse_height(
+            self.tracks[k],
+            estimate.height_m,
+            estimate.sigma_m,
+            self.config.fusion_gate_sigmas,
+        );
+        self.tracks[k] = Some(t);
+        let fused = HeightEstimate {
+            height_m: t.height_m,
+            sigma_m: t.sigma_m(),
+            ..*estimate
+        };
+        (fused, t.scans)
     }
 
     /// Writes, publishes and (on a status change) notifies one row of column `k`.

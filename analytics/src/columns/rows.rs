@@ -21,8 +21,12 @@ pub(super) struct RowContext<'a> {
     pub sources: u64,
 }
 
-/// The row of `estimate`.
-pub(super) fn progress_row(c: &RowContext<'_>, estimate: &HeightEstimate) -> ColumnProgressRow {
+/// The row of `estimate`, the fusion of `fused_scans` scans.
+pub(super) fn progress_row(
+    c: &RowContext<'_>,
+    estimate: &HeightEstimate,
+    fused_scans: u32,
+) -> ColumnProgressRow {
     let m = c.model;
     let h = estimate.height_m;
     let planned_m = planned_height_m(c.plan, c.time_ns).min(m.design_height_m);
@@ -45,6 +49,8 @@ pub(super) fn progress_row(c: &RowContext<'_>, estimate: &HeightEstimate) -> Col
         top_points: estimate.top_points as u64,
         alignment_residual_m: c.alignment_residual_m,
         sources: c.sources,
+        height_sigma_m: estimate.sigma_m,
+        fused_scans: u64::from(fused_scans),
     }
 }
 
@@ -63,6 +69,8 @@ pub(super) fn unbuilt(
         delay_days: delay_days(plan, 0.0, row.time_ns),
         method: "unconfirmed",
         top_points: 0,
+        height_sigma_m: f64::NAN,
+        fused_scans: 0,
         ..row
     }
 }

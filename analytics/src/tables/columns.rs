@@ -9,7 +9,7 @@ use arrow_schema::ArrowError;
 /// `column_progress`.
 pub const COLUMN_PROGRESS: Table = Table {
     name: "column_progress",
-    version: 1,
+    version: 2,
     description: "One row per column per scan epoch (the clouds of every column source within `[columns] epoch_gap_s` of each other): the as-built height from the points confined to the column's offset shells (\\[Photogrammetry\\] algorithms 1–4, `[columns] method`), its volume, and where it stands against the schedule (`[columns] thresholds`).",
     columns: &[
         col("time", "", "capture time of the epoch's last cloud"),
@@ -28,6 +28,8 @@ pub const COLUMN_PROGRESS: Table = Table {
         col("top_points", "", "points of the top face (method `top_face`)"),
         col("alignment_residual_m", "m", "RMS point-to-BIM distance after Algorithm 2, mean over the epoch's sources; null when no source aligned"),
         col("sources", "", "clouds (sources) in the epoch"),
+        col("height_sigma_m", "m", "standard error of height_m (of the fused scans); null when nothing was measured"),
+        col("fused_scans", "", "scans of the same height fused into height_m (`[columns] fusion_gate_sigmas`): this one and the ones before it since the column last changed"),
     ],
 };
 
@@ -66,6 +68,10 @@ pub struct ColumnProgressRow {
     pub alignment_residual_m: f64,
     /// Sources in the epoch.
     pub sources: u64,
+    /// m, NaN when nothing was measured.
+    pub height_sigma_m: f64,
+    /// Scans fused into the height.
+    pub fused_scans: u64,
 }
 
 impl TableRows for ColumnProgressRow {
@@ -100,6 +106,11 @@ impl TableRows for ColumnProgressRow {
                 nullable_f64(rows.iter().map(|r| r.alignment_residual_m)),
             ),
             ("sources", u64s(rows.iter().map(|r| r.sources))),
+            (
+                "height_sigma_m",
+                nullable_f64(rows.iter().map(|r| r.height_sigma_m)),
+            ),
+            ("fused_scans", u64s(rows.iter().map(|r| r.fused_scans))),
         ])
     }
 }

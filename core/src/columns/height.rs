@@ -36,6 +36,10 @@ pub struct HeightConfig {
     /// A top face needs this many points of a body below it — the shell above 0.1 m, or formwork just
     /// outside it (default 6): a worker standing where a column will rise has neither.
     pub min_support_points: usize,
+    /// The least σ a top face's points are taken to have, m (default 0.003: a 10 mm scanner's range noise
+    /// seen 15° above grazing; the MAD of the five points of a face glimpsed behind other columns says 1 mm
+    /// by chance, and the fused height then trusted it).
+    pub min_point_sigma_m: f64,
 }
 
 impl Default for HeightConfig {
@@ -50,6 +54,7 @@ impl Default for HeightConfig {
             min_top_points: 6,
             min_height_m: 0.05,
             min_support_points: 6,
+            min_point_sigma_m: 0.003,
         }
     }
 }
@@ -81,6 +86,9 @@ pub struct HeightEstimate {
     pub shell_points: usize,
     /// Points of the top face (0 unless `method` is `TopFace`).
     pub top_points: usize,
+    /// Standard error of `height_m`, m: of a top face, 1.2533 (the median's efficiency) × its points'
+    /// robust σ (at least `min_point_sigma_m`) / √points; of a shell rule, one slice; NaN when nothing was measured.
+    pub sigma_m: f64,
 }
 
 /// Counts of `z` in slices `[k·step, (k+1)·step)` for `k < n`.
@@ -155,7 +163,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 
 /// The top face: among the confined points inside the footprint shrunk by `top_margin_m`, the highest band
 /// of `top_band_m` holding `min_top_points`, and the median height of its points.
-fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(f64, usize)> {
+fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(f64, usize, f64)> {
     let inner = super::shells::section_footprint(shells, config.top_margin_m);
     let mut z: Vec<f64> =
         c.p0.iter()
@@ -180,23 +188,23 @@ fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(
 }
 
 /// The median of `z`, then twice again over the points within 3 robust σ (1.4826 × MAD, at least 3 mm) of
-/// it, with how many remain: the band's low tail — side points a grazing ray's noise carried inside the
+/// it, with how many remain and their robust σ: the band's low tail — side points a grazing ray's noise carried inside the
 /// footprint, a formwork rim — pulls a plain median down by millimetres.
-fn trimmed_median(z: Vec<f64>) -> Option<(f64, usize)> {
+fn trimmed_median(z: Vec<f64>) -> Option<(f64, usize, f64)> {
     let mut m = median(z.clone())?;
-    let mut kept = z.len();
+    let mut inner = z.clone();
     for _ in 0..2 {
         let mad = median(z.iter().map(|v| (v - m).abs()).collect())?;
         let bound = (3.0 * 1.4826 * mad).max(0.003);
-        let inner: Vec<f64> = z
+        inner = z
             .iter()
             .copied()
             .filter(|v| (v - m).abs() <= bound)
             .collect();
-        kept = inner.len();
-        m = median(inner)?;
+        m = median(inner.clone())?;
     }
-    Some((m, kept))
+    let sigma = 1.4826 * median(inner.iter().map(|v| (v - m).abs()).collect())?;
+    Some((m, inner.len(), sigma))
 }
 
 /// Whether anything of the column was seen: a point inside its footprint (shrunk by `top_margin_m`) at
@@ -234,20 +242,26 @@ pub fn height_robust(
             method: HeightMethod::Unseen,
             shell_points: 0,
             top_points: 0,
+            sigma_m: f64::NAN,
         };
     }
     let max_h = design_height_m + config.top_band_m;
     let shell = shell_top(&c.p0, max_h, config);
     let face = top_face(c, shells, config);
     // A top face stands on a body: shell points, or formwork hiding them, below it.
-    let face = face.filter(|&(h, _)| {
+    let face = face.filter(|&(h, _, _)| {
         let below = |p: &&[f64; 3]| p[2] >= 0.1 && p[2] <= h - 0.05;
         c.p0.iter().filter(below).count() + c.ring.iter().filter(below).count()
             >= config.min_support_points
     });
-    let (height_m, method, top_points) = match (face, shell) {
-        (Some((h, n)), _) => (h, HeightMethod::TopFace, n),
-        (None, Some(h)) => (h, HeightMethod::Shell, 0),
+    let (height_m, method, top_points, sigma_m) = match (face, shell) {
+        (Some((h, n, sigma)), _) => (
+            h,
+            HeightMethod::TopFace,
+            n,
+            1.2533 * sigma.max(config.min_point_sigma_m) / (n.max(1) as f64).sqrt(),
+        ),
+        (None, Some(h)) => (h, HeightMethod::Shell, 0, config.step_m),
         // Nothing to measure: "not started" needs the ground where the column would stand, else a column
         // hidden behind taller ones (a few stray points of it seen) would read 0.
         (None, None) if !ground_seen(c, shells, config) => {
@@ -256,9 +270,10 @@ pub fn height_robust(
                 method: HeightMethod::Unseen,
                 shell_points: 0,
                 top_points: 0,
+                sigma_m: f64::NAN,
             }
         }
-        (None, None) => (0.0, HeightMethod::None, 0),
+        (None, None) => (0.0, HeightMethod::None, 0, f64::NAN),
     };
     let height_m = height_m.clamp(0.0, design_height_m);
     if height_m < config.min_height_m {
@@ -267,6 +282,7 @@ pub fn height_robust(
             method: HeightMethod::None,
             shell_points: 0,
             top_points: 0,
+            sigma_m: f64::NAN,
         };
     }
     HeightEstimate {
@@ -274,5 +290,6 @@ pub fn height_robust(
         method,
         shell_points: c.p0.iter().filter(|p| p[2] <= height_m).count(),
         top_points,
+        sigma_m,
     }
 }

@@ -21,6 +21,7 @@ pub mod shells;
 mod test_support;
 #[cfg(test)]
 mod tests;
+pub mod track;
 
 pub use align::{align_column_area, Alignment, AlignmentConfig};
 pub use confine::{confine, Confinement, Zone};
@@ -29,6 +30,7 @@ pub use progress::{
     delay_days, planned_height_m, status, ColumnStatus, PlannedLift, StatusThresholds,
 };
 pub use shells::{offset_shells, Shells, Solid};
+pub use track::{fuse_height, HeightTrack};
 
 use nalgebra::{Point3, Vector3};
 
