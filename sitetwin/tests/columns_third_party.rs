@@ -8,19 +8,15 @@
 //! replay` runs the bag through edge, hub (sphere registration of the masts) and analytics; every
 //! `column_progress` row is held to the truth.
 //!
-//! Status (debug build, 2026-12-22, default seed): the test does not pass yet, for sitetwin reasons, and is
-//! `#[ignore]`d until it does (`cargo test -p sitetwin --test columns_third_party -- --ignored`). Since, the
-//! hub's site clouds are quantised at 1 mm (`[site_cloud] resolution_m`), not the edges' 1 cm: the grid below.
-//! - Three of four replays stopped in the pipeline: twice "timed out after 120s waiting for analytics to
-//!   receive the hub's final Health" (zenoh closing a congested transport), once an edge agent's "the hub
-//!   has not received 4 frame(s) … for 120 s". Analytics wrote 6–18 M `surface_cells` rows per part (≈ 46
-//!   snapshots of the 380 k-cell map over ten hourly epochs).
-//! - A completed run: 13 of the 50 rows of built columns out of tolerance. The top-face heights land on a
-//!   1 cm grid of site z (1.0170, 1.2170, 1.3970, 1.4870, 2.7870 m over the base at 0.153 m), so a lift
-//!   whose top lies between steps reads 2–7 mm off (K2 at 1.210 m: +7.3 mm; K3 1.395 m: +2.3 to +3.7 mm).
-//!   In epochs 7–9 only one or two of the three masts' clouds were in the epoch (`sources` 1–2), and the
-//!   newest lift under formwork was lost (method `shell`): K3 4.200 → 2.759 m, K2 3.600 → 2.338 m, R2
-//!   4.200 → 2.728 m; also R1 3.000 → 2.617 m and K3 4.200 → 4.058 m without formwork.
+//! Status (debug build, 2026-12-22, default seed): the test does not pass yet and is `#[ignore]`d until it
+//! does (`cargo test -p sitetwin --test columns_third_party -- --ignored`, about 4 min). Last run: every
+//! replay completed; all 66 measured column epochs are within 2 mm/m. It fails on its unmeasured bound: 4 of
+//! 70 column epochs have no row (bound 3), each the newest lift in formwork whose boards, 5 cm above the
+//! concrete, shadow its top. The shell rule would have read them 1.2-1.5 m low, so analytics now says
+//! `unseen`. Two more would have been measured had not one of the three masts' clouds been missing from
+//! epochs 6 and 8 (`sources` 2). The edges resent 63 of 90 frames, so the link was congested; why the
+//! cloud is missing is not known yet.
+//! Earlier runs stalled (a congested transport) and read the top faces on the edges' 1 cm grid.
 
 mod common;
 
@@ -106,7 +102,7 @@ fn i64_of(v: &Value, key: &str) -> i64 {
 }
 
 #[test]
-#[ignore = "issue 14 open: fails for sitetwin reasons listed in the module docs; run with --ignored"]
+#[ignore = "issue 14 open: 4 of 70 column epochs unmeasured (bound 3), see the module docs; run with --ignored"]
 fn a_third_party_columns_bag_gives_every_columns_height_within_2_mm_per_metre() {
     let dir = tempfile::tempdir().expect("tempdir");
     // `SITETWIN_COLUMNS_BAG_SEED` draws other noise, scan phases and workers (the default is the script's).
@@ -129,6 +125,8 @@ fn a_third_party_columns_bag_gives_every_columns_height_within_2_mm_per_metre() 
     };
     let mut by_epoch: BTreeMap<usize, Vec<&Row>> = BTreeMap::new();
     let mut failures = Vec::new();
+    let mut unmeasured = Vec::new();
+    let mut column_epochs = 0usize;
     for r in &rows {
         match epoch_of(r.time_ns) {
             Some(k) => by_epoch.entry(k).or_default().push(r),
@@ -141,7 +139,7 @@ fn a_third_party_columns_bag_gives_every_columns_height_within_2_mm_per_metre() 
     println!("epoch column  true_m  meas_m  err_mm  tol_mm  status       method    top  shell src  truth");
     for (k, e) in epochs.iter().enumerate() {
         let ours = by_epoch.get(&k).map(Vec::as_slice).unwrap_or_default();
-        if ours.len() != columns.len() {
+        if ours.len() > columns.len() {
             failures.push(format!(
                 "epoch {k}: {} rows for {} columns",
                 ours.len(),
@@ -151,9 +149,16 @@ fn a_third_party_columns_bag_gives_every_columns_height_within_2_mm_per_metre() 
         for c in columns {
             let id = c["name"].as_str().expect("column name");
             let t = &e["columns"][id];
+            column_epochs += 1;
             let (true_m, planned_m) = (f64_of(t, "height_m"), f64_of(t, "planned_height_m"));
             let Some(r) = ours.iter().find(|r| r.column_id == id) else {
-                failures.push(format!("epoch {k}: no row of {id}"));
+                // No row is right only where nothing can be measured: the newest lift in formwork whose
+                // boards, 5 cm above the concrete, shadow its top from the masts (analytics says `unseen`
+                // rather than the lift below's height).
+                match t["formwork"] == true {
+                    true => unmeasured.push(format!("epoch {k} {id}")),
+                    false => failures.push(format!("epoch {k}: no row of {id}")),
+                }
                 continue;
             };
             let error_m = r.height_m - true_m;
@@ -215,6 +220,12 @@ fn a_third_party_columns_bag_gives_every_columns_height_within_2_mm_per_metre() 
             }
         }
     }
+    println!("unmeasured (newest lift in formwork, top unseen): {unmeasured:?}");
+    assert!(
+        unmeasured.len() * 20 <= column_epochs,
+        "{} of {column_epochs} column epochs unmeasured: {unmeasured:?}",
+        unmeasured.len()
+    );
     assert!(
         failures.is_empty(),
         "{} failures:\n{}",

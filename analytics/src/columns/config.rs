@@ -32,6 +32,9 @@ pub struct ColumnsConfig {
     /// An epoch is measured once every source has sent a later cloud, or once any source is this far past
     /// it, s (default 86 400: a mast that went quiet holds the others back a day at most).
     pub epoch_max_wait_s: f64,
+    /// …and once no cloud has joined it for this long on the wall clock, s (default 35: past the edges'
+    /// longest resend backoff, 30 s, so a frame resent after later ones still joins its scan; 0: no wait).
+    pub epoch_settle_s: f64,
     /// Algorithm 1's offset of the internal and external surfaces from the BIM faces, m (default 0.03: the
     /// seed's 5 mm suits its millimetre photogrammetry; a 10 mm laser's points spread ±30 mm about a face).
     pub offset_m: f64,
@@ -57,6 +60,7 @@ impl Default for ColumnsConfig {
             sources: Vec::new(),
             epoch_gap_s: 300.0,
             epoch_max_wait_s: 86_400.0,
+            epoch_settle_s: 35.0,
             offset_m: 0.03,
             method: HeightRule::default(),
             alignment: AlignmentConfig::default(),

@@ -33,6 +33,8 @@ struct Epoch {
     last_ns: i64,
     /// Wall clock of the first cloud's arrival, ns (for the notification latency).
     arrived_ns: i64,
+    /// Wall clock of the latest cloud's arrival, ns.
+    last_arrived_ns: i64,
 }
 
 /// The column analysis of one site.
@@ -64,6 +66,10 @@ pub struct Columns {
     epochs: u64,
     /// Column measurements skipped because nothing of the column was seen.
     unseen: u64,
+    /// Clouds that arrived for an epoch already measured (left out of it).
+    late_clouds: u64,
+    /// Capture time of the newest epoch measured, ns.
+    measured_to_ns: i64,
     /// Per column, a start held for the next epoch's confirmation, with its epoch's arrival.
     pending: Vec<Option<(ColumnProgressRow, i64)>>,
     /// Per column, whether a height was ever written.
@@ -126,6 +132,8 @@ impl Columns {
             delivered: Vec::new(),
             epochs: 0,
             unseen: 0,
+            late_clouds: 0,
+            measured_to_ns: i64::MIN,
             pending: vec![None; n],
             built: vec![false; n],
             tracks: vec![None; n],
@@ -162,6 +170,11 @@ impl Columns {
         self.unseen
     }
 
+    /// Clouds that arrived after their epoch was measured.
+    pub fn late_clouds(&self) -> u64 {
+        self.late_clouds
+    }
+
     /// Every row measured so far.
     pub fn history(&self) -> &[ColumnProgressRow] {
         &self.history
@@ -185,6 +198,21 @@ impl Columns {
                 && (y0..=y1).contains(&p[1]))
             .then_some(p)
         });
+        if stamp_ns <= self.measured_to_ns.saturating_add(gap_ns)
+            && !self
+                .open
+                .values()
+                .any(|e| stamp_ns >= e.first_ns - gap_ns && stamp_ns <= e.last_ns + gap_ns)
+        {
+            // Measured as an epoch of its own, as a mast first seen after the others' scans were.
+            self.late_clouds += 1;
+            tracing::warn!(
+                source,
+                stamp_ns,
+                late_clouds = self.late_clouds,
+                "a cloud arrived for a column epoch already measured; measured apart (raise [columns] epoch_settle_s)"
+            );
+        }
         let key = self
             .open
             .iter()
@@ -199,6 +227,7 @@ impl Columns {
                 arrived_ns,
                 ..Epoch::default()
             });
+        epoch.last_arrived_ns = epoch.last_arrived_ns.max(arrived_ns);
         epoch
             .clouds
             .entry(source.to_string())
@@ -208,15 +237,16 @@ impl Columns {
         epoch.last_ns = epoch.last_ns.max(stamp_ns);
         let newest = self.newest_ns.entry(source.to_string()).or_insert(stamp_ns);
         *newest = (*newest).max(stamp_ns);
-        self.close_passed();
+        self.close_passed(arrived_ns);
     }
 
     /// Measures, oldest first, the epochs that every source has moved past by `epoch_gap_s` (the configured
     /// sources, else every source seen), or that the newest cloud of any source is `epoch_max_wait_s` past
     /// (a source that went quiet does not hold the others' results back for ever).
-    fn close_passed(&mut self) {
+    fn close_passed(&mut self, now_ns: i64) {
         let gap_ns = (self.config.epoch_gap_s * 1e9) as i64;
         let wait_ns = (self.config.epoch_max_wait_s * 1e9) as i64;
+        let settle_ns = (self.config.epoch_settle_s.max(0.0) * 1e9) as i64;
         let newest_any = self.newest_ns.values().copied().max().unwrap_or(i64::MIN);
         let slowest = match self.config.sources.is_empty() {
             true => self.newest_ns.values().copied().min(),
@@ -231,7 +261,8 @@ impl Columns {
         while let Some((&key, epoch)) = self.open.iter().next() {
             let passed = slowest > epoch.last_ns.saturating_add(gap_ns)
                 || newest_any > epoch.last_ns.saturating_add(wait_ns);
-            if !passed {
+            let settled = now_ns.saturating_sub(epoch.last_arrived_ns) >= settle_ns;
+            if !(passed && settled) {
                 break;
             }
             if let Some(epoch) = self.open.remove(&key) {
@@ -277,6 +308,7 @@ impl Columns {
     }
 
     fn close_epoch(&mut self, epoch: Epoch) {
+        self.measured_to_ns = self.measured_to_ns.max(epoch.last_ns);
         let outcome = measure_epoch(&self.models, &self.shells, &epoch.clouds, &self.config);
         self.epochs += 1;
         for (k, estimate) in outcome.columns.iter().enumerate() {

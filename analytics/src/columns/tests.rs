@@ -113,6 +113,8 @@ async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
     let config = ColumnsConfig {
         sources: vec!["a".into(), "b".into()],
         ifc: "model.ifc".into(),
+        // Every cloud here arrives at wall time 0: no settling.
+        epoch_settle_s: 0.0,
         ..ColumnsConfig::default()
     };
     let notifier = Notifier::start(NotifyConfig::default()).expect("a log notifier");
@@ -187,4 +189,43 @@ async fn epochs_gather_late_sources_and_heights_follow_the_truth() {
         [("R1", "ahead")],
         "complete is not notified without on_complete"
     );
+}
+
+/// A frame resent after later ones (its first send lost on a congested link) arrives out of capture order:
+/// within `epoch_settle_s` of wall time it still joins its scan; without the settling its epoch was already
+/// measured and it is counted late (the third-party replay lost a mast from an epoch this way).
+#[test]
+fn a_resent_cloud_out_of_order_joins_its_epoch_within_the_settling_time() {
+    let m = model("A1", 0.0, Section::Round { diameter_m: 0.5 });
+    let run = |settle_s: f64| {
+        let config = ColumnsConfig {
+            sources: vec!["a".into(), "b".into()],
+            ifc: "model.ifc".into(),
+            epoch_settle_s: settle_s,
+            ..ColumnsConfig::default()
+        };
+        let mut c = Columns::new("s", config, vec![m.clone()], vec![Vec::new()], None);
+        let s = 1_000_000_000i64;
+        let cloud = scan(&m, 1.5, [0.0; 3]);
+        // Wall clock: a's hour 1 at 0 s is lost, b's hour 1 at 1 s, both hour 2 at 2 s, a's resend at 12 s.
+        c.on_cloud("b", H, s, &cloud);
+        c.on_cloud("a", 2 * H, 2 * s, &cloud);
+        c.on_cloud("b", 2 * H, 2 * s, &cloud);
+        c.on_cloud("a", H, 12 * s, &cloud);
+        // Hour 3, a minute later: hours 1 and 2 are past and settled.
+        c.on_cloud("a", 3 * H, 72 * s, &cloud);
+        c.on_cloud("b", 3 * H, 72 * s, &cloud);
+        c.finish();
+        let hour1: Vec<u64> = c
+            .history()
+            .iter()
+            .filter(|r| r.time_ns / H == 1)
+            .map(|r| r.sources)
+            .collect();
+        (c.late_clouds(), hour1)
+    };
+    assert_eq!(run(35.0), (0, vec![2]));
+    let (late, hour1) = run(0.0);
+    assert_eq!(late, 1);
+    assert!(hour1.contains(&1), "{hour1:?}");
 }

@@ -71,7 +71,8 @@ pub enum HeightMethod {
     TopFace,
     /// Nothing above `min_height_m`: not started.
     None,
-    /// Nothing of the column, nor the ground in its footprint, was seen ([`seen`]): no measurement.
+    /// Nothing of the column, nor the ground in its footprint, was seen ([`seen`]), or its newest lift is
+    /// hidden in formwork with no top face seen: no measurement.
     Unseen,
 }
 
@@ -254,6 +255,11 @@ pub fn height_robust(
         c.p0.iter().filter(below).count() + c.ring.iter().filter(below).count()
             >= config.min_support_points
     });
+    // Formwork standing above the shell's top hides the newest lift: the shell rule would read the lift
+    // below it (1.2–1.5 m low); without a top face there is no measurement.
+    let hidden =
+        |h: f64| c.ring.iter().filter(|p| p[2] > h + 0.1).count() >= config.min_support_points;
+    let shell = shell.filter(|&h| face.is_some() || !hidden(h));
     let (height_m, method, top_points, sigma_m) = match (face, shell) {
         (Some((h, n, sigma)), _) => (
             h,

@@ -123,6 +123,17 @@ fn the_shell_rule_without_a_top_and_the_top_face_behind_formwork() {
     assert!((h.height_m - truth).abs() <= 0.002 * truth, "{h:?}");
     let seed = height_seed(&conf.p0, c.design_height_m, &cfg).expect("points");
     assert!(seed < truth - 1.1, "{seed}");
+    // The same with the top face unseen (boards 5 cm above it shadow it from a grazing mast): the shell
+    // shows only the lift below, 1.2 m low (the third-party bag's K2 at epoch 8 read 2.34 m of 3.60 m), so
+    // nothing is measured.
+    let no_top: Vec<[f64; 3]> = hidden
+        .iter()
+        .copied()
+        .filter(|p| p[2] < 10.0 + truth - 0.05)
+        .collect();
+    let (shells, conf) = confined(&c, &no_top, 0.02);
+    let h = height_robust(&conf, &shells, c.design_height_m, &cfg);
+    assert_eq!(h.method, HeightMethod::Unseen, "{h:?}");
     // Bare ground in the footprint: not started.
     let (shells, conf) = confined(&c, &scan(&c, 0.0, 0.03, 0.03, 0.005, &mut rng), 0.02);
     assert_eq!(
