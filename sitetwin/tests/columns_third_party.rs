@@ -8,15 +8,12 @@
 //! replay` runs the bag through edge, hub (sphere registration of the masts) and analytics; every
 //! `column_progress` row is held to the truth.
 //!
-//! Status (debug build, 2026-12-22, default seed): the test does not pass yet and is `#[ignore]`d until it
-//! does (`cargo test -p sitetwin --test columns_third_party -- --ignored`, about 4 min). Last run: every
-//! replay completed; all 66 measured column epochs are within 2 mm/m. It fails on its unmeasured bound: 4 of
-//! 70 column epochs have no row (bound 3), each the newest lift in formwork whose boards, 5 cm above the
-//! concrete, shadow its top. The shell rule would have read them 1.2-1.5 m low, so analytics now says
-//! `unseen`. Two more would have been measured had not one of the three masts' clouds been missing from
-//! epochs 6 and 8 (`sources` 2). The edges resent 63 of 90 frames, so the link was congested; why the
-//! cloud is missing is not known yet.
-//! Earlier runs stalled (a congested transport) and read the top faces on the edges' 1 cm grid.
+//! Last run (debug build, 2026-12-22, default seed; 22 s): no frame resent. All 48 measured column
+//! epochs with concrete are within 2 mm/m (median 0.28, max 1.49 mm/m). One of 70 column epochs has no
+//! row: R2 at epoch 9, its newest lift in formwork that shadows its top (analytics says `unseen`).
+//! Before the site file's `[grading] surface_interval_s` the test failed: 46 whole-map surface
+//! snapshots (47 M rows) held analytics so long that zenoh closed the hub's transport, and a mast's
+//! clouds went missing from epochs.
 
 mod common;
 
@@ -102,7 +99,6 @@ fn i64_of(v: &Value, key: &str) -> i64 {
 }
 
 #[test]
-#[ignore = "issue 14 open: 4 of 70 column epochs unmeasured (bound 3), see the module docs; run with --ignored"]
 fn a_third_party_columns_bag_gives_every_columns_height_within_2_mm_per_metre() {
     let dir = tempfile::tempdir().expect("tempdir");
     // `SITETWIN_COLUMNS_BAG_SEED` draws other noise, scan phases and workers (the default is the script's).

@@ -615,7 +615,10 @@ def site_toml(surveyed):
     return ("# Written by tests/python/write_columns_bag.py: three masts over seven columns (rosbags, ifcopenshell).\n"
             'scenario = "columns_third_party"\n' + sources + spheres +
             '\n[columns]\nifc = "columns.ifc"\nschedule = "schedule.csv"\n'
-            f"sources = {json.dumps([m[0] for m in MASTS])}\n")
+            f"sources = {json.dumps([m[0] for m in MASTS])}\n"
+            # Ten hourly epochs: one as-built surface, not one per minute of capture time (46 snapshots of
+            # the 380 k-cell map once held analytics long enough for zenoh to close its transport).
+            '\n[grading]\nsurface_interval_s = 86400.0\n')
 
 
 def header(t_ns, frame):

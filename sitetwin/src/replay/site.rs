@@ -49,6 +49,9 @@ pub struct ReplaySite {
     pub columns: Option<sitetwin_analytics::columns::ColumnsConfig>,
     /// Where column notifications go.
     pub notify: Option<sitetwin_analytics::notify::NotifyConfig>,
+    /// How grading and the as-built surface are measured (`[grading]`, e.g. `surface_interval_s`: a
+    /// project of days scanned hourly wants one surface a day, not one a minute of capture time).
+    pub grading: Option<sitetwin_analytics::grading::config::GradingConfig>,
 }
 
 /// One LiDAR.
@@ -138,6 +141,7 @@ impl ReplaySite {
             pit: self.pit.clone(),
             columns: self.columns.clone().unwrap_or_default(),
             notify: self.notify.clone().unwrap_or_default(),
+            grading: self.grading.clone().unwrap_or_default(),
             machines,
             base_dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             ..AnalyticsConfig::default()
