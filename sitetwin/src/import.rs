@@ -129,6 +129,10 @@ fn import_config(
         files_site_pose: Some(pose),
         ..InputConfig::default()
     };
+    // The file is in the site frame, so the codec's grid is the site's: at the edges' 1 cm every horizontal
+    // face would land on a grid plane (the third-party LAZ epoch's tops all read on x.xx0 m of site z,
+    // 3 mm low). 1 mm.
+    cfg.codec.resolution_m = cfg.codec.resolution_m.min(0.001);
     // The pose is the file's own: no EKF, no de-skew.
     cfg.pose.mode = PoseMode::Truth;
     // The file is the site, not one sensor's view: no range window.
