@@ -7,7 +7,7 @@
 //!
 //! [`height_robust`] keeps the ratio but applies it to densities over windows of many slices, and takes
 //! the top face: the points inside the column's footprint, shrunk by a margin, form a horizontal surface at
-//! the concrete's top whatever hides the sides (formwork, scaffolding, a worker) — its median height is H,
+//! the concrete's top whatever hides the sides (formwork, scaffolding, a worker) — its trimmed mean height is H,
 //! provided a body stands under it (shell points, or formwork around a fresh lift), which a worker standing
 //! where a column will rise does not.
 
@@ -87,8 +87,8 @@ pub struct HeightEstimate {
     pub shell_points: usize,
     /// Points of the top face (0 unless `method` is `TopFace`).
     pub top_points: usize,
-    /// Standard error of `height_m`, m: of a top face, 1.2533 (the median's efficiency) × its points'
-    /// robust σ (at least `min_point_sigma_m`) / √points; of a shell rule, one slice; NaN when nothing was measured.
+    /// Standard error of `height_m`, m: of a top face, its points' robust σ (at least
+    /// `min_point_sigma_m`) / √points; of a shell rule, one slice; NaN when nothing was measured.
     pub sigma_m: f64,
 }
 
@@ -163,7 +163,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 }
 
 /// The top face: among the confined points inside the footprint shrunk by `top_margin_m`, the highest band
-/// of `top_band_m` holding `min_top_points`, and the median height of its points.
+/// of `top_band_m` holding `min_top_points`, and the trimmed mean height of its points.
 fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(f64, usize, f64)> {
     let inner = super::shells::section_footprint(shells, config.top_margin_m);
     let mut z: Vec<f64> =
@@ -185,13 +185,15 @@ fn top_face(c: &Confinement, shells: &Shells, config: &HeightConfig) -> Option<(
         .copied()
         .filter(|&v| v <= top && v >= top - band)
         .collect();
-    trimmed_median(face)
+    trimmed_mean(face)
 }
 
 /// The median of `z`, then twice again over the points within 3 robust σ (1.4826 × MAD, at least 3 mm) of
-/// it, with how many remain and their robust σ: the band's low tail — side points a grazing ray's noise carried inside the
-/// footprint, a formwork rim — pulls a plain median down by millimetres.
-fn trimmed_median(z: Vec<f64>) -> Option<(f64, usize, f64)> {
+/// it; the mean of the points that remain, how many, and their robust σ. The trimming drops the band's
+/// low tail (side points a grazing ray's noise carried inside the footprint, a formwork rim); the mean of
+/// what remains, unlike its median, is not pulled to the few distinct values of a sparse face (on the
+/// columns demo: 1 of 818 heights beyond 2 mm/m against 8 with the median).
+fn trimmed_mean(z: Vec<f64>) -> Option<(f64, usize, f64)> {
     let mut m = median(z.clone())?;
     let mut inner = z.clone();
     for _ in 0..2 {
@@ -205,7 +207,8 @@ fn trimmed_median(z: Vec<f64>) -> Option<(f64, usize, f64)> {
         m = median(inner.clone())?;
     }
     let sigma = 1.4826 * median(inner.iter().map(|v| (v - m).abs()).collect())?;
-    Some((m, inner.len(), sigma))
+    let mean = inner.iter().sum::<f64>() / inner.len().max(1) as f64;
+    Some((mean, inner.len(), sigma))
 }
 
 /// Whether anything of the column was seen: a point inside its footprint (shrunk by `top_margin_m`) at
@@ -265,7 +268,7 @@ pub fn height_robust(
             h,
             HeightMethod::TopFace,
             n,
-            1.2533 * sigma.max(config.min_point_sigma_m) / (n.max(1) as f64).sqrt(),
+            sigma.max(config.min_point_sigma_m) / (n.max(1) as f64).sqrt(),
         ),
         (None, Some(h)) => (h, HeightMethod::Shell, 0, config.step_m),
         // Nothing to measure: "not started" needs the ground where the column would stand, else a column
