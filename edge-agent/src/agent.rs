@@ -138,6 +138,8 @@ pub struct EdgeReport {
     pub input_errors: u64,
     /// Frames whose machine pose was unknown at their time.
     pub frames_without_pose: u64,
+    /// What a damaged input file lost.
+    pub input_loss: crate::source::InputLoss,
     /// Frames put again because no acknowledgement came in time.
     pub resent_frames: u64,
     /// Times the session's link to its router closed, and came back.
@@ -368,6 +370,7 @@ impl EdgeAgent {
             self_filtered_points: m.self_filtered_points.load(Ordering::Relaxed),
             input_errors: self.source_stats.decode_errors.load(Ordering::Relaxed),
             frames_without_pose: m.frames_without_pose.load(Ordering::Relaxed),
+            input_loss: self.source_stats.loss(),
             resent_frames: m.resent_frames.load(Ordering::Relaxed),
             transport_closures: self.bus.link().closures(),
             transport_reopens: self.bus.link().reopens(),

@@ -36,3 +36,4 @@ pub use input::{FilesSitePose, InputConfig, InputKind};
 pub use pose::{PoseConfig, PoseError, PoseEstimator, PoseMetrics, PoseMode};
 pub use queue::{FullPolicy, QueueConfig};
 pub use selffilter::SelfFilterConfig;
+pub use source::InputLoss;

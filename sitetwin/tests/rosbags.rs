@@ -161,3 +161,79 @@ fn replay_runs_a_rosbags_bag_through_the_pipeline() {
         .sum();
     assert_eq!(summary["points"].as_u64(), Some(finite as u64), "{summary}");
 }
+
+/// Where each cloud's bytes end in the (uncompressed) bag file, from the intact bag.
+fn cloud_ends(mcap: &[u8]) -> Vec<usize> {
+    let reader = sitetwin_formats::ros2::BagReader::from_bytes(mcap.to_vec());
+    let messages = reader.messages().expect("intact bag");
+    messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/points"))
+        .map(|m| {
+            let at = mcap
+                .windows(m.data.len())
+                .position(|w| w == m.data.as_slice())
+                .expect("rosbags writes uncompressed chunks: the cloud is in the file as is");
+            at + m.data.len()
+        })
+        .collect()
+}
+
+#[test]
+fn a_rosbags_bag_cut_short_replays_every_frame_before_the_cut_and_reports_the_loss() {
+    // What an excavator's recorder leaves when its power is cut: the data section up to the
+    // last write, no summary, no footer; and a rosbag2 folder without its metadata.yaml.
+    let dir = tempfile::tempdir().expect("tempdir");
+    common::run_python_writer(
+        "write_rosbags_bag.py",
+        dir.path(),
+        &["150".into()],
+        "expected.json",
+    );
+    let mcap = std::fs::read(dir.path().join("bag/bag.mcap")).expect("bag");
+    let ends = cloud_ends(&mcap);
+    assert_eq!(ends.len(), 300);
+    for share in [0.35, 0.8] {
+        let cut = (mcap.len() as f64 * share) as usize;
+        let folder = dir.path().join(format!("cut{share}"));
+        std::fs::create_dir(&folder).expect("mkdir");
+        std::fs::write(folder.join("bag.mcap"), &mcap[..cut]).expect("cut");
+        let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+            .arg("replay")
+            .arg(&folder)
+            .arg("--site")
+            .arg(dir.path().join("site.toml"))
+            .arg("--out")
+            .arg(folder.join("archive"))
+            .arg("--json")
+            .output()
+            .expect("run sitetwin");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        let summary: serde_json::Value = serde_json::from_str(
+            String::from_utf8_lossy(&out.stdout)
+                .lines()
+                .last()
+                .unwrap_or_default(),
+        )
+        .expect("JSON");
+        let before = ends.iter().filter(|&&e| e <= cut).count();
+        assert!(before > 0 && before < 300, "{before}");
+        assert_eq!(summary["frames"], before as u64, "cut at {cut}: {summary}");
+        assert_eq!(summary["hub_frames"], before as u64, "{summary}");
+        assert_eq!(summary["input_errors"], 0, "{summary}");
+        // Each source (two LiDARs in the one bag) says what its file lost.
+        for source in summary["sources"].as_array().expect("sources") {
+            let loss = &source["input_loss"];
+            assert_eq!(loss["damaged_regions"], 1, "{loss}");
+            assert_eq!(loss["messages_counted"], false, "{loss}");
+            let lost = loss["bytes_lost"].as_u64().expect("bytes");
+            assert!(lost > 0 && lost < 2 << 20, "{loss}");
+        }
+        // Said once per source at WARN, naming the file.
+        let warnings = stderr
+            .matches("damaged bag, read as far as it goes")
+            .count();
+        assert_eq!(warnings, 2, "{stderr}");
+    }
+}

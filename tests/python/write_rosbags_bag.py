@@ -1,7 +1,9 @@
 """Writes a ROS 2 bag with the third-party `rosbags` package, as a foreign machine would record it,
 plus the truth a reader must recover from it.
 
-    write_rosbags_bag.py OUT_DIR
+    write_rosbags_bag.py OUT_DIR [FRAMES]
+
+FRAMES (default 10) frames per LiDAR, at 10 Hz.
 
 OUT_DIR/bag/ is a rosbag2 folder (metadata.yaml + MCAP). Two LiDARs with layouts our own recorder
 never writes:
@@ -115,7 +117,7 @@ def nullable(a):
     return [None if not math.isfinite(float(v)) else float(v) for v in np.asarray(a).ravel()]
 
 
-def main(out):
+def main(out, frames=FRAMES):
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(7)
     expected = {"/velo/points": [], "/ouster/points": []}
@@ -141,7 +143,7 @@ def main(out):
                 header=header(T0_NS, "base_link"), child_frame_id=child, transform=tr))
         put("/tf_static", T0_NS, M["tf2_msgs/msg/TFMessage"](transforms=tfs))
 
-        end_ns = T0_NS + int(FRAMES / FRAME_HZ * 1e9)
+        end_ns = T0_NS + int(frames / FRAME_HZ * 1e9)
         cov = np.zeros(36)
         for t_ns in range(T0_NS, end_ns + 1, 20_000_000):  # 50 Hz odometry and joints
             t_s = (t_ns - T0_NS) * 1e-9
@@ -174,7 +176,7 @@ def main(out):
                 header=header(t_ns, "gnss"), status=status, latitude=35.68, longitude=139.76,
                 altitude=40.0, position_covariance=np.array([4e-4, 0, 0, 0, 4e-4, 0, 0, 0, 9e-4]),
                 position_covariance_type=2))
-        for k in range(FRAMES):
+        for k in range(frames):
             t_ns = T0_NS + int(k / FRAME_HZ * 1e9)
             t_s = (t_ns - T0_NS) * 1e-9
             for topic, make, frame in [("/velo/points", velo_cloud, "velo"),
@@ -220,4 +222,4 @@ base_frame_id = "base_link"
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    main(Path(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else FRAMES)

@@ -21,6 +21,7 @@ impl EdgeAgent {
             .ok()
             .and_then(|h| h.quantile(0.5))
             .unwrap_or(0.0);
+        let loss = self.source_stats.loss();
         let health = Health {
             site: self.config.site.clone(),
             service: "edge".into(),
@@ -64,6 +65,11 @@ impl EdgeAgent {
                     "input_seq_gaps".to_string(),
                     count(&self.source_stats.seq_gaps),
                 ),
+                // What a damaged input file (a bag cut short) lost.
+                ("input_damaged_regions".to_string(), loss.regions as f64),
+                ("input_lost_messages".to_string(), loss.messages as f64),
+                ("input_lost_bytes".to_string(), loss.bytes as f64),
+                ("input_lost_span_s".to_string(), loss.span_s),
                 // Frames whose source gave no pose (the EKF may still give one).
                 (
                     "input_frames_without_pose".to_string(),

@@ -4,7 +4,8 @@
 //! Two passes over the file. The first reads the small topics (pose or odometry, IMU, GNSS, joint
 //! states, `/tf`, `/tf_static`) into time series; the second streams the clouds in log order and
 //! samples those series at each cloud's stamp, so a pose recorded just after a cloud still serves
-//! it. A message that does not decode is counted and skipped.
+//! it. A message that does not decode is counted and skipped. A bag cut short or damaged is read as
+//! far as it goes; what it lost is in [`InputStats::loss`].
 
 use super::assemble::FrameAssembler;
 use super::ros2::MachineStreams;
@@ -83,7 +84,8 @@ impl BagSource {
             roles.iter().any(|r| !r.is_empty() && r.as_str() == topic) || TF_TOPICS.contains(&topic)
         };
         let base = self.assembler.base_frame();
-        self.reader
+        let read = self
+            .reader
             .for_each(wanted, |m| {
                 let result = match m.topic.as_str() {
                     t if TF_TOPICS.contains(&t) => {
@@ -100,6 +102,8 @@ impl BagSource {
                 ControlFlow::Continue(())
             })
             .map_err(|e| self.file_error(e))?;
+        // The first pass reads the whole file: it finds all the damage there is.
+        stats.record_bag_read(&self.config.path, &read);
         streams.finish();
         Ok(streams)
     }
@@ -167,6 +171,7 @@ impl Source for BagSource {
                     ControlFlow::Continue(())
                 },
             )
+            .map(|_| ())
             .map_err(|e| self.file_error(e))
     }
 

@@ -92,9 +92,83 @@ pub struct InputStats {
     pub frames_without_pose: AtomicU64,
     /// Messages a live publisher numbered that never arrived (jumps in its sequence numbers).
     pub seq_gaps: AtomicU64,
+    /// What a damaged input file lost (a bag cut short, a corrupt chunk).
+    pub loss: std::sync::Mutex<InputLoss>,
+}
+
+/// What a damaged input file lost, as read (see `sitetwin_formats::ros2::BagRead`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InputLoss {
+    /// Damaged regions found.
+    pub regions: u64,
+    /// Messages known lost (a cut-off tail's are not known: see `counted`).
+    pub messages: u64,
+    /// Whether `messages` counts every lost message.
+    pub counted: bool,
+    /// Bytes skipped.
+    pub bytes: u64,
+    /// Log time the damaged regions span, s, where the file tells.
+    pub span_s: f64,
+    /// Messages read.
+    pub messages_read: u64,
+}
+
+impl InputLoss {
+    /// The loss of several inputs together.
+    pub fn sum<'a>(losses: impl IntoIterator<Item = &'a InputLoss>) -> InputLoss {
+        let mut total = InputLoss {
+            counted: true,
+            ..InputLoss::default()
+        };
+        for l in losses {
+            total.regions += l.regions;
+            total.messages += l.messages;
+            total.counted &= l.counted || l.regions == 0;
+            total.bytes += l.bytes;
+            total.span_s += l.span_s;
+            total.messages_read += l.messages_read;
+        }
+        total
+    }
 }
 
 impl InputStats {
+    /// Records what a pass over a bag read and lost, and says so once at WARN when it is damaged.
+    pub(crate) fn record_bag_read(
+        &self,
+        path: &std::path::Path,
+        read: &sitetwin_formats::ros2::BagRead,
+    ) {
+        let loss = InputLoss {
+            regions: read.damage.len() as u64,
+            messages: read.messages_lost(),
+            counted: read.loss_is_counted(),
+            bytes: read.bytes_lost(),
+            span_s: read.span_lost_s(),
+            messages_read: read.messages,
+        };
+        if read.is_damaged() {
+            tracing::warn!(
+                "{}: damaged bag, read as far as it goes: {}",
+                path.display(),
+                read.describe()
+            );
+        } else if !read.complete {
+            tracing::warn!(
+                "{}: bag has no summary or footer (not closed by its recorder); every record read",
+                path.display()
+            );
+        }
+        if let Ok(mut l) = self.loss.lock() {
+            *l = loss;
+        }
+    }
+
+    /// What damaged input lost so far.
+    pub fn loss(&self) -> InputLoss {
+        self.loss.lock().map(|l| l.clone()).unwrap_or_default()
+    }
+
     pub(crate) fn count_error(&self, what: &str, reason: &dyn std::fmt::Display) {
         self.decode_errors.fetch_add(1, Ordering::Relaxed);
         tracing::warn!("skipping {what}: {reason}");

@@ -62,9 +62,6 @@ pub enum BagError {
         #[source]
         source: CdrError,
     },
-    /// The bag has no summary section, so its channels are not listed.
-    #[error("bag has no summary section")]
-    NoSummary,
 }
 
 impl From<::mcap::McapError> for BagError {

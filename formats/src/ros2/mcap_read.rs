@@ -1,17 +1,19 @@
 //! [`BagReader`]: the messages and channels of an MCAP bag.
 //!
-//! A bag on disk is streamed: messages are read chunk by chunk (`mcap::io::MessageReader`), so
-//! memory follows the largest chunk, not the file — a day's recording is many gigabytes, and a
+//! A bag on disk is streamed: messages are read chunk by chunk ([`super::mcap_scan`], which also
+//! reads bags cut short or damaged), so memory follows the largest chunk, not the file — a day's recording is many gigabytes, and a
 //! replay opens the bag once per source. The summary (channels, message counts) is read from the
 //! end of the file by seeking. Messages come back in file order, undecoded, each with its topic and
 //! schema name so the caller can [`BagMessage::decode`] the types it knows.
 
 use super::mcap::BagError;
+use super::mcap_damage::BagRead;
+use super::mcap_scan::{scan, ScanChannel, ScanMessage};
 use super::Ros2Message;
 use ::mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::{BufReader, Read, Seek};
+use std::io::{BufReader, Cursor, Read, Seek};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
@@ -136,14 +138,18 @@ impl BagReader {
         }
     }
 
-    /// The summary section: read in memory, or by seeking to the file's footer.
-    fn summary(&self) -> Result<Option<::mcap::Summary>, BagError> {
-        let path = match &self.source {
-            BagSource::Bytes(bytes) => return Ok(::mcap::Summary::read(bytes)?),
-            BagSource::File(path) => path,
-        };
+    /// The summary section: read in memory, or by seeking to the file's footer. `None` when the
+    /// file has none or it does not read (a bag cut short has none).
+    fn summary(&self) -> Option<::mcap::Summary> {
+        match &self.source {
+            BagSource::Bytes(bytes) => ::mcap::Summary::read(bytes).ok().flatten(),
+            BagSource::File(path) => Self::summary_of_file(path).ok().flatten(),
+        }
+    }
+
+    fn summary_of_file(path: &Path) -> Result<Option<::mcap::Summary>, BagError> {
         let io = |source: std::io::Error| BagError::Io {
-            path: path.clone(),
+            path: path.to_path_buf(),
             source,
         };
         let mut file = Self::file(path)?;
@@ -168,7 +174,7 @@ impl BagReader {
     /// Every message, in file order.
     ///
     /// # Errors
-    /// [`BagError::Mcap`] for a malformed file or chunk.
+    /// As [`BagReader::for_each`].
     pub fn messages(&self) -> Result<Vec<BagMessage>, BagError> {
         let mut out = Vec::new();
         self.for_each(
@@ -181,91 +187,189 @@ impl BagReader {
         Ok(out)
     }
 
-    /// Hands each message whose topic passes `wanted` to `f`, in file order, until `f` breaks.
+    /// Hands each message whose topic passes `wanted` to `f`, in file order, until `f` breaks;
+    /// returns what the pass read and the damage it found.
+    ///
     /// Only wanted messages are copied out of their chunk, so a pass over a few small topics of
-    /// a large bag stays small.
+    /// a large bag stays small. A damaged bag is read as far as it goes (see
+    /// [`super::mcap_scan`]): every chunk whose CRC checks is used, a damaged chunk is dropped,
+    /// a torn last record ends the pass; what was lost is in the returned [`BagRead`].
     ///
     /// # Errors
-    /// [`BagError::Mcap`] for a malformed file or chunk.
+    /// [`BagError::Io`] when the file cannot be read, [`BagError::Mcap`] when it does not start
+    /// as MCAP.
     pub fn for_each(
         &self,
         mut wanted: impl FnMut(&str) -> bool,
         mut f: impl FnMut(BagMessage) -> ControlFlow<()>,
-    ) -> Result<(), BagError> {
-        let messages: Box<dyn Iterator<Item = ::mcap::McapResult<::mcap::Message<'_>>>> =
-            match &self.source {
-                BagSource::Bytes(bytes) => Box::new(::mcap::MessageStream::new(bytes)?),
-                BagSource::File(path) => Box::new(::mcap::io::MessageReader::new(BufReader::new(
-                    Self::file(path)?,
-                ))),
-            };
-        for message in messages {
-            let message = message?;
-            if !wanted(&message.channel.topic) {
-                continue;
+    ) -> Result<BagRead, BagError> {
+        let known = self
+            .summary()
+            .map(|s| summary_channels(&s))
+            .unwrap_or_default();
+        let visit = |m: ScanMessage<'_>| {
+            if !wanted(&m.channel.topic) {
+                return true;
             }
-            let type_name = message.channel.schema.as_ref().map(|s| s.name.clone());
             let message = BagMessage {
-                topic: message.channel.topic.clone(),
-                type_name: type_name.unwrap_or_default(),
+                topic: m.channel.topic.clone(),
+                type_name: m.channel.schema_name.clone(),
                 // MCAP times are u64; past year 2262 they are clamped to what i64 holds.
-                log_time_ns: i64::try_from(message.log_time).unwrap_or(i64::MAX),
-                data: message.data.into_owned(),
+                log_time_ns: i64::try_from(m.log_time_ns).unwrap_or(i64::MAX),
+                data: m.data.to_vec(),
             };
-            if f(message).is_break() {
-                break;
+            f(message).is_continue()
+        };
+        let read = match &self.source {
+            BagSource::Bytes(bytes) => scan(Cursor::new(bytes), bytes.len() as u64, known, visit),
+            BagSource::File(path) => {
+                let io = |source: std::io::Error| BagError::Io {
+                    path: path.clone(),
+                    source,
+                };
+                let file = Self::file(path)?;
+                let size = file.metadata().map_err(io)?.len();
+                scan(BufReader::new(file), size, known, visit)
             }
-        }
-        Ok(())
+        };
+        read.map_err(|e| match (e, &self.source) {
+            (::mcap::McapError::Io(source), BagSource::File(path)) => BagError::Io {
+                path: path.clone(),
+                source,
+            },
+            (e, _) => e.into(),
+        })
     }
 
-    /// Messages per topic, from the summary's statistics (empty without them).
+    /// Reads the whole bag once: per topic its message count and, with the channels and the
+    /// damage, what `sitetwin inspect` prints.
     ///
     /// # Errors
-    /// [`BagError::Mcap`] when the summary is malformed.
+    /// As [`BagReader::for_each`].
+    pub fn inspect(&self) -> Result<BagInspection, BagError> {
+        let mut topics: BTreeMap<String, TopicStats> = BTreeMap::new();
+        let read = self.for_each(
+            |_| true,
+            |m| {
+                let t = topics.entry(m.topic).or_default();
+                t.messages += 1;
+                t.bytes += m.data.len() as u64;
+                t.first_ns = Some(t.first_ns.map_or(m.log_time_ns, |f| f.min(m.log_time_ns)));
+                t.last_ns = Some(t.last_ns.map_or(m.log_time_ns, |l| l.max(m.log_time_ns)));
+                ControlFlow::Continue(())
+            },
+        )?;
+        let channels = self.channels()?;
+        Ok(BagInspection {
+            profile: self.profile().unwrap_or_default(),
+            channels,
+            topics,
+            read,
+        })
+    }
+
+    /// Messages per topic: from the summary's statistics, or, without a summary (a bag cut
+    /// short), by reading the bag.
+    ///
+    /// # Errors
+    /// As [`BagReader::for_each`], when the bag has to be read.
     pub fn message_counts(&self) -> Result<BTreeMap<String, u64>, BagError> {
-        let Some(summary) = self.summary()? else {
-            return Ok(BTreeMap::new());
-        };
-        let Some(stats) = summary.stats else {
-            return Ok(BTreeMap::new());
-        };
-        let mut out = BTreeMap::new();
-        for (id, count) in stats.channel_message_counts {
-            if let Some(c) = summary.channels.get(&id) {
-                *out.entry(c.topic.clone()).or_insert(0) += count;
+        if let Some(summary) = self.summary() {
+            if let Some(stats) = &summary.stats {
+                let mut out = BTreeMap::new();
+                for (id, count) in &stats.channel_message_counts {
+                    if let Some(c) = summary.channels.get(id) {
+                        *out.entry(c.topic.clone()).or_insert(0) += count;
+                    }
+                }
+                return Ok(out);
             }
         }
+        let mut out = BTreeMap::new();
+        self.for_each(
+            |_| true,
+            |m| {
+                *out.entry(m.topic).or_insert(0) += 1;
+                ControlFlow::Continue(())
+            },
+        )?;
         Ok(out)
     }
 
-    /// The channels listed in the summary section, sorted by topic.
+    /// The channels, sorted by topic: from the summary section, or, without one (a bag cut
+    /// short), from the channel records read in order.
     ///
     /// # Errors
-    /// [`BagError::NoSummary`] when the bag has no summary, [`BagError::Mcap`] when it is
-    /// malformed.
+    /// As [`BagReader::for_each`], when the bag has to be read.
     pub fn channels(&self) -> Result<Vec<BagChannel>, BagError> {
-        let summary = self.summary()?.ok_or(BagError::NoSummary)?;
-        let mut out: Vec<BagChannel> = summary
-            .channels
-            .values()
-            .map(|c| {
-                let schema = c.schema.as_deref();
-                BagChannel {
-                    topic: c.topic.clone(),
-                    type_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
-                    schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
-                    schema_text: schema
-                        .map(|s| String::from_utf8_lossy(&s.data).into_owned())
-                        .unwrap_or_default(),
-                    message_encoding: c.message_encoding.clone(),
-                    metadata: c.metadata.clone(),
-                }
+        let mut channels: Vec<ScanChannel> = match self.summary() {
+            Some(summary) => summary_channels(&summary).into_values().collect(),
+            None => {
+                self.for_each(|_| false, |_| ControlFlow::Continue(()))?
+                    .channels
+            }
+        };
+        channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+        Ok(channels
+            .into_iter()
+            .map(|c| BagChannel {
+                topic: c.topic,
+                type_name: c.schema_name,
+                schema_encoding: c.schema_encoding,
+                schema_text: c.schema_text,
+                message_encoding: c.message_encoding,
+                metadata: c.metadata,
             })
-            .collect();
-        out.sort_by(|a, b| a.topic.cmp(&b.topic));
-        Ok(out)
+            .collect())
     }
+}
+
+/// Per topic, what a whole pass read.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TopicStats {
+    /// Messages read.
+    pub messages: u64,
+    /// Their bytes.
+    pub bytes: u64,
+    /// First log time, ns since the epoch.
+    pub first_ns: Option<i64>,
+    /// Last log time, ns since the epoch.
+    pub last_ns: Option<i64>,
+}
+
+/// What a bag holds, read in one pass: [`BagReader::inspect`].
+#[derive(Debug, Clone)]
+pub struct BagInspection {
+    /// The header's profile (`ros2`), empty if unreadable.
+    pub profile: String,
+    /// The channels.
+    pub channels: Vec<BagChannel>,
+    /// Per topic, what was read.
+    pub topics: BTreeMap<String, TopicStats>,
+    /// The pass: damage and totals.
+    pub read: BagRead,
+}
+
+/// The summary's channels, by id, as the scan knows them.
+fn summary_channels(summary: &::mcap::Summary) -> HashMap<u16, ScanChannel> {
+    summary
+        .channels
+        .iter()
+        .map(|(id, c)| {
+            let schema = c.schema.as_deref();
+            let channel = ScanChannel {
+                topic: c.topic.clone(),
+                schema_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+                schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
+                schema_text: schema
+                    .map(|s| String::from_utf8_lossy(&s.data).into_owned())
+                    .unwrap_or_default(),
+                message_encoding: c.message_encoding.clone(),
+                metadata: c.metadata.clone(),
+            };
+            (*id, channel)
+        })
+        .collect()
 }
 
 #[cfg(test)]

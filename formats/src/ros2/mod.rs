@@ -31,7 +31,9 @@ pub mod cdr;
 pub mod definitions;
 mod geometry;
 mod mcap;
+mod mcap_damage;
 mod mcap_read;
+mod mcap_scan;
 mod nav;
 mod point_time;
 mod pointcloud;
@@ -42,7 +44,8 @@ pub use cdr::{CdrError, CdrSerde};
 pub use geometry::{
     Header, Point, Pose, PoseStamped, Quaternion, TFMessage, Transform, TransformStamped, Vector3,
 };
-pub use mcap_read::{BagChannel, BagMessage, BagReader};
+pub use mcap_damage::{BagDamage, BagRead, DamageKind};
+pub use mcap_read::{BagChannel, BagInspection, BagMessage, BagReader, TopicStats};
 pub use nav::{Covariance6, Odometry, PoseWithCovariance, Twist, TwistWithCovariance};
 pub use point_time::{PointOptions, TimeUnit, INTENSITY_FIELDS, TIME_FIELDS};
 pub use pointcloud::{PointCloud2, PointCloudError, PointField, XyziPoints};

@@ -65,6 +65,7 @@ pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
         self_filtered_points: reports.iter().map(|r| r.self_filtered_points).sum(),
         input_errors: reports.iter().map(|r| r.input_errors).sum(),
         frames_without_pose: reports.iter().map(|r| r.frames_without_pose).sum(),
+        input_loss: sitetwin_edge_agent::InputLoss::sum(reports.iter().map(|r| &r.input_loss)),
         resent_frames: reports.iter().map(|r| r.resent_frames).sum(),
         transport_closures: reports.iter().map(|r| r.transport_closures).sum(),
         transport_reopens: reports.iter().map(|r| r.transport_reopens).sum(),

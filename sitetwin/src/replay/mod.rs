@@ -100,6 +100,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         "points": sum(|r| r.points),
         "cloud_bytes": sum(|r| r.cloud_bytes),
         "input_errors": sum(|r| r.input_errors),
+        "input_loss": loss_json(&sitetwin_edge_agent::InputLoss::sum(outcome.edges.iter().map(|r| &r.input_loss))),
         "frames_without_pose": sum(|r| r.frames_without_pose),
         "self_filtered_points": sum(|r| r.self_filtered_points),
         "hub_frames": outcome.hub.frames,
@@ -136,6 +137,16 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         for s in &per_source {
             println!("  {s}");
         }
+        for (source, r) in sources.iter().zip(&outcome.edges) {
+            let l = &r.input_loss;
+            if l.regions > 0 {
+                let counted = if l.counted { "" } else { "at least " };
+                println!(
+                    "  {source}: damaged input, read as far as it goes: {} messages read; lost {counted}{} messages, {} bytes, {:.1} s of log time in {} damaged regions",
+                    l.messages_read, l.messages, l.bytes, l.span_s, l.regions
+                );
+            }
+        }
         let mut lines = String::new();
         // Writing to a String cannot fail.
         let _ =
@@ -152,10 +163,24 @@ fn source_json(source: &str, r: &EdgeReport) -> serde_json::Value {
         "points": r.points,
         "cloud_bytes": r.cloud_bytes,
         "input_errors": r.input_errors,
+        "input_loss": loss_json(&r.input_loss),
         "frames_without_pose": r.frames_without_pose,
         "self_filtered_points": r.self_filtered_points,
         "resent_frames": r.resent_frames,
         "transport_closures": r.transport_closures,
         "wall_s": r.wall_s,
+    })
+}
+
+/// What damaged input lost, for the summary: `messages` counts every lost message only where
+/// `messages_counted` (a bag cut short does not say how many messages its lost tail held).
+fn loss_json(l: &sitetwin_edge_agent::InputLoss) -> serde_json::Value {
+    serde_json::json!({
+        "damaged_regions": l.regions,
+        "messages_read": l.messages_read,
+        "messages_lost": l.messages,
+        "messages_counted": l.counted,
+        "bytes_lost": l.bytes,
+        "span_lost_s": l.span_s,
     })
 }
