@@ -82,6 +82,73 @@ pub enum FormatError {
     /// The `las` crate rejected a LAS/LAZ file.
     #[error("LAS/LAZ: {0}")]
     Las(#[source] Box<::las::Error>),
+    /// Uncompressed LAS point records end before the header's point count.
+    #[error(
+        "LAS point data truncated: the header declares {declared} points ({expected_bytes} bytes \
+         from byte {data_offset}), the file holds {got_bytes} bytes there ({complete} whole points)"
+    )]
+    PointsTruncated {
+        /// Points the header declares.
+        declared: u64,
+        /// Whole point records present.
+        complete: u64,
+        /// Bytes the declared points need.
+        expected_bytes: u64,
+        /// Bytes present from the start of the point data to the end of the file.
+        got_bytes: u64,
+        /// Byte offset of the point data in the file.
+        data_offset: u64,
+    },
+    /// A LAZ chunk could not be decoded and the points could not be recovered around it (no
+    /// usable chunk table, or every chunk failed).
+    #[error("LAZ chunk {chunk} at byte {offset}: {reason}")]
+    LazChunk {
+        /// 0-based index of the chunk.
+        chunk: usize,
+        /// Byte offset of the chunk's start in the file.
+        offset: u64,
+        /// What was expected and what went wrong.
+        reason: String,
+    },
+    /// LAZ data without known chunk boundaries (no usable chunk table, chunks of variable size
+    /// or a single stream) failed to decode.
+    #[error("LAZ data at byte {offset}, point {point}: {reason}")]
+    LazPoint {
+        /// 0-based index of the point being decoded.
+        point: u64,
+        /// Byte offset in the file where the decoder was.
+        offset: u64,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The LAZ chunk table is missing or unusable and the data cannot be decoded without it
+    /// (point-wise chunks of variable size).
+    #[error("LAZ chunk table at byte {offset}: {reason}")]
+    LazChunkTable {
+        /// Where the table is (or should be); the start of the point data when unknown.
+        offset: u64,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An error of [`crate::read_cloud`], with the file it came from. The inner error's text is
+    /// part of this one's (it is not repeated as a [`std::error::Error::source`]).
+    #[error("{}: {error}", path.display())]
+    InFile {
+        /// The file being read.
+        path: PathBuf,
+        /// What went wrong in it.
+        error: Box<FormatError>,
+    },
+}
+
+impl FormatError {
+    /// The error without its [`FormatError::InFile`] wrapper, for matching on what went wrong.
+    pub fn inner(&self) -> &FormatError {
+        match self {
+            FormatError::InFile { error, .. } => error.inner(),
+            other => other,
+        }
+    }
 }
 
 impl From<::las::Error> for FormatError {

@@ -18,7 +18,10 @@
 //! - Intensity comes from a field named `intensity` (PCD also `reflectivity`, `i`; PLY also
 //!   `scalar_intensity`), or the LAS intensity, converted to `f32` unscaled.
 //! - Bad input is a [`FormatError`] naming what and where (line, field, byte counts), never a
-//!   panic. Header counts are checked against the data before anything large is allocated.
+//!   panic; [`read_cloud`]'s errors also name the file ([`FormatError::InFile`]). Header counts
+//!   are checked against the data before anything large is allocated.
+//! - Damage is refused, except in LAZ: a chunk that fails to decode is skipped using the chunk
+//!   table and its points counted as lost in [`LoadedCloud::damage`] ([`CloudDamage`]).
 //! - Writers ([`write_pcd_binary`], [`write_pcd_binary_compressed`], [`write_ply_binary`]) emit
 //!   `x y z [intensity]` as little-endian `f32`, for tests and interchange.
 //!
@@ -105,6 +108,9 @@ pub struct LoadedCloud {
     /// Linear units of the coordinates, best-effort from the CRS (e.g. `"international feet"`,
     /// `"US survey feet"`, `"metres"`); `None` when not stated or not recognised.
     pub units: Option<String>,
+    /// Points lost to damage the reader recovered around (LAZ chunks that failed to decode);
+    /// `None` for an intact file. `source_point_count = cloud.len() + points_lost`.
+    pub damage: Option<CloudDamage>,
 }
 
 impl LoadedCloud {
@@ -118,6 +124,60 @@ impl LoadedCloud {
             source_point_count: declared,
             origin: [0.0; 3],
             units: None,
+            damage: None,
+        }
+    }
+}
+
+/// Points lost to damage, chunk by chunk, with the totals: what a damaged file cost, when the
+/// reader recovered points around the damage instead of refusing the file (LAZ only: LASzip
+/// compresses points in independent chunks, and its chunk table says where each starts).
+///
+/// `source_point_count = cloud.len() + points_lost`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CloudDamage {
+    /// The chunks lost, in file order.
+    pub lost_chunks: Vec<ChunkLoss>,
+    /// Chunks the point data is divided into; `None` when unknown (chunks of variable size
+    /// read without their table).
+    pub chunk_count: Option<usize>,
+    /// Points lost in all: the sum of [`ChunkLoss::points`] over `lost_chunks`.
+    pub points_lost: u64,
+    /// Why the chunk table could not be used, when it could not. The points were then decoded
+    /// in sequence, which recovers around damage only at the end of a truncated file; with
+    /// no chunk lost, the report holds just this.
+    pub chunk_table_problem: Option<String>,
+}
+
+/// One chunk of points that could not be decoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChunkLoss {
+    /// 0-based index of the chunk in the file.
+    pub chunk: usize,
+    /// Byte offset of the chunk's start in the file; `None` when the file ends before it and no
+    /// chunk table says where it would have started.
+    pub offset: Option<u64>,
+    /// 0-based index, in file order, of the chunk's first point.
+    pub first_point: u64,
+    /// Points the chunk holds, all lost.
+    pub points: u64,
+    /// What was expected and what went wrong.
+    pub reason: String,
+}
+
+impl CloudDamage {
+    /// A report of `lost_chunks` (the total is summed here).
+    pub(crate) fn new(
+        lost_chunks: Vec<ChunkLoss>,
+        chunk_count: Option<usize>,
+        chunk_table_problem: Option<String>,
+    ) -> Self {
+        let points_lost = lost_chunks.iter().map(|c| c.points).sum();
+        CloudDamage {
+            lost_chunks,
+            chunk_count,
+            points_lost,
+            chunk_table_problem,
         }
     }
 }
@@ -126,7 +186,8 @@ impl LoadedCloud {
 ///
 /// # Errors
 /// [`FormatError::UnknownExtension`] for other extensions, [`FormatError::Io`] when the file
-/// cannot be read, and the reader's error for malformed content.
+/// cannot be read, and for malformed content the reader's error wrapped in
+/// [`FormatError::InFile`] naming the file ([`FormatError::inner`] unwraps it).
 pub fn read_cloud(path: &Path) -> Result<LoadedCloud, FormatError> {
     let format = Format::from_path(path).ok_or_else(|| FormatError::UnknownExtension {
         path: path.to_path_buf(),
@@ -135,13 +196,17 @@ pub fn read_cloud(path: &Path) -> Result<LoadedCloud, FormatError> {
         path: path.to_path_buf(),
         source,
     };
-    match format {
+    let read = match format {
         Format::Pcd | Format::Ply => read_cloud_bytes(&std::fs::read(path).map_err(io)?, format),
         Format::Las | Format::Laz => {
             let file = std::fs::File::open(path).map_err(io)?;
             las::read_las(std::io::BufReader::new(file))
         }
-    }
+    };
+    read.map_err(|error| FormatError::InFile {
+        path: path.to_path_buf(),
+        error: Box::new(error),
+    })
 }
 
 /// Parses a point-cloud file held in memory.
