@@ -49,8 +49,8 @@ pub struct AlignArgs {
 
 /// A cloud in metres with its world origin, m (`world = origin + xyz`; zero for PLY/PCD).
 fn load(path: &Path) -> anyhow::Result<(PointCloud, [f64; 3])> {
-    let loaded = sitetwin_formats::read_cloud(path)
-        .with_context(|| format!("reading {}", path.display()))?;
+    // The error names the file.
+    let loaded = sitetwin_formats::read_cloud(path)?;
     let scale = metres_per_unit(loaded.units.as_deref());
     let mut cloud = loaded.cloud;
     if scale != 1.0 {

@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::{align, bench, demo, export, import, record, replay, report, services};
+use crate::{align, bench, demo, export, import, inspect, record, replay, report, services};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -32,6 +32,9 @@ pub enum Command {
     /// Publish one point-cloud file (LAS/LAZ/PLY/PCD in the site frame) into a running site as one frame
     /// of an edge source; exits once the hub acknowledged it.
     ImportCloud(import::ImportCloudArgs),
+    /// Print what a file holds (a bag or rosbag2 folder, a point cloud, LandXML, IFC) and the damage
+    /// found in it, without running the pipeline.
+    Inspect(inspect::InspectArgs),
     /// Fine registration of two point-cloud files: prints target_from_source, fitness, RMSE and time.
     Align(align::AlignArgs),
     /// Measure speed and size on your hardware.
@@ -70,6 +73,7 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Router(args) => services::router(args).await,
         Command::Replay(args) => replay::run(args).await,
         Command::ImportCloud(args) => import::run(args).await,
+        Command::Inspect(args) => inspect::run(&args),
         Command::Align(args) => align::run(&args),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Sim(cmd) => record::run(cmd),

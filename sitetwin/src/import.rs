@@ -100,8 +100,17 @@ fn check_file(path: &Path) -> anyhow::Result<usize> {
         "{}: not a .las, .laz, .ply or .pcd file",
         path.display()
     );
-    let loaded = sitetwin_formats::read_cloud(path)
-        .with_context(|| format!("reading point cloud {}", path.display()))?;
+    // The error names the file.
+    let loaded = sitetwin_formats::read_cloud(path)?;
+    if let Some(damage) = &loaded.damage {
+        tracing::warn!(
+            "{}: damaged, {} points of {} lost in {} corrupt chunks; importing the rest",
+            path.display(),
+            damage.points_lost,
+            loaded.source_point_count,
+            damage.lost_chunks.len()
+        );
+    }
     anyhow::ensure!(
         !loaded.cloud.is_empty(),
         "{}: holds no points",

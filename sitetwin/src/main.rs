@@ -8,6 +8,7 @@ mod config;
 mod demo;
 mod export;
 mod import;
+mod inspect;
 mod pipeline;
 mod record;
 mod registration;

@@ -357,3 +357,57 @@ fn align_ransac_finds_a_pair_turned_far_from_the_identity() {
     );
     assert_eq!(v["converged"], true, "{v}");
 }
+
+#[test]
+fn inspect_reports_a_damaged_laz_chunk_and_a_truncated_pcd_by_place() -> std::io::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let intact = real("autzen_trim.laz");
+    let whole = sitetwin_json(&["inspect", &intact.display().to_string(), "--json"]);
+    assert_eq!(whole["kind"], "laz", "{whole}");
+    assert_eq!(
+        (whole["points"].as_u64(), whole["declared_points"].as_u64()),
+        (Some(110_000), Some(110_000))
+    );
+    assert!(whole["damage"].is_null(), "{whole}");
+    assert!(
+        whole["crs"].as_str().is_some_and(|c| c.contains("Lambert")),
+        "{whole}"
+    );
+
+    // 16 bytes overwritten in the middle of the file: inside the second of its three chunks
+    // (50 000, 50 000 and 10 000 points).
+    let mut bytes = std::fs::read(&intact)?;
+    let mid = bytes.len() / 2;
+    bytes[mid..mid + 16].fill(0xa5);
+    let damaged = dir.path().join("damaged.laz");
+    std::fs::write(&damaged, &bytes)?;
+    let report = sitetwin_json(&["inspect", &damaged.display().to_string(), "--json"]);
+    assert_eq!(report["points"], 60_000, "{report}");
+    assert_eq!(report["damage"]["points_lost"], 50_000, "{report}");
+    let lost = &report["damage"]["lost_chunks"][0];
+    assert_eq!(lost["chunk"], 1, "{report}");
+    assert!(
+        lost["offset"].as_u64().is_some_and(|o| o < mid as u64),
+        "{report}"
+    );
+    let text = sitetwin(&["inspect", &damaged.display().to_string()]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("DAMAGED: 50000 points lost") && text.contains("chunk 1 at byte"),
+        "{text}"
+    );
+
+    // A PCD whose data section is short is refused, naming the file and the shortfall.
+    let pcd = std::fs::read(real("livox_frame.pcd"))?;
+    let cut = dir.path().join("cut.pcd");
+    std::fs::write(&cut, &pcd[..pcd.len() / 2])?;
+    let out = sitetwin(&["inspect", &cut.display().to_string()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cut.pcd") && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    Ok(())
+}

@@ -230,10 +230,106 @@ fn a_rosbags_bag_cut_short_replays_every_frame_before_the_cut_and_reports_the_lo
             let lost = loss["bytes_lost"].as_u64().expect("bytes");
             assert!(lost > 0 && lost < 2 << 20, "{loss}");
         }
+        // `sitetwin inspect` sees the same: the clouds before the cut, the file not closed.
+        let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+            .arg("inspect")
+            .arg(&folder)
+            .arg("--json")
+            .output()
+            .expect("run sitetwin inspect");
+        let inspection: serde_json::Value =
+            serde_json::from_slice(&out.stdout).expect("inspect JSON");
+        assert_eq!(inspection["metadata_yaml"], false, "{inspection}");
+        let file = &inspection["files"][0];
+        assert_eq!(file["closed"], false, "{file}");
+        assert_eq!(file["damage"].as_array().map(Vec::len), Some(1), "{file}");
+        let clouds: u64 = file["topics"]
+            .as_array()
+            .expect("topics")
+            .iter()
+            .filter(|t| t["topic"].as_str().is_some_and(|t| t.ends_with("/points")))
+            .filter_map(|t| t["messages"].as_u64())
+            .sum();
+        assert_eq!(clouds, before as u64, "{file}");
         // Said once per source at WARN, naming the file.
         let warnings = stderr
             .matches("damaged bag, read as far as it goes")
             .count();
         assert_eq!(warnings, 2, "{stderr}");
     }
+
+    // rosbags writes no chunk CRC (0: "not computed"), so a flipped byte in a message's data is
+    // beyond any reader; a damaged record inside a chunk is not. A chunk's first record gets an
+    // impossible length: the first chunk with clouds is dropped, the chunks around it replay, and the loss is
+    // counted from the summary.
+    let summary = mcap::Summary::read(&mcap)
+        .expect("summary")
+        .expect("has one");
+    let chunk = summary
+        .chunk_indexes
+        .iter()
+        .find(|c| {
+            let range = c.chunk_start_offset..=c.chunk_start_offset + c.chunk_length;
+            ends.iter().any(|&e| range.contains(&(e as u64)))
+        })
+        .expect("a chunk with clouds");
+    let records_at = chunk.chunk_start_offset as usize + 9 + 8 + 8 + 8 + 4 + 4 + 8;
+    let mut flipped = mcap.clone();
+    flipped[records_at + 1 + 6] = 0x7f;
+    let folder = dir.path().join("flipped");
+    std::fs::create_dir(&folder).expect("mkdir");
+    std::fs::write(folder.join("bag.mcap"), &flipped).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .args(["inspect", "--json"])
+        .arg(folder.join("bag.mcap"))
+        .output()
+        .expect("run sitetwin inspect");
+    let inspection: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let damage = &inspection["damage"][0];
+    assert!(
+        damage["what"]
+            .as_str()
+            .is_some_and(|w| w.contains("chunk dropped")),
+        "{inspection}"
+    );
+    assert_eq!(
+        damage["offset"].as_u64(),
+        Some(chunk.chunk_start_offset),
+        "{inspection}"
+    );
+    let (start, len) = (
+        damage["offset"].as_u64().expect("offset"),
+        damage["bytes"].as_u64().expect("bytes"),
+    );
+    let lost = ends
+        .iter()
+        .filter(|&&e| (start..=start + len).contains(&(e as u64)))
+        .count();
+    assert!(lost > 0, "{inspection}");
+    assert_eq!(inspection["messages_lost_counted"], true, "{inspection}");
+    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .arg("replay")
+        .arg(&folder)
+        .arg("--site")
+        .arg(dir.path().join("site.toml"))
+        .arg("--out")
+        .arg(folder.join("archive"))
+        .arg("--json")
+        .output()
+        .expect("run sitetwin");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .last()
+            .unwrap_or_default(),
+    )
+    .expect("JSON");
+    assert_eq!(summary["frames"], (300 - lost) as u64, "{summary}");
+    assert_eq!(summary["input_loss"]["damaged_regions"], 2, "{summary}");
+    assert_eq!(summary["input_loss"]["messages_counted"], true, "{summary}");
 }

@@ -79,8 +79,17 @@ impl FileSource {
             crs,
             units,
             origin,
+            damage,
             ..
         } = read_cloud(path)?;
+        if let Some(damage) = damage {
+            tracing::warn!(
+                file = %path.display(),
+                "damaged file: {} points lost in {} corrupt chunks; the rest is used",
+                damage.points_lost,
+                damage.lost_chunks.len()
+            );
+        }
         let scale = metres_per_unit(units.as_deref());
         if scale != 1.0 {
             let s = scale as f32;

@@ -35,8 +35,8 @@ pub struct BagDamage {
     pub kind: DamageKind,
     /// Messages lost with it, where the file says (a dropped chunk's message indexes).
     pub messages: Option<u64>,
-    /// Log-time span of what was lost, ns since the epoch, where the damaged chunk's header
-    /// gives it (after the last salvaged message, if any).
+    /// Log-time span of the damaged chunk, ns since the epoch, where its header gives it (what
+    /// was lost lies in it; salvaged messages too).
     pub span_ns: Option<(u64, u64)>,
     /// Messages used from it all the same: the complete records before the cut in a torn
     /// uncompressed chunk.
@@ -159,20 +159,29 @@ impl BagRead {
         let span = self.span_ns.map_or(String::from("no messages"), |(a, b)| {
             format!("log time {:.3}–{:.3} s", a as f64 * 1e-9, b as f64 * 1e-9)
         });
-        let counted = if self.loss_is_counted() {
-            ""
-        } else {
-            " at least"
-        };
         let mut line = format!(
-            "read {} messages in {} chunks ({span}); lost{counted} {} messages, {} bytes, {:.3} s of log time in {} damaged regions",
-            self.messages,
-            self.chunks,
-            self.messages_lost(),
-            self.bytes_lost(),
-            self.span_lost_s(),
-            self.damage.len(),
+            "read {} messages in {} whole chunks ({span})",
+            self.messages, self.chunks
         );
+        if !self.is_damaged() {
+            line.push_str("; no damage found");
+            return line;
+        }
+        let messages = if self.loss_is_counted() {
+            format!("{} messages", self.messages_lost())
+        } else if self.messages_lost() > 0 {
+            format!(
+                "{} messages and those of a cut-off tail (not counted in the file)",
+                self.messages_lost()
+            )
+        } else {
+            "the messages of a cut-off tail (not counted in the file)".into()
+        };
+        line.push_str(&format!(
+            "; lost {messages}, {} bytes in {} damaged regions",
+            self.bytes_lost(),
+            self.damage.len(),
+        ));
         for d in &self.damage {
             line.push_str(&format!("; {d}"));
         }

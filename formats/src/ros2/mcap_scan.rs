@@ -308,12 +308,6 @@ impl State {
             }
             rest = &rest[RECORD_HEAD as usize + data.len()..];
         }
-        // What was lost starts after the last message used.
-        if let (Some(d), Some((_, last))) = (self.read.damage.last_mut(), self.read.span_ns) {
-            if d.salvaged > 0 {
-                d.span_ns = d.span_ns.map(|(a, b)| (a.max(last), b));
-            }
-        }
     }
 
     fn damaged(&mut self, offset: u64, bytes: u64, kind: DamageKind, span: Option<(u64, u64)>) {

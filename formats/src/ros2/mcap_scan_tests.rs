@@ -290,8 +290,10 @@ fn a_torn_uncompressed_chunk_gives_every_message_before_the_cut() {
             let in_chunks: u64 = report.damage.iter().map(|d| d.salvaged).sum();
             assert!(in_chunks <= got.len() as u64, "{d}");
             if d.salvaged > 0 {
+                // The torn chunk's header spans the messages salvaged from it.
                 let last = 1_000 + got.len() as u64 - 1;
-                assert_eq!(d.span_ns.map(|s| s.0), Some(last), "cut at {cut}: {d}");
+                let (a, b) = d.span_ns.expect("the header is there");
+                assert!(a <= last && last <= b, "cut at {cut}: {d}");
             }
         }
     }

@@ -1,6 +1,5 @@
 //! `sitetwin bench codec --input F [--codec C] [--resolution-m R] [--intensity-bits 0|8] [--repeat N] [--json]`.
 
-use anyhow::Context;
 use sitetwin_core::PointCloud;
 use sitetwin_proto::codec::{self, CodecId, CodecSpec};
 use std::path::PathBuf;
@@ -71,8 +70,8 @@ fn max_error_m(original: &PointCloud, decoded: &PointCloud) -> f64 {
 
 /// Runs the benchmark on one core.
 pub fn run(args: &CodecArgs) -> anyhow::Result<()> {
-    let loaded = sitetwin_formats::read_cloud(&args.input)
-        .with_context(|| format!("reading {}", args.input.display()))?;
+    // The error names the file.
+    let loaded = sitetwin_formats::read_cloud(&args.input)?;
     let cloud = loaded.cloud;
     let spec = CodecSpec {
         id: args.codec.id(),
