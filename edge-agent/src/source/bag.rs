@@ -40,7 +40,8 @@ impl BagSource {
         };
         let file = mcap_file(&config.path).map_err(file_error)?;
         let reader = BagReader::open(&file).map_err(|e| file_error(e.to_string()))?;
-        let channels = reader.channels().map_err(|e| file_error(e.to_string()))?;
+        // One pass at most: a bag cut short has no summary to list them.
+        let (channels, counts) = reader.overview().map_err(|e| file_error(e.to_string()))?;
         let points = channels.iter().find(|c| c.topic == config.points_topic);
         match points {
             Some(c) if c.type_name == PointCloud2::TYPE_NAME => {}
@@ -61,11 +62,7 @@ impl BagSource {
                 )));
             }
         }
-        let clouds = reader
-            .message_counts()
-            .ok()
-            .and_then(|counts| counts.get(&config.points_topic).copied())
-            .unwrap_or(0);
+        let clouds = counts.get(&config.points_topic).copied().unwrap_or(0);
         let assembler = FrameAssembler::new(config)?;
         Ok(Self {
             config: config.clone(),

@@ -259,7 +259,10 @@ impl BagReader {
                 ControlFlow::Continue(())
             },
         )?;
-        let channels = self.channels()?;
+        let channels = match self.summary() {
+            Some(_) => self.channels()?,
+            None => bag_channels(read.channels.clone()),
+        };
         Ok(BagInspection {
             profile: self.profile().unwrap_or_default(),
             channels,
@@ -296,32 +299,58 @@ impl BagReader {
         Ok(out)
     }
 
+    /// The channels (sorted by topic) and the messages per topic, in one go: from the summary
+    /// section, or, without one (a bag cut short), from a single pass over the records — what
+    /// opening a bag for replay needs, without reading a damaged bag twice.
+    ///
+    /// # Errors
+    /// As [`BagReader::for_each`], when the bag has to be read.
+    pub fn overview(&self) -> Result<(Vec<BagChannel>, BTreeMap<String, u64>), BagError> {
+        if self.summary().is_some() {
+            return Ok((self.channels()?, self.message_counts()?));
+        }
+        let mut counts = BTreeMap::new();
+        let read = self.for_each(
+            |_| true,
+            |m| {
+                *counts.entry(m.topic).or_insert(0) += 1;
+                ControlFlow::Continue(())
+            },
+        )?;
+        Ok((bag_channels(read.channels), counts))
+    }
+
     /// The channels, sorted by topic: from the summary section, or, without one (a bag cut
     /// short), from the channel records read in order.
     ///
     /// # Errors
     /// As [`BagReader::for_each`], when the bag has to be read.
     pub fn channels(&self) -> Result<Vec<BagChannel>, BagError> {
-        let mut channels: Vec<ScanChannel> = match self.summary() {
+        let channels: Vec<ScanChannel> = match self.summary() {
             Some(summary) => summary_channels(&summary).into_values().collect(),
             None => {
                 self.for_each(|_| false, |_| ControlFlow::Continue(()))?
                     .channels
             }
         };
-        channels.sort_by(|a, b| a.topic.cmp(&b.topic));
-        Ok(channels
-            .into_iter()
-            .map(|c| BagChannel {
-                topic: c.topic,
-                type_name: c.schema_name,
-                schema_encoding: c.schema_encoding,
-                schema_text: c.schema_text,
-                message_encoding: c.message_encoding,
-                metadata: c.metadata,
-            })
-            .collect())
+        Ok(bag_channels(channels))
     }
+}
+
+/// The scan's channels as [`BagChannel`]s, sorted by topic.
+fn bag_channels(mut channels: Vec<ScanChannel>) -> Vec<BagChannel> {
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    channels
+        .into_iter()
+        .map(|c| BagChannel {
+            topic: c.topic,
+            type_name: c.schema_name,
+            schema_encoding: c.schema_encoding,
+            schema_text: c.schema_text,
+            message_encoding: c.message_encoding,
+            metadata: c.metadata,
+        })
+        .collect()
 }
 
 /// Per topic, what a whole pass read.

@@ -226,6 +226,9 @@ fn a_bag_on_disk_cut_short_lists_its_channels_and_counts() {
         reader.message_counts().expect("counts")["/lidar/points"],
         clouds
     );
+    let (channels, counts) = reader.overview().expect("one pass");
+    assert_eq!(channels.len(), 2);
+    assert_eq!(counts["/lidar/points"], clouds);
     let inspection = reader.inspect().expect("inspect");
     assert_eq!(inspection.topics["/lidar/points"].messages, clouds);
     assert_eq!(inspection.read.damage.len(), 1);
