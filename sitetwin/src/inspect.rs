@@ -61,15 +61,7 @@ fn inspect(path: &Path) -> anyhow::Result<Value> {
 }
 
 fn bag_folder(dir: &Path) -> anyhow::Result<Value> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading folder {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .is_some_and(|x| x.eq_ignore_ascii_case("mcap"))
-        })
-        .collect();
-    files.sort();
+    let files = sitetwin_formats::ros2::mcap_files_in(dir)?;
     anyhow::ensure!(
         !files.is_empty(),
         "{}: a folder without an .mcap file (only MCAP storage is read)",

@@ -162,6 +162,25 @@ fn replay_runs_a_rosbags_bag_through_the_pipeline() {
     assert_eq!(summary["points"].as_u64(), Some(finite as u64), "{summary}");
 }
 
+/// `sitetwin replay <bag> --site <site> --out <bag>/archive --json`: the summary and stderr.
+fn replay(bag: &Path, site: &Path) -> (serde_json::Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .arg("replay")
+        .arg(bag)
+        .arg("--site")
+        .arg(site)
+        .arg("--out")
+        .arg(bag.join("archive"))
+        .arg("--json")
+        .output()
+        .expect("run sitetwin");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let summary = serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("JSON");
+    (summary, stderr)
+}
+
 /// Where each cloud's bytes end in the (uncompressed) bag file, from the intact bag.
 fn cloud_ends(mcap: &[u8]) -> Vec<usize> {
     let reader = sitetwin_formats::ros2::BagReader::from_bytes(mcap.to_vec());
@@ -198,25 +217,7 @@ fn a_rosbags_bag_cut_short_replays_every_frame_before_the_cut_and_reports_the_lo
         let folder = dir.path().join(format!("cut{share}"));
         std::fs::create_dir(&folder).expect("mkdir");
         std::fs::write(folder.join("bag.mcap"), &mcap[..cut]).expect("cut");
-        let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-            .arg("replay")
-            .arg(&folder)
-            .arg("--site")
-            .arg(dir.path().join("site.toml"))
-            .arg("--out")
-            .arg(folder.join("archive"))
-            .arg("--json")
-            .output()
-            .expect("run sitetwin");
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(out.status.success(), "{stderr}");
-        let summary: serde_json::Value = serde_json::from_str(
-            String::from_utf8_lossy(&out.stdout)
-                .lines()
-                .last()
-                .unwrap_or_default(),
-        )
-        .expect("JSON");
+        let (summary, stderr) = replay(&folder, &dir.path().join("site.toml"));
         let before = ends.iter().filter(|&&e| e <= cut).count();
         assert!(before > 0 && before < 300, "{before}");
         assert_eq!(summary["frames"], before as u64, "cut at {cut}: {summary}");
@@ -307,28 +308,7 @@ fn a_rosbags_bag_cut_short_replays_every_frame_before_the_cut_and_reports_the_lo
         .count();
     assert!(lost > 0, "{inspection}");
     assert_eq!(inspection["messages_lost_counted"], true, "{inspection}");
-    let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
-        .arg("replay")
-        .arg(&folder)
-        .arg("--site")
-        .arg(dir.path().join("site.toml"))
-        .arg("--out")
-        .arg(folder.join("archive"))
-        .arg("--json")
-        .output()
-        .expect("run sitetwin");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_str(
-        String::from_utf8_lossy(&out.stdout)
-            .lines()
-            .last()
-            .unwrap_or_default(),
-    )
-    .expect("JSON");
+    let (summary, _) = replay(&folder, &dir.path().join("site.toml"));
     assert_eq!(summary["frames"], (300 - lost) as u64, "{summary}");
     assert_eq!(summary["input_loss"]["damaged_regions"], 2, "{summary}");
     assert_eq!(summary["input_loss"]["messages_counted"], true, "{summary}");

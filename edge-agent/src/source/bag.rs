@@ -118,15 +118,7 @@ fn mcap_file(path: &std::path::Path) -> Result<std::path::PathBuf, String> {
     if !path.is_dir() {
         return Ok(path.to_path_buf());
     }
-    let mut files: Vec<_> = std::fs::read_dir(path)
-        .map_err(|e| e.to_string())?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .is_some_and(|x| x.eq_ignore_ascii_case("mcap"))
-        })
-        .collect();
-    files.sort();
+    let mut files = sitetwin_formats::ros2::mcap_files_in(path).map_err(|e| e.to_string())?;
     match files.len() {
         1 => Ok(files.remove(0)),
         0 => Err("a folder without an .mcap file (only MCAP storage is read)".into()),

@@ -353,6 +353,27 @@ fn bag_channels(mut channels: Vec<ScanChannel>) -> Vec<BagChannel> {
         .collect()
 }
 
+/// The `.mcap` files of a rosbag2 folder, sorted (with or without its `metadata.yaml`: the
+/// files are read directly).
+///
+/// # Errors
+/// [`BagError::Io`] when the folder cannot be listed.
+pub fn mcap_files_in(dir: &Path) -> Result<Vec<PathBuf>, BagError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| BagError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|x| x.eq_ignore_ascii_case("mcap"))
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
 /// Per topic, what a whole pass read.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct TopicStats {

@@ -45,7 +45,7 @@ pub use geometry::{
     Header, Point, Pose, PoseStamped, Quaternion, TFMessage, Transform, TransformStamped, Vector3,
 };
 pub use mcap_damage::{BagDamage, BagRead, DamageKind};
-pub use mcap_read::{BagChannel, BagInspection, BagMessage, BagReader, TopicStats};
+pub use mcap_read::{mcap_files_in, BagChannel, BagInspection, BagMessage, BagReader, TopicStats};
 pub use nav::{Covariance6, Odometry, PoseWithCovariance, Twist, TwistWithCovariance};
 pub use point_time::{PointOptions, TimeUnit, INTENSITY_FIELDS, TIME_FIELDS};
 pub use pointcloud::{PointCloud2, PointCloudError, PointField, XyziPoints};
