@@ -362,18 +362,19 @@ fn unpack_chunk(
         .with_prevalidate_chunk_crcs(true)
         .with_record_length_limit(uncompressed_limit(body));
     let mut reader = LinearReader::new_with_options(options);
-    let mut input = head.iter().chain(body).copied();
-    let mut fed = 0usize;
-    let total = head.len() + body.len();
+    // The record's head, then its body, as the reader asks for them.
+    let mut parts = [head, body];
     while let Some(event) = reader.next_event() {
         match event? {
             LinearReadEvent::ReadRequest(n) => {
-                let n = n.min(total - fed);
-                let buf = reader.insert(n);
-                for (b, v) in buf.iter_mut().zip(input.by_ref()) {
-                    *b = v;
-                }
-                fed += n;
+                let part = parts.iter_mut().find(|p| !p.is_empty());
+                let Some(part) = part else {
+                    reader.notify_read(0);
+                    continue;
+                };
+                let n = n.min(part.len());
+                reader.insert(n).copy_from_slice(&part[..n]);
+                *part = &part[n..];
                 reader.notify_read(n);
             }
             LinearReadEvent::Record { opcode, data } => {
