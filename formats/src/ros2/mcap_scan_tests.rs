@@ -57,6 +57,16 @@ fn chunks(bytes: &[u8]) -> Vec<(u64, u64, Vec<Msg>)> {
         .collect()
 }
 
+/// Every message of the intact bag except chunk `k`'s.
+fn all_but(chunks: &[(u64, u64, Vec<Msg>)], k: usize) -> Vec<Msg> {
+    chunks
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != k)
+        .flat_map(|(_, c)| c.2.clone())
+        .collect()
+}
+
 fn read(bytes: &[u8]) -> (Vec<Msg>, BagRead) {
     let mut out = Vec::new();
     let report = BagReader::from_bytes(bytes.to_vec())
@@ -140,12 +150,7 @@ fn a_flipped_byte_drops_its_chunk_and_the_chunks_around_it_read() {
         let mut bad = bytes.clone();
         bad[((start + end) / 2) as usize] ^= 0x10;
         let (got, report) = read(&bad);
-        let kept: Vec<Msg> = chunks
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| *i != k)
-            .flat_map(|(_, c)| c.2.clone())
-            .collect();
+        let kept = all_but(&chunks, k);
         assert!(
             got == kept,
             "chunk {k}: {} of {} read",
@@ -188,12 +193,7 @@ fn a_damaged_length_field_resumes_at_the_next_chunk() {
     // The length's top byte: the chunk now claims ~2^62 bytes.
     bad[chunks[k].0 as usize + 8] = 0x40;
     let (got, report) = read(&bad);
-    let kept: Vec<Msg> = chunks
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| *i != k)
-        .flat_map(|(_, c)| c.2.clone())
-        .collect();
+    let kept = all_but(&chunks, k);
     assert!(got == kept, "{} of {} read", got.len(), kept.len());
     let d = &report.damage[0];
     assert!(matches!(d.kind, DamageKind::BadLength { .. }), "{d}");
