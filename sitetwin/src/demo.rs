@@ -39,6 +39,10 @@ pub struct DemoArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Where outside clients join the running site (the embedded Zenoh router's endpoint, printed at
+    /// start); port 0 picks a free port.
+    #[arg(long, env = "SITETWIN_LISTEN", default_value = pipeline::DEFAULT_LISTEN)]
+    pub listen: String,
 }
 
 /// `ekf`, `source` or `truth`.
@@ -62,6 +66,7 @@ const DEMO_QUEUE_BYTES: u64 = 16 << 20;
 /// Runs the demo and prints its summary.
 pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = Instant::now();
+    let listen = pipeline::listen_endpoint(&args.listen)?;
     let plan = plan::Plan::new(&args)?;
     let edge_cfgs: Vec<EdgeConfig> = plan
         .sources
@@ -112,6 +117,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         plan.calibration.clone(),
         analytics,
         &args.out,
+        &listen,
         plan.frames,
         args.json,
     )

@@ -1,7 +1,7 @@
 //! Edge agents, hub and analytics in one process over real Zenoh sessions on loopback: what
 //! `sitetwin demo` and `sitetwin replay` share.
 //!
-//! An embedded router listens on a free loopback port with multicast scouting off; every service
+//! An embedded router listens on `--listen` (default tcp/127.0.0.1:7447) with multicast scouting off; every service
 //! opens its own client session to it, so every frame, tile and health message goes through
 //! Zenoh put/subscribe as protobuf bytes. Shutdown is ordered: the edges finish their input, the
 //! hub is stopped once it has fused every frame the edges sent, and analytics once the hub's
@@ -46,10 +46,25 @@ pub struct Outcome {
     pub service_transport_reopens: u64,
 }
 
-fn free_loopback_port() -> anyhow::Result<u16> {
-    let listener =
-        std::net::TcpListener::bind("127.0.0.1:0").context("finding a free loopback port")?;
-    Ok(listener.local_addr()?.port())
+/// The default of `--listen`: the port outside clients join a demo or replay on.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+/// Resolves a `--listen` endpoint, `tcp/<ip>:<port>`: port 0 is a free port, chosen here so it can be
+/// printed. A port already taken is an error naming the flag, before any service starts.
+pub fn listen_endpoint(listen: &str) -> anyhow::Result<String> {
+    let addr: std::net::SocketAddr = listen
+        .strip_prefix("tcp/")
+        .and_then(|a| a.parse().ok())
+        .with_context(|| {
+            format!("--listen {listen:?}: expected tcp/<ip>:<port>, e.g. {DEFAULT_LISTEN}")
+        })?;
+    let listener = std::net::TcpListener::bind(addr).with_context(|| {
+        format!(
+            "--listen {listen}: cannot listen there (is another sitetwin or zenohd running? \
+             pass --listen tcp/127.0.0.1:0 for a free port)"
+        )
+    })?;
+    Ok(format!("tcp/{}", listener.local_addr()?))
 }
 
 /// Polls `done` every 10 ms until it holds or `timeout` passes.
@@ -71,21 +86,23 @@ async fn wait_until(
 
 /// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub (registering the
 /// sources `calibration` names from its spheres) and analytics (`analytics`'s designs and machines)
-/// archiving to `out` until every edge has
-/// finished its input. `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
+/// archiving to `out` until every edge has finished its input, with the router on `listen` (from
+/// [`listen_endpoint`]) for outside clients. `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
 pub async fn run(
     site: &str,
     mut edge_cfgs: Vec<EdgeConfig>,
     calibration: CalibrationConfig,
     analytics: AnalyticsConfig,
     out: &Path,
+    listen: &str,
     expected_frames: u64,
     quiet: bool,
 ) -> anyhow::Result<Outcome> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port()?);
+    let endpoint = listen.to_string();
     let router = Bus::open(&ZenohConfig::router_on(&endpoint))
         .await
-        .context("starting the embedded router")?;
+        .with_context(|| format!("starting the embedded router on --listen {endpoint}"))?;
+    eprintln!("site {site}: Zenoh router listening on {endpoint}");
     let client = ZenohConfig::client_of(&endpoint);
     let analytics_cfg = AnalyticsConfig {
         site: site.into(),

@@ -411,3 +411,45 @@ fn inspect_reports_a_damaged_laz_chunk_and_a_truncated_pcd_by_place() -> std::io
     assert!(!err.contains("panicked"), "{err}");
     Ok(())
 }
+
+#[test]
+fn a_demo_on_a_taken_port_fails_naming_listen_and_a_free_port_is_printed() -> std::io::Result<()> {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0")?;
+    let endpoint = format!("tcp/{}", taken.local_addr()?);
+    let dir = tempfile::tempdir()?;
+    let out_dir = dir.path().display().to_string();
+    let out = sitetwin(&[
+        "demo",
+        "--duration-s",
+        "1",
+        "--out",
+        &out_dir,
+        "--listen",
+        &endpoint,
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--listen") && err.contains(&endpoint), "{err}");
+
+    let out = sitetwin(&[
+        "demo",
+        "--duration-s",
+        "1",
+        "--points-per-frame",
+        "2000",
+        "--out",
+        &out_dir,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let printed = err
+        .lines()
+        .find_map(|l| l.split("listening on tcp/127.0.0.1:").nth(1))
+        .and_then(|port| port.trim().parse::<u16>().ok());
+    assert!(printed.is_some_and(|p| p != 0), "no port printed: {err}");
+    Ok(())
+}

@@ -124,6 +124,7 @@ fn replay_runs_a_rosbags_bag_through_the_pipeline() {
     let dir = tempfile::tempdir().expect("tempdir");
     let expected = write_bag(dir.path());
     let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .env("SITETWIN_LISTEN", "tcp/127.0.0.1:0")
         .arg("replay")
         .arg(dir.path().join("bag"))
         .arg("--site")
@@ -165,6 +166,7 @@ fn replay_runs_a_rosbags_bag_through_the_pipeline() {
 /// `sitetwin replay <bag> --site <site> --out <bag>/archive --json`: the summary and stderr.
 fn replay(bag: &Path, site: &Path) -> (serde_json::Value, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_sitetwin"))
+        .env("SITETWIN_LISTEN", "tcp/127.0.0.1:0")
         .arg("replay")
         .arg(bag)
         .arg("--site")

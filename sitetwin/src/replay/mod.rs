@@ -30,6 +30,10 @@ pub struct ReplayArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Where outside clients join the running site (the embedded Zenoh router's endpoint, printed at
+    /// start); port 0 picks a free port.
+    #[arg(long, env = "SITETWIN_LISTEN", default_value = pipeline::DEFAULT_LISTEN)]
+    pub listen: String,
 }
 
 /// How many sources a replay of `args` runs (for sizing zenoh's receive pool before it starts); `None`
@@ -52,6 +56,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         "--speed must be ≥ 0, got {}",
         args.speed
     );
+    let listen = pipeline::listen_endpoint(&args.listen)?;
     let site = site::ReplaySite::read(&args.site)?;
     let mut edge_cfgs = Vec::new();
     for r in site.inputs(&args.bag)? {
@@ -80,6 +85,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         calibration,
         analytics,
         &args.out,
+        &listen,
         0,
         args.json,
     )

@@ -78,7 +78,12 @@ pub fn sitetwin_bin() -> PathBuf {
 
 /// Runs `sitetwin <args>` and returns its exit status and output.
 pub fn sitetwin(args: &[&str]) -> Output {
-    match Command::new(sitetwin_bin()).args(args).output() {
+    // Tests run demos and replays in parallel: each router on a free port, not the default 7447.
+    let run = Command::new(sitetwin_bin())
+        .args(args)
+        .env("SITETWIN_LISTEN", "tcp/127.0.0.1:0")
+        .output();
+    match run {
         Ok(out) => out,
         Err(e) => panic!("cannot run sitetwin: {e}"),
     }
