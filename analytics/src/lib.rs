@@ -32,6 +32,7 @@ mod config;
 mod coverage;
 pub mod grading;
 pub mod loading;
+mod map_feed;
 pub mod notify;
 mod publish;
 mod service;

@@ -6,6 +6,7 @@ use crate::config::AnalyticsConfig;
 use crate::coverage::{Coverage, CoverageTracker};
 use crate::grading::Grading;
 use crate::loading::{LoadOutcome, Loading};
+use crate::map_feed::{self, MapFeed};
 use crate::publish::{
     next, publish_columns, publish_loading, write_columns, write_taken, GradingOut,
 };
@@ -201,7 +202,11 @@ impl Analytics {
             .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Joints)?)
             .await?;
         let mut samples_out = GradingOut::default();
-        let tiles = self.bus.subscribe(&keys::hub_map_all(&site)?).await?;
+        let tiles = self
+            .bus
+            .subscribe(&keys::hub_map_group(&site, map_feed::GROUP.name())?)
+            .await?;
+        let (mut feed, mut bases) = MapFeed::new();
         let health = self.bus.subscribe(&keys::health_all(&site)?).await?;
         let own_health = self
             .bus
@@ -216,11 +221,18 @@ impl Analytics {
             tokio::select! {
                 s = tiles.recv_async() => match s {
                     Ok(s) => {
-                        let samples = self.handle_tile(&s, &mut grading);
+                        let samples = self.handle_tile(&s, &mut feed, &mut grading);
                         samples_out.publish(&self.bus, samples, &grading).await?;
                     }
                     Err(_) => break,
                 },
+                Some(base) = bases.recv() => {
+                    let mut samples = Vec::new();
+                    for tile in feed.on_base(base) {
+                        samples.extend(self.take_tile(&tile, &mut grading));
+                    }
+                    samples_out.publish(&self.bus, samples, &grading).await?;
+                }
                 s = joints.recv_async() => match s {
                     Ok(s) => if let Some(j) = self.decode::<JointState>(&s) {
                         grading.on_joints(&j);
@@ -271,7 +283,7 @@ impl Analytics {
         columns.finish_notifications().await;
         write_columns(&mut archive, &mut columns)?;
         while let Ok(Some(s)) = tiles.try_recv() {
-            let samples = self.handle_tile(&s, &mut grading);
+            let samples = self.handle_tile(&s, &mut feed, &mut grading);
             samples_out.publish(&self.bus, samples, &grading).await?;
         }
         let last = grading.finish();
@@ -357,13 +369,26 @@ impl Analytics {
         columns.on_cloud(&frame.source, frame.stamp_ns, unix_now_ns(), &xyz);
     }
 
-    fn handle_tile(&mut self, sample: &Sample, grading: &mut Grading) -> Vec<GradingSample> {
-        let Some(tile) = self.decode::<MapTile>(sample) else {
+    fn handle_tile(
+        &mut self,
+        sample: &Sample,
+        feed: &mut MapFeed,
+        grading: &mut Grading,
+    ) -> Vec<GradingSample> {
+        let Some(update) = self.decode::<MapTile>(sample) else {
             return Vec::new();
         };
-        let samples = grading.on_tile(&tile);
         self.metrics.tiles_received.fetch_add(1, Ordering::Relaxed);
-        self.tracker.apply(&tile);
+        match feed.on_update(&self.bus, &self.config.site, &update) {
+            Some(tile) => self.take_tile(&tile, grading),
+            None => Vec::new(),
+        }
+    }
+
+    /// A whole tile of the map, newer than the one before: to grading and coverage.
+    fn take_tile(&mut self, tile: &MapTile, grading: &mut Grading) -> Vec<GradingSample> {
+        let samples = grading.on_tile(tile);
+        self.tracker.apply(tile);
         let interval_ns = (self.config.coverage_interval_s.max(1e-3) * 1e9) as i64;
         let newest = self.tracker.newest_stamp_ns();
         let next = *self.next_row_ns.get_or_insert(newest + interval_ns);

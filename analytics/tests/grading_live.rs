@@ -7,7 +7,7 @@ use sitetwin_bus::{Bus, Qos, ZenohConfig};
 use sitetwin_core::elevation::{ElevationMap, FusionConfig, ScanFrame};
 use sitetwin_core::grid::GridSpec;
 use sitetwin_proto::keys;
-use sitetwin_proto::msg::{GradingSample, GradingStatusGrid, MapTile};
+use sitetwin_proto::msg::{GradingSample, GradingStatusGrid, MapGroup, MapTile};
 use sitetwin_proto::WireMessage;
 use std::time::Duration;
 use tokio::sync::watch;
@@ -97,13 +97,15 @@ async fn a_half_graded_pad_gives_half_its_area_live_and_a_status_grid_that_match
     for k in 0..=4 {
         let t = T0 + k * S;
         map.insert_frame(&ScanFrame::new(&pts, [1.6, 1.6, 30.0], t, src))?;
-        for key in map.take_dirty() {
+        for (key, cells) in map.take_changed() {
             let tile = map
                 .export_tile(key)
                 .ok_or_else(|| anyhow::anyhow!("tile"))?;
-            let msg = MapTile::from_tile(SITE, "elevation", key, spec, &tile, k as u64 + 1);
+            // Compact updates on the surface group, as the hub publishes them (the first on the empty tile).
+            let (rev, group) = (k as u64, MapGroup::Surface);
+            let msg = MapTile::update(SITE, group, key, spec, &tile, &cells, rev, rev + 1);
             if let std::collections::btree_map::Entry::Vacant(slot) = publishers.entry(key) {
-                let k = keys::hub_map_tile(SITE, "elevation", key)?;
+                let k = keys::hub_map_tile(SITE, group.name(), key)?;
                 slot.insert(bus.publisher::<MapTile>(k, Qos::STATE).await?);
             }
             if let Some(p) = publishers.get(&key) {

@@ -222,6 +222,11 @@ impl<M: WireMessage> TypedPublisher<M> {
         Ok(len)
     }
 
+    /// Whether a subscriber matches the publisher's key now (false when the status cannot be read).
+    pub async fn has_subscribers(&self) -> bool {
+        matches!(self.inner.matching_status().await, Ok(s) if s.matching())
+    }
+
     /// Waits until at least one subscriber matches, up to `timeout`; true if one does.
     pub async fn wait_for_subscribers(&self, timeout: Duration) -> bool {
         let deadline = tokio::time::Instant::now() + timeout;

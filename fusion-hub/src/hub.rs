@@ -22,6 +22,9 @@ use tokio::sync::watch;
 use zenoh::sample::Sample;
 
 mod publish;
+mod tiles;
+
+pub use tiles::GroupTraffic;
 
 use publish::fused_streams;
 
@@ -57,8 +60,10 @@ pub struct HubReport {
     pub observed_cells: usize,
     /// Tiles allocated.
     pub tiles: usize,
-    /// Tile messages published.
+    /// Tile revisions published.
     pub tiles_published: u64,
+    /// Map-update traffic per layer group, in `MapGroup::ALL` order (elevation, surface, detail).
+    pub map_updates: [GroupTraffic; 3],
     /// Bytes the hub put on the wire.
     pub bytes_on_wire: u64,
     /// How each sphere-registered source came out, by source name.
@@ -76,8 +81,8 @@ pub struct FusionHub {
     metrics: Arc<HubMetrics>,
     map: ElevationMap,
     fusion: FuseStats,
-    revisions: HashMap<sitetwin_core::grid::TileKey, u64>,
-    tiles_published: u64,
+    /// Map updates: revisions, publishers, traffic.
+    tiles: tiles::TileStream,
     newest_stamp_ns: i64,
     /// Per source: its edge queue's stream, frames waiting for an earlier seq, and what has been received.
     order: HashMap<String, SourceStream<Received>>,
@@ -130,8 +135,7 @@ impl FusionHub {
             config,
             bus,
             metrics: Arc::default(),
-            revisions: HashMap::new(),
-            tiles_published: 0,
+            tiles: tiles::TileStream::default(),
             newest_stamp_ns: 0,
             order: HashMap::new(),
             chunks: Reassembly::default(),
@@ -192,7 +196,7 @@ impl FusionHub {
                     // What was queued on the old transport is lost: the edges learn where they stand at
                     // once, and subscribers of the tiles get the whole map again.
                     tracing::info!("link back: acknowledging every source, publishing every tile");
-                    self.map.mark_all_dirty();
+                    self.tiles.resend_all(&mut self.map);
                     self.publish_all_acks().await?;
                     true
                 }
@@ -219,8 +223,9 @@ impl FusionHub {
                 query = queries.recv_async() => match query {
                     Ok(query) => {
                         let stamp_ns = self.newest_stamp_ns;
+                        let revisions = self.tiles.revisions();
                         self.queries
-                            .answer(&self.bus, &query_key, &site, &self.map, stamp_ns, &query)
+                            .answer(&self.bus, &query_key, &site, &self.map, revisions, stamp_ns, &query)
                             .await;
                         false
                     }
@@ -272,7 +277,8 @@ impl FusionHub {
             fusion: self.fusion,
             observed_cells: self.map.observed_cells(),
             tiles: self.map.tile_count(),
-            tiles_published: self.tiles_published,
+            tiles_published: self.tiles.revisions_published,
+            map_updates: self.tiles.traffic,
             bytes_on_wire: self.bus.bytes_out(),
             calibrations: self.calibrator.results(),
             refinements: self.refiner.results(),

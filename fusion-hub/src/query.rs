@@ -9,8 +9,10 @@
 use crate::hub::ELEVATION_LAYER;
 use sitetwin_bus::Bus;
 use sitetwin_core::elevation::{crop_map, CropError, ElevationMap};
+use sitetwin_core::grid::TileKey;
 use sitetwin_proto::msg::{MapQuery, MapQueryReply, MapTile};
 use sitetwin_proto::{ProtoError, WireMessage};
+use std::collections::HashMap;
 use zenoh::query::Query;
 
 /// Why a map query got an error reply.
@@ -29,10 +31,12 @@ pub enum MapQueryError {
 
 /// Answers a query's payload from `map`: the map of `site` cropped to the query's rectangle at its
 /// resolution (0: the map's cell size), with only the layers asked for; `data_stamp_ns` is the newest
-/// capture time fused.
+/// capture time fused. At the map's own resolution each tile carries the revision last published
+/// (`revisions`), so a subscriber can apply the updates after it.
 pub fn answer_map_query(
     site: &str,
     map: &ElevationMap,
+    revisions: &HashMap<TileKey, u64>,
     data_stamp_ns: i64,
     payload: &[u8],
 ) -> Result<MapQueryReply, MapQueryError> {
@@ -50,7 +54,12 @@ pub fn answer_map_query(
         .tiles
         .iter()
         .map(|(key, tile)| {
-            let mut msg = MapTile::from_tile(site, ELEVATION_LAYER, *key, crop.spec, tile, 0);
+            let revision = match crop.spec == map.spec() {
+                true => revisions.get(key).copied().unwrap_or(0),
+                false => 0,
+            };
+            let mut msg =
+                MapTile::from_tile(site, ELEVATION_LAYER, *key, crop.spec, tile, revision);
             msg.retain_layers(&query.layers);
             msg
         })
@@ -82,6 +91,7 @@ impl MapQueryStats {
         key: &str,
         site: &str,
         map: &ElevationMap,
+        revisions: &HashMap<TileKey, u64>,
         data_stamp_ns: i64,
         query: &Query,
     ) {
@@ -89,7 +99,7 @@ impl MapQueryStats {
             .payload()
             .map(|p| p.to_bytes().into_owned())
             .unwrap_or_default();
-        let sent = match answer_map_query(site, map, data_stamp_ns, &payload) {
+        let sent = match answer_map_query(site, map, revisions, data_stamp_ns, &payload) {
             Ok(reply) => {
                 self.answered += 1;
                 tracing::debug!(tiles = reply.tiles.len(), "map query answered");
@@ -131,7 +141,8 @@ mod tests {
             layers: vec![MapLayer::Elevation],
             resolution_m: 0.0,
         };
-        let reply = answer_map_query("s", &map, 5, &query.encode()).expect("answered");
+        let reply =
+            answer_map_query("s", &map, &HashMap::new(), 5, &query.encode()).expect("answered");
         assert_eq!((reply.resolution_m, reply.tiles.len()), (0.05, 1));
         let tile = &reply.tiles[0];
         assert_eq!(tile.layers.len(), 1);
@@ -142,10 +153,10 @@ mod tests {
         assert_eq!(heights, [0.5], "only the point inside the rectangle");
 
         assert_eq!(
-            answer_map_query("s", &map, 5, &[]),
+            answer_map_query("s", &map, &HashMap::new(), 5, &[]),
             Err(MapQueryError::NoPayload)
         );
-        let garbage = answer_map_query("s", &map, 5, &[0xff, 0x01]);
+        let garbage = answer_map_query("s", &map, &HashMap::new(), 5, &[0xff, 0x01]);
         assert!(
             matches!(garbage, Err(MapQueryError::Decode(_))),
             "{garbage:?}"
@@ -154,7 +165,7 @@ mod tests {
             resolution_m: 0.07,
             ..query
         };
-        let err = answer_map_query("s", &map, 5, &coarse.encode());
+        let err = answer_map_query("s", &map, &HashMap::new(), 5, &coarse.encode());
         assert!(
             matches!(
                 err,

@@ -118,6 +118,14 @@ pub fn hub_map_tile(site: &str, layer: &str, tile: TileKey) -> Result<String, Ke
     ))
 }
 
+/// `sitetwin/v1/<site>/hub/map/<group>/*`: every tile of one layer group (`elevation`, `surface`,
+/// `detail`; see [`crate::msg::MapGroup`]).
+pub fn hub_map_group(site: &str, group: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("layer", group)?;
+    Ok(format!("{ROOT}/{site}/hub/map/{group}/*"))
+}
+
 /// `sitetwin/v1/<site>/hub/map/*/*`: every tile of every layer.
 pub fn hub_map_all(site: &str) -> Result<String, KeyError> {
     check_name("site", site)?;

@@ -185,6 +185,26 @@ struct CellTile {
     key: TileKey,
     cells: Box<[Cell]>,
     dirty: bool,
+    /// Cells a point reached since the last [`ElevationMap::take_changed`], by row-major index, one bit
+    /// each.
+    changed: Box<[u64]>,
+}
+
+fn changed_bits(cells: usize) -> Box<[u64]> {
+    vec![0u64; cells.div_ceil(64)].into_boxed_slice()
+}
+
+/// The set bits of `bits`, ascending, emptying it.
+fn take_bits(bits: &mut [u64]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for (w, word) in bits.iter_mut().enumerate() {
+        let mut rest = std::mem::take(word);
+        while rest != 0 {
+            out.push(w as u32 * 64 + rest.trailing_zeros());
+            rest &= rest - 1;
+        }
+    }
+    out
 }
 
 /// Points located ahead of their update (see [`ElevationMap::insert_frame`]).
@@ -196,6 +216,7 @@ struct Located {
     point: u32,
     tile: u32,
     cell: u32,
+    row_major: u32,
     variance_m2: f32,
 }
 
@@ -310,8 +331,8 @@ impl ElevationMap {
                     counts[Outcome::RejectedVariance as usize] += 1;
                     continue;
                 }
-                let (key, cell) = self.spec.locate(f64::from(p[0]), f64::from(p[1]));
-                let cell = storage_index(self.spec.tile_cells as usize, cell);
+                let (key, row_major) = self.spec.locate(f64::from(p[0]), f64::from(p[1]));
+                let cell = storage_index(self.spec.tile_cells as usize, row_major);
                 let tile = match current {
                     Some((k, t)) if k == key => t,
                     _ => {
@@ -324,6 +345,7 @@ impl ElevationMap {
                     point: i as u32,
                     tile,
                     cell: cell as u32,
+                    row_major: row_major as u32,
                     variance_m2,
                 };
                 located += 1;
@@ -343,8 +365,9 @@ impl ElevationMap {
                     stamp_ns: frame.stamp_ns,
                     source: frame.source.0,
                 };
-                let cell = &mut self.tiles[l.tile as usize].cells[l.cell as usize];
-                counts[update_cell(cell, &obs, &params) as usize] += 1;
+                let tile = &mut self.tiles[l.tile as usize];
+                tile.changed[l.row_major as usize / 64] |= 1 << (l.row_major % 64);
+                counts[update_cell(&mut tile.cells[l.cell as usize], &obs, &params) as usize] += 1;
             }
         }
         Ok(FuseStats::from_outcomes(&counts, skipped))
@@ -368,6 +391,7 @@ impl ElevationMap {
                 key,
                 cells: vec![Cell::EMPTY; cells].into_boxed_slice(),
                 dirty: false,
+                changed: changed_bits(cells),
             });
         }
         let tile = &mut self.tiles[t as usize];
@@ -390,10 +414,17 @@ impl ElevationMap {
             cells[storage_index(n, i)] = *cell;
         }
         self.index.insert(key, self.tiles.len() as u32);
+        let mut changed = changed_bits(n * n);
+        for (i, cell) in row_major.iter().enumerate() {
+            if cell.is_observed() {
+                changed[i / 64] |= 1 << (i % 64);
+            }
+        }
         self.tiles.push(CellTile {
             key,
             cells,
             dirty: true,
+            changed,
         });
         self.dirty.push(key);
         true
@@ -462,16 +493,34 @@ impl ElevationMap {
         }
     }
 
-    /// Returns the tiles changed since the last call, in key order, and clears the set.
+    /// Returns the tiles changed since the last call (of this or [`Self::take_changed`]), in key order,
+    /// and clears the set.
     pub fn take_dirty(&mut self) -> Vec<TileKey> {
+        self.take_changed()
+            .into_iter()
+            .map(|(key, _)| key)
+            .collect()
+    }
+
+    /// Returns the tiles changed since the last call (of this or [`Self::take_dirty`]), in key order,
+    /// each with the row-major indexes of the cells a point reached (ascending; empty for a tile only
+    /// marked by [`Self::mark_all_dirty`]), and clears the sets.
+    pub fn take_changed(&mut self) -> Vec<(TileKey, Vec<u32>)> {
         let mut keys = std::mem::take(&mut self.dirty);
-        for key in &keys {
-            if let Some(&t) = self.index.get(key) {
-                self.tiles[t as usize].dirty = false;
-            }
-        }
         keys.sort_unstable();
-        keys
+        keys.into_iter()
+            .map(|key| {
+                let cells = match self.index.get(&key) {
+                    Some(&t) => {
+                        let tile = &mut self.tiles[t as usize];
+                        tile.dirty = false;
+                        take_bits(&mut tile.changed)
+                    }
+                    None => Vec::new(),
+                };
+                (key, cells)
+            })
+            .collect()
     }
 
     /// The cell at a site position, if it was observed.

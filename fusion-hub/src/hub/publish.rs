@@ -1,14 +1,12 @@
 //! The hub's output: acknowledgements (received and durable), calibrations, changed tiles and `Health`.
 
-use super::{Decoded, FusionHub, HubError, Received, ELEVATION_LAYER};
+use super::{Decoded, FusionHub, HubError, Received};
 use crate::order::{InOrder, SourceStream};
 use crate::refine::SourceKind;
 use crate::snapshot::{StreamPos, StreamSeqs};
 use sitetwin_bus::{unix_now_ns, Qos, TypedPublisher};
 use sitetwin_proto::keys::{self, EdgeTopic};
-use sitetwin_proto::msg::{
-    CalibrationParent, FrameAck, Health, MapTile, SensorCalibration, ServiceState,
-};
+use sitetwin_proto::msg::{CalibrationParent, FrameAck, Health, SensorCalibration, ServiceState};
 use std::collections::{BTreeMap, HashMap};
 
 impl FusionHub {
@@ -97,31 +95,9 @@ impl FusionHub {
     }
 
     pub(super) async fn publish_dirty_tiles(&mut self) -> Result<(), HubError> {
-        let site = self.config.site.clone();
-        for key in self.map.take_dirty() {
-            let Some(tile) = self.map.export_tile(key) else {
-                continue;
-            };
-            let revision = self.revisions.entry(key).or_insert(0);
-            *revision += 1;
-            let msg = MapTile::from_tile(
-                &site,
-                ELEVATION_LAYER,
-                key,
-                self.map.spec(),
-                &tile,
-                *revision,
-            );
-            self.bus
-                .put(
-                    &keys::hub_map_tile(&site, ELEVATION_LAYER, key)?,
-                    &msg,
-                    Qos::BULK,
-                )
-                .await?;
-            self.tiles_published += 1;
-        }
-        Ok(())
+        self.tiles
+            .publish(&self.bus, &self.config.site, &mut self.map)
+            .await
     }
 
     pub(super) async fn publish_health(
@@ -144,7 +120,10 @@ impl FusionHub {
                     self.map.observed_cells() as f64,
                 ),
                 ("tiles".to_string(), self.map.tile_count() as f64),
-                ("tiles_published".to_string(), self.tiles_published as f64),
+                (
+                    "tiles_published".to_string(),
+                    self.tiles.revisions_published as f64,
+                ),
                 (
                     "registration_held_frames".to_string(),
                     snapshot.values().map(|c| c.held).sum::<u64>() as f64,
@@ -203,6 +182,7 @@ impl FusionHub {
                 ),
             ])
             .into_iter()
+            .chain(self.tiles.gauges())
             .chain(self.snapshots.gauges())
             .chain(self.refiner.gauges())
             .chain(self.bus.link().gauges())

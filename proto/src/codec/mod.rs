@@ -11,7 +11,7 @@ mod predict;
 mod predict_huffman;
 mod predict_huffman_decode;
 mod quant_delta;
-mod varint;
+pub(crate) mod varint;
 
 use sitetwin_core::PointCloud;
 

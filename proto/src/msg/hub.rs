@@ -1,5 +1,8 @@
 //! Messages published by the fusion hub.
 
+use super::tile_update::{
+    decode_cells, decode_update_layer, encode_cells, encode_update_layer, TileDelta,
+};
 use crate::convert::{wire_enum, wire_message};
 use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
 use sitetwin_core::grid::{GridSpec, Tile, TileKey};
@@ -18,7 +21,13 @@ pub enum LayerData {
 }
 
 impl LayerData {
-    fn len(&self) -> usize {
+    /// Whether there are no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of values.
+    pub fn len(&self) -> usize {
         match self {
             LayerData::F32(v) => v.len(),
             LayerData::U32(v) => v.len(),
@@ -56,6 +65,9 @@ pub struct MapTile {
     pub layers: Vec<TileLayer>,
     /// Names of the sources the `last_source` layer indexes.
     pub source_names: Vec<String>,
+    /// Set on a published update (schema 1.10): the layers hold the listed cells only. `None`: a full
+    /// tile, one value per cell.
+    pub delta: Option<TileDelta>,
 }
 
 impl MapTile {
@@ -100,6 +112,7 @@ impl MapTile {
                 },
             ],
             source_names: tile.source_names.clone(),
+            delta: None,
         }
     }
 
@@ -151,6 +164,12 @@ fn decode_layer(l: pb::TileLayer, cells: usize) -> Result<TileLayer, ProtoError>
         pb::TileEncoding::Unspecified => {
             return Err(invalid(format!("layer {} has no encoding", l.name)))
         }
+        other => {
+            return Err(invalid(format!(
+                "layer {} of a full tile has the update encoding {other:?}",
+                l.name
+            )))
+        }
     };
     let raw = zstd::bulk::decompress(&l.data, cells * width)
         .map_err(|e| invalid(format!("layer {}: zstd: {e}", l.name)))?;
@@ -196,8 +215,17 @@ impl From<&MapTile> for pb::MapTile {
             tile_cells: t.spec.tile_cells,
             stamp_ns: t.stamp_ns,
             revision: t.revision,
-            layers: t.layers.iter().map(pb::TileLayer::from).collect(),
+            layers: match t.delta {
+                None => t.layers.iter().map(pb::TileLayer::from).collect(),
+                Some(_) => t.layers.iter().map(encode_update_layer).collect(),
+            },
             source_names: t.source_names.clone(),
+            base_revision: t.delta.as_ref().map(|d| d.base_revision),
+            cells: t
+                .delta
+                .as_ref()
+                .map(|d| encode_cells(&d.cells))
+                .unwrap_or_default(),
         }
     }
 }
@@ -227,11 +255,35 @@ impl TryFrom<pb::MapTile> for MapTile {
             ));
         }
         let cells = (m.tile_cells * m.tile_cells) as usize;
-        let layers = m
-            .layers
-            .into_iter()
-            .map(|l| decode_layer(l, cells))
-            .collect::<Result<Vec<_>, _>>()?;
+        let (layers, delta) = match m.base_revision {
+            None => {
+                let layers = m
+                    .layers
+                    .into_iter()
+                    .map(|l| decode_layer(l, cells))
+                    .collect::<Result<Vec<_>, _>>()?;
+                (layers, None)
+            }
+            Some(base_revision) => {
+                let listed = decode_cells(&m.cells, cells).map_err(|r| invalid("cells", r))?;
+                let layers = m
+                    .layers
+                    .into_iter()
+                    .map(|l| {
+                        let encoding =
+                            wire_enum!(pb::TileEncoding, l.encoding, "MapTile", "layers.encoding")?;
+                        let data = decode_update_layer(&l, encoding, listed.len())
+                            .map_err(|r| invalid("layers", r))?;
+                        Ok(TileLayer { name: l.name, data })
+                    })
+                    .collect::<Result<Vec<_>, ProtoError>>()?;
+                let delta = TileDelta {
+                    base_revision,
+                    cells: listed,
+                };
+                (layers, Some(delta))
+            }
+        };
         Ok(Self {
             site: m.site,
             layer: m.layer,
@@ -244,6 +296,7 @@ impl TryFrom<pb::MapTile> for MapTile {
             revision: m.revision,
             layers,
             source_names: m.source_names,
+            delta,
         })
     }
 }

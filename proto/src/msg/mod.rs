@@ -10,6 +10,8 @@ mod edge;
 mod hub;
 mod loading;
 mod query;
+mod replica;
+mod tile_update;
 
 pub use ack::{FrameAck, SeqRange};
 pub use analytics::{
@@ -24,6 +26,8 @@ pub use loading::{
     TruckState, TruckTag,
 };
 pub use query::{MapLayer, MapQuery, MapQueryReply};
+pub use replica::{Applied, MapReplica, TileReplica};
+pub use tile_update::{quantise_log2, quantise_milli, MapGroup, TileDelta, LOG2_STEPS};
 
 #[cfg(test)]
 mod tests;

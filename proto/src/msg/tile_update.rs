@@ -1,0 +1,301 @@
+//! Compact map updates (schema 1.10): the cells of a tile that changed since a revision the subscriber
+//! holds, quantised to what the map knows (heights to 1 mm, variances on a log scale), one layer group per
+//! key. The byte layouts are in `hub.proto` (`TileEncoding` 4–7, `MapTile.cells`) and proto/README.md.
+
+use super::hub::{LayerData, MapTile, TileLayer};
+use crate::codec::varint::{get_u64, put_u64, unzigzag, zigzag};
+use crate::pb;
+use sitetwin_core::grid::{GridSpec, Tile, TileKey};
+
+const ZSTD_LEVEL: i32 = 3;
+/// Steps per octave of the log-scale variance encoding (`TILE_ENCODING_LOG2_VARINT_ZSTD`).
+pub const LOG2_STEPS: f64 = 16.0;
+/// Largest magnitude of a quantised value (2⁵³: exact in an f64).
+const MAX_Q: i64 = 1 << 53;
+
+/// What makes a [`MapTile`] an update rather than a full tile: the revision it applies on and the cells
+/// it lists (its layers hold one value per listed cell, in this order).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TileDelta {
+    /// The revision the update applies on; 0: the empty tile (every observed cell is listed).
+    pub base_revision: u64,
+    /// Row-major indexes of the listed cells, ascending.
+    pub cells: Vec<u32>,
+}
+
+/// The layer groups of the hub's map updates: one key chunk each (`hub/map/<group>/<ix>_<iy>`), so a
+/// subscriber receives only what it reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum MapGroup {
+    /// `height_m`: what a viewer draws.
+    Elevation,
+    /// `height_m`, `variance_m2`, `count`, `last_update_ns`: what an analysis reads.
+    Surface,
+    /// `min_m`, `max_m`, `intensity`, `last_source` (with `source_names`).
+    Detail,
+}
+
+impl MapGroup {
+    /// Every group.
+    pub const ALL: [MapGroup; 3] = [Self::Elevation, Self::Surface, Self::Detail];
+
+    /// The key chunk and `MapTile.layer` of the group.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Elevation => "elevation",
+            Self::Surface => "surface",
+            Self::Detail => "detail",
+        }
+    }
+
+    /// The group named `name`.
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|g| g.name() == name)
+    }
+
+    /// The tile layers the group carries.
+    pub fn layers(self) -> &'static [&'static str] {
+        match self {
+            Self::Elevation => &["height_m"],
+            Self::Surface => &["height_m", "variance_m2", "count", "last_update_ns"],
+            Self::Detail => &["min_m", "max_m", "intensity", "last_source"],
+        }
+    }
+}
+
+impl MapTile {
+    /// The update of `group` for `tile`: the values of `cells` (row-major indexes, ascending), applying on
+    /// `base_revision`. Values are quantised as the wire carries them, so the message equals its decoding.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        site: &str,
+        group: MapGroup,
+        key: TileKey,
+        spec: GridSpec,
+        tile: &Tile,
+        cells: &[u32],
+        base_revision: u64,
+        revision: u64,
+    ) -> Self {
+        let pick_f32 = |v: &[f32], q: fn(f32) -> f32| {
+            LayerData::F32(cells.iter().map(|&c| q(v[c as usize])).collect())
+        };
+        let layer = |name: &str| -> TileLayer {
+            let data = match name {
+                "height_m" => pick_f32(&tile.height_m, quantise_milli),
+                "variance_m2" => pick_f32(&tile.variance_m2, quantise_log2),
+                "min_m" => pick_f32(&tile.min_m, quantise_milli),
+                "max_m" => pick_f32(&tile.max_m, quantise_milli),
+                "intensity" => pick_f32(&tile.intensity, quantise_milli),
+                "count" => LayerData::U32(cells.iter().map(|&c| tile.count[c as usize]).collect()),
+                "last_source" => LayerData::U32(
+                    cells
+                        .iter()
+                        .map(|&c| u32::from(tile.last_source[c as usize]))
+                        .collect(),
+                ),
+                _ => LayerData::I64(
+                    cells
+                        .iter()
+                        .map(|&c| tile.last_update_ns[c as usize])
+                        .collect(),
+                ),
+            };
+            TileLayer {
+                name: name.to_string(),
+                data,
+            }
+        };
+        let stamp_ns = cells
+            .iter()
+            .map(|&c| tile.last_update_ns[c as usize])
+            .max()
+            .unwrap_or(0);
+        Self {
+            site: site.to_string(),
+            layer: group.name().to_string(),
+            key,
+            spec,
+            stamp_ns,
+            revision,
+            layers: group.layers().iter().map(|n| layer(n)).collect(),
+            source_names: match group {
+                MapGroup::Detail => tile.source_names.clone(),
+                _ => Vec::new(),
+            },
+            delta: Some(TileDelta {
+                base_revision,
+                cells: cells.to_vec(),
+            }),
+        }
+    }
+}
+
+/// `v` as `TILE_ENCODING_MILLI_VARINT_ZSTD` carries it.
+pub fn quantise_milli(v: f32) -> f32 {
+    milli_q(v).map_or(f32::NAN, |q| (q as f64 / 1000.0) as f32)
+}
+
+/// `v` as `TILE_ENCODING_LOG2_VARINT_ZSTD` carries it.
+pub fn quantise_log2(v: f32) -> f32 {
+    log2_q(v).map_or(f32::NAN, |q| (q as f64 / LOG2_STEPS).exp2() as f32)
+}
+
+fn milli_q(v: f32) -> Option<i64> {
+    let q = (f64::from(v) * 1000.0).round();
+    (q.is_finite() && q.abs() <= MAX_Q as f64).then_some(q as i64)
+}
+
+fn log2_q(v: f32) -> Option<i64> {
+    let q = (f64::from(v).log2() * LOG2_STEPS).round();
+    (v > 0.0 && q.is_finite()).then_some(q as i64)
+}
+
+/// The wire form of an update's layer: its encoding and its zstd-framed varints.
+pub(super) fn encode_update_layer(l: &TileLayer) -> pb::TileLayer {
+    let mut raw = Vec::new();
+    let mut prev = 0i64;
+    let mut tagged = |q: Option<i64>, raw: &mut Vec<u8>| match q {
+        None => put_u64(raw, 0),
+        Some(q) => {
+            put_u64(raw, zigzag(q.wrapping_sub(prev)) + 1);
+            prev = q;
+        }
+    };
+    let encoding = match &l.data {
+        LayerData::F32(v) if l.name == "variance_m2" => {
+            v.iter().for_each(|&x| tagged(log2_q(x), &mut raw));
+            pb::TileEncoding::Log2VarintZstd
+        }
+        LayerData::F32(v) => {
+            v.iter().for_each(|&x| tagged(milli_q(x), &mut raw));
+            pb::TileEncoding::MilliVarintZstd
+        }
+        LayerData::U32(v) => {
+            put_deltas(&mut raw, v.iter().map(|&x| i64::from(x)));
+            pb::TileEncoding::U32VarintZstd
+        }
+        LayerData::I64(v) => {
+            put_deltas(&mut raw, v.iter().copied());
+            pb::TileEncoding::I64VarintZstd
+        }
+    };
+    pb::TileLayer {
+        name: l.name.clone(),
+        encoding: encoding as i32,
+        data: compress(&raw),
+    }
+}
+
+fn put_deltas(raw: &mut Vec<u8>, values: impl Iterator<Item = i64>) {
+    let mut prev = 0i64;
+    for v in values {
+        put_u64(raw, zigzag(v.wrapping_sub(prev)));
+        prev = v;
+    }
+}
+
+fn compress(raw: &[u8]) -> Vec<u8> {
+    // zstd on an in-memory buffer only fails on allocation failure.
+    zstd::bulk::compress(raw, ZSTD_LEVEL).unwrap_or_default()
+}
+
+fn decompress(data: &[u8], max_values: usize, what: &str) -> Result<Vec<u8>, String> {
+    // A varint is at most 10 bytes.
+    zstd::bulk::decompress(data, max_values.saturating_mul(10).max(16))
+        .map_err(|e| format!("{what}: zstd: {e}"))
+}
+
+/// `MapTile.cells` of an update.
+pub(super) fn encode_cells(cells: &[u32]) -> Vec<u8> {
+    let mut raw = Vec::with_capacity(cells.len());
+    let mut next = 0u64;
+    for &c in cells {
+        put_u64(&mut raw, u64::from(c) - next);
+        next = u64::from(c) + 1;
+    }
+    compress(&raw)
+}
+
+/// Decodes `MapTile.cells`: ascending indexes below `cells_in_tile`.
+pub(super) fn decode_cells(data: &[u8], cells_in_tile: usize) -> Result<Vec<u32>, String> {
+    let raw = decompress(data, cells_in_tile, "cells")?;
+    let mut cells = Vec::new();
+    let (mut pos, mut next) = (0usize, 0u64);
+    while pos < raw.len() {
+        let gap = get_u64(&raw, &mut pos).ok_or("cells: a truncated or overlong varint")?;
+        let c = next.saturating_add(gap);
+        if c >= cells_in_tile as u64 {
+            return Err(format!(
+                "cells: index {c} outside a tile of {cells_in_tile}"
+            ));
+        }
+        cells.push(c as u32);
+        next = c + 1;
+    }
+    Ok(cells)
+}
+
+/// Decodes an update's layer of `n` values (one per listed cell).
+pub(super) fn decode_update_layer(
+    l: &pb::TileLayer,
+    encoding: pb::TileEncoding,
+    n: usize,
+) -> Result<LayerData, String> {
+    let what = format!("layer {}", l.name);
+    let raw = decompress(&l.data, n, &what)?;
+    let mut pos = 0usize;
+    let mut next = || get_u64(&raw, &mut pos).ok_or(format!("{what}: truncated varints"));
+    let mut prev = 0i64;
+    let data = match encoding {
+        pb::TileEncoding::MilliVarintZstd | pb::TileEncoding::Log2VarintZstd => {
+            let milli = encoding == pb::TileEncoding::MilliVarintZstd;
+            let mut out = Vec::with_capacity(n);
+            for _ in 0..n {
+                let u = next()?;
+                out.push(if u == 0 {
+                    f32::NAN
+                } else {
+                    let q = prev.wrapping_add(unzigzag(u - 1));
+                    prev = q;
+                    if milli {
+                        (q as f64 / 1000.0) as f32
+                    } else {
+                        (q as f64 / LOG2_STEPS).exp2() as f32
+                    }
+                });
+            }
+            LayerData::F32(out)
+        }
+        pb::TileEncoding::U32VarintZstd => {
+            let mut out = Vec::with_capacity(n);
+            for _ in 0..n {
+                let v = prev.wrapping_add(unzigzag(next()?));
+                prev = v;
+                out.push(u32::try_from(v).map_err(|_| format!("{what}: {v} is not a u32"))?);
+            }
+            LayerData::U32(out)
+        }
+        pb::TileEncoding::I64VarintZstd => {
+            let mut out = Vec::with_capacity(n);
+            for _ in 0..n {
+                let v = prev.wrapping_add(unzigzag(next()?));
+                prev = v;
+                out.push(v);
+            }
+            LayerData::I64(out)
+        }
+        other => return Err(format!("{what}: {other:?} is not an update encoding")),
+    };
+    if pos != raw.len() {
+        return Err(format!(
+            "{what}: {} bytes after {n} values",
+            raw.len() - pos
+        ));
+    }
+    Ok(data)
+}
+
+#[cfg(test)]
+#[path = "tile_update_tests.rs"]
+mod tests;
