@@ -143,6 +143,12 @@ impl Analytics {
     ) -> Result<AnalyticsReport, AnalyticsError> {
         self.config.validate()?;
         let site = self.config.site.clone();
+        // A client that joins late asks `analytics/**` for the newest value of each key.
+        self.bus = self
+            .bus
+            .clone()
+            .serving_latest(&keys::analytics_prefix(&site)?)
+            .await?;
         let mut archive = Archive::open(&self.config.out_dir, &site)?;
         let mut grading = Grading::new(
             &site,

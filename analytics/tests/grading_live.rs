@@ -115,10 +115,40 @@ async fn a_half_graded_pad_gives_half_its_area_live_and_a_status_grid_that_match
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
     tokio::time::sleep(Duration::from_millis(500)).await;
+    // A late joiner's `get` on the grading keys returns the newest sample of each key: what a subscriber
+    // from the start last received on it.
+    let mut received = Vec::new();
+    while let Ok(Some(s)) = samples.try_recv() {
+        received.push((
+            s.key_expr().to_string(),
+            s.payload().to_bytes().into_owned(),
+        ));
+    }
+    let newest: std::collections::BTreeMap<_, _> = received.iter().cloned().collect();
+    assert!(!newest.is_empty(), "samples before the end");
+    let replies = bus
+        .get_bytes(
+            &keys::grading_all(SITE)?,
+            Vec::new(),
+            Duration::from_secs(5),
+        )
+        .await?;
+    let mut latest: Vec<Vec<u8>> = replies
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .map_err(anyhow::Error::msg)?;
+    let mut expected: Vec<Vec<u8>> = newest.into_values().collect();
+    latest.sort();
+    expected.sort();
+    assert_eq!(latest, expected, "one reply per key, its newest sample");
+
     stop.send(true)?;
     let report = service.await??;
 
     let mut last_sample = None;
+    for (_, payload) in &received {
+        last_sample = Some(GradingSample::decode(payload)?);
+    }
     while let Ok(Some(s)) = samples.try_recv() {
         last_sample = Some(GradingSample::decode(&s.payload().to_bytes())?);
     }

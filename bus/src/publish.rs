@@ -55,6 +55,8 @@ pub struct Bus {
     bytes_out: Arc<AtomicU64>,
     messages_out: Arc<AtomicU64>,
     link: LinkWatch,
+    /// Set by [`Bus::serving_latest`]: the newest payload per key under a prefix.
+    pub(crate) latest: Option<crate::latest::Latest>,
 }
 
 /// Capacity of a subscriber's queue; when it is full Zenoh stops reading the link (back-pressure).
@@ -81,6 +83,7 @@ impl Bus {
             bytes_out: Arc::default(),
             messages_out: Arc::default(),
             link: LinkWatch::none(),
+            latest: None,
         }
     }
 
@@ -138,6 +141,9 @@ impl Bus {
     ) -> Result<usize, BusError> {
         let bytes = msg.encode();
         let len = bytes.len();
+        if let Some(latest) = &self.latest {
+            latest.record(key, &bytes);
+        }
         let session = self.session.clone();
         let owned_key = key.to_string();
         off_worker(key, move || {
@@ -213,6 +219,9 @@ impl<M: WireMessage> TypedPublisher<M> {
     pub async fn put(&self, msg: &M) -> Result<usize, BusError> {
         let bytes = msg.encode();
         let len = bytes.len();
+        if let Some(latest) = &self.bus.latest {
+            latest.record(self.inner.key_expr().as_str(), &bytes);
+        }
         let publisher = Arc::clone(&self.inner);
         off_worker(self.inner.key_expr().as_str(), move || {
             publisher.put(bytes).wait()

@@ -22,6 +22,8 @@ pub struct HubConfig {
     /// Changed tiles and health are published each time capture time advances this much, and at least
     /// this often in wall time while data flows slowly, ms.
     pub publish_interval_ms: u64,
+    /// How often each layer group of the map updates goes out (`[map_updates]`).
+    pub map_updates: MapUpdatesConfig,
     /// How long to wait at start for a subscriber of the hub's output before subscribing to edges, s.
     pub wait_for_subscribers_s: f64,
     /// Sphere registration of fixed LiDARs (`[calibration]`; default: none).
@@ -43,12 +45,38 @@ impl Default for HubConfig {
             grid: GridSpec::default(),
             fusion: FusionConfig::default(),
             publish_interval_ms: 1000,
+            map_updates: MapUpdatesConfig::default(),
             wait_for_subscribers_s: 5.0,
             calibration: CalibrationConfig::default(),
             refine: RefineConfig::default(),
             site_cloud: SiteCloudConfig::default(),
             snapshot: SnapshotConfig::default(),
             zenoh: ZenohConfig::default(),
+        }
+    }
+}
+
+/// The pacing of the map updates per layer group (`hub/map/<group>/*`): a group's changed cells coalesce
+/// per tile and go out once its interval of capture time has passed (checked every `publish_interval_ms`,
+/// so an interval below it acts as it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapUpdatesConfig {
+    /// `elevation` (heights, for viewers), ms (default 1000).
+    pub elevation_interval_ms: u64,
+    /// `surface` (heights, variances, counts, times, for analyses), ms (default 5000: analytics grades in
+    /// 5 s intervals, and a cell seen by every frame then costs one update in 5 s, not five).
+    pub surface_interval_ms: u64,
+    /// `detail` (min, max, intensity, source), ms (default 5000).
+    pub detail_interval_ms: u64,
+}
+
+impl Default for MapUpdatesConfig {
+    fn default() -> Self {
+        Self {
+            elevation_interval_ms: 1000,
+            surface_interval_ms: 5000,
+            detail_interval_ms: 5000,
         }
     }
 }

@@ -4,7 +4,7 @@ use crate::calibration::{Calibrator, SourceCalibration, Step};
 use crate::chunks::Reassembly;
 use crate::config::HubConfig;
 use crate::order::{Admit, SourceStream};
-use crate::query::MapQueryStats;
+use crate::query::{MapQueryStats, MapView};
 use crate::refine::{Publication, Refiner, SourceRefinement};
 use crate::site_cloud::SiteClouds;
 use crate::snapshot::Snapshotter;
@@ -64,6 +64,8 @@ pub struct HubReport {
     pub tiles_published: u64,
     /// Map-update traffic per layer group, in `MapGroup::ALL` order (elevation, surface, detail).
     pub map_updates: [GroupTraffic; 3],
+    /// Bytes of the site-frame clouds put (`hub/cloud/*`, only while subscribed).
+    pub site_cloud_bytes: u64,
     /// Bytes the hub put on the wire.
     pub bytes_on_wire: u64,
     /// How each sphere-registered source came out, by source name.
@@ -132,10 +134,10 @@ impl FusionHub {
             refined_to_publish: Vec::new(),
             site_clouds: SiteClouds::new(config.site_cloud),
             snapshots: Snapshotter::new(&config.snapshot),
+            tiles: tiles::TileStream::new(&config.map_updates),
             config,
             bus,
             metrics: Arc::default(),
-            tiles: tiles::TileStream::default(),
             newest_stamp_ns: 0,
             order: HashMap::new(),
             chunks: Reassembly::default(),
@@ -167,6 +169,7 @@ impl FusionHub {
         if !health.wait_for_subscribers(wait).await {
             tracing::info!("no subscriber of hub output after {wait:?}; starting anyway");
         }
+        self.tiles.declare_probes(&self.bus, &site).await?;
         let query_key = keys::hub_map_query(&site)?;
         let queries = self.bus.queryable(&query_key).await?;
         let clouds = self
@@ -224,9 +227,8 @@ impl FusionHub {
                     Ok(query) => {
                         let stamp_ns = self.newest_stamp_ns;
                         let revisions = self.tiles.revisions();
-                        self.queries
-                            .answer(&self.bus, &query_key, &site, &self.map, revisions, stamp_ns, &query)
-                            .await;
+                        let view = MapView { map: &self.map, revisions, data_stamp_ns: stamp_ns };
+                        self.queries.answer(&self.bus, &query_key, &site, view, &query).await;
                         false
                     }
                     Err(_) => break,
@@ -235,7 +237,7 @@ impl FusionHub {
                 _ = stop.changed() => break,
             };
             if due {
-                self.publish_dirty_tiles().await?;
+                self.publish_dirty_tiles(false).await?;
                 self.publish_health(&health, ServiceState::Running).await?;
                 next_publish_ns = Some(self.newest_stamp_ns + period_ns);
                 tick.reset();
@@ -261,7 +263,7 @@ impl FusionHub {
         self.release_held();
         self.publish_calibrations().await?;
         self.site_clouds.publish(&self.bus, &site).await?;
-        self.publish_dirty_tiles().await?;
+        self.publish_dirty_tiles(true).await?;
         let fused = fused_streams(&self.order, &self.held);
         self.snapshots
             .finish(&self.map, self.newest_stamp_ns, fused)
@@ -279,6 +281,7 @@ impl FusionHub {
             tiles: self.map.tile_count(),
             tiles_published: self.tiles.revisions_published,
             map_updates: self.tiles.traffic,
+            site_cloud_bytes: self.site_clouds.bytes,
             bytes_on_wire: self.bus.bytes_out(),
             calibrations: self.calibrator.results(),
             refinements: self.refiner.results(),

@@ -82,19 +82,30 @@ pub(crate) struct MapQueryStats {
     pub errors: u64,
 }
 
+/// The hub's map as a query sees it: the map, the revision last published of each tile, and the newest
+/// capture time fused.
+pub(crate) struct MapView<'a> {
+    pub map: &'a ElevationMap,
+    pub revisions: &'a HashMap<TileKey, u64>,
+    pub data_stamp_ns: i64,
+}
+
 impl MapQueryStats {
-    /// Answers `query` on `key` (the hub's query key) from `map`, or sends an error reply. A failure to
+    /// Answers `query` on `key` (the hub's query key) from `view`, or sends an error reply. A failure to
     /// send (the querier gone) is logged, never an error of the hub.
     pub(crate) async fn answer(
         &mut self,
         bus: &Bus,
         key: &str,
         site: &str,
-        map: &ElevationMap,
-        revisions: &HashMap<TileKey, u64>,
-        data_stamp_ns: i64,
+        view: MapView<'_>,
         query: &Query,
     ) {
+        let MapView {
+            map,
+            revisions,
+            data_stamp_ns,
+        } = view;
         let payload = query
             .payload()
             .map(|p| p.to_bytes().into_owned())

@@ -118,12 +118,28 @@ pub fn hub_map_tile(site: &str, layer: &str, tile: TileKey) -> Result<String, Ke
     ))
 }
 
+/// `sitetwin/v1/<site>/analytics/`: the prefix of every analytics key; analytics answers a `get` on
+/// `<prefix>**` (or any key under it) with the newest message of each matching key.
+pub fn analytics_prefix(site: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    Ok(format!("{ROOT}/{site}/analytics/"))
+}
+
 /// `sitetwin/v1/<site>/hub/map/<group>/*`: every tile of one layer group (`elevation`, `surface`,
 /// `detail`; see [`crate::msg::MapGroup`]).
 pub fn hub_map_group(site: &str, group: &str) -> Result<String, KeyError> {
     check_name("site", site)?;
     check_name("layer", group)?;
     Ok(format!("{ROOT}/{site}/hub/map/{group}/*"))
+}
+
+/// `sitetwin/v1/<site>/hub/map/<group>/probe`: never put on; the hub declares a publisher on it to learn
+/// whether anyone subscribes to a group's tiles (`hub/map/<group>/*` matches it) before it has a tile's
+/// own subscribers.
+pub fn hub_map_probe(site: &str, group: &str) -> Result<String, KeyError> {
+    check_name("site", site)?;
+    check_name("layer", group)?;
+    Ok(format!("{ROOT}/{site}/hub/map/{group}/probe"))
 }
 
 /// `sitetwin/v1/<site>/hub/map/*/*`: every tile of every layer.

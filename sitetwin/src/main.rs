@@ -15,6 +15,7 @@ mod registration;
 mod replay;
 mod report;
 mod services;
+mod wire;
 
 use clap::Parser;
 use std::process::ExitCode;

@@ -88,6 +88,7 @@ async fn wait_until(
 /// sources `calibration` names from its spheres) and analytics (`analytics`'s designs and machines)
 /// archiving to `out` until every edge has finished its input, with the router on `listen` (from
 /// [`listen_endpoint`]) for outside clients. `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
+#[allow(clippy::too_many_arguments)] // two call sites (demo, replay), every argument a distinct thing
 pub async fn run(
     site: &str,
     mut edge_cfgs: Vec<EdgeConfig>,

@@ -94,9 +94,11 @@ impl FusionHub {
         Ok(())
     }
 
-    pub(super) async fn publish_dirty_tiles(&mut self) -> Result<(), HubError> {
+    /// Publishes the layer groups that are due (all of them with `flush`, at shutdown).
+    pub(super) async fn publish_dirty_tiles(&mut self, flush: bool) -> Result<(), HubError> {
+        let newest = self.newest_stamp_ns;
         self.tiles
-            .publish(&self.bus, &self.config.site, &mut self.map)
+            .publish(&self.bus, &self.config.site, &mut self.map, newest, flush)
             .await
     }
 
@@ -175,6 +177,14 @@ impl FusionHub {
                 (
                     "site_clouds_published".to_string(),
                     self.site_clouds.published as f64,
+                ),
+                (
+                    "site_cloud_bytes".to_string(),
+                    self.site_clouds.bytes as f64,
+                ),
+                (
+                    "site_clouds_unrequested".to_string(),
+                    self.site_clouds.unrequested as f64,
                 ),
                 (
                     "site_cloud_errors".to_string(),

@@ -1,19 +1,27 @@
 //! The hub's map updates (schema 1.10): per tile and layer group, the cells that changed since the
-//! tile's previous revision, quantised, on `hub/map/<group>/<ix>_<iy>`. A group's update is encoded and
-//! put only while a subscriber matches its tile's key, so the map costs the wire what its readers read.
+//! group's previous publication of the tile, quantised, on `hub/map/<group>/<ix>_<iy>`.
+//!
+//! Each group is paced on its own (`[map_updates]`: viewers want heights often, analyses can take the
+//! rest less often, coalesced): its changed cells accumulate per tile until the group is due. A group's
+//! update is encoded and put only while a subscriber matches its tile's key, so the map costs the wire
+//! what its readers read. Revisions count per tile across groups: a group's update applies on the revision
+//! of that group's previous update of the tile.
 
 use super::HubError;
+use crate::config::MapUpdatesConfig;
 use sitetwin_bus::{Bus, Qos, TypedPublisher};
 use sitetwin_core::elevation::ElevationMap;
 use sitetwin_core::grid::TileKey;
 use sitetwin_proto::keys;
 use sitetwin_proto::msg::{MapGroup, MapTile};
-use std::collections::HashMap;
+use std::collections::hash_map::Entry;
+use std::collections::{BTreeMap, HashMap};
 use std::time::{Duration, Instant};
 
-/// A publisher declared this recently may not know its subscribers yet (the router's answer to its
-/// interest is on the way): it puts regardless.
-const MATCHING_GRACE: Duration = Duration::from_secs(2);
+/// A tile publisher declared this recently may not know its subscribers yet (the router's answer to its
+/// interest is on the way, slowly on a loaded machine): it puts while its group's probe, declared at start,
+/// has a subscriber. (An update nobody got only costs a subscriber a region query.)
+const MATCHING_GRACE: Duration = Duration::from_secs(10);
 
 /// What went out per group.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -28,28 +36,83 @@ pub struct GroupTraffic {
     pub skipped: u64,
 }
 
-/// Revisions, publishers and traffic of the map updates.
+/// One group's pending changes of one tile: the cells changed since its last publication.
 #[derive(Default)]
+struct GroupTile {
+    changed: Vec<u64>,
+    /// List every observed cell on the empty tile next time (first publication, link back, restore).
+    full: bool,
+}
+
+/// One group's pacing and tiles.
+struct Group {
+    interval_ns: i64,
+    next_due_ns: Option<i64>,
+    last_wall: Instant,
+    pending: BTreeMap<TileKey, GroupTile>,
+    published: HashMap<TileKey, u64>,
+    probe: Option<TypedPublisher<MapTile>>,
+}
+
+/// Revisions, pacing, publishers and traffic of the map updates.
 pub(crate) struct TileStream {
+    /// The revision before a tile's first in this run: the hub's start time, s since the Unix epoch, in
+    /// the high 32 bits, so a restarted hub publishes above every revision it published before.
+    first_revision: u64,
     revisions: HashMap<TileKey, u64>,
+    groups: [Group; 3],
     publishers: HashMap<(MapGroup, TileKey), (TypedPublisher<MapTile>, Instant)>,
-    resend_all: bool,
-    /// Tile revisions published.
+    /// Tile revisions published (a tile published by two groups at once counts once).
     pub revisions_published: u64,
     /// Traffic per group, in [`MapGroup::ALL`] order.
     pub traffic: [GroupTraffic; 3],
 }
 
 impl TileStream {
-    /// Every revision published, by tile.
+    /// Map updates paced by `config`.
+    pub fn new(config: &MapUpdatesConfig) -> Self {
+        let start_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let group = |interval_ms: u64| Group {
+            interval_ns: i64::try_from(interval_ms.saturating_mul(1_000_000)).unwrap_or(i64::MAX),
+            next_due_ns: None,
+            last_wall: Instant::now(),
+            pending: BTreeMap::new(),
+            published: HashMap::new(),
+            probe: None,
+        };
+        Self {
+            first_revision: start_s << 32,
+            revisions: HashMap::new(),
+            groups: [
+                group(config.elevation_interval_ms),
+                group(config.surface_interval_ms),
+                group(config.detail_interval_ms),
+            ],
+            publishers: HashMap::new(),
+            revisions_published: 0,
+            traffic: [GroupTraffic::default(); 3],
+        }
+    }
+
+    /// Declares each group's probe (at start, so it knows its subscribers by the first publication).
+    pub async fn declare_probes(&mut self, bus: &Bus, site: &str) -> Result<(), HubError> {
+        for (group, state) in MapGroup::ALL.into_iter().zip(&mut self.groups) {
+            let key = keys::hub_map_probe(site, group.name())?;
+            state.probe = Some(bus.publisher(key, Qos::BULK).await?);
+        }
+        Ok(())
+    }
+
+    /// The newest revision published of every tile (any group).
     pub fn revisions(&self) -> &HashMap<TileKey, u64> {
         &self.revisions
     }
 
-    /// The next publication lists every observed cell of every tile on the empty tile (base 0): after
-    /// the link came back, a subscriber may have missed updates.
+    /// Every group's next update of every tile lists every observed cell on the empty tile (base 0):
+    /// after the link came back, a subscriber may have missed updates.
     pub fn resend_all(&mut self, map: &mut ElevationMap) {
-        self.resend_all = true;
         map.mark_all_dirty();
     }
 
@@ -58,55 +121,94 @@ impl TileStream {
         self.traffic.iter().map(|t| t.bytes).sum()
     }
 
-    /// Publishes the tiles `map` changed since the last call.
+    /// Takes what `map` changed into every group, then publishes the groups that are due: their
+    /// interval of capture time (`newest_ns`) or of wall time has passed, or `flush` (shutdown).
     pub async fn publish(
         &mut self,
         bus: &Bus,
         site: &str,
         map: &mut ElevationMap,
+        newest_ns: i64,
+        flush: bool,
     ) -> Result<(), HubError> {
-        let resend_all = std::mem::take(&mut self.resend_all);
+        let words = (map.spec().tile_cells as usize).pow(2).div_ceil(64);
         for (key, changed) in map.take_changed() {
-            let Some(tile) = map.export_tile(key) else {
+            for group in &mut self.groups {
+                // Never published to anyone (or not since a skip): whole on the empty tile.
+                let first = !group.published.contains_key(&key);
+                let t = group.pending.entry(key).or_default();
+                t.changed.resize(words, 0);
+                t.full |= first || changed.is_empty();
+                for c in &changed {
+                    t.changed[*c as usize / 64] |= 1 << (c % 64);
+                }
+            }
+        }
+        let mut bumped: HashMap<TileKey, u64> = HashMap::new();
+        for (g, group) in MapGroup::ALL.into_iter().enumerate() {
+            let due = {
+                let s = &self.groups[g];
+                flush
+                    || s.next_due_ns.is_none_or(|due| newest_ns >= due)
+                    || s.last_wall.elapsed().as_nanos() >= s.interval_ns as u128
+            };
+            if !due || self.groups[g].pending.is_empty() {
                 continue;
+            }
+            let probed = match &self.groups[g].probe {
+                Some(p) => p.has_subscribers().await,
+                None => false,
             };
-            let revision = self.revisions.entry(key).or_insert(0);
-            let base = *revision;
-            *revision += 1;
-            let revision = *revision;
-            self.revisions_published += 1;
-            let (base, cells) = if resend_all || base == 0 || changed.is_empty() {
-                let observed = (0..tile.count.len() as u32).filter(|&c| tile.count[c as usize] > 0);
-                (0, observed.collect::<Vec<u32>>())
-            } else {
-                (base, changed)
-            };
-            for (g, group) in MapGroup::ALL.into_iter().enumerate() {
-                let (publisher, declared) = match self.publishers.entry((group, key)) {
-                    std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-                    std::collections::hash_map::Entry::Vacant(v) => {
-                        let tile_key = keys::hub_map_tile(site, group.name(), key)?;
-                        let p = bus.publisher(tile_key, Qos::BULK).await?;
-                        v.insert((p, Instant::now()))
+            for (key, t) in std::mem::take(&mut self.groups[g].pending) {
+                let Some(tile) = map.export_tile(key) else {
+                    continue;
+                };
+                let revision = *bumped.entry(key).or_insert_with(|| {
+                    let r = self.revisions.entry(key).or_insert(self.first_revision);
+                    *r += 1;
+                    self.revisions_published += 1;
+                    *r
+                });
+                let previous = self.groups[g].published.get(&key).copied();
+                let (base, cells) = match (t.full, previous) {
+                    (false, Some(base)) => (base, set_bits(&t.changed)),
+                    _ => {
+                        let observed =
+                            (0..tile.count.len() as u32).filter(|&c| tile.count[c as usize] > 0);
+                        (0, observed.collect())
                     }
                 };
-                if declared.elapsed() > MATCHING_GRACE && !publisher.has_subscribers().await {
+                let (publisher, declared) = match self.publishers.entry((group, key)) {
+                    Entry::Occupied(e) => e.into_mut(),
+                    Entry::Vacant(v) => {
+                        let tile_key = keys::hub_map_tile(site, group.name(), key)?;
+                        v.insert((bus.publisher(tile_key, Qos::BULK).await?, Instant::now()))
+                    }
+                };
+                let young = declared.elapsed() <= MATCHING_GRACE;
+                if !(publisher.has_subscribers().await || (young && probed)) {
+                    // Nobody got it: the group's next update of the tile lists it whole (base 0).
+                    self.groups[g].published.remove(&key);
                     self.traffic[g].skipped += 1;
                     continue;
                 }
-                let msg =
-                    MapTile::update(site, group, key, map.spec(), &tile, &cells, base, revision);
+                self.groups[g].published.insert(key, revision);
+                let spec = map.spec();
+                let msg = MapTile::update(site, group, key, spec, &tile, &cells, base, revision);
                 let bytes = publisher.put(&msg).await?;
-                let t = &mut self.traffic[g];
-                t.messages += 1;
-                t.bytes += bytes as u64;
-                t.cells += cells.len() as u64;
+                let traffic = &mut self.traffic[g];
+                traffic.messages += 1;
+                traffic.bytes += bytes as u64;
+                traffic.cells += cells.len() as u64;
             }
+            let s = &mut self.groups[g];
+            s.next_due_ns = Some(newest_ns.saturating_add(s.interval_ns));
+            s.last_wall = Instant::now();
         }
         Ok(())
     }
 
-    /// Health gauges: bytes and messages per group.
+    /// Health gauges: bytes, messages and skipped updates per group.
     pub fn gauges(&self) -> Vec<(String, f64)> {
         let mut out = vec![("map_update_bytes".to_string(), self.bytes() as f64)];
         for (group, t) in MapGroup::ALL.into_iter().zip(&self.traffic) {
@@ -117,4 +219,17 @@ impl TileStream {
         }
         out
     }
+}
+
+/// The indexes of the set bits, ascending.
+fn set_bits(bits: &[u64]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for (w, &word) in bits.iter().enumerate() {
+        let mut rest = word;
+        while rest != 0 {
+            out.push(w as u32 * 64 + rest.trailing_zeros());
+            rest &= rest - 1;
+        }
+    }
+    out
 }

@@ -7,7 +7,7 @@ use crate::codec::varint::{get_u64, put_u64, unzigzag, zigzag};
 use crate::pb;
 use sitetwin_core::grid::{GridSpec, Tile, TileKey};
 
-const ZSTD_LEVEL: i32 = 3;
+const ZSTD_LEVEL: i32 = 19;
 /// Steps per octave of the log-scale variance encoding (`TILE_ENCODING_LOG2_VARINT_ZSTD`).
 pub const LOG2_STEPS: f64 = 16.0;
 /// Largest magnitude of a quantised value (2⁵³: exact in an f64).
@@ -80,6 +80,11 @@ impl MapTile {
         let pick_f32 = |v: &[f32], q: fn(f32) -> f32| {
             LayerData::F32(cells.iter().map(|&c| q(v[c as usize])).collect())
         };
+        let stamp_ns = cells
+            .iter()
+            .map(|&c| tile.last_update_ns[c as usize])
+            .max()
+            .unwrap_or(0);
         let layer = |name: &str| -> TileLayer {
             let data = match name {
                 "height_m" => pick_f32(&tile.height_m, quantise_milli),
@@ -106,11 +111,6 @@ impl MapTile {
                 data,
             }
         };
-        let stamp_ns = cells
-            .iter()
-            .map(|&c| tile.last_update_ns[c as usize])
-            .max()
-            .unwrap_or(0);
         Self {
             site: site.to_string(),
             layer: group.name().to_string(),
@@ -176,8 +176,8 @@ pub(super) fn encode_update_layer(l: &TileLayer) -> pb::TileLayer {
             pb::TileEncoding::U32VarintZstd
         }
         LayerData::I64(v) => {
-            put_deltas(&mut raw, v.iter().copied());
-            pb::TileEncoding::I64VarintZstd
+            put_dictionary(&mut raw, v);
+            pb::TileEncoding::I64DictVarintZstd
         }
     };
     pb::TileLayer {
@@ -185,6 +185,21 @@ pub(super) fn encode_update_layer(l: &TileLayer) -> pb::TileLayer {
         encoding: encoding as i32,
         data: compress(&raw),
     }
+}
+
+/// `TILE_ENCODING_I64_DICT_VARINT_ZSTD`: the distinct values ascending (their count, then zigzag
+/// deltas), then each value's index in them (zigzag deltas). Times: the cells of an update were last
+/// reached by a few frames, so an index costs a few bits where a time costs bytes.
+fn put_dictionary(raw: &mut Vec<u8>, values: &[i64]) {
+    let mut distinct = values.to_vec();
+    distinct.sort_unstable();
+    distinct.dedup();
+    put_u64(raw, distinct.len() as u64);
+    put_deltas(raw, distinct.iter().copied());
+    let index = values
+        .iter()
+        .map(|v| distinct.binary_search(v).unwrap_or(0) as i64);
+    put_deltas(raw, index);
 }
 
 fn put_deltas(raw: &mut Vec<u8>, values: impl Iterator<Item = i64>) {
@@ -243,7 +258,12 @@ pub(super) fn decode_update_layer(
     n: usize,
 ) -> Result<LayerData, String> {
     let what = format!("layer {}", l.name);
-    let raw = decompress(&l.data, n, &what)?;
+    // A dictionary holds up to n distinct values besides the n indexes.
+    let max_values = match encoding {
+        pb::TileEncoding::I64DictVarintZstd => 2 * n + 1,
+        _ => n,
+    };
+    let raw = decompress(&l.data, max_values, &what)?;
     let mut pos = 0usize;
     let mut next = || get_u64(&raw, &mut pos).ok_or(format!("{what}: truncated varints"));
     let mut prev = 0i64;
@@ -282,6 +302,25 @@ pub(super) fn decode_update_layer(
                 let v = prev.wrapping_add(unzigzag(next()?));
                 prev = v;
                 out.push(v);
+            }
+            LayerData::I64(out)
+        }
+        pb::TileEncoding::I64DictVarintZstd => {
+            let k = next()?;
+            if k > n as u64 {
+                return Err(format!("{what}: {k} distinct values for {n} cells"));
+            }
+            let mut distinct = Vec::with_capacity(k as usize);
+            for _ in 0..k {
+                let v = prev.wrapping_add(unzigzag(next()?));
+                prev = v;
+                distinct.push(v);
+            }
+            let (mut index, mut out) = (0i64, Vec::with_capacity(n));
+            for _ in 0..n {
+                index = index.wrapping_add(unzigzag(next()?));
+                let v = usize::try_from(index).ok().and_then(|i| distinct.get(i));
+                out.push(*v.ok_or(format!("{what}: index {index} of {k} values"))?);
             }
             LayerData::I64(out)
         }

@@ -112,6 +112,27 @@ fn hostile_updates_are_errors_not_panics() {
             m.layers[0].encoding = pb::TileEncoding::F32LeZstd as i32;
             m
         }),
+        ("a dictionary index past its values", {
+            let mut m = good.clone();
+            let last = m
+                .layers
+                .iter_mut()
+                .find(|l| l.name == "last_update_ns")
+                .unwrap();
+            // One distinct value (5), then indexes 5, 5, 5 for the three cells.
+            last.data = zstd::bulk::compress(&[1, 10, 10, 0, 0], 1).unwrap();
+            m
+        }),
+        ("a dictionary larger than the cells", {
+            let mut m = good.clone();
+            let last = m
+                .layers
+                .iter_mut()
+                .find(|l| l.name == "last_update_ns")
+                .unwrap();
+            last.data = zstd::bulk::compress(&[9, 0, 0, 0], 1).unwrap();
+            m
+        }),
         ("an update encoding in a full tile", {
             let mut m = good.clone();
             m.base_revision = None;

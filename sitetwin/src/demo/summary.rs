@@ -92,6 +92,8 @@ pub struct Summary {
     rows_written: u64,
     files: usize,
     bytes_on_wire: u64,
+    map_updates: [sitetwin_fusion_hub::GroupTraffic; 3],
+    site_cloud_bytes: u64,
     map_error: MapError,
     registration: serde_json::Value,
     registration_lines: String,
@@ -101,6 +103,10 @@ pub struct Summary {
 }
 
 impl Summary {
+    fn map_update_bytes(&self) -> u64 {
+        self.map_updates.iter().map(|t| t.bytes).sum()
+    }
+
     /// Gathers the reports.
     #[allow(clippy::too_many_arguments)] // one call site, every report a distinct thing
     pub fn new(
@@ -132,6 +138,8 @@ impl Summary {
             rows_written: analytics.rows_written,
             files: analytics.files.len(),
             bytes_on_wire,
+            map_updates: hub.map_updates,
+            site_cloud_bytes: hub.site_cloud_bytes,
             map_error: map_error(&hub.map, &truth.terrain),
             registration: crate::registration::to_json(
                 &hub.calibrations,
@@ -192,6 +200,10 @@ impl Summary {
             "rows_written": self.rows_written,
             "files_written": self.files,
             "bytes_on_wire": self.bytes_on_wire,
+            "map_update_bytes": self.map_update_bytes(),
+            "map_update_bytes_by_group": crate::wire::by_group_json(&self.map_updates),
+            "map_update_to_cloud": self.map_update_bytes() as f64 / self.edge.cloud_bytes.max(1) as f64,
+            "site_cloud_bytes": self.site_cloud_bytes,
             "resent_frames": self.edge.resent_frames,
             "transport_closures": self.edge.transport_closures,
             "transport_reopens": self.edge.transport_reopens,
@@ -297,8 +309,12 @@ impl fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "  wire       {:.1} MB put on Zenoh in total; {} frames resent, {} link closures ({} reopened) at the edges",
+            "  wire       {:.1} MB put on Zenoh in total: map updates {:.2} MB ({:.3}× the clouds; {}), site clouds {:.1} MB; {} frames resent, {} link closures ({} reopened) at the edges",
             mb(self.bytes_on_wire),
+            mb(self.map_update_bytes()),
+            self.map_update_bytes() as f64 / self.edge.cloud_bytes.max(1) as f64,
+            crate::wire::by_group_text(&self.map_updates),
+            mb(self.site_cloud_bytes),
             self.edge.resent_frames,
             self.edge.transport_closures,
             self.edge.transport_reopens

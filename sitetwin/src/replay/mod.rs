@@ -98,6 +98,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         .collect();
     let sum = |f: fn(&EdgeReport) -> u64| outcome.edges.iter().map(f).sum::<u64>();
     let cell = outcome.hub.map.spec().cell_size_m;
+    let map_update_bytes: u64 = outcome.hub.map_updates.iter().map(|t| t.bytes).sum();
     let summary = serde_json::json!({
         "bag": args.bag.display().to_string(),
         "scenario": site.scenario,
@@ -116,6 +117,10 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         "rows_written": outcome.analytics.rows_written,
         "files_written": outcome.analytics.files.len(),
         "bytes_on_wire": outcome.bytes_on_wire,
+        "map_update_bytes": map_update_bytes,
+        "map_update_bytes_by_group": crate::wire::by_group_json(&outcome.hub.map_updates),
+        "map_update_to_cloud": map_update_bytes as f64 / sum(|r| r.cloud_bytes).max(1) as f64,
+        "site_cloud_bytes": outcome.hub.site_cloud_bytes,
         "resent_frames": sum(|r| r.resent_frames),
         "transport_closures": sum(|r| r.transport_closures) + outcome.service_transport_closures,
         "transport_reopens": sum(|r| r.transport_reopens) + outcome.service_transport_reopens,

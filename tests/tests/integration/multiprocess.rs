@@ -143,33 +143,37 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
     );
 
     let coverage = read_parquet_dir(&out.join("map_coverage").join(format!("site={SITE}")))?;
-    let mut times = Vec::new();
-    let mut cells = Vec::new();
-    let mut area = 0.0;
+    // Rows in the order analytics wrote them: by capture time, then by tile updates applied (rows of one
+    // capture time come from files in no particular order when tiles of that time arrive over several
+    // flushes, as compact updates coalesced over the surface group's interval do).
+    let mut rows = Vec::new();
     for b in &coverage {
         let t = column::<TimestampNanosecondArray>(b, "time")?;
         let c = column::<UInt64Array>(b, "observed_cells")?;
         let a = column::<Float64Array>(b, "observed_area_m2")?;
+        let u = column::<UInt64Array>(b, "tile_updates")?;
         assert!(column::<StringArray>(b, "site_id")?
             .iter()
             .all(|s| s == Some(SITE)));
         for i in 0..b.num_rows() {
-            times.push(t.value(i));
-            cells.push(c.value(i));
-            area = a.value(i);
+            rows.push((t.value(i), u.value(i), c.value(i), a.value(i)));
         }
     }
+    rows.sort_by_key(|r| (r.0, r.1));
+    let times: Vec<i64> = rows.iter().map(|r| r.0).collect();
+    let cells: Vec<u64> = rows.iter().map(|r| r.2).collect();
+    let area = rows.last().map_or(0.0, |r| r.3);
     assert!(
         times.len() >= 2,
         "a coverage row per simulated second: {times:?}"
     );
     assert!(
-        times.windows(2).all(|w| w[0] <= w[1]),
-        "time is monotone: {times:?}"
+        rows.windows(2).all(|w| w[0].1 < w[1].1),
+        "each row applied more tile updates than the one before: {rows:?}"
     );
     assert!(
         cells.windows(2).all(|w| w[0] <= w[1]),
-        "observed cells never shrink: {cells:?}"
+        "observed cells never shrink: {cells:?} at {times:?}"
     );
     // 5 cm cells: 30 frames of a Horizon-class scan cover well over 20 m² of ground.
     assert!(area > 20.0, "observed area {area} m²");

@@ -1,0 +1,41 @@
+"""Checks the summary JSON of examples/python/subscribe.py, the third-party live client of a running site.
+
+Usage: check_live_client.py SUMMARY.json [--min-tiles N] [--min-grading N] [--min-within F]
+
+Checks: map updates were received (updates > 0), at least --min-tiles tiles rebuilt (default 1), at least
+--min-grading grading samples (default 1), and at least --min-within (default 0.95) of the cells compared
+with the hub's region query within 5 mm of the rebuilt map (no compared cells fails).
+Prints 'N passed, N failed' and exits non-zero on any failure.
+"""
+import argparse
+import json
+import sys
+
+from checks import check, finish
+
+ap = argparse.ArgumentParser()
+ap.add_argument("summary")
+ap.add_argument("--min-tiles", type=int, default=1)
+ap.add_argument("--min-grading", type=int, default=1)
+ap.add_argument("--min-within", type=float, default=0.95)
+args = ap.parse_args()
+
+try:
+    with open(args.summary) as f:
+        s = json.load(f)
+except (OSError, ValueError) as e:
+    sys.exit(f"error: cannot read the live client's summary {args.summary}: {e}")
+missing = [k for k in ("tiles", "updates", "grading_samples", "compared_cells", "within_5mm") if k not in s]
+if missing:
+    sys.exit(f"error: {args.summary} lacks {', '.join(missing)}: not a subscribe.py summary")
+
+print(f"live client: {json.dumps(s)}")
+check("map updates received", s["updates"] > 0, f"updates {s['updates']}")
+check(f"at least {args.min_tiles} tiles rebuilt", s["tiles"] >= args.min_tiles, f"tiles {s['tiles']}")
+check(f"at least {args.min_grading} grading samples", s["grading_samples"] >= args.min_grading,
+      f"grading_samples {s['grading_samples']}")
+check(f"at least {args.min_within:.0%} of compared cells within 5 mm",
+      s["compared_cells"] > 0 and s["within_5mm"] >= args.min_within,
+      f"within_5mm {s['within_5mm']:.4f} of {s['compared_cells']} compared cells"
+      + (" (no cells compared: did the site stop before the final query?)" if not s["compared_cells"] else ""))
+finish()
