@@ -36,6 +36,8 @@
 //! ```
 
 pub mod cell;
+#[cfg(test)]
+mod changed_tests;
 pub mod crop;
 #[cfg(test)]
 mod cut_tests;

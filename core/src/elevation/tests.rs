@@ -571,37 +571,3 @@ fn exported_tiles_and_cell_reads_are_row_major_whatever_the_storage_order() {
     assert_eq!(cells.iter().position(Cell::is_observed), Some(9 * 64 + 17));
     assert_eq!(map.height_at(x, y), Some(0.42));
 }
-
-#[test]
-fn take_changed_lists_exactly_the_cells_points_reached_once() {
-    let mut map = ElevationMap::default();
-    let src = map.source_id("mast").expect("source");
-    let cell = map.spec().cell_size_m as f32;
-    // Cells (col, row) = (0, 0), (3, 0), (3, 2) of tile (0, 0); two points in (3, 2); one in tile (1, 0).
-    let at = |col: f32, row: f32| [(col + 0.5) * cell, (row + 0.5) * cell, 1.0];
-    let pts = [
-        at(0.0, 0.0),
-        at(3.0, 0.0),
-        at(3.0, 2.0),
-        at(3.0, 2.0),
-        at(64.0, 0.0),
-    ];
-    map.insert_frame(&ScanFrame::new(&pts, [0.0, 0.0, 10.0], S, src))
-        .expect("frame");
-    let n = map.spec().tile_cells;
-    let changed = map.take_changed();
-    assert_eq!(
-        changed,
-        vec![
-            (TileKey { ix: 0, iy: 0 }, vec![0, 3, 2 * n + 3]),
-            (TileKey { ix: 1, iy: 0 }, vec![0]),
-        ]
-    );
-    assert!(map.take_changed().is_empty(), "reported once");
-    map.insert_frame(&ScanFrame::new(&pts[2..3], [0.0, 0.0, 10.0], S, src))
-        .expect("frame");
-    assert_eq!(
-        map.take_changed(),
-        vec![(TileKey { ix: 0, iy: 0 }, vec![2 * n + 3])]
-    );
-}
