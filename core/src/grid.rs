@@ -160,6 +160,20 @@ impl Tile {
     }
 }
 
+/// The indexes of the set bits of a bitset (bit `i` is `bits[i / 64] >> (i % 64) & 1`), ascending: how the
+/// map's changed cells are listed.
+pub fn bit_indexes(bits: &[u64]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for (w, &word) in bits.iter().enumerate() {
+        let mut rest = word;
+        while rest != 0 {
+            out.push(w as u32 * 64 + rest.trailing_zeros());
+            rest &= rest - 1;
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

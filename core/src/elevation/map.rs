@@ -196,14 +196,8 @@ fn changed_bits(cells: usize) -> Box<[u64]> {
 
 /// The set bits of `bits`, ascending, emptying it.
 fn take_bits(bits: &mut [u64]) -> Vec<u32> {
-    let mut out = Vec::new();
-    for (w, word) in bits.iter_mut().enumerate() {
-        let mut rest = std::mem::take(word);
-        while rest != 0 {
-            out.push(w as u32 * 64 + rest.trailing_zeros());
-            rest &= rest - 1;
-        }
-    }
+    let out = crate::grid::bit_indexes(bits);
+    bits.fill(0);
     out
 }
 

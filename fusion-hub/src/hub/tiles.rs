@@ -11,7 +11,7 @@ use super::HubError;
 use crate::config::MapUpdatesConfig;
 use sitetwin_bus::{Bus, Qos, TypedPublisher};
 use sitetwin_core::elevation::ElevationMap;
-use sitetwin_core::grid::TileKey;
+use sitetwin_core::grid::{bit_indexes, TileKey};
 use sitetwin_proto::keys;
 use sitetwin_proto::msg::{MapGroup, MapTile};
 use std::collections::hash_map::Entry;
@@ -171,7 +171,7 @@ impl TileStream {
                 });
                 let previous = self.groups[g].published.get(&key).copied();
                 let (base, cells) = match (t.full, previous) {
-                    (false, Some(base)) => (base, set_bits(&t.changed)),
+                    (false, Some(base)) => (base, bit_indexes(&t.changed)),
                     _ => {
                         let observed =
                             (0..tile.count.len() as u32).filter(|&c| tile.count[c as usize] > 0);
@@ -219,17 +219,4 @@ impl TileStream {
         }
         out
     }
-}
-
-/// The indexes of the set bits, ascending.
-fn set_bits(bits: &[u64]) -> Vec<u32> {
-    let mut out = Vec::new();
-    for (w, &word) in bits.iter().enumerate() {
-        let mut rest = word;
-        while rest != 0 {
-            out.push(w as u32 * 64 + rest.trailing_zeros());
-            rest &= rest - 1;
-        }
-    }
-    out
 }

@@ -265,14 +265,12 @@ pub(super) fn decode_update_layer(
     };
     let raw = decompress(&l.data, max_values, &what)?;
     let mut pos = 0usize;
-    let mut next = || get_u64(&raw, &mut pos).ok_or(format!("{what}: truncated varints"));
-    let mut prev = 0i64;
     let data = match encoding {
         pb::TileEncoding::MilliVarintZstd | pb::TileEncoding::Log2VarintZstd => {
             let milli = encoding == pb::TileEncoding::MilliVarintZstd;
-            let mut out = Vec::with_capacity(n);
+            let (mut prev, mut out) = (0i64, Vec::with_capacity(n));
             for _ in 0..n {
-                let u = next()?;
+                let u = get(&raw, &mut pos, &what)?;
                 out.push(if u == 0 {
                     f32::NAN
                 } else {
@@ -287,42 +285,32 @@ pub(super) fn decode_update_layer(
             }
             LayerData::F32(out)
         }
-        pb::TileEncoding::U32VarintZstd => {
-            let mut out = Vec::with_capacity(n);
-            for _ in 0..n {
-                let v = prev.wrapping_add(unzigzag(next()?));
-                prev = v;
-                out.push(u32::try_from(v).map_err(|_| format!("{what}: {v} is not a u32"))?);
-            }
-            LayerData::U32(out)
-        }
-        pb::TileEncoding::I64VarintZstd => {
-            let mut out = Vec::with_capacity(n);
-            for _ in 0..n {
-                let v = prev.wrapping_add(unzigzag(next()?));
-                prev = v;
-                out.push(v);
-            }
-            LayerData::I64(out)
-        }
+        pb::TileEncoding::U32VarintZstd => LayerData::U32(
+            get_deltas(&raw, &mut pos, n, &what)?
+                .into_iter()
+                .map(|v| u32::try_from(v).map_err(|_| format!("{what}: {v} is not a u32")))
+                .collect::<Result<_, _>>()?,
+        ),
+        pb::TileEncoding::I64VarintZstd => LayerData::I64(get_deltas(&raw, &mut pos, n, &what)?),
         pb::TileEncoding::I64DictVarintZstd => {
-            let k = next()?;
+            let k = get(&raw, &mut pos, &what)?;
             if k > n as u64 {
                 return Err(format!("{what}: {k} distinct values for {n} cells"));
             }
-            let mut distinct = Vec::with_capacity(k as usize);
-            for _ in 0..k {
-                let v = prev.wrapping_add(unzigzag(next()?));
-                prev = v;
-                distinct.push(v);
-            }
-            let (mut index, mut out) = (0i64, Vec::with_capacity(n));
-            for _ in 0..n {
-                index = index.wrapping_add(unzigzag(next()?));
-                let v = usize::try_from(index).ok().and_then(|i| distinct.get(i));
-                out.push(*v.ok_or(format!("{what}: index {index} of {k} values"))?);
-            }
-            LayerData::I64(out)
+            let distinct = get_deltas(&raw, &mut pos, k as usize, &what)?;
+            let index = get_deltas(&raw, &mut pos, n, &what)?;
+            let value = |i: i64| {
+                usize::try_from(i)
+                    .ok()
+                    .and_then(|i| distinct.get(i))
+                    .copied()
+            };
+            LayerData::I64(
+                index
+                    .into_iter()
+                    .map(|i| value(i).ok_or(format!("{what}: index {i} of {k} values")))
+                    .collect::<Result<_, _>>()?,
+            )
         }
         other => return Err(format!("{what}: {other:?} is not an update encoding")),
     };
@@ -333,6 +321,21 @@ pub(super) fn decode_update_layer(
         ));
     }
     Ok(data)
+}
+
+/// One varint of `raw` at `*pos`.
+fn get(raw: &[u8], pos: &mut usize, what: &str) -> Result<u64, String> {
+    get_u64(raw, pos).ok_or(format!("{what}: truncated varints"))
+}
+
+/// `count` values written by [`put_deltas`].
+fn get_deltas(raw: &[u8], pos: &mut usize, count: usize, what: &str) -> Result<Vec<i64>, String> {
+    let (mut prev, mut out) = (0i64, Vec::with_capacity(count));
+    for _ in 0..count {
+        prev = prev.wrapping_add(unzigzag(get(raw, pos, what)?));
+        out.push(prev);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
