@@ -4,20 +4,15 @@
 //! of each `voxel_m` cube, not a centroid) and published on `sitetwin/v1/<site>/hub/cloud/<source>` as a
 //! `CloudFrame` with `frame_id` "site", `site_from_sensor` the identity, the edge frame's `seq`, `stamp_ns`
 //! and codec (so its resolution), with the bulk QoS. Fusion runs synchronously, so frames wait in
-//! [`SiteClouds`] until the loop publishes them (after each frame's acknowledgement). They are on request:
-//! built and put only while a subscriber matches the source's key (zenoh's matching status), since a cloud
-//! costs the wire about what the edge's frame did.
+//! [`SiteClouds`] until the loop publishes them (after each frame's acknowledgement).
 
 use crate::HubError;
-use sitetwin_bus::{unix_now_ns, Bus, Qos, TypedPublisher};
+use sitetwin_bus::{unix_now_ns, Bus, Qos};
 use sitetwin_core::voxel::voxel_keep;
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_proto::codec::CodecError;
 use sitetwin_proto::keys;
 use sitetwin_proto::msg::CloudFrame;
-use std::collections::hash_map::Entry;
-use std::collections::{HashMap, HashSet};
-use std::time::{Duration, Instant};
 
 /// Frame id of the published clouds.
 pub const SITE_FRAME_ID: &str = "site";
@@ -105,26 +100,15 @@ pub fn site_cloud_frame(
     Ok(out)
 }
 
-/// A source's clouds are skipped only once its publisher has matched no subscriber for this long: a new
-/// publisher learns its subscribers from the router (slowly on a loaded machine), and a skipped cloud is
-/// lost to whoever subscribes just then.
-const UNMATCHED_FOR: Duration = Duration::from_secs(10);
-
-/// Site-frame clouds waiting to be published, with counters. A source's clouds are built and put only
-/// while someone subscribes to them (checked at each publication), so they cost nothing unless asked for.
+/// Site-frame clouds waiting to be published, with counters.
+#[derive(Debug)]
 pub(crate) struct SiteClouds {
     config: SiteCloudConfig,
     pending: Vec<(String, CloudFrame)>,
-    /// Per source: its publisher and when it last had a subscriber (or was declared).
-    publishers: HashMap<String, (TypedPublisher<CloudFrame>, Instant)>,
-    /// Sources whose publisher matched no subscriber at the last publication.
-    unwanted: HashSet<String>,
     /// Clouds published.
     pub published: u64,
     /// Their encoded bytes.
     pub bytes: u64,
-    /// Fused frames whose cloud nobody subscribed to.
-    pub unrequested: u64,
     /// Frames whose site-frame cloud could not be encoded (e.g. coordinates beyond the codec's range).
     pub encode_errors: u64,
 }
@@ -134,11 +118,8 @@ impl SiteClouds {
         Self {
             config,
             pending: Vec::new(),
-            publishers: HashMap::new(),
-            unwanted: HashSet::new(),
             published: 0,
             bytes: 0,
-            unrequested: 0,
             encode_errors: 0,
         }
     }
@@ -146,10 +127,6 @@ impl SiteClouds {
     /// Queues the site-frame cloud of `source`'s fused `frame` (nothing when disabled).
     pub(crate) fn add(&mut self, source: &str, frame: &CloudFrame, site_points: &PointCloud) {
         if !self.config.enabled {
-            return;
-        }
-        if self.unwanted.contains(source) {
-            self.unrequested += 1;
             return;
         }
         match site_cloud_frame(
@@ -178,30 +155,9 @@ impl SiteClouds {
                     continue;
                 }
             };
-            let (publisher, matched) = match self.publishers.entry(source.clone()) {
-                Entry::Occupied(e) => e.into_mut(),
-                Entry::Vacant(v) => {
-                    v.insert((bus.publisher(key, Qos::BULK).await?, Instant::now()))
-                }
-            };
-            if publisher.has_subscribers().await {
-                *matched = Instant::now();
-            } else if matched.elapsed() > UNMATCHED_FOR {
-                self.unrequested += 1;
-                continue;
-            }
             cloud.sent_unix_ns = unix_now_ns();
-            self.bytes += publisher.put(&cloud).await? as u64;
+            self.bytes += bus.put(&key, &cloud, Qos::BULK).await? as u64;
             self.published += 1;
-        }
-        // Whom to build clouds for until the next publication.
-        self.unwanted.clear();
-        for (source, (publisher, matched)) in &mut self.publishers {
-            if publisher.has_subscribers().await {
-                *matched = Instant::now();
-            } else if matched.elapsed() > UNMATCHED_FOR {
-                self.unwanted.insert(source.clone());
-            }
         }
         Ok(())
     }

@@ -183,10 +183,6 @@ impl FusionHub {
                     self.site_clouds.bytes as f64,
                 ),
                 (
-                    "site_clouds_unrequested".to_string(),
-                    self.site_clouds.unrequested as f64,
-                ),
-                (
                     "site_cloud_errors".to_string(),
                     self.site_clouds.encode_errors as f64,
                 ),
