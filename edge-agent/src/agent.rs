@@ -148,6 +148,8 @@ pub struct EdgeReport {
     pub transport_reopens: u64,
     /// Wall time of the run.
     pub wall_s: f64,
+    /// Capture time of the last frame read from the input, ns (`None`: no frame).
+    pub last_stamp_ns: Option<i64>,
 }
 
 struct Publishers {
@@ -164,6 +166,7 @@ pub struct EdgeAgent {
     source_stats: Arc<InputStats>,
     filter: crate::process::FrameFilter,
     lockstep: Option<crate::lockstep::Member>,
+    end_input: Option<watch::Receiver<bool>>,
 }
 
 impl EdgeAgent {
@@ -177,7 +180,16 @@ impl EdgeAgent {
             source_stats: Arc::default(),
             filter,
             lockstep: None,
+            end_input: None,
         }
+    }
+
+    /// Ends the input early once `end` turns true: the agent reads no further frame, then forwards
+    /// what it has queued until the hub acknowledges it, as at the input's own end (a Ctrl-C that
+    /// loses nothing). `stop` in [`Self::run`], by contrast, stops forwarding too.
+    pub fn ending_input_on(mut self, end: watch::Receiver<bool>) -> Self {
+        self.end_input = Some(end);
+        self
     }
 
     /// Runs this agent on `member`'s shared capture clock: a frame goes out only once every other
@@ -306,10 +318,16 @@ impl EdgeAgent {
         let mut first_stamp: Option<(i64, Instant)> = None;
         let mut next_health_ns = i64::MIN;
         let mut last_stamp_ns = 0;
+        let mut read_any = false;
+        let mut end_input = self.end_input.clone();
         loop {
             let frame = tokio::select! {
                 frame = rx.recv() => match frame { Some(f) => f, None => break },
                 _ = stop.changed() => break,
+                _ = ended(&mut end_input) => {
+                    tracing::info!(source = %cfg.source, "input ended early; forwarding what is queued");
+                    break;
+                }
             };
             let mut frame = frame;
             if let Some(calibrations) = &calibrations {
@@ -332,6 +350,7 @@ impl EdgeAgent {
                 }
             }
             last_stamp_ns = frame.stamp_ns;
+            read_any = true;
             if frame.stamp_ns >= next_health_ns {
                 self.publish_health(&publishers.health, ServiceState::Running, frame.stamp_ns)
                     .await?;
@@ -375,6 +394,7 @@ impl EdgeAgent {
             transport_closures: self.bus.link().closures(),
             transport_reopens: self.bus.link().reopens(),
             wall_s: started.elapsed().as_secs_f64(),
+            last_stamp_ns: read_any.then_some(last_stamp_ns),
         })
     }
 
@@ -563,5 +583,15 @@ impl From<SendError> for EdgeError {
             SendError::Queue(e) => EdgeError::Queue(e),
             SendError::Bus(e) => EdgeError::Bus(e),
         }
+    }
+}
+
+/// Resolves once `end` holds true (never without a receiver, or once its sender is gone).
+async fn ended(end: &mut Option<watch::Receiver<bool>>) {
+    let Some(rx) = end else {
+        return std::future::pending().await;
+    };
+    if rx.wait_for(|v| *v).await.is_err() {
+        std::future::pending::<()>().await;
     }
 }

@@ -23,9 +23,15 @@ pub struct DemoArgs {
     /// foundation loop: one excavator with a cab LiDAR.
     #[arg(long)]
     pub scenario: Option<String>,
-    /// Simulated duration, s (default: 60 for the loop, the scenario's own duration otherwise).
+    /// Simulated duration, s (default: 60 for the loop, the scenario's own duration otherwise); 0 runs
+    /// until Ctrl-C. Ctrl-C ends any run early the same way: the inputs stop, everything read is
+    /// fused, archived and summarised.
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Simulated seconds per wall second: 1 runs the site at real time, 0 as fast as the pipeline goes.
+    /// Default: 1 with `--duration-s 0` (a live site to join), 0 otherwise.
+    #[arg(long)]
+    pub speed: Option<f64>,
     /// Simulation seed.
     #[arg(long, default_value_t = 42)]
     pub seed: u64,
@@ -67,7 +73,17 @@ const DEMO_QUEUE_BYTES: u64 = 16 << 20;
 pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let listen = pipeline::listen_endpoint(&args.listen)?;
-    let plan = plan::Plan::new(&args)?;
+    let mut plan = plan::Plan::new(&args)?;
+    if plan.until_interrupted {
+        eprintln!("site {SITE}: running until Ctrl-C");
+    }
+    let speed_factor = args
+        .speed
+        .unwrap_or(if plan.until_interrupted { 1.0 } else { 0.0 });
+    anyhow::ensure!(
+        speed_factor.is_finite() && speed_factor >= 0.0,
+        "--speed must be ≥ 0, got {speed_factor}"
+    );
     let edge_cfgs: Vec<EdgeConfig> = plan
         .sources
         .iter()
@@ -86,6 +102,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
                 policy_when_full: FullPolicy::Block,
                 ..QueueConfig::default()
             },
+            speed_factor,
             ..EdgeConfig::default()
         })
         .collect();
@@ -122,12 +139,20 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         args.json,
     )
     .await?;
+    let edges = summary::sum_edges(&outcome.edges);
+    if plan.until_interrupted {
+        // The truth and the summary are of the span the run reached.
+        plan.duration_s = edges
+            .last_stamp_ns
+            .map_or(0.0, |t| (t - sitetwin_sim::SIM_EPOCH_NS) as f64 * 1e-9)
+            .max(0.0);
+    }
     let truth = plan.truth()?;
     let summary = summary::Summary::new(
         &args,
         &plan,
         started.elapsed().as_secs_f64(),
-        &summary::sum_edges(&outcome.edges),
+        &edges,
         &outcome.hub,
         &outcome.analytics,
         outcome.bytes_on_wire,

@@ -135,6 +135,8 @@ pub async fn run(
     let (stop_analytics, analytics_rx) = watch::channel(false);
     let (stop_hub, hub_rx) = watch::channel(false);
     let (_stop_edges, edge_rx) = watch::channel(false);
+    let (end_inputs_tx, end_inputs) = watch::channel(false);
+    let interrupt = tokio::spawn(end_inputs_on_ctrl_c(end_inputs_tx));
 
     let analytics = Analytics::new(analytics_cfg, analytics_bus.clone());
     let analytics_metrics = analytics.metrics();
@@ -148,7 +150,9 @@ pub async fn run(
     let clock = Lockstep::new(LOCKSTEP_SLACK_S);
     let members: Vec<_> = edge_cfgs.iter().map(|_| clock.join()).collect();
     for ((cfg, bus), member) in edge_cfgs.into_iter().zip(&edge_buses).zip(members) {
-        let edge = EdgeAgent::new(cfg, bus.clone()).in_lockstep(member);
+        let edge = EdgeAgent::new(cfg, bus.clone())
+            .in_lockstep(member)
+            .ending_input_on(end_inputs.clone());
         edge_metrics.push(edge.metrics());
         edge_tasks.push(tokio::spawn(edge.run(edge_rx.clone())));
     }
@@ -241,6 +245,7 @@ pub async fn run(
     for bus in edge_buses.iter().chain([&hub_bus, &analytics_bus, &router]) {
         bus.close().await?;
     }
+    interrupt.abort();
     Ok(Outcome {
         edges,
         hub,
@@ -249,6 +254,21 @@ pub async fn run(
         service_transport_closures,
         service_transport_reopens,
     })
+}
+
+/// On the first Ctrl-C, ends every edge's input: the run then finishes as at the inputs' end (queues
+/// acknowledged, the hub's and analytics' last tiles and rows written, the summary printed). A second
+/// Ctrl-C quits at once.
+async fn end_inputs_on_ctrl_c(end: watch::Sender<bool>) {
+    if tokio::signal::ctrl_c().await.is_err() {
+        return; // no signal handler here: the run ends with its inputs
+    }
+    eprintln!("Ctrl-C: ending the inputs; the services finish what they hold (Ctrl-C again quits at once)");
+    let _ = end.send(true);
+    if tokio::signal::ctrl_c().await.is_ok() {
+        eprintln!("Ctrl-C again: quitting without finishing");
+        std::process::exit(130);
+    }
 }
 
 /// Each edge's counters, for an error that says where a stalled run stands.

@@ -453,3 +453,68 @@ fn a_demo_on_a_taken_port_fails_naming_listen_and_a_free_port_is_printed() -> st
     assert!(printed.is_some_and(|p| p != 0), "no port printed: {err}");
     Ok(())
 }
+
+#[test]
+fn a_demo_of_duration_zero_runs_until_ctrl_c_then_finishes_what_it_read() -> std::io::Result<()> {
+    use std::io::{BufRead, BufReader, Read};
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir()?;
+    let mut child = Command::new(common::sitetwin_bin())
+        .args(["demo", "--duration-s", "0", "--points-per-frame", "4000"])
+        .args(["--json", "--out"])
+        .arg(dir.path())
+        .env("SITETWIN_LISTEN", "tcp/127.0.0.1:0")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()?;
+    let stderr = child.stderr.take().expect("piped stderr");
+    let (lines_tx, lines_rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = lines_tx.send(line);
+        }
+    });
+    let mut seen = Vec::new();
+    while !seen
+        .iter()
+        .any(|l: &String| l.contains("running until Ctrl-C"))
+    {
+        match lines_rx.recv_timeout(std::time::Duration::from_secs(60)) {
+            Ok(line) => seen.push(line),
+            Err(e) => panic!("no start line ({e}): {seen:?}"),
+        }
+    }
+    // Long enough for frames to flow past the services' start (a 60 s demo runs in about 30 s).
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()?;
+    assert!(killed.success());
+    let mut stdout = String::new();
+    child
+        .stdout
+        .take()
+        .expect("piped stdout")
+        .read_to_string(&mut stdout)?;
+    let status = child.wait()?;
+    seen.extend(lines_rx.try_iter());
+    assert!(status.success(), "{status}: {seen:#?}");
+    assert!(seen.iter().any(|l| l.contains("Ctrl-C: ending the inputs")));
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON summary");
+    let duration_s = summary["duration_s"].as_f64().unwrap_or(f64::NAN);
+    let frames = summary["frames"].as_u64().unwrap_or(0);
+    // The span reached: more than the first seconds, far less than the 30 days asked for.
+    assert!(duration_s > 1.0 && duration_s < 600.0, "{summary}");
+    // Every frame read was fused (10 frames per simulated second), and the archive was written.
+    assert!(frames as f64 >= 10.0 * duration_s - 1.0, "{summary}");
+    assert_eq!(summary["hub_frames"], summary["frames"], "{summary}");
+    assert!(
+        summary["files_written"].as_u64().unwrap_or(0) > 0,
+        "{summary}"
+    );
+    assert!(
+        summary["map_rms_error_m"].as_f64().unwrap_or(1.0) < 0.05,
+        "{summary}"
+    );
+    Ok(())
+}

@@ -15,12 +15,18 @@ use std::path::Path;
 /// The source name of the loop's excavator.
 pub const LOOP_SOURCE: &str = "excavator1";
 
+/// The simulated span of `--duration-s 0`, s: 30 days, longer than anyone leaves a demo running
+/// before the Ctrl-C that ends it.
+pub const UNTIL_CTRL_C_S: f64 = 30.0 * 86_400.0;
+
 /// The sources to run and how long.
 pub struct Plan {
     /// Named scenario, if any.
     pub scenario: Option<String>,
-    /// Simulated duration, s.
+    /// Simulated duration, s (after a run until Ctrl-C: the span the inputs reached).
     pub duration_s: f64,
+    /// `--duration-s 0`: the run goes on until Ctrl-C.
+    pub until_interrupted: bool,
     /// The loop's settings (for a scenario only `seed` and `duration_s` matter).
     pub sim: ScenarioConfig,
     /// One edge agent per source.
@@ -40,9 +46,24 @@ pub struct Plan {
 impl Plan {
     /// Resolves the arguments: a named scenario's sensors, or the loop's excavator.
     pub fn new(args: &DemoArgs) -> anyhow::Result<Self> {
+        let until_interrupted = args.duration_s == Some(0.0);
+        let requested_s = match until_interrupted {
+            true => Some(UNTIL_CTRL_C_S),
+            false => args.duration_s,
+        };
+        let mut plan = Self::for_duration(args, requested_s)?;
+        if until_interrupted {
+            plan.until_interrupted = true;
+            plan.frames = 0; // unknown: the progress shows a spinner
+        }
+        Ok(plan)
+    }
+
+    /// The plan for `duration_s` of simulated time (`None`: the loop's or the scenario's default).
+    fn for_duration(args: &DemoArgs, duration_s: Option<f64>) -> anyhow::Result<Self> {
         match &args.scenario {
             None => {
-                let duration_s = args.duration_s.unwrap_or(60.0);
+                let duration_s = duration_s.unwrap_or(60.0);
                 let sim = ScenarioConfig {
                     seed: args.seed,
                     duration_s,
@@ -53,6 +74,7 @@ impl Plan {
                 Ok(Self {
                     scenario: None,
                     duration_s,
+                    until_interrupted: false,
                     frames: Scenario::new(sim.clone()).frame_count(),
                     sim,
                     sources: vec![LOOP_SOURCE.to_string()],
@@ -70,7 +92,7 @@ impl Plan {
                         SCENARIO_NAMES.join(", ")
                     )
                 })?;
-                if let Some(d) = args.duration_s {
+                if let Some(d) = duration_s {
                     config.duration_s = d;
                 }
                 config.validate()?;
@@ -80,6 +102,7 @@ impl Plan {
                 Ok(Self {
                     scenario: Some(name.clone()),
                     duration_s,
+                    until_interrupted: false,
                     sim: ScenarioConfig {
                         seed: args.seed,
                         duration_s,

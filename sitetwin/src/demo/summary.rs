@@ -70,6 +70,7 @@ pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
         transport_closures: reports.iter().map(|r| r.transport_closures).sum(),
         transport_reopens: reports.iter().map(|r| r.transport_reopens).sum(),
         wall_s: reports.iter().map(|r| r.wall_s).fold(0.0, f64::max),
+        last_stamp_ns: reports.iter().filter_map(|r| r.last_stamp_ns).max(),
     }
 }
 
