@@ -33,6 +33,8 @@ pub struct AnalyticsConfig {
     pub columns: crate::columns::ColumnsConfig,
     /// Notifications of column status changes (`[notify]`).
     pub notify: crate::notify::NotifyConfig,
+    /// What the archive keeps of poses and registered clouds (`[trace]`).
+    pub trace: crate::trace::TraceConfig,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
     /// directory).
     pub base_dir: PathBuf,
@@ -54,6 +56,7 @@ impl Default for AnalyticsConfig {
             pit: None,
             columns: Default::default(),
             notify: Default::default(),
+            trace: Default::default(),
             base_dir: PathBuf::new(),
         }
     }

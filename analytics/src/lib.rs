@@ -37,6 +37,7 @@ pub mod notify;
 mod publish;
 mod service;
 pub mod tables;
+pub mod trace;
 
 pub use config::AnalyticsConfig;
 pub use coverage::CoverageTracker;

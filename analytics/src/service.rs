@@ -113,12 +113,14 @@ pub struct Analytics {
     pipeline: BTreeMap<PipelineKey, PipelineRow>,
     pipeline_dirty: BTreeSet<PipelineKey>,
     newest_cloud_ns: i64,
+    trace: crate::trace::Trace,
 }
 
 impl Analytics {
     /// Analytics for `config` on `bus`.
     pub fn new(config: AnalyticsConfig, bus: Bus) -> Self {
         Self {
+            trace: crate::trace::Trace::new(&config.site, config.trace.clone()),
             config,
             bus,
             metrics: Arc::default(),
@@ -177,30 +179,32 @@ impl Analytics {
             &self.config.base_dir,
         )?;
         let mut columns_out = 0u64;
-        let clouds = if loading.is_active() || columns.is_active() {
+        let clouds =
+            if loading.is_active() || columns.is_active() || self.trace.config().keeps_clouds() {
+                Some(
+                    self.bus
+                        .subscribe(&keys::hub_site_cloud_all(&site)?)
+                        .await?,
+                )
+            } else {
+                None
+            };
+        let poses = match loading.is_active() || self.config.trace.pose_interval_s >= 0.0 {
+            true => Some(
+                self.bus
+                    .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Pose)?)
+                    .await?,
+            ),
+            false => None,
+        };
+        let tags = if loading.is_active() {
             Some(
                 self.bus
-                    .subscribe(&keys::hub_site_cloud_all(&site)?)
+                    .subscribe(&keys::edge_all(&site, keys::EdgeTopic::TruckTag)?)
                     .await?,
             )
         } else {
             None
-        };
-        let (poses, tags) = if loading.is_active() {
-            (
-                Some(
-                    self.bus
-                        .subscribe(&keys::edge_all(&site, keys::EdgeTopic::Pose)?)
-                        .await?,
-                ),
-                Some(
-                    self.bus
-                        .subscribe(&keys::edge_all(&site, keys::EdgeTopic::TruckTag)?)
-                        .await?,
-                ),
-            )
-        } else {
-            (None, None)
         };
         let mut loading_out = 0u64;
         let joints = self
@@ -255,7 +259,10 @@ impl Analytics {
                     None => break,
                 },
                 s = next(&poses) => match s {
-                    Some(s) => if let Some(p) = self.decode::<MachinePose>(&s) { loading.on_pose(&p) },
+                    Some(s) => if let Some(p) = self.decode::<MachinePose>(&s) {
+                        loading.on_pose(&p);
+                        self.trace.on_pose(&p);
+                    },
                     None => break,
                 },
                 s = next(&tags) => match s {
@@ -350,6 +357,10 @@ impl Analytics {
             return;
         };
         self.metrics.clouds_received.fetch_add(1, Ordering::Relaxed);
+        let traced = self.trace.cloud_due(&frame.source, frame.stamp_ns);
+        if !(traced || loading.is_active() || columns.is_active()) {
+            return; // only the trace wants clouds, and not this one
+        }
         let cloud = match frame.points() {
             Ok(c) => c,
             Err(e) => {
@@ -371,6 +382,11 @@ impl Analytics {
             _ => cloud.xyz,
         };
         self.newest_cloud_ns = self.newest_cloud_ns.max(frame.stamp_ns);
+        if traced {
+            let intensity = cloud.intensity.as_deref();
+            self.trace
+                .on_cloud(&frame.source, frame.stamp_ns, &xyz, intensity);
+        }
         loading.on_cloud(&frame.source, frame.stamp_ns, &xyz);
         columns.on_cloud(&frame.source, frame.stamp_ns, unix_now_ns(), &xyz);
     }
@@ -499,6 +515,8 @@ impl Analytics {
         write_taken(archive, &mut loading.loads)?;
         write_taken(archive, &mut loading.volumes)?;
         write_taken(archive, &mut loading.pit_cells)?;
+        write_taken(archive, &mut self.trace.poses)?;
+        write_taken(archive, &mut self.trace.points)?;
         if !grading.rows.is_empty() {
             archive.write(&grading.rows)?;
             grading.rows.clear();

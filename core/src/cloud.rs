@@ -81,6 +81,16 @@ pub fn transform_cloud(target_from_source: &Iso3, cloud: &PointCloud) -> PointCl
     }
 }
 
+/// At most `max` indexes of `0..len`, spread evenly (all of them when `len <= max`): `⌊k·len/max⌋` for
+/// `k` in `0..max`, so a thinned scan keeps its shape instead of its first rows.
+pub fn even_indices(len: usize, max: usize) -> impl Iterator<Item = usize> {
+    let kept = len.min(max);
+    (0..kept).map(move |k| match len > max {
+        true => (k as u128 * len as u128 / max as u128) as usize,
+        false => k,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -111,5 +121,15 @@ mod tests {
         assert_eq!(cloud.bounds(), Some(([-2.0, 0.0, -1.0], [1.0, 5.0, 3.0])));
         assert_eq!(cloud.valid_count(), 2);
         assert_eq!(PointCloud::default().bounds(), None);
+    }
+
+    #[test]
+    fn even_indices_spread_over_the_whole_range_and_keep_short_ranges_whole() {
+        assert_eq!(even_indices(5, 10).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+        assert_eq!(even_indices(10, 4).collect::<Vec<_>>(), [0, 2, 5, 7]);
+        assert_eq!(even_indices(7, 0).count(), 0);
+        let picked: Vec<usize> = even_indices(1_000_003, 1000).collect();
+        assert_eq!(picked.len(), 1000);
+        assert!(picked.windows(2).all(|w| w[0] < w[1]) && picked[999] > 998_000);
     }
 }

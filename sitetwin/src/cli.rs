@@ -43,7 +43,7 @@ pub enum Command {
     /// Record simulated scenarios as ROS 2 bags with designs and ground truth.
     #[command(subcommand)]
     Sim(record::SimCommand),
-    /// Export archived tables as files other tools open (GeoTIFF, LandXML, XYZ).
+    /// Export archived tables as files other tools open (GeoTIFF, LandXML, XYZ, MCAP for Foxglove).
     #[command(subcommand)]
     Export(export::ExportCommand),
     /// Render an archive's grading as PNG charts and maps with an index.html.

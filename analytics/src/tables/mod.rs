@@ -8,6 +8,7 @@ mod grading;
 mod loading;
 mod notifications;
 mod service;
+mod trace;
 
 pub use columns::{ColumnProgressRow, COLUMN_PROGRESS};
 pub use grading::{
@@ -19,6 +20,7 @@ pub use loading::{
 };
 pub use notifications::{NotificationRow, NOTIFICATIONS};
 pub use service::{state_name, CoverageRow, PipelineRow, MAP_COVERAGE, PIPELINE_STATS};
+pub use trace::{CloudPointRow, PoseRow, MACHINE_POSES, SITE_CLOUD_POINTS};
 
 use crate::archive::{Table, TableRows};
 use arrow_array::{
@@ -70,5 +72,7 @@ pub fn all() -> Result<Vec<(&'static Table, RecordBatch)>, ArrowError> {
         entry::<CoverageRow>()?,
         entry::<PipelineRow>()?,
         entry::<NotificationRow>()?,
+        entry::<PoseRow>()?,
+        entry::<CloudPointRow>()?,
     ])
 }

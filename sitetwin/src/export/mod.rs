@@ -8,9 +8,12 @@
 //!
 //! The snapshot is found by reading only the `time` column of every part file, then the rows of the
 //! parts holding that time.
+//!
+//! `sitetwin export mcap` writes the archive as a Foxglove scene (`mcap.rs`).
 
 mod geotiff;
 mod grid;
+mod mcap;
 mod text;
 
 use crate::archive::{check_root, parse_time, pick_site, time_text};
@@ -26,6 +29,9 @@ pub use grid::spacing;
 pub enum ExportCommand {
     /// One as-built surface snapshot (surface_cells) as GeoTIFF, LandXML TIN or XYZ text.
     Surface(SurfaceArgs),
+    /// The archive as a scene for Foxglove: surface snapshots (foxglove.Grid), the archived site
+    /// clouds (foxglove.PointCloud) and machine poses (foxglove.FrameTransform on /tf).
+    Mcap(mcap::McapArgs),
 }
 
 /// Output formats of `export surface`.
@@ -64,6 +70,7 @@ pub struct SurfaceArgs {
 pub fn run(cmd: ExportCommand) -> anyhow::Result<()> {
     match cmd {
         ExportCommand::Surface(args) => surface(&args),
+        ExportCommand::Mcap(args) => mcap::mcap(&args),
     }
 }
 
