@@ -387,8 +387,8 @@ impl Analytics {
             self.trace
                 .on_cloud(&frame.source, frame.stamp_ns, &xyz, intensity);
         }
-        loading.on_cloud(&frame.source, frame.stamp_ns, &xyz);
         columns.on_cloud(&frame.source, frame.stamp_ns, unix_now_ns(), &xyz);
+        loading.on_cloud(&frame.source, frame.stamp_ns, xyz);
     }
 
     fn handle_tile(

@@ -6,7 +6,8 @@
 //! truck1 stops off the stand's nominal pose (the drivers stop within ±0.5 m and ±10°) and is filled in
 //! several heaps. The template is the one `sim record` writes. A tag read on the approach names it. Measured
 //! (debug, 2026-12-21): −0.59 % at departure, 8 passes for its 8 buckets, arrival 7 s, completion 5 s and
-//! departure 3 s after the truth.
+//! departure 3 s after the truth. Run again with two masts delivered 15 s and 7 s late, as a lagging hub
+//! delivers them: −0.74 %, 8 passes (before the clouds were merged by capture time: −1.18 %).
 
 use nalgebra::Point3;
 use sitetwin_analytics::loading::config::{LoadingConfig, Trucks};
@@ -18,6 +19,9 @@ use sitetwin_sim::SIM_EPOCH_NS;
 
 type TestResult = Result<(), Box<dyn std::error::Error>>;
 
+/// A cloud as the hub delivers it: source, capture time, site-frame points.
+type Cloud = (String, i64, Vec<[f32; 3]>);
+
 const MASTS: [&str; 4] = ["mast_stand1", "mast_stand2", "mast_stand3", "mast_stand4"];
 /// Rays per viewpoint of the template, as `sim record` writes it.
 const TEMPLATE_RAYS_PER_VIEW: usize = 2500;
@@ -26,8 +30,23 @@ fn sim_s(ns: i64) -> f64 {
     (ns - SIM_EPOCH_NS) as f64 * 1e-9
 }
 
+/// How far behind the others the hub delivers two masts' clouds in the skewed run, s (the third-party
+/// loading bag measured up to 17 s on a busy hub).
+const LATE: [(&str, f64); 2] = [("mast_stand1", 15.0), ("mast_stand3", 7.0)];
+
 #[test]
 fn the_first_truck_is_found_filled_to_within_1_percent_and_seen_leaving() -> TestResult {
+    first_truck(&[])
+}
+
+/// Regression: fed in arrival order, masts delivered late (as a lagging hub delivers them) reset the
+/// others' surveys and merged passes; the analysis now orders the clouds by capture time.
+#[test]
+fn masts_delivered_late_give_the_same_load_and_passes() -> TestResult {
+    first_truck(&LATE)
+}
+
+fn first_truck(late: &[(&str, f64)]) -> TestResult {
     let dir = tempfile::tempdir()?;
     let mut sim = SiteSim::named("loading", 42, Some(240.0))?.only(&MASTS)?;
     let fleet = sim
@@ -72,6 +91,8 @@ fn the_first_truck_is_found_filled_to_within_1_percent_and_seen_leaving() -> Tes
         truck_id: "T-0042".into(),
     });
     let mut newest = 0;
+    // Per late mast: its clouds not yet delivered.
+    let mut delayed: Vec<std::collections::VecDeque<Cloud>> = vec![Default::default(); late.len()];
     let mut truth_series: Vec<(i64, f64)> = Vec::new();
     while let Some(frame) = sim.next_frame() {
         if let Some(k) = sim.world().trucks.first() {
@@ -88,7 +109,23 @@ fn the_first_truck_is_found_filled_to_within_1_percent_and_seen_leaving() -> Tes
             })
             .collect();
         newest = frame.stamp_ns;
-        loading.on_cloud(&frame.source, frame.stamp_ns, &site_xyz);
+        match late.iter().position(|(source, _)| *source == frame.source) {
+            Some(k) => delayed[k].push_back((frame.source.clone(), frame.stamp_ns, site_xyz)),
+            None => loading.on_cloud(&frame.source, frame.stamp_ns, site_xyz),
+        }
+        for (queue, (_, lag_s)) in delayed.iter_mut().zip(late) {
+            while queue
+                .front()
+                .is_some_and(|d| d.1 + (lag_s * 1e9) as i64 <= newest)
+            {
+                if let Some((source, stamp_ns, xyz)) = queue.pop_front() {
+                    loading.on_cloud(&source, stamp_ns, xyz);
+                }
+            }
+        }
+    }
+    for (source, stamp_ns, xyz) in delayed.into_iter().flatten() {
+        loading.on_cloud(&source, stamp_ns, xyz);
     }
     loading.finish(newest);
     let world = sim.world();

@@ -64,9 +64,8 @@ impl Default for HubConfig {
 pub struct MapUpdatesConfig {
     /// `elevation` (heights, for viewers), ms (default 1000).
     pub elevation_interval_ms: u64,
-    /// `surface` (heights, variances, counts, times, for analyses), ms (default 1000; 5000 costs the wire
-    /// about half, but its bursts of tiles made analytics miss loading passes on the third-party loading
-    /// bag, an open issue).
+    /// `surface` (heights, variances, counts, times, for analyses), ms (default 5000: analytics grades in
+    /// 5 s intervals, and a cell seen by every frame then costs one update in 5 s, not five).
     pub surface_interval_ms: u64,
     /// `detail` (min, max, intensity, source), ms (default 5000).
     pub detail_interval_ms: u64,
@@ -76,7 +75,7 @@ impl Default for MapUpdatesConfig {
     fn default() -> Self {
         Self {
             elevation_interval_ms: 1000,
-            surface_interval_ms: 1000,
+            surface_interval_ms: 5000,
             detail_interval_ms: 5000,
         }
     }

@@ -7,8 +7,10 @@
 //! queues what it measured: live messages in [`Loading::out`], rows of `loading_events`, `truck_loads` and
 //! `pit_cells` for the archive.
 
+mod buckets;
 pub mod config;
 mod fleet;
+mod order;
 mod pit;
 mod record;
 mod settle;
@@ -25,15 +27,15 @@ use sitetwin_proto::msg::{
     MachinePose, TruckPhase, TruckState, TruckTag,
 };
 use stand::{Detector, Search, StandView};
-use std::collections::VecDeque;
 use std::path::Path;
 pub use truck::{Estimate, PassEvent, TruckLoad};
 
+/// Points this far beyond `crop_radius_m` of the stand are kept for the analysis too, m (the truck's
+/// vessel is surveyed wherever it registered, which the crop bounds only through the search).
+const STAND_MARGIN_M: f64 = 2.0;
+
 /// How far beyond the stand radius a standing truck's body is looked for before the stand is searched, m.
 const OCCUPIED_MARGIN_M: f64 = 2.0;
-
-/// Joint states kept for gating clouds, s.
-const JOINT_MEMORY_S: f64 = 30.0;
 
 /// Why loading could not start.
 #[derive(Debug, thiserror::Error)]
@@ -109,7 +111,8 @@ pub struct Loading {
     tags: tags::Tags,
     /// When the last truck left, ns.
     last_departure_ns: Option<i64>,
-    buckets: VecDeque<(i64, [f64; 3])>,
+    buckets: buckets::Buckets,
+    order: order::CaptureOrder,
     excavation: Option<[f64; 3]>,
     pit_before: bool,
     /// Live messages waiting to be published.
@@ -162,7 +165,8 @@ impl Loading {
             arrivals: 0,
             tags: tags::Tags::default(),
             last_departure_ns: None,
-            buckets: VecDeque::new(),
+            buckets: buckets::Buckets::default(),
+            order: order::CaptureOrder::default(),
             excavation: None,
             pit_before: false,
             out: Vec::new(),
@@ -189,11 +193,7 @@ impl Loading {
         let Some(tip) = joints.bucket_tip_site_m else {
             return;
         };
-        self.buckets.push_back((joints.stamp_ns, tip));
-        let oldest = joints.stamp_ns - (JOINT_MEMORY_S * 1e9) as i64;
-        while self.buckets.front().is_some_and(|b| b.0 < oldest) {
-            self.buckets.pop_front();
-        }
+        self.buckets.push(joints.stamp_ns, tip);
     }
 
     /// A truck tag: names the next truck found at the stand ([`tags`]).
@@ -211,8 +211,37 @@ impl Loading {
         }
     }
 
-    /// A registered cloud of `source` (site frame) captured at `stamp_ns`.
-    pub fn on_cloud(&mut self, source: &str, stamp_ns: i64, site_xyz: &[[f32; 3]]) {
+    /// A registered cloud of `source` (site frame) captured at `stamp_ns`, in arrival order: analysed
+    /// once every live source has delivered its clouds up to it ([`order`]).
+    pub fn on_cloud(&mut self, source: &str, stamp_ns: i64, site_xyz: Vec<[f32; 3]>) {
+        if !self.is_active() {
+            return;
+        }
+        let site_xyz = self.what_is_read(site_xyz);
+        for (source, stamp_ns, xyz) in self.order.push(source, stamp_ns, site_xyz) {
+            self.on_ordered_cloud(&source, stamp_ns, &xyz);
+        }
+    }
+
+    /// The points of a cloud the analysis can read: near the stand (where trucks are searched, registered
+    /// and surveyed) or over the pit. The rest is dropped before the clouds are held for ordering.
+    fn what_is_read(&self, mut site_xyz: Vec<[f32; 3]>) -> Vec<[f32; 3]> {
+        let stand = self.fleet.as_ref().map(|f| {
+            let r = self.config.crop_radius_m + STAND_MARGIN_M;
+            (f.trucks.stand_m, r * r)
+        });
+        site_xyz.retain(|p| {
+            let (x, y) = (f64::from(p[0]), f64::from(p[1]));
+            let near_stand =
+                stand.is_some_and(|([sx, sy], r2)| (x - sx).powi(2) + (y - sy).powi(2) <= r2);
+            near_stand || self.pit.as_ref().is_some_and(|pit| pit.covers(x, y))
+        });
+        site_xyz
+    }
+
+    /// A registered cloud, in capture order across sources.
+    fn on_ordered_cloud(&mut self, source: &str, stamp_ns: i64, site_xyz: &[[f32; 3]]) {
+        self.buckets.forget_before_cloud(stamp_ns);
         self.pit_cloud(stamp_ns, site_xyz);
         let Some(fleet) = &self.fleet else {
             return;
@@ -314,9 +343,8 @@ impl Loading {
         let corners = fleet.vessel.site_corners(&truck.site_from_truck);
         let m = self.config.bucket_margin_m;
         self.buckets
-            .iter()
-            .filter(|(t, _)| (t - stamp_ns).abs() <= gate)
-            .any(|(_, tip)| within_outline(&corners, tip[0], tip[1], m))
+            .near(stamp_ns, gate)
+            .any(|tip| within_outline(&corners, tip[0], tip[1], m))
     }
 
     fn pit_cloud(&mut self, stamp_ns: i64, site_xyz: &[[f32; 3]]) {
@@ -533,6 +561,9 @@ impl Loading {
     /// At shutdown: confirms what the last presence check allows, records the standing truck's load (not
     /// departed) and the pit's final map.
     pub fn finish(&mut self, newest_ns: i64) {
+        for (source, stamp_ns, xyz) in self.order.drain() {
+            self.on_ordered_cloud(&source, stamp_ns, &xyz);
+        }
         if let Some(truck) = self.truck.take() {
             self.truck = Some(truck);
             self.check_presence(newest_ns);

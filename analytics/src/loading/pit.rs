@@ -49,15 +49,17 @@ impl PitView {
         self.site_from_machine = Some(site_from_machine);
     }
 
+    /// Whether `(x, y)` is over the pit's bounding box.
+    pub(super) fn covers(&self, x: f64, y: f64) -> bool {
+        let [x0, x1, y0, y1] = self.bounds;
+        (x0..=x1).contains(&x) && (y0..=y1).contains(&y)
+    }
+
     /// Adds a cloud's points over the pit's bounding box; drops clouds older than `window_s`.
     pub(super) fn push(&mut self, stamp_ns: i64, site_xyz: &[[f32; 3]], window_s: f64) {
-        let [x0, x1, y0, y1] = self.bounds;
         let inside: Vec<[f32; 3]> = site_xyz
             .iter()
-            .filter(|p| {
-                let (x, y) = (f64::from(p[0]), f64::from(p[1]));
-                (x0..=x1).contains(&x) && (y0..=y1).contains(&y)
-            })
+            .filter(|p| self.covers(f64::from(p[0]), f64::from(p[1])))
             .copied()
             .collect();
         if inside.is_empty() {
