@@ -220,11 +220,11 @@ class MapReplica:
         hi = self.tile_extent((max(xs), max(ys)), self.spec)
         return (lo[0], lo[1], hi[2], hi[3])
 
-    def heights(self, key):
-        """A copy of the tile's height_m layer, or None."""
+    def layer(self, key, name):
+        """A copy of the tile's layer `name` (height_m, last_update_ns, ...), or None."""
         with self.lock:
             tile = self.tiles.get(key)
-            h = tile[1].get("height_m") if tile else None
+            h = tile[1].get(name) if tile else None
             return None if h is None else h.copy()
 
     def observed_cells(self):
@@ -371,38 +371,47 @@ class Client:
                     self.error(self.query_key, e)
 
     def compare(self, rect):
-        """Queries rect at the map's resolution; returns (compared cells, within 5 mm)."""
+        """Queries rect at the map's resolution and compares it with the rebuilt map. Returns a dict:
+        compared (cells both hold), within_5mm (of those), unchanged (cells the hub has not fused into
+        since the update we hold: same last_update_ns) and unchanged_within_1mm (of those: the
+        reconstruction itself, as heights travel quantised to 1 mm). The hub's map moves on while the
+        updates are paced (analytics' `surface` group: every 5 s), so only the unchanged cells must agree."""
         cell = self.replica.spec[0]
         step = cell * MAX_QUERY_CELLS
-        compared = within = 0
+        out = {"compared": 0, "within_5mm": 0, "unchanged": 0, "unchanged_within_1mm": 0}
         y = rect[1]
         while y < rect[3]:
             x = rect[0]
             while x < rect[2]:
                 chunk = (x, y, min(x + step, rect[2]), min(y + step, rect[3]))
-                reply = self.query(chunk, ["height_m"], attempts=3)
+                reply = self.query(chunk, ["height_m", "last_update_ns"], attempts=3)
                 if reply is None:
                     print("warning: no reply to the comparison query (has the site stopped?): "
                           "nothing compared", file=sys.stderr)
-                    return 0, 0
+                    return out
                 for t in reply.tiles:
-                    ours = self.replica.heights((t.ix, t.iy))
+                    key = (t.ix, t.iy)
+                    ours, our_times = self.replica.layer(key, "height_m"), self.replica.layer(key, "last_update_ns")
                     if ours is None or (t.cell_size_m, t.tile_cells) != self.replica.spec:
                         continue
                     try:
-                        theirs = next((decode_full_layer(l, t.tile_cells ** 2) for l in t.layers
-                                       if l.name == "height_m"), None)
+                        theirs = {l.name: decode_full_layer(l, t.tile_cells ** 2) for l in t.layers}
                     except ValueError as e:
                         self.error(self.query_key, e)
                         continue
-                    if theirs is None:
+                    if "height_m" not in theirs:
                         continue
-                    both = np.isfinite(ours) & np.isfinite(theirs)
-                    compared += int(both.sum())
-                    within += int((np.abs(ours[both] - theirs[both]) <= 0.005).sum())
+                    both = np.isfinite(ours) & np.isfinite(theirs["height_m"])
+                    diff = np.abs(ours - theirs["height_m"])
+                    out["compared"] += int(both.sum())
+                    out["within_5mm"] += int((diff[both] <= 0.005).sum())
+                    if our_times is not None and "last_update_ns" in theirs:
+                        same = both & (our_times == theirs["last_update_ns"])
+                        out["unchanged"] += int(same.sum())
+                        out["unchanged_within_1mm"] += int((diff[same] <= 0.001).sum())
                 x += step
             y += step
-        return compared, within
+        return out
 
 
 def open_session(endpoint):
@@ -451,20 +460,23 @@ def run(args, hub_pb2, analytics_pb2):
         except KeyboardInterrupt:
             print("interrupted: comparing what we have", file=sys.stderr)
         rect = args.region or client.replica.bbox()
-        compared = within = 0
+        cmp = {"compared": 0, "within_5mm": 0, "unchanged": 0, "unchanged_within_1mm": 0}
         if rect is None:
             print("warning: no map tiles received: nothing to compare", file=sys.stderr)
         elif client.replica.spec is None:
             print("warning: --region given but no map tiles received", file=sys.stderr)
         else:
-            compared, within = client.compare(rect)
+            cmp = client.compare(rect)
         with client.lock:
             c = dict(client.counts)
         return {"tiles": len(client.replica.tiles), "updates": c["updates"],
                 "base_queries": c["base_queries"], "observed_cells": client.replica.observed_cells(),
                 "grading_samples": c["grading_samples"], "loading_messages": c["loading_messages"],
-                "column_progress": c["column_progress"], "compared_cells": compared,
-                "within_5mm": within / compared if compared else 0.0, "map_bytes": c["map_bytes"],
+                "column_progress": c["column_progress"], "compared_cells": cmp["compared"],
+                "within_5mm": cmp["within_5mm"] / cmp["compared"] if cmp["compared"] else 0.0,
+                "unchanged_cells": cmp["unchanged"],
+                "unchanged_within_1mm": cmp["unchanged_within_1mm"] / cmp["unchanged"] if cmp["unchanged"] else 0.0,
+                "map_bytes": c["map_bytes"],
                 "decode_errors": c["decode_errors"]}
     finally:
         session.close()

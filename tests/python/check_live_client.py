@@ -3,8 +3,10 @@
 Usage: check_live_client.py SUMMARY.json [--min-tiles N] [--min-grading N] [--min-within F]
 
 Checks: map updates were received (updates > 0), at least --min-tiles tiles rebuilt (default 1), at least
---min-grading grading samples (default 1), and at least --min-within (default 0.95) of the cells compared
-with the hub's region query within 5 mm of the rebuilt map (no compared cells fails).
+--min-grading grading samples (default 1); of the cells the hub has not fused into since the update the
+client holds (same last_update_ns), at least 99.9 % equal to the hub's within 1 mm (the quantisation: the
+reconstruction, cell for cell), at least 1000 such cells; and at least --min-within (default 0.8) of all
+compared cells within 5 mm (the rest moved on in the hub while the updates are paced).
 Prints 'N passed, N failed' and exits non-zero on any failure.
 """
 import argparse
@@ -17,7 +19,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("summary")
 ap.add_argument("--min-tiles", type=int, default=1)
 ap.add_argument("--min-grading", type=int, default=1)
-ap.add_argument("--min-within", type=float, default=0.95)
+ap.add_argument("--min-within", type=float, default=0.8)
 args = ap.parse_args()
 
 try:
@@ -25,7 +27,8 @@ try:
         s = json.load(f)
 except (OSError, ValueError) as e:
     sys.exit(f"error: cannot read the live client's summary {args.summary}: {e}")
-missing = [k for k in ("tiles", "updates", "grading_samples", "compared_cells", "within_5mm") if k not in s]
+missing = [k for k in ("tiles", "updates", "grading_samples", "compared_cells", "within_5mm", "unchanged_cells",
+                       "unchanged_within_1mm") if k not in s]
 if missing:
     sys.exit(f"error: {args.summary} lacks {', '.join(missing)}: not a subscribe.py summary")
 
@@ -38,4 +41,7 @@ check(f"at least {args.min_within:.0%} of compared cells within 5 mm",
       s["compared_cells"] > 0 and s["within_5mm"] >= args.min_within,
       f"within_5mm {s['within_5mm']:.4f} of {s['compared_cells']} compared cells"
       + (" (no cells compared: did the site stop before the final query?)" if not s["compared_cells"] else ""))
+check("the unchanged cells equal the hub's within the 1 mm quantisation (99.9 %, >= 1000 cells)",
+      s["unchanged_cells"] >= 1000 and s["unchanged_within_1mm"] >= 0.999,
+      f"{s['unchanged_within_1mm']:.4f} of {s['unchanged_cells']} unchanged cells")
 finish()
