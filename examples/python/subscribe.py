@@ -8,7 +8,9 @@ Usage:
 It generates the protobuf classes from proto/proto/sitetwin/v1/*.proto at run time (grpc_tools.protoc, into a
 temporary directory), joins the site's Zenoh network as a client, prints one line per analytics sample
 (grading, loading, columns), rebuilds the hub's map from `hub/map/surface/<ix>_<iy>` and, at the end,
-compares it with a region query of the hub's current map.
+compares it with a region query of the hub's current map: every cell (`within_5mm`), and the cells the hub
+has not fused into since the update held (same `last_update_ns`: `unchanged_within_1mm`, the reconstruction
+within the 1 mm quantisation).
 
 Map tiles (hub.proto, schema 1.10). A tile (ix, iy) holds tile_cells x tile_cells cells, row-major (row = y).
 - A full tile (no `base_revision`, e.g. in a MapQueryReply) carries each layer as one zstd frame of
