@@ -84,6 +84,17 @@ async fn wait_until(
     Ok(())
 }
 
+/// Like [`wait_until`], but also stops once `task` has ended: a service that failed or panicked is then
+/// awaited at once and its error reported, rather than waited for until `timeout` says only "timed out".
+async fn wait_for_service<T>(
+    what: &str,
+    timeout: Duration,
+    task: &tokio::task::JoinHandle<T>,
+    mut done: impl FnMut() -> bool,
+) -> anyhow::Result<()> {
+    wait_until(what, timeout, || done() || task.is_finished()).await
+}
+
 /// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub (registering the
 /// sources `calibration` names from its spheres) and analytics (`analytics`'s designs and machines)
 /// archiving to `out` until every edge has finished its input, with the router on `listen` (from
@@ -218,18 +229,22 @@ pub async fn run(
             })
             .collect::<Vec<_>>()
     };
-    if let Err(e) = wait_until("the hub to fuse every frame", STEP_TIMEOUT, || {
-        not_fused().is_empty()
-    })
+    if let Err(e) = wait_for_service(
+        "the hub to fuse every frame",
+        STEP_TIMEOUT,
+        &hub_task,
+        || not_fused().is_empty(),
+    )
     .await
     {
         anyhow::bail!("{e}; frames seen by the hub: {}", not_fused().join(", "));
     }
     let _ = stop_hub.send(true);
     let hub = hub_task.await.context("hub task")??;
-    wait_until(
+    wait_for_service(
         "analytics to receive the hub's final Health (state Stopped, sent after its last tiles)",
         STEP_TIMEOUT,
+        &analytics_task,
         || analytics_metrics.hub_stopped.load(Ordering::Acquire),
     )
     .await?;
@@ -294,4 +309,21 @@ fn edge_states(
         })
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_service_that_panicked_is_reported_not_waited_for() {
+        // Regression: a panic in the analytics task left the run waiting its full step timeout for the
+        // hub's final Health, then reporting only "timed out".
+        let task = tokio::spawn(async { panic!("analytics fell over") });
+        let waited =
+            wait_for_service("a flag never set", Duration::from_secs(2), &task, || false).await;
+        assert!(waited.is_ok(), "{waited:?}");
+        let outcome = task.await;
+        assert!(outcome.is_err_and(|e| e.is_panic()));
+    }
 }
