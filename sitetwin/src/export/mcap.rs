@@ -348,17 +348,7 @@ pub fn mcap(args: &McapArgs) -> anyhow::Result<()> {
     if window.0 > window.1 {
         bail!("--from is after --to");
     }
-    let dir = args.out.parent().filter(|d| !d.as_os_str().is_empty());
-    if let Some(dir) = dir {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let name = args
-        .out
-        .file_name()
-        .with_context(|| format!("{} is not a file name", args.out.display()))?;
-    let tmp = args
-        .out
-        .with_file_name(format!(".{}.tmp", name.to_string_lossy()));
+    let tmp = super::temporary_beside(&args.out)?;
     let file =
         std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let mut scene = Scene::new(window);

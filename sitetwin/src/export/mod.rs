@@ -154,8 +154,9 @@ fn surface(args: &SurfaceArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` through a temporary file beside it, so a failed run leaves no partial file.
-pub fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+/// The temporary file an output `path` is written to before it is renamed into place (`.<name>.tmp`
+/// beside it); creates `path`'s directory.
+pub fn temporary_beside(path: &Path) -> anyhow::Result<PathBuf> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
     if let Some(dir) = dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -163,7 +164,12 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let name = path
         .file_name()
         .with_context(|| format!("{} is not a file name", path.display()))?;
-    let tmp = path.with_file_name(format!(".{}.tmp", name.to_string_lossy()));
+    Ok(path.with_file_name(format!(".{}.tmp", name.to_string_lossy())))
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it, so a failed run leaves no partial file.
+pub fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = temporary_beside(path)?;
     std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
