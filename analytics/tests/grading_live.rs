@@ -97,7 +97,7 @@ async fn a_half_graded_pad_gives_half_its_area_live_and_a_status_grid_that_match
     for k in 0..=4 {
         let t = T0 + k * S;
         map.insert_frame(&ScanFrame::new(&pts, [1.6, 1.6, 30.0], t, src))?;
-        for (key, cells) in map.take_changed() {
+        for sitetwin_core::elevation::TileChanges { key, cells, .. } in map.take_changed() {
             let tile = map
                 .export_tile(key)
                 .ok_or_else(|| anyhow::anyhow!("tile"))?;

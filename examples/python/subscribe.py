@@ -12,7 +12,7 @@ compares it with a region query of the hub's current map: every cell (`within_5m
 has not fused into since the update held (same `last_update_ns`: `unchanged_within_1mm`, the reconstruction
 within the 1 mm quantisation).
 
-Map tiles (hub.proto, schema 1.10). A tile (ix, iy) holds tile_cells x tile_cells cells, row-major (row = y).
+Map tiles (hub.proto, schema 1.11). A tile (ix, iy) holds tile_cells x tile_cells cells, row-major (row = y).
 - A full tile (no `base_revision`, e.g. in a MapQueryReply) carries each layer as one zstd frame of
   tile_cells^2 little-endian values: encoding 1 f32, 2 u32, 3 i64 (NaN floats where unobserved).
 - An update (`base_revision` set) lists the changed cells: `cells` is one zstd frame of LEB128 varints,
@@ -22,7 +22,11 @@ Map tiles (hub.proto, schema 1.10). A tile (ix, iy) holds tile_cells x tile_cell
     5 LOG2:  same tagging, value 2^(q / 16) (variances);
     6 U32, 7 I64: zigzag(v - v_prev), no NaN tag (counts);
     8 I64_DICT (times in ns): varint k, the k distinct values ascending as zigzag deltas, then per cell
-      zigzag(i - i_prev) of its value's index i.
+      zigzag(i - i_prev) of its value's index i;
+    10 I64_DICT_INDEX (1.11, what a hub writes for times): as 8 with each index i a plain varint;
+    11 U32_PLAIN (1.11, counts, sources): one plain varint per value;
+    9 LOG2_PER_COUNT (1.11, variances beside a count): r = q + round(16 log2 max(count, 1)) with q as in
+      5; varint zigzag(m) (m: the median r), then per cell 0 = NaN, else zigzag(r - m) + 1.
   q_prev is the previous non-NaN q of the layer, 0 before the first; zigzag maps 0, -1, 1, -2 to 0, 1, 2, 3.
   Base 0 lists every observed cell (the rest are unobserved); a base we hold (or have passed: the values
   are absolute) writes the listed cells; a newer base than we hold means we missed revisions, so we ask
@@ -45,10 +49,11 @@ except ImportError as e:
     sys.exit(f"error: {e}; install the client's packages: pip install -r tests/python/requirements.txt")
 
 PROTO_DIR = Path(__file__).resolve().parent.parent.parent / "proto" / "proto"
-SCHEMA_MAJOR, SCHEMA_MINOR = 1, 10
+SCHEMA_MAJOR, SCHEMA_MINOR = 1, 11
 SURFACE_LAYERS = ["height_m", "variance_m2", "count", "last_update_ns"]
 FULL_DTYPES = {1: np.dtype("<f4"), 2: np.dtype("<u4"), 3: np.dtype("<i8")}
-UPDATE_DTYPES = {4: np.float32, 5: np.float32, 6: np.uint32, 7: np.int64, 8: np.int64}
+UPDATE_DTYPES = {4: np.float32, 5: np.float32, 6: np.uint32, 7: np.int64, 8: np.int64,
+                 9: np.float32, 10: np.int64, 11: np.uint32}
 CONNECT_TIMEOUT_S = 30.0
 QUERY_TIMEOUT_S = 10.0
 MAX_QUERY_CELLS = 2048  # per side of one comparison query (the hub answers at most 4096²)
@@ -115,20 +120,43 @@ def decode_cells(data, cells_in_tile):
     return cells
 
 
-def decode_update_layer(layer, n):
-    """An update layer's n values (encodings 4-8) as a numpy array."""
+def decode_update_layers(layers, n):
+    """An update's layers as {name: numpy array of n values}; a variance written relative to the cells'
+    counts (encoding 9) after the count layer it needs."""
+    out = {l.name: decode_update_layer(l, n) for l in layers if l.encoding != 9}
+    for l in layers:
+        if l.encoding == 9:
+            if "count" not in out:
+                raise ValueError(f"layer {l.name}: encoding 9 needs a count layer in the same tile")
+            out[l.name] = decode_update_layer(l, n, out["count"])
+    return out
+
+
+def decode_update_layer(layer, n, count=None):
+    """An update layer's n values (encodings 4-11) as a numpy array; `count`: the cells' counts (for 9)."""
     if layer.encoding not in UPDATE_DTYPES:
         raise ValueError(f"layer {layer.name}: encoding {layer.encoding} is not an update encoding")
     u = read_varints(decompress(layer.data, max(n, 1) * 20))
-    if layer.encoding == 8:
+    if layer.encoding in (8, 10):
         k = int(u[0]) if u.size else -1
         if k < 0 or k > n or u.size != 1 + k + n:
             raise ValueError(f"layer {layer.name}: a dictionary of {k} for {n} cells in {u.size} varints")
         distinct = np.cumsum(unzigzag(u[1:1 + k]))
-        index = np.cumsum(unzigzag(u[1 + k:]))
+        index = np.cumsum(unzigzag(u[1 + k:])) if layer.encoding == 8 else u[1 + k:].astype(np.int64)
         if index.size and (index.min() < 0 or index.max() >= k):
             raise ValueError(f"layer {layer.name}: a dictionary index outside its {k} values")
         return distinct[index].astype(np.int64)
+    if layer.encoding == 9:
+        # r = q + round(16 log2 max(count, 1)): zigzag(median r), then 0 for NaN or zigzag(r - median) + 1.
+        if u.size != n + 1:
+            raise ValueError(f"layer {layer.name}: {u.size} values for {n} cells and a median")
+        median, u = unzigzag(u[:1])[0], u[1:]
+        nan = u == 0
+        steps = np.round(np.log2(np.maximum(count.astype(np.float64), 1.0)) * 16.0).astype(np.int64)
+        q = median + unzigzag(u[~nan] - np.uint64(1)) - steps[~nan]
+        out = np.full(n, np.nan, np.float32)
+        out[~nan] = np.exp2(q / 16.0).astype(np.float32)
+        return out
     if u.size != n:
         raise ValueError(f"layer {layer.name}: {u.size} values for {n} cells")
     if layer.encoding in (4, 5):
@@ -138,8 +166,8 @@ def decode_update_layer(layer, n):
         out = np.full(n, np.nan, np.float32)
         out[~nan] = v.astype(np.float32)
         return out
-    v = np.cumsum(unzigzag(u))
-    if layer.encoding == 6 and v.size and (v.min() < 0 or v.max() > 0xFFFFFFFF):
+    v = u.astype(np.int64) if layer.encoding == 11 else np.cumsum(unzigzag(u))
+    if layer.encoding in (6, 11) and v.size and (v.min() < 0 or v.max() > 0xFFFFFFFF):
         raise ValueError(f"layer {layer.name}: value outside u32")
     return v.astype(UPDATE_DTYPES[layer.encoding])
 
@@ -196,7 +224,7 @@ class MapReplica:
                 if base > 0 and (held is None or base > held[0]):
                     return self.NEEDS_BASE
                 cells = decode_cells(msg.cells, n)
-                values = {l.name: decode_update_layer(l, cells.size) for l in msg.layers}
+                values = decode_update_layers(msg.layers, cells.size)
                 layers = {} if base == 0 else held[1]
                 for name, v in values.items():
                     full = layers.setdefault(name, empty_layer(v.dtype, n))

@@ -64,19 +64,27 @@ impl Default for HubConfig {
 pub struct MapUpdatesConfig {
     /// `elevation` (heights, for viewers), ms (default 1000).
     pub elevation_interval_ms: u64,
-    /// `surface` (heights, variances, counts, times, for analyses), ms (default 5000: analytics grades in
-    /// 5 s intervals, and a cell seen by every frame then costs one update in 5 s, not five).
+    /// `surface` (heights, variances, counts, times, for analyses), ms (default 20 000: a cell seen by every
+    /// frame costs one update in 20 s; each tile has its own phase in the interval, so analytics, which
+    /// grades every 5 s, gets a quarter of the refined tiles fresh in each of its intervals, and a tile
+    /// where the terrain changed within `change_interval_ms`).
     pub surface_interval_ms: u64,
     /// `detail` (min, max, intensity, source), ms (default 5000).
     pub detail_interval_ms: u64,
+    /// A tile where a terrain change reset a cell (digging, dumping, grading: the surface moved, not only
+    /// its estimate) goes out in every group within this, however long the group's interval, ms
+    /// (default 10 000: half the surface interval; shorter costs more where trucks and buckets keep moving
+    /// the surface — 5000 took the loading replay's updates from 0.23 to 0.25 × its clouds).
+    pub change_interval_ms: u64,
 }
 
 impl Default for MapUpdatesConfig {
     fn default() -> Self {
         Self {
             elevation_interval_ms: 1000,
-            surface_interval_ms: 5000,
+            surface_interval_ms: 20_000,
             detail_interval_ms: 5000,
+            change_interval_ms: 10_000,
         }
     }
 }

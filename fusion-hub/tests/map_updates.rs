@@ -242,3 +242,133 @@ async fn subscribers_from_the_start_and_late_rebuild_the_hubs_map_within_the_qua
     }
     Ok(())
 }
+
+/// The updates waiting on `sub`.
+fn updates(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+) -> Vec<MapTile> {
+    let mut out = Vec::new();
+    while let Ok(Some(s)) = sub.try_recv() {
+        out.push(MapTile::decode(&s.payload().to_bytes()).expect("a valid update"));
+    }
+    out
+}
+
+/// Frame `seq` at `stamp_ns`: a 1 m square of points every 2 cm at height `z_m`, from a sensor 10 m above.
+fn flat(seq: u64, stamp_ns: i64, z_m: f64) -> CloudFrame {
+    let mut xyz = Vec::new();
+    for j in 0..50 {
+        for i in 0..50 {
+            let (x, y) = (0.02 * f64::from(i) + 0.011, 0.02 * f64::from(j) + 0.013);
+            xyz.push([(x - 0.5) as f32, (y - 0.5) as f32, (z_m - 10.0) as f32]);
+        }
+    }
+    let codec = CodecSpec {
+        resolution_m: 0.001,
+        ..CodecSpec::default()
+    };
+    CloudFrame::with_cloud(
+        SITE,
+        "mast",
+        "l",
+        seq,
+        stamp_ns,
+        &PointCloud::from_xyz(xyz),
+        codec,
+        Some(Iso3::translation(0.5, 0.5, 10.0)),
+    )
+    .expect("a valid frame")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_waits_for_its_slot(
+) -> Result<(), Box<dyn std::error::Error>> {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17459));
+    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
+    let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+    let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+    let sub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+    let sub = sub_bus
+        .subscribe(&keys::hub_map_group(SITE, MapGroup::Surface.name())?)
+        .await?;
+    let config = HubConfig {
+        site: SITE.into(),
+        wait_for_subscribers_s: 0.0,
+        publish_interval_ms: 50,
+        map_updates: MapUpdatesConfig {
+            surface_interval_ms: 60_000,
+            change_interval_ms: 500,
+            ..MapUpdatesConfig::default()
+        },
+        ..HubConfig::default()
+    };
+    let hub = FusionHub::new(config, hub_bus.clone());
+    let metrics = hub.metrics();
+    let (stop, stop_rx) = tokio::sync::watch::channel(false);
+    let task = tokio::spawn(hub.run(stop_rx));
+    let edge = edge_bus
+        .publisher::<CloudFrame>(keys::edge(SITE, "mast", EdgeTopic::Cloud)?, Qos::BULK)
+        .await?;
+    assert!(edge.wait_for_subscribers(TIMEOUT).await, "hub subscribed");
+    let t0 = 1_700_000_000_000_000_000i64;
+    let s = 1_000_000_000i64;
+    let mut seq = 0;
+    let mut send = |stamp_ns: i64, z_m: f64| {
+        let frame = flat(seq, stamp_ns, z_m);
+        seq += 1;
+        (frame, seq)
+    };
+    // The ground, then a frame past the tile's first slot (at most 60 s of capture time later).
+    for (stamp, z) in [(t0, 0.3), (t0 + 61 * s, 0.3)] {
+        let (frame, n) = send(stamp, z);
+        edge.put(&frame).await?;
+        assert!(wait_until(TIMEOUT, || metrics.frames("mast") == n).await);
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    let first = updates(&sub);
+    assert!(
+        !first.is_empty(),
+        "the first slot passed: the tile went out"
+    );
+    // Refinement for 3 s of capture time: the tile waits for its next slot (60 s after its first).
+    for k in 1..=3 {
+        let (frame, n) = send(t0 + (61 + k) * s, 0.3);
+        edge.put(&frame).await?;
+        assert!(wait_until(TIMEOUT, || metrics.frames("mast") == n).await);
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(updates(&sub).len(), 0, "refinement waits for the slot");
+    // The ground drops 0.3 m (digging) over a second: a terrain change, out within 0.5 s of capture time.
+    for k in 0..5 {
+        let (frame, n) = send(t0 + 65 * s + k * s / 4, 0.0);
+        edge.put(&frame).await?;
+        assert!(wait_until(TIMEOUT, || metrics.frames("mast") == n).await);
+    }
+    let (frame, n) = send(t0 + 67 * s, 0.0);
+    edge.put(&frame).await?;
+    assert!(wait_until(TIMEOUT, || metrics.frames("mast") == n).await);
+    let mut dug = Vec::new();
+    assert!(
+        wait_until(TIMEOUT, || {
+            dug.extend(updates(&sub));
+            !dug.is_empty()
+        })
+        .await,
+        "the terrain change went out"
+    );
+    let Some(LayerData::F32(h)) = dug[0].layer("height_m") else {
+        panic!("heights");
+    };
+    let lowered = h.iter().filter(|z| (**z - 0.0).abs() < 0.02).count();
+    assert!(
+        lowered * 2 > h.len(),
+        "{lowered} of {} cells at the new ground",
+        h.len()
+    );
+    stop.send(true)?;
+    task.await??;
+    for bus in [&hub_bus, &edge_bus, &sub_bus, &router] {
+        bus.close().await?;
+    }
+    Ok(())
+}

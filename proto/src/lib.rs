@@ -27,7 +27,7 @@ pub use error::ProtoError;
 /// Schema major version this build writes and reads.
 pub const SCHEMA_MAJOR: u32 = 1;
 /// Schema minor version this build writes (readers accept any minor of their major).
-pub const SCHEMA_MINOR: u32 = 10;
+pub const SCHEMA_MINOR: u32 = 11;
 
 #[allow(missing_docs, clippy::all)]
 mod pb {

@@ -19,6 +19,7 @@ mod wire;
 
 use clap::Parser;
 use std::process::ExitCode;
+use std::time::Duration;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
@@ -39,13 +40,26 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match runtime.block_on(cli::run(cli.command)) {
+    let result = runtime.block_on(cli::run(cli.command));
+    finish(runtime, result)
+}
+
+/// How long the end of a run waits for work still on the runtime's blocking pool.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
+
+/// Reports `result` and stops `runtime` without waiting past [`SHUTDOWN_GRACE`] for its blocking
+/// pool: a put blocked on a lost link (reliable, congestion control Block, run there by sitetwin-bus)
+/// may never return, and dropping the runtime would wait for it, keeping a finished or failed run alive.
+fn finish(runtime: tokio::runtime::Runtime, result: anyhow::Result<()>) -> ExitCode {
+    let code = match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
-    }
+    };
+    runtime.shutdown_timeout(SHUTDOWN_GRACE);
+    code
 }
 
 /// Logs go to stderr; `RUST_LOG` overrides the level chosen by `-v`.
@@ -62,4 +76,30 @@ fn init_tracing(verbose: u8) {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_ends_though_a_blocking_task_never_returns() {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .expect("a runtime");
+        // A put stuck on a dead link, as seen after a replay failed under load (the process stayed
+        // alive for an hour after its error).
+        runtime.spawn_blocking(|| loop {
+            std::thread::park();
+        });
+        let started = std::time::Instant::now();
+        let code = finish(runtime, Err(anyhow::anyhow!("the run failed")));
+        assert_eq!(code, ExitCode::FAILURE);
+        assert!(
+            started.elapsed() < SHUTDOWN_GRACE * 4,
+            "{:?}",
+            started.elapsed()
+        );
+    }
 }

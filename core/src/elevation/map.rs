@@ -7,6 +7,9 @@ use super::{ElevationError, FusionConfig};
 use crate::grid::{GridSpec, Tile, TileKey};
 use std::collections::HashMap;
 
+mod changes;
+pub use changes::TileChanges;
+
 /// Points farther than this from the site origin in x or y are skipped (far beyond any site, and beyond
 /// where [`GridSpec::locate`] is exact), m.
 pub const MAX_HORIZONTAL_M: f32 = 1.0e7;
@@ -188,17 +191,14 @@ struct CellTile {
     /// Cells a point reached since the last [`ElevationMap::take_changed`], by row-major index, one bit
     /// each.
     changed: Box<[u64]>,
+    /// A cell was reset by a terrain change since the last [`ElevationMap::take_changed`].
+    terrain_changed: bool,
+    /// Marked by [`ElevationMap::mark_all_dirty`]: reported with no cells (all of them).
+    resend: bool,
 }
 
 fn changed_bits(cells: usize) -> Box<[u64]> {
     vec![0u64; cells.div_ceil(64)].into_boxed_slice()
-}
-
-/// The set bits of `bits`, ascending, emptying it.
-fn take_bits(bits: &mut [u64]) -> Vec<u32> {
-    let out = crate::grid::bit_indexes(bits);
-    bits.fill(0);
-    out
 }
 
 /// Points located ahead of their update (see [`ElevationMap::insert_frame`]).
@@ -360,8 +360,16 @@ impl ElevationMap {
                     source: frame.source.0,
                 };
                 let tile = &mut self.tiles[l.tile as usize];
-                tile.changed[l.row_major as usize / 64] |= 1 << (l.row_major % 64);
-                counts[update_cell(&mut tile.cells[l.cell as usize], &obs, &params) as usize] += 1;
+                let outcome = update_cell(&mut tile.cells[l.cell as usize], &obs, &params);
+                // A gated point only feeds the terrain-change candidate: the cell's estimate is the same.
+                if matches!(
+                    outcome,
+                    Outcome::Fused | Outcome::FusedStale | Outcome::Changed
+                ) {
+                    tile.changed[l.row_major as usize / 64] |= 1 << (l.row_major % 64);
+                }
+                tile.terrain_changed |= outcome == Outcome::Changed;
+                counts[outcome as usize] += 1;
             }
         }
         Ok(FuseStats::from_outcomes(&counts, skipped))
@@ -386,6 +394,8 @@ impl ElevationMap {
                 cells: vec![Cell::EMPTY; cells].into_boxed_slice(),
                 dirty: false,
                 changed: changed_bits(cells),
+                terrain_changed: false,
+                resend: false,
             });
         }
         let tile = &mut self.tiles[t as usize];
@@ -419,6 +429,8 @@ impl ElevationMap {
             cells,
             dirty: true,
             changed,
+            terrain_changed: false,
+            resend: false,
         });
         self.dirty.push(key);
         true
@@ -474,47 +486,6 @@ impl ElevationMap {
             .iter()
             .map(|t| t.cells.iter().filter(|c| c.is_observed()).count())
             .sum()
-    }
-
-    /// Marks every tile changed, so the next [`Self::take_dirty`] returns them all (a subscriber that may
-    /// have missed updates gets the whole map again).
-    pub fn mark_all_dirty(&mut self) {
-        for tile in &mut self.tiles {
-            if !tile.dirty {
-                tile.dirty = true;
-                self.dirty.push(tile.key);
-            }
-        }
-    }
-
-    /// Returns the tiles changed since the last call (of this or [`Self::take_changed`]), in key order,
-    /// and clears the set.
-    pub fn take_dirty(&mut self) -> Vec<TileKey> {
-        self.take_changed()
-            .into_iter()
-            .map(|(key, _)| key)
-            .collect()
-    }
-
-    /// Returns the tiles changed since the last call (of this or [`Self::take_dirty`]), in key order,
-    /// each with the row-major indexes of the cells a point reached (ascending; empty for a tile only
-    /// marked by [`Self::mark_all_dirty`]), and clears the sets.
-    pub fn take_changed(&mut self) -> Vec<(TileKey, Vec<u32>)> {
-        let mut keys = std::mem::take(&mut self.dirty);
-        keys.sort_unstable();
-        keys.into_iter()
-            .map(|key| {
-                let cells = match self.index.get(&key) {
-                    Some(&t) => {
-                        let tile = &mut self.tiles[t as usize];
-                        tile.dirty = false;
-                        take_bits(&mut tile.changed)
-                    }
-                    None => Vec::new(),
-                };
-                (key, cells)
-            })
-            .collect()
     }
 
     /// The cell at a site position, if it was observed.

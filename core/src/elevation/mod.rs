@@ -51,7 +51,7 @@ mod tests;
 
 pub use cell::{update_cell, Cell, CellParams, Observation, Outcome};
 pub use crop::{crop_map, Crop, CropError, SiteRect};
-pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId, TileCells};
+pub use map::{ElevationMap, FuseStats, ScanFrame, SourceId, TileCells, TileChanges};
 pub use noise::{measurement_variance, NoiseParams, SensorNoise};
 pub use reference::{map_reference, ReferenceFilter};
 pub use snapshot::{MapSnapshot, TileSnapshot};

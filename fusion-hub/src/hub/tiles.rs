@@ -1,11 +1,16 @@
-//! The hub's map updates (schema 1.10): per tile and layer group, the cells that changed since the
-//! group's previous publication of the tile, quantised, on `hub/map/<group>/<ix>_<iy>`.
+//! The hub's map updates (schema 1.10, encodings of 1.11): per tile and layer group, the cells that
+//! changed since the group's previous publication of the tile, quantised, on `hub/map/<group>/<ix>_<iy>`.
 //!
 //! Each group is paced on its own (`[map_updates]`: viewers want heights often, analyses can take the
-//! rest less often, coalesced): its changed cells accumulate per tile until the group is due. A group's
-//! update is encoded and put only while a subscriber matches its tile's key, so the map costs the wire
-//! what its readers read. Revisions count per tile across groups: a group's update applies on the revision
-//! of that group's previous update of the tile.
+//! rest less often, coalesced): its changed cells accumulate per tile until the tile is due, at most
+//! once per interval of capture time, or within `change_interval_ms` where a terrain change reset a
+//! cell (the surface moved: an analysis wants that soon, and the refinement of the rest can wait). Each
+//! tile has its own phase in the interval (from its key), so a group's updates spread evenly over the
+//! interval instead of all tiles going out at once: an analysis that evaluates more often than the
+//! interval sees a share of the tiles fresh every time. A group's update is encoded and put only while
+//! a subscriber matches its tile's key, so the map costs the wire what its readers read. Revisions count
+//! per tile across groups: a group's update applies on the revision of that group's previous update of
+//! the tile.
 
 use super::HubError;
 use crate::config::MapUpdatesConfig;
@@ -37,21 +42,44 @@ pub struct GroupTraffic {
 }
 
 /// One group's pending changes of one tile: the cells changed since its last publication.
-#[derive(Default)]
 struct GroupTile {
     changed: Vec<u64>,
     /// List every observed cell on the empty tile next time (first publication, link back, restore).
     full: bool,
+    /// Capture time at which the tile goes out: its next slot ([`next_slot_ns`]) after it changed.
+    due_ns: i64,
+    /// When it changed first since its last publication: it goes out an interval of wall time later at
+    /// the latest (capture time may stall, or run slower than the wall).
+    since: Instant,
 }
 
 /// One group's pacing and tiles.
 struct Group {
     interval_ns: i64,
-    next_due_ns: Option<i64>,
-    last_wall: Instant,
+    /// A tile with a terrain change goes out within this (at most `interval_ns`).
+    change_interval_ns: i64,
     pending: BTreeMap<TileKey, GroupTile>,
     published: HashMap<TileKey, u64>,
     probe: Option<TypedPublisher<MapTile>>,
+}
+
+/// The first capture time after `now_ns` at which tile `key` may go out: the slots of a tile are
+/// `interval_ns` apart, at a phase in the interval that a hash of its key fixes.
+fn next_slot_ns(key: TileKey, now_ns: i64, interval_ns: i64) -> i64 {
+    if interval_ns <= 0 {
+        return now_ns;
+    }
+    // splitmix64's finaliser on the packed key: neighbouring tiles get unrelated phases.
+    let mut z = (u64::from(key.ix as u32) << 32 | u64::from(key.iy as u32))
+        .wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    let interval = i128::from(interval_ns);
+    let phase = i128::from(z % interval_ns as u64);
+    let now = i128::from(now_ns);
+    let slot = now - (now - phase).rem_euclid(interval) + interval;
+    i64::try_from(slot).unwrap_or(i64::MAX)
 }
 
 /// Revisions, pacing, publishers and traffic of the map updates.
@@ -74,10 +102,10 @@ impl TileStream {
         let start_s = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
+        let ns = |ms: u64| i64::try_from(ms.saturating_mul(1_000_000)).unwrap_or(i64::MAX);
         let group = |interval_ms: u64| Group {
-            interval_ns: i64::try_from(interval_ms.saturating_mul(1_000_000)).unwrap_or(i64::MAX),
-            next_due_ns: None,
-            last_wall: Instant::now(),
+            interval_ns: ns(interval_ms),
+            change_interval_ns: ns(interval_ms.min(config.change_interval_ms)),
             pending: BTreeMap::new(),
             published: HashMap::new(),
             probe: None,
@@ -121,8 +149,9 @@ impl TileStream {
         self.traffic.iter().map(|t| t.bytes).sum()
     }
 
-    /// Takes what `map` changed into every group, then publishes the groups that are due: their
-    /// interval of capture time (`newest_ns`) or of wall time has passed, or `flush` (shutdown).
+    /// Takes what `map` changed into every group, then publishes the tiles that are due: their slot of
+    /// capture time (`newest_ns`) or an interval of wall time since they changed has passed, or `flush`
+    /// (shutdown).
     pub async fn publish(
         &mut self,
         bus: &Bus,
@@ -132,11 +161,22 @@ impl TileStream {
         flush: bool,
     ) -> Result<(), HubError> {
         let words = (map.spec().tile_cells as usize).pow(2).div_ceil(64);
-        for (key, changed) in map.take_changed() {
+        for change in map.take_changed() {
+            let (key, changed) = (change.key, change.cells);
             for group in &mut self.groups {
                 // Never published to anyone (or not since a skip): whole on the empty tile.
                 let first = !group.published.contains_key(&key);
-                let t = group.pending.entry(key).or_default();
+                let interval_ns = group.interval_ns;
+                let t = group.pending.entry(key).or_insert_with(|| GroupTile {
+                    changed: Vec::new(),
+                    full: false,
+                    due_ns: next_slot_ns(key, newest_ns, interval_ns),
+                    since: Instant::now(),
+                });
+                if change.terrain_changed {
+                    let soon = next_slot_ns(key, newest_ns, group.change_interval_ns);
+                    t.due_ns = t.due_ns.min(soon);
+                }
                 t.changed.resize(words, 0);
                 t.full |= first || changed.is_empty();
                 for c in &changed {
@@ -146,20 +186,29 @@ impl TileStream {
         }
         let mut bumped: HashMap<TileKey, u64> = HashMap::new();
         for (g, group) in MapGroup::ALL.into_iter().enumerate() {
-            let due = {
-                let s = &self.groups[g];
-                flush
-                    || s.next_due_ns.is_none_or(|due| newest_ns >= due)
-                    || s.last_wall.elapsed().as_nanos() >= s.interval_ns as u128
-            };
-            if !due || self.groups[g].pending.is_empty() {
+            let interval = self.groups[g].interval_ns;
+            let due: Vec<TileKey> = self.groups[g]
+                .pending
+                .iter()
+                .filter(|(_, t)| {
+                    flush
+                        || newest_ns >= t.due_ns
+                        || t.since.elapsed().as_nanos() >= interval as u128
+                })
+                .map(|(key, _)| *key)
+                .collect();
+            if due.is_empty() {
                 continue;
             }
             let probed = match &self.groups[g].probe {
                 Some(p) => p.has_subscribers().await,
                 None => false,
             };
-            for (key, t) in std::mem::take(&mut self.groups[g].pending) {
+            let tiles: Vec<_> = due
+                .into_iter()
+                .filter_map(|key| Some((key, self.groups[g].pending.remove(&key)?)))
+                .collect();
+            for (key, t) in tiles {
                 let Some(tile) = map.export_tile(key) else {
                     continue;
                 };
@@ -201,9 +250,6 @@ impl TileStream {
                 traffic.bytes += bytes as u64;
                 traffic.cells += cells.len() as u64;
             }
-            let s = &mut self.groups[g];
-            s.next_due_ns = Some(newest_ns.saturating_add(s.interval_ns));
-            s.last_wall = Instant::now();
         }
         Ok(())
     }
@@ -218,5 +264,42 @@ impl TileStream {
             out.push((format!("map_updates_skipped_{name}"), t.skipped as f64));
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tile_goes_out_once_per_interval_at_its_own_phase_and_tiles_spread_over_the_interval() {
+        let interval = 10_000_000_000i64;
+        let key = TileKey { ix: -3, iy: 7 };
+        let first = next_slot_ns(key, 123_456_789, interval);
+        assert!(first > 123_456_789 && first <= 123_456_789 + interval);
+        // Asked again from its slot (just published) or anywhere before the next: the next slot.
+        assert_eq!(next_slot_ns(key, first, interval), first + interval);
+        assert_eq!(
+            next_slot_ns(key, first + interval - 1, interval),
+            first + interval
+        );
+        assert_eq!(
+            next_slot_ns(key, first - 12 * interval, interval),
+            first - 11 * interval
+        );
+        // 400 tiles over ten tenths of the interval: none holds more than twice its share.
+        let mut per_tenth = [0u32; 10];
+        for ix in -10..10 {
+            for iy in -10..10 {
+                let slot = next_slot_ns(TileKey { ix, iy }, 0, interval);
+                per_tenth[(slot * 10 / interval).clamp(0, 9) as usize] += 1;
+            }
+        }
+        assert!(
+            per_tenth.iter().all(|&n| (20..=80).contains(&n)),
+            "{per_tenth:?}"
+        );
+        assert_eq!(next_slot_ns(key, 5, 0), 5);
+        assert!(next_slot_ns(key, i64::MAX - 3, i64::MAX) > 0);
     }
 }

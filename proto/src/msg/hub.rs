@@ -1,7 +1,7 @@
 //! Messages published by the fusion hub.
 
 use super::tile_update::{
-    decode_cells, decode_update_layer, encode_cells, encode_update_layer, TileDelta,
+    decode_cells, decode_update_layers, encode_cells, encode_update_layers, TileDelta,
 };
 use crate::convert::{wire_enum, wire_message};
 use crate::{pb, ProtoError, SCHEMA_MAJOR, SCHEMA_MINOR};
@@ -217,7 +217,7 @@ impl From<&MapTile> for pb::MapTile {
             revision: t.revision,
             layers: match t.delta {
                 None => t.layers.iter().map(pb::TileLayer::from).collect(),
-                Some(_) => t.layers.iter().map(encode_update_layer).collect(),
+                Some(_) => encode_update_layers(&t.layers),
             },
             source_names: t.source_names.clone(),
             base_revision: t.delta.as_ref().map(|d| d.base_revision),
@@ -266,17 +266,20 @@ impl TryFrom<pb::MapTile> for MapTile {
             }
             Some(base_revision) => {
                 let listed = decode_cells(&m.cells, cells).map_err(|r| invalid("cells", r))?;
+                let encodings = m
+                    .layers
+                    .iter()
+                    .map(|l| wire_enum!(pb::TileEncoding, l.encoding, "MapTile", "layers.encoding"))
+                    .collect::<Result<Vec<_>, ProtoError>>()?;
+                let wire: Vec<_> = m.layers.iter().zip(encodings).collect();
+                let data =
+                    decode_update_layers(&wire, listed.len()).map_err(|r| invalid("layers", r))?;
                 let layers = m
                     .layers
                     .into_iter()
-                    .map(|l| {
-                        let encoding =
-                            wire_enum!(pb::TileEncoding, l.encoding, "MapTile", "layers.encoding")?;
-                        let data = decode_update_layer(&l, encoding, listed.len())
-                            .map_err(|r| invalid("layers", r))?;
-                        Ok(TileLayer { name: l.name, data })
-                    })
-                    .collect::<Result<Vec<_>, ProtoError>>()?;
+                    .zip(data)
+                    .map(|(l, data)| TileLayer { name: l.name, data })
+                    .collect();
                 let delta = TileDelta {
                     base_revision,
                     cells: listed,

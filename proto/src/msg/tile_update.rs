@@ -1,6 +1,6 @@
-//! Compact map updates (schema 1.10): the cells of a tile that changed since a revision the subscriber
+//! Compact map updates (schema 1.10; encodings 9–11 of 1.11): the cells of a tile that changed since a revision the subscriber
 //! holds, quantised to what the map knows (heights to 1 mm, variances on a log scale), one layer group per
-//! key. The byte layouts are in `hub.proto` (`TileEncoding` 4–7, `MapTile.cells`) and proto/README.md.
+//! key. The byte layouts are in `hub.proto` (`TileEncoding` 4–11, `MapTile.cells`) and proto/README.md.
 
 use super::hub::{LayerData, MapTile, TileLayer};
 use crate::codec::varint::{get_u64, put_u64, unzigzag, zigzag};
@@ -151,33 +151,43 @@ fn log2_q(v: f32) -> Option<i64> {
     (v > 0.0 && q.is_finite()).then_some(q as i64)
 }
 
-/// The wire form of an update's layer: its encoding and its zstd-framed varints.
-pub(super) fn encode_update_layer(l: &TileLayer) -> pb::TileLayer {
+/// The wire form of an update's layers, each its encoding and its zstd-framed varints. A `variance_m2`
+/// beside a `count` is written relative to what the count predicts (encoding 9).
+pub(super) fn encode_update_layers(layers: &[TileLayer]) -> Vec<pb::TileLayer> {
+    let count = layers.iter().find_map(|l| match &l.data {
+        LayerData::U32(v) if l.name == "count" => Some(v.as_slice()),
+        _ => None,
+    });
+    layers
+        .iter()
+        .map(|l| encode_update_layer(l, count))
+        .collect()
+}
+
+fn encode_update_layer(l: &TileLayer, count: Option<&[u32]>) -> pb::TileLayer {
     let mut raw = Vec::new();
-    let mut prev = 0i64;
-    let mut tagged = |q: Option<i64>, raw: &mut Vec<u8>| match q {
-        None => put_u64(raw, 0),
-        Some(q) => {
-            put_u64(raw, zigzag(q.wrapping_sub(prev)) + 1);
-            prev = q;
-        }
-    };
     let encoding = match &l.data {
-        LayerData::F32(v) if l.name == "variance_m2" => {
-            v.iter().for_each(|&x| tagged(log2_q(x), &mut raw));
-            pb::TileEncoding::Log2VarintZstd
-        }
+        LayerData::F32(v) if l.name == "variance_m2" => match count {
+            Some(count) if count.len() == v.len() => {
+                put_per_count(&mut raw, v, count);
+                pb::TileEncoding::Log2PerCountVarintZstd
+            }
+            _ => {
+                put_tagged(&mut raw, v.iter().map(|&x| log2_q(x)));
+                pb::TileEncoding::Log2VarintZstd
+            }
+        },
         LayerData::F32(v) => {
-            v.iter().for_each(|&x| tagged(milli_q(x), &mut raw));
+            put_tagged(&mut raw, v.iter().map(|&x| milli_q(x)));
             pb::TileEncoding::MilliVarintZstd
         }
         LayerData::U32(v) => {
-            put_deltas(&mut raw, v.iter().map(|&x| i64::from(x)));
-            pb::TileEncoding::U32VarintZstd
+            v.iter().for_each(|&x| put_u64(&mut raw, u64::from(x)));
+            pb::TileEncoding::U32PlainVarintZstd
         }
         LayerData::I64(v) => {
             put_dictionary(&mut raw, v);
-            pb::TileEncoding::I64DictVarintZstd
+            pb::TileEncoding::I64DictIndexVarintZstd
         }
     };
     pb::TileLayer {
@@ -187,19 +197,59 @@ pub(super) fn encode_update_layer(l: &TileLayer) -> pb::TileLayer {
     }
 }
 
-/// `TILE_ENCODING_I64_DICT_VARINT_ZSTD`: the distinct values ascending (their count, then zigzag
-/// deltas), then each value's index in them (zigzag deltas). Times: the cells of an update were last
-/// reached by a few frames, so an index costs a few bits where a time costs bytes.
+/// Encodings 4 and 5: 0 for NaN, else `zigzag(q − q_prev) + 1`.
+fn put_tagged(raw: &mut Vec<u8>, values: impl Iterator<Item = Option<i64>>) {
+    let mut prev = 0i64;
+    for q in values {
+        match q {
+            None => put_u64(raw, 0),
+            Some(q) => {
+                put_u64(raw, zigzag(q.wrapping_sub(prev)) + 1);
+                prev = q;
+            }
+        }
+    }
+}
+
+/// What the count of a cell predicts for its log-scale variance, negated: a fused variance falls as
+/// `1/n`, so `q + count_steps(n)` stays near the variance of one point.
+fn count_steps(n: u32) -> i64 {
+    (f64::from(n.max(1)).log2() * LOG2_STEPS).round() as i64
+}
+
+/// `TILE_ENCODING_LOG2_PER_COUNT_VARINT_ZSTD`: `zigzag(m)`, then per cell 0 for NaN or
+/// `zigzag(r − m) + 1` with `r = q + count_steps(n)` and `m` the median `r`.
+fn put_per_count(raw: &mut Vec<u8>, variance_m2: &[f32], count: &[u32]) {
+    let r: Vec<Option<i64>> = variance_m2
+        .iter()
+        .zip(count)
+        .map(|(&v, &n)| log2_q(v).map(|q| q.saturating_add(count_steps(n))))
+        .collect();
+    let mut known: Vec<i64> = r.iter().flatten().copied().collect();
+    let median = if known.is_empty() {
+        0
+    } else {
+        let mid = known.len() / 2;
+        *known.select_nth_unstable(mid).1
+    };
+    put_u64(raw, zigzag(median));
+    for r in r {
+        put_u64(raw, r.map_or(0, |r| zigzag(r.wrapping_sub(median)) + 1));
+    }
+}
+
+/// `TILE_ENCODING_I64_DICT_INDEX_VARINT_ZSTD`: the distinct values ascending (their count, then zigzag
+/// deltas), then each value's index in them. Times: the cells of an update were last reached by a few
+/// frames, so an index costs a few bits where a time costs bytes.
 fn put_dictionary(raw: &mut Vec<u8>, values: &[i64]) {
     let mut distinct = values.to_vec();
     distinct.sort_unstable();
     distinct.dedup();
     put_u64(raw, distinct.len() as u64);
     put_deltas(raw, distinct.iter().copied());
-    let index = values
-        .iter()
-        .map(|v| distinct.binary_search(v).unwrap_or(0) as i64);
-    put_deltas(raw, index);
+    for v in values {
+        put_u64(raw, distinct.binary_search(v).unwrap_or(0) as u64);
+    }
 }
 
 fn put_deltas(raw: &mut Vec<u8>, values: impl Iterator<Item = i64>) {
@@ -251,16 +301,46 @@ pub(super) fn decode_cells(data: &[u8], cells_in_tile: usize) -> Result<Vec<u32>
     Ok(cells)
 }
 
-/// Decodes an update's layer of `n` values (one per listed cell).
-pub(super) fn decode_update_layer(
+/// Decodes an update's layers of `n` values each (one per listed cell). A variance written relative to
+/// its cells' counts (encoding 9) is decoded after the `count` layer it needs.
+pub(super) fn decode_update_layers(
+    layers: &[(&pb::TileLayer, pb::TileEncoding)],
+    n: usize,
+) -> Result<Vec<LayerData>, String> {
+    let per_count = |e: &pb::TileEncoding| *e == pb::TileEncoding::Log2PerCountVarintZstd;
+    let mut out: Vec<Option<LayerData>> = layers
+        .iter()
+        .map(|(l, e)| (!per_count(e)).then(|| decode_update_layer(l, *e, n, None)))
+        .map(Option::transpose)
+        .collect::<Result<_, _>>()?;
+    let count = layers.iter().zip(&out).find_map(|((l, _), d)| match d {
+        Some(LayerData::U32(v)) if l.name == "count" => Some(v.clone()),
+        _ => None,
+    });
+    for (slot, (l, e)) in out.iter_mut().zip(layers) {
+        if slot.is_none() {
+            let count = count.as_deref().ok_or(format!(
+                "layer {}: encoding {e:?} needs a count layer in the same tile",
+                l.name
+            ))?;
+            *slot = Some(decode_update_layer(l, *e, n, Some(count))?);
+        }
+    }
+    Ok(out.into_iter().flatten().collect())
+}
+
+/// Decodes one layer of `n` values; `count`: the cells' counts, for encoding 9.
+fn decode_update_layer(
     l: &pb::TileLayer,
     encoding: pb::TileEncoding,
     n: usize,
+    count: Option<&[u32]>,
 ) -> Result<LayerData, String> {
     let what = format!("layer {}", l.name);
-    // A dictionary holds up to n distinct values besides the n indexes.
+    // A dictionary holds up to n distinct values besides the n indexes; encoding 9 a median first.
     let max_values = match encoding {
-        pb::TileEncoding::I64DictVarintZstd => 2 * n + 1,
+        pb::TileEncoding::I64DictVarintZstd | pb::TileEncoding::I64DictIndexVarintZstd => 2 * n + 1,
+        pb::TileEncoding::Log2PerCountVarintZstd => n + 1,
         _ => n,
     };
     let raw = decompress(&l.data, max_values, &what)?;
@@ -285,20 +365,52 @@ pub(super) fn decode_update_layer(
             }
             LayerData::F32(out)
         }
+        pb::TileEncoding::Log2PerCountVarintZstd => {
+            let count = count.unwrap_or_default();
+            if count.len() != n {
+                return Err(format!("{what}: {} counts for {n} cells", count.len()));
+            }
+            let median = unzigzag(get(&raw, &mut pos, &what)?);
+            let mut out = Vec::with_capacity(n);
+            for &c in count {
+                let u = get(&raw, &mut pos, &what)?;
+                out.push(if u == 0 {
+                    f32::NAN
+                } else {
+                    let r = median.wrapping_add(unzigzag(u - 1));
+                    (r.wrapping_sub(count_steps(c)) as f64 / LOG2_STEPS).exp2() as f32
+                });
+            }
+            LayerData::F32(out)
+        }
         pb::TileEncoding::U32VarintZstd => LayerData::U32(
             get_deltas(&raw, &mut pos, n, &what)?
                 .into_iter()
                 .map(|v| u32::try_from(v).map_err(|_| format!("{what}: {v} is not a u32")))
                 .collect::<Result<_, _>>()?,
         ),
+        pb::TileEncoding::U32PlainVarintZstd => LayerData::U32(
+            (0..n)
+                .map(|_| {
+                    let v = get(&raw, &mut pos, &what)?;
+                    u32::try_from(v).map_err(|_| format!("{what}: {v} is not a u32"))
+                })
+                .collect::<Result<_, _>>()?,
+        ),
         pb::TileEncoding::I64VarintZstd => LayerData::I64(get_deltas(&raw, &mut pos, n, &what)?),
-        pb::TileEncoding::I64DictVarintZstd => {
+        pb::TileEncoding::I64DictVarintZstd | pb::TileEncoding::I64DictIndexVarintZstd => {
             let k = get(&raw, &mut pos, &what)?;
             if k > n as u64 {
                 return Err(format!("{what}: {k} distinct values for {n} cells"));
             }
             let distinct = get_deltas(&raw, &mut pos, k as usize, &what)?;
-            let index = get_deltas(&raw, &mut pos, n, &what)?;
+            let index = if encoding == pb::TileEncoding::I64DictVarintZstd {
+                get_deltas(&raw, &mut pos, n, &what)?
+            } else {
+                (0..n)
+                    .map(|_| get(&raw, &mut pos, &what).map(|i| i as i64))
+                    .collect::<Result<_, _>>()?
+            };
             let value = |i: i64| {
                 usize::try_from(i)
                     .ok()

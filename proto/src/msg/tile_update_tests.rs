@@ -133,6 +133,11 @@ fn hostile_updates_are_errors_not_panics() {
             last.data = zstd::bulk::compress(&[9, 0, 0, 0], 1).unwrap();
             m
         }),
+        ("a per-count variance without its count layer", {
+            let mut m = good.clone();
+            m.layers.retain(|l| l.name != "count");
+            m
+        }),
         ("an update encoding in a full tile", {
             let mut m = good.clone();
             m.base_revision = None;
@@ -209,5 +214,85 @@ fn a_replica_rebuilt_from_updates_equals_the_tile_within_the_quantisation() {
             panic!("count");
         };
         assert_eq!(*count, prev_tile.count);
+    }
+}
+
+#[test]
+fn updates_of_a_1_10_hub_still_decode() {
+    // Schema 1.10 wrote variances as encoding 5, counts as 6 (deltas) and times as 8 (index deltas):
+    // cells 1, 2, 3 with variances 2^(-160/16), 2^(-144/16), NaN, counts 7, 5, 9 and times 300, 100, 300.
+    let frame = |varints: &[u8]| zstd::bulk::compress(varints, 1).unwrap();
+    let layer = |name: &str, encoding: pb::TileEncoding, data: Vec<u8>| pb::TileLayer {
+        name: name.into(),
+        encoding: encoding as i32,
+        data,
+    };
+    let old = pb::MapTile {
+        schema_major: 1,
+        schema_minor: 10,
+        site: "s".into(),
+        layer: "surface".into(),
+        ix: KEY.ix,
+        iy: KEY.iy,
+        cell_size_m: SPEC.cell_size_m,
+        tile_cells: SPEC.tile_cells,
+        stamp_ns: 300,
+        revision: 2,
+        layers: vec![
+            // zigzag(-160) + 1 = 320: varint c0 02; zigzag(16) + 1 = 33.
+            layer(
+                "variance_m2",
+                pb::TileEncoding::Log2VarintZstd,
+                frame(&[0xc0, 0x02, 33, 0]),
+            ),
+            // 7, then zigzag(-2) = 3, then zigzag(4) = 8.
+            layer("count", pb::TileEncoding::U32VarintZstd, frame(&[14, 3, 8])),
+            // Two values 100, 300 (zigzag deltas 200, 400: c8 01, 90 03), indexes 1, 0, 1 as deltas.
+            layer(
+                "last_update_ns",
+                pb::TileEncoding::I64DictVarintZstd,
+                frame(&[2, 0xc8, 0x01, 0x90, 0x03, 2, 1, 2]),
+            ),
+        ],
+        source_names: Vec::new(),
+        base_revision: Some(1),
+        cells: frame(&[1, 0, 0]),
+    };
+    let back = MapTile::decode(&old.encode_to_vec()).unwrap();
+    let v = f32s(&back, "variance_m2");
+    assert_eq!((v[0], v[1]), (2f32.powi(-10), 2f32.powi(-9)));
+    assert!(v[2].is_nan());
+    assert_eq!(back.layer("count"), Some(&LayerData::U32(vec![7, 5, 9])));
+    assert_eq!(
+        back.layer("last_update_ns"),
+        Some(&LayerData::I64(vec![300, 100, 300]))
+    );
+}
+
+#[test]
+fn a_variance_is_written_relative_to_its_count_and_read_back_exactly() {
+    // Variances that fall as 1/n, and one that does not: each decodes to its own log step.
+    let mut tile = tile_with(&[0, 1, 2, 3], 0);
+    for (c, n) in [(0usize, 1u32), (1, 40), (2, 1_000_000), (3, 0)] {
+        tile.count[c] = n;
+        tile.variance_m2[c] = 4e-4 / n.max(1) as f32;
+    }
+    tile.variance_m2[3] = 1e-12;
+    let cells = [0u32, 1, 2, 3];
+    let msg = MapTile::update("s", MapGroup::Surface, KEY, SPEC, &tile, &cells, 0, 1);
+    let wire = pb::MapTile::from(&msg);
+    let variance = wire
+        .layers
+        .iter()
+        .find(|l| l.name == "variance_m2")
+        .unwrap();
+    assert_eq!(
+        variance.encoding,
+        pb::TileEncoding::Log2PerCountVarintZstd as i32
+    );
+    let back = MapTile::decode(&msg.encode()).unwrap();
+    for (i, &c) in cells.iter().enumerate() {
+        let want = quantise_log2(tile.variance_m2[c as usize]);
+        assert_eq!(f32s(&back, "variance_m2")[i], want, "cell {c}");
     }
 }
