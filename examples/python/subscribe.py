@@ -10,7 +10,9 @@ temporary directory), joins the site's Zenoh network as a client, prints one lin
 (grading, loading, columns), rebuilds the hub's map from `hub/map/surface/<ix>_<iy>` and, at the end,
 compares it with a region query of the hub's current map: every cell (`within_5mm`), and the cells the hub
 has not fused into since the update held (same `last_update_ns`: `unchanged_within_1mm`, the reconstruction
-within the 1 mm quantisation).
+within the 1 mm quantisation). It also holds the coarse overview (`hub/map/overview/<ix>_<iy>`: 0.5 m cells,
+each update the whole tile) and compares it with a region query at the overview's resolution
+(`overview_within_5mm`).
 
 Map tiles (hub.proto, schema 1.11). A tile (ix, iy) holds tile_cells x tile_cells cells, row-major (row = y).
 - A full tile (no `base_revision`, e.g. in a MapQueryReply) carries each layer as one zstd frame of
@@ -300,7 +302,8 @@ class Client:
         self.replica = MapReplica()
         self.pending = {}  # (ix, iy) -> (newest base_revision an update needed, grid spec)
         self.counts = dict(updates=0, base_queries=0, grading_samples=0, loading_messages=0,
-                           column_progress=0, map_bytes=0, decode_errors=0)
+                           column_progress=0, map_bytes=0, overview_bytes=0, decode_errors=0)
+        self.overview = {}  # (ix, iy) -> (revision, cell_size_m, tile_cells, cells, heights)
         self.lock = threading.Lock()
         a = analytics_pb2
         self.loading_types = {"excavation_point": a.ExcavationPoint, "truck": a.TruckState,
@@ -310,6 +313,7 @@ class Client:
         self.query_key = f"{root}/hub/map/query"
         self.subscribers = [
             session.declare_subscriber(f"{root}/hub/map/surface/*", self.on_tile),
+            session.declare_subscriber(f"{root}/hub/map/overview/*", self.on_overview),
             session.declare_subscriber(f"{root}/analytics/grading/**", self.on_analytics),
             session.declare_subscriber(f"{root}/analytics/loading/**", self.on_analytics),
             session.declare_subscriber(f"{root}/analytics/columns/*", self.on_analytics),
@@ -339,6 +343,46 @@ class Client:
         except Exception as e:  # a bad message must not stop the subscriber
             self.error(sample.key_expr, e)
 
+    def on_overview(self, sample):
+        """An overview tile (coarse cells, every observed one listed: base 0): replace what we hold."""
+        payload = sample.payload.to_bytes()
+        try:
+            msg = self.hub.MapTile.FromString(payload)
+            if not msg.HasField("base_revision") or msg.base_revision != 0:
+                raise ValueError("an overview update lists its whole tile (base_revision 0)")
+            cells = decode_cells(msg.cells, msg.tile_cells ** 2)
+            heights = decode_update_layers(msg.layers, cells.size)["height_m"]
+            with self.lock:
+                self.counts["overview_bytes"] += len(payload)
+                held = self.overview.get((msg.ix, msg.iy))
+                if held is None or held[0] < msg.revision:
+                    self.overview[(msg.ix, msg.iy)] = (msg.revision, msg.cell_size_m, msg.tile_cells,
+                                                       cells, heights)
+        except Exception as e:  # a bad message must not stop the subscriber
+            self.error(sample.key_expr, e)
+
+    def compare_overview(self):
+        """Queries each overview tile's extent at its resolution and returns (coarse cells compared, of
+        them within 5 mm of the hub's current coarse map)."""
+        with self.lock:
+            tiles = dict(self.overview)
+        compared = within = 0
+        for (ix, iy), (_, cell, n, cells, heights) in sorted(tiles.items()):
+            reply = self.query(MapReplica.tile_extent((ix, iy), (cell, n)), ["height_m"], attempts=3,
+                               resolution_m=cell)
+            for t in reply.tiles if reply else []:
+                if (t.ix, t.iy) != (ix, iy):
+                    continue
+                try:
+                    theirs = decode_full_layer(t.layers[0], n * n)[cells]
+                except (ValueError, IndexError) as e:
+                    self.error(self.query_key, e)
+                    continue
+                both = np.isfinite(theirs) & np.isfinite(heights)
+                compared += int(both.sum())
+                within += int((np.abs(theirs - heights)[both] <= 0.005).sum())
+        return compared, within
+
     def on_analytics(self, sample):
         """An analytics sample: decode by key and print one line."""
         key = str(sample.key_expr)
@@ -358,11 +402,12 @@ class Client:
         self.count({"grading": "grading_samples", "columns": "column_progress"}.get(kind, "loading_messages"))
         print(describe(kind, m), flush=True)
 
-    def query(self, rect, layers, attempts=1):
-        """A region query at the map's resolution: its MapQueryReply, or None when `attempts` gets (1 s
-        apart) brought no usable reply (none at all: the hub is gone or its link is down)."""
+    def query(self, rect, layers, attempts=1, resolution_m=0.0):
+        """A region query (at the map's resolution, or `resolution_m`): its MapQueryReply, or None when
+        `attempts` gets (1 s apart) brought no usable reply (none at all: the hub is gone or its link is
+        down)."""
         q = self.hub.MapQuery(schema_major=SCHEMA_MAJOR, schema_minor=SCHEMA_MINOR, layers=layers,
-                              resolution_m=0.0,
+                              resolution_m=resolution_m,
                               bbox=self.hub.SiteRect(min_x_m=rect[0], min_y_m=rect[1],
                                                      max_x_m=rect[2], max_y_m=rect[3]))
         for attempt in range(attempts):
@@ -405,7 +450,7 @@ class Client:
         compared (cells both hold), within_5mm (of those), unchanged (cells the hub has not fused into
         since the update we hold: same last_update_ns) and unchanged_within_1mm (of those: the
         reconstruction itself, as heights travel quantised to 1 mm). The hub's map moves on while the
-        updates are paced (analytics' `surface` group: every 5 s), so only the unchanged cells must agree."""
+        updates are paced (analytics' `surface` group: a tile every 20 s), so only the unchanged cells must agree."""
         cell = self.replica.spec[0]
         step = cell * MAX_QUERY_CELLS
         out = {"compared": 0, "within_5mm": 0, "unchanged": 0, "unchanged_within_1mm": 0}
@@ -497,8 +542,11 @@ def run(args, hub_pb2, analytics_pb2):
             print("warning: --region given but no map tiles received", file=sys.stderr)
         else:
             cmp = client.compare(rect)
+        overview_compared, overview_within = client.compare_overview()
         with client.lock:
             c = dict(client.counts)
+            overview_tiles = len(client.overview)
+            overview_cells = sum(t[3].size for t in client.overview.values())
         return {"tiles": len(client.replica.tiles), "updates": c["updates"],
                 "base_queries": c["base_queries"], "observed_cells": client.replica.observed_cells(),
                 "grading_samples": c["grading_samples"], "loading_messages": c["loading_messages"],
@@ -507,6 +555,9 @@ def run(args, hub_pb2, analytics_pb2):
                 "unchanged_cells": cmp["unchanged"],
                 "unchanged_within_1mm": cmp["unchanged_within_1mm"] / cmp["unchanged"] if cmp["unchanged"] else 0.0,
                 "map_bytes": c["map_bytes"],
+                "overview_tiles": overview_tiles, "overview_cells": overview_cells,
+                "overview_bytes": c["overview_bytes"], "overview_compared": overview_compared,
+                "overview_within_5mm": overview_within / overview_compared if overview_compared else 0.0,
                 "decode_errors": c["decode_errors"]}
     finally:
         session.close()

@@ -59,7 +59,7 @@ impl Default for HubConfig {
 /// The pacing of the map updates per layer group (`hub/map/<group>/*`): a group's changed cells coalesce
 /// per tile and go out once its interval of capture time has passed (checked every `publish_interval_ms`,
 /// so an interval below it acts as it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapUpdatesConfig {
     /// `elevation` (heights, for viewers), ms (default 1000).
@@ -76,6 +76,11 @@ pub struct MapUpdatesConfig {
     /// (default 10 000: half the surface interval; shorter costs more where trucks and buckets keep moving
     /// the surface — 5000 took the loading replay's updates from 0.23 to 0.25 × its clouds).
     pub change_interval_ms: u64,
+    /// `overview` (heights resampled to `overview_cell_m`, whole tiles, for dashboards and WAN links), ms
+    /// (default 5000).
+    pub overview_interval_ms: u64,
+    /// The overview's cell, m: a whole multiple of the map's cell (default 0.5; a tile is 64 × 0.5 m).
+    pub overview_cell_m: f64,
 }
 
 impl Default for MapUpdatesConfig {
@@ -85,6 +90,8 @@ impl Default for MapUpdatesConfig {
             surface_interval_ms: 20_000,
             detail_interval_ms: 5000,
             change_interval_ms: 10_000,
+            overview_interval_ms: 5000,
+            overview_cell_m: 0.5,
         }
     }
 }

@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::watch;
 use zenoh::sample::Sample;
 
+mod overview;
 mod publish;
 mod tiles;
 
@@ -62,8 +63,9 @@ pub struct HubReport {
     pub tiles: usize,
     /// Tile revisions published.
     pub tiles_published: u64,
-    /// Map-update traffic per layer group, in `MapGroup::ALL` order (elevation, surface, detail).
-    pub map_updates: [GroupTraffic; 3],
+    /// Map-update traffic per layer group, in `MapGroup::ALL` order (elevation, surface, detail,
+    /// overview).
+    pub map_updates: [GroupTraffic; 4],
     /// Bytes of the site-frame clouds put (`hub/cloud/*`, only while subscribed).
     pub site_cloud_bytes: u64,
     /// Bytes the hub put on the wire.
@@ -280,7 +282,7 @@ impl FusionHub {
             observed_cells: self.map.observed_cells(),
             tiles: self.map.tile_count(),
             tiles_published: self.tiles.revisions_published,
-            map_updates: self.tiles.traffic,
+            map_updates: self.tiles.traffic(),
             site_cloud_bytes: self.site_clouds.bytes,
             bytes_on_wire: self.bus.bytes_out(),
             calibrations: self.calibrator.results(),

@@ -2,7 +2,9 @@
 //! `hub/map/surface/*` from the start and one that joins halfway (and asks the region query for each
 //! tile's base) both rebuild the map the hub ends with, cell for cell within the quantisation — heights
 //! to 0.5 mm, variances to half a log step (2^(1/32)), counts and times exactly — and the updates
-//! weigh a fraction of the full tiles they replace.
+//! weigh a fraction of the full tiles they replace; a terrain change goes out within the change interval
+//! while refinement waits for its tile's slot; and the coarse overview holds whole tiles equal to the
+//! region query at its resolution.
 
 mod common;
 use common::{free_port, wait_until};
@@ -367,6 +369,94 @@ async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_wai
     );
     stop.send(true)?;
     task.await??;
+    for bus in [&hub_bus, &edge_bus, &sub_bus, &router] {
+        bus.close().await?;
+    }
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_overview_holds_whole_coarse_tiles_equal_to_the_region_query_at_its_resolution(
+) -> Result<(), Box<dyn std::error::Error>> {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17469));
+    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
+    let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+    let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+    let sub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+    let sub = sub_bus
+        .subscribe(&keys::hub_map_group(SITE, MapGroup::Overview.name())?)
+        .await?;
+    let config = HubConfig {
+        site: SITE.into(),
+        wait_for_subscribers_s: 0.0,
+        publish_interval_ms: 50,
+        map_updates: MapUpdatesConfig {
+            overview_interval_ms: 200,
+            ..MapUpdatesConfig::default()
+        },
+        ..HubConfig::default()
+    };
+    let hub = FusionHub::new(config, hub_bus.clone());
+    let metrics = hub.metrics();
+    let (stop, stop_rx) = tokio::sync::watch::channel(false);
+    let task = tokio::spawn(hub.run(stop_rx));
+    let edge = edge_bus
+        .publisher::<CloudFrame>(keys::edge(SITE, "mast", EdgeTopic::Cloud)?, Qos::BULK)
+        .await?;
+    assert!(edge.wait_for_subscribers(TIMEOUT).await, "hub subscribed");
+    // The moving patch of the first test (x 0–7.4 m, y 0–3 m): one 32 m coarse tile, updated as it moves.
+    let mut latest: std::collections::BTreeMap<TileKey, MapTile> = Default::default();
+    for k in 0..FRAMES {
+        edge.put(&frame(k)).await?;
+        assert!(wait_until(TIMEOUT, || metrics.frames("mast") == k + 1).await);
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        for t in updates(&sub) {
+            latest.insert(t.key, t);
+        }
+    }
+    stop.send(true)?;
+    let report = task.await??;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    for t in updates(&sub) {
+        latest.insert(t.key, t);
+    }
+    let keys: Vec<TileKey> = latest.keys().copied().collect();
+    assert_eq!(keys, vec![TileKey { ix: 0, iy: 0 }]);
+    let overview = report.map_updates[3];
+    assert!(overview.messages >= 3 && overview.bytes > 0, "{overview:?}");
+    let mut compared = 0;
+    for (key, got) in &latest {
+        assert_eq!(got.spec.cell_size_m, 0.5);
+        let delta = got.delta.as_ref().expect("an update");
+        assert_eq!(delta.base_revision, 0, "overview updates stand alone");
+        let edge_m = 32.0;
+        let rect = SiteRect {
+            min_x_m: f64::from(key.ix) * edge_m,
+            min_y_m: f64::from(key.iy) * edge_m,
+            max_x_m: f64::from(key.ix + 1) * edge_m,
+            max_y_m: f64::from(key.iy + 1) * edge_m,
+        };
+        let crop = sitetwin_core::elevation::crop_map(&report.map, &rect, 0.5)?;
+        let (_, want) = crop
+            .tiles
+            .iter()
+            .find(|(k, _)| k == key)
+            .expect("the hub's map has the tile");
+        let observed: Vec<u32> = (0..want.count.len() as u32)
+            .filter(|&c| want.count[c as usize] > 0)
+            .collect();
+        assert_eq!(delta.cells, observed, "{key:?}: every observed coarse cell");
+        let Some(LayerData::F32(h)) = got.layer("height_m") else {
+            panic!("heights");
+        };
+        for (i, &c) in delta.cells.iter().enumerate() {
+            compared += 1;
+            let d = (h[i] - want.height_m[c as usize]).abs();
+            assert!(d <= 0.0005 + 1e-5, "{key:?} cell {c}: {d} m off");
+        }
+    }
+    // 7.4 m × 3 m of 0.5 m cells.
+    assert!(compared >= 85, "{compared} coarse cells compared");
     for bus in [&hub_bus, &edge_bus, &sub_bus, &router] {
         bus.close().await?;
     }

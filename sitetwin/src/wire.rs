@@ -5,7 +5,7 @@ use sitetwin_fusion_hub::GroupTraffic;
 use sitetwin_proto::msg::MapGroup;
 
 /// `{"elevation": {"bytes", "messages", "cells", "skipped"}, ...}`.
-pub fn by_group_json(traffic: &[GroupTraffic; 3]) -> serde_json::Value {
+pub fn by_group_json(traffic: &[GroupTraffic; 4]) -> serde_json::Value {
     MapGroup::ALL
         .into_iter()
         .zip(traffic)
@@ -23,7 +23,7 @@ pub fn by_group_json(traffic: &[GroupTraffic; 3]) -> serde_json::Value {
 }
 
 /// `surface 1.2 MB in 300 messages, ...` for the groups that went out.
-pub fn by_group_text(traffic: &[GroupTraffic; 3]) -> String {
+pub fn by_group_text(traffic: &[GroupTraffic; 4]) -> String {
     let parts: Vec<String> = MapGroup::ALL
         .into_iter()
         .zip(traffic)

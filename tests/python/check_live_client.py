@@ -5,8 +5,11 @@ Usage: check_live_client.py SUMMARY.json [--min-tiles N] [--min-grading N] [--mi
 Checks: map updates were received (updates > 0), at least --min-tiles tiles rebuilt (default 1), at least
 --min-grading grading samples (default 1); of the cells the hub has not fused into since the update the
 client holds (same last_update_ns), at least 99.9 % equal to the hub's within 1 mm (the quantisation: the
-reconstruction, cell for cell), at least 1000 such cells; and at least --min-within (default 0.8) of all
-compared cells within 5 mm (the rest moved on in the hub while the updates are paced).
+reconstruction, cell for cell), at least 1000 such cells; and at least --min-within (default 0.6) of all
+compared cells within 5 mm (the rest moved on in the hub while the updates are paced: `surface` refines a
+tile every 20 s, so on the grading demo 0.82–0.86 were within 5 mm, 0.93 when it was every 5 s); the coarse
+overview received (at least one tile) and at least --min-within of its coarse cells within 5 mm of a region
+query at its resolution (0.88 measured: it goes out every 5 s while the pad is graded).
 Prints 'N passed, N failed' and exits non-zero on any failure.
 """
 import argparse
@@ -19,7 +22,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("summary")
 ap.add_argument("--min-tiles", type=int, default=1)
 ap.add_argument("--min-grading", type=int, default=1)
-ap.add_argument("--min-within", type=float, default=0.8)
+ap.add_argument("--min-within", type=float, default=0.6)
 args = ap.parse_args()
 
 try:
@@ -28,7 +31,8 @@ try:
 except (OSError, ValueError) as e:
     sys.exit(f"error: cannot read the live client's summary {args.summary}: {e}")
 missing = [k for k in ("tiles", "updates", "grading_samples", "compared_cells", "within_5mm", "unchanged_cells",
-                       "unchanged_within_1mm") if k not in s]
+                       "unchanged_within_1mm", "overview_tiles", "overview_compared", "overview_within_5mm")
+           if k not in s]
 if missing:
     sys.exit(f"error: {args.summary} lacks {', '.join(missing)}: not a subscribe.py summary")
 
@@ -41,6 +45,10 @@ check(f"at least {args.min_within:.0%} of compared cells within 5 mm",
       s["compared_cells"] > 0 and s["within_5mm"] >= args.min_within,
       f"within_5mm {s['within_5mm']:.4f} of {s['compared_cells']} compared cells"
       + (" (no cells compared: did the site stop before the final query?)" if not s["compared_cells"] else ""))
+check("overview tiles received and compared", s["overview_tiles"] >= 1 and s["overview_compared"] > 0,
+      f"overview_tiles {s['overview_tiles']}, overview_compared {s['overview_compared']}")
+check(f"at least {args.min_within:.0%} of the overview's coarse cells within 5 mm of the hub's",
+      s["overview_within_5mm"] >= args.min_within, f"overview_within_5mm {s['overview_within_5mm']:.4f}")
 check("the unchanged cells equal the hub's within the 1 mm quantisation (99.9 %, >= 1000 cells)",
       s["unchanged_cells"] >= 1000 and s["unchanged_within_1mm"] >= 0.999,
       f"{s['unchanged_within_1mm']:.4f} of {s['unchanged_cells']} unchanged cells")

@@ -12,6 +12,7 @@
 //! per tile across groups: a group's update applies on the revision of that group's previous update of
 //! the tile.
 
+use super::overview::OverviewStream;
 use super::HubError;
 use crate::config::MapUpdatesConfig;
 use sitetwin_bus::{Bus, Qos, TypedPublisher};
@@ -26,7 +27,7 @@ use std::time::{Duration, Instant};
 /// A tile publisher declared this recently may not know its subscribers yet (the router's answer to its
 /// interest is on the way, slowly on a loaded machine): it puts while its group's probe, declared at start,
 /// has a subscriber. (An update nobody got only costs a subscriber a region query.)
-const MATCHING_GRACE: Duration = Duration::from_secs(10);
+pub(crate) const MATCHING_GRACE: Duration = Duration::from_secs(10);
 
 /// What went out per group.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -65,7 +66,7 @@ struct Group {
 
 /// The first capture time after `now_ns` at which tile `key` may go out: the slots of a tile are
 /// `interval_ns` apart, at a phase in the interval that a hash of its key fixes.
-fn next_slot_ns(key: TileKey, now_ns: i64, interval_ns: i64) -> i64 {
+pub(crate) fn next_slot_ns(key: TileKey, now_ns: i64, interval_ns: i64) -> i64 {
     if interval_ns <= 0 {
         return now_ns;
     }
@@ -92,8 +93,9 @@ pub(crate) struct TileStream {
     publishers: HashMap<(MapGroup, TileKey), (TypedPublisher<MapTile>, Instant)>,
     /// Tile revisions published (a tile published by two groups at once counts once).
     pub revisions_published: u64,
-    /// Traffic per group, in [`MapGroup::ALL`] order.
-    pub traffic: [GroupTraffic; 3],
+    /// Traffic per group, in [`MapGroup::FINE`] order.
+    traffic: [GroupTraffic; 3],
+    overview: OverviewStream,
 }
 
 impl TileStream {
@@ -121,16 +123,21 @@ impl TileStream {
             publishers: HashMap::new(),
             revisions_published: 0,
             traffic: [GroupTraffic::default(); 3],
+            overview: OverviewStream::new(
+                config.overview_cell_m,
+                config.overview_interval_ms,
+                start_s << 32,
+            ),
         }
     }
 
     /// Declares each group's probe (at start, so it knows its subscribers by the first publication).
     pub async fn declare_probes(&mut self, bus: &Bus, site: &str) -> Result<(), HubError> {
-        for (group, state) in MapGroup::ALL.into_iter().zip(&mut self.groups) {
+        for (group, state) in MapGroup::FINE.into_iter().zip(&mut self.groups) {
             let key = keys::hub_map_probe(site, group.name())?;
             state.probe = Some(bus.publisher(key, Qos::BULK).await?);
         }
-        Ok(())
+        self.overview.declare_probe(bus, site).await
     }
 
     /// The newest revision published of every tile (any group).
@@ -146,7 +153,13 @@ impl TileStream {
 
     /// Bytes of every update put.
     pub fn bytes(&self) -> u64 {
-        self.traffic.iter().map(|t| t.bytes).sum()
+        self.traffic().iter().map(|t| t.bytes).sum()
+    }
+
+    /// Traffic per group, in [`MapGroup::ALL`] order.
+    pub fn traffic(&self) -> [GroupTraffic; 4] {
+        let [e, s, d] = self.traffic;
+        [e, s, d, self.overview.traffic]
     }
 
     /// Takes what `map` changed into every group, then publishes the tiles that are due: their slot of
@@ -163,6 +176,7 @@ impl TileStream {
         let words = (map.spec().tile_cells as usize).pow(2).div_ceil(64);
         for change in map.take_changed() {
             let (key, changed) = (change.key, change.cells);
+            self.overview.changed(map, key, newest_ns);
             for group in &mut self.groups {
                 // Never published to anyone (or not since a skip): whole on the empty tile.
                 let first = !group.published.contains_key(&key);
@@ -185,7 +199,7 @@ impl TileStream {
             }
         }
         let mut bumped: HashMap<TileKey, u64> = HashMap::new();
-        for (g, group) in MapGroup::ALL.into_iter().enumerate() {
+        for (g, group) in MapGroup::FINE.into_iter().enumerate() {
             let interval = self.groups[g].interval_ns;
             let due: Vec<TileKey> = self.groups[g]
                 .pending
@@ -251,13 +265,15 @@ impl TileStream {
                 traffic.cells += cells.len() as u64;
             }
         }
-        Ok(())
+        self.overview
+            .publish(bus, site, map, newest_ns, flush)
+            .await
     }
 
     /// Health gauges: bytes, messages and skipped updates per group.
     pub fn gauges(&self) -> Vec<(String, f64)> {
         let mut out = vec![("map_update_bytes".to_string(), self.bytes() as f64)];
-        for (group, t) in MapGroup::ALL.into_iter().zip(&self.traffic) {
+        for (group, t) in MapGroup::ALL.into_iter().zip(&self.traffic()) {
             let name = group.name();
             out.push((format!("map_update_bytes_{name}"), t.bytes as f64));
             out.push((format!("map_update_messages_{name}"), t.messages as f64));

@@ -33,11 +33,16 @@ pub enum MapGroup {
     Surface,
     /// `min_m`, `max_m`, `intensity`, `last_source` (with `source_names`).
     Detail,
+    /// `height_m` of the map resampled to coarse cells (`[map_updates] overview_cell_m`, 0.5 m), in
+    /// tiles of that grid, each update listing the whole tile: for dashboards and WAN links.
+    Overview,
 }
 
 impl MapGroup {
     /// Every group.
-    pub const ALL: [MapGroup; 3] = [Self::Elevation, Self::Surface, Self::Detail];
+    pub const ALL: [MapGroup; 4] = [Self::Elevation, Self::Surface, Self::Detail, Self::Overview];
+    /// The groups at the map's own resolution.
+    pub const FINE: [MapGroup; 3] = [Self::Elevation, Self::Surface, Self::Detail];
 
     /// The key chunk and `MapTile.layer` of the group.
     pub fn name(self) -> &'static str {
@@ -45,6 +50,7 @@ impl MapGroup {
             Self::Elevation => "elevation",
             Self::Surface => "surface",
             Self::Detail => "detail",
+            Self::Overview => "overview",
         }
     }
 
@@ -56,7 +62,7 @@ impl MapGroup {
     /// The tile layers the group carries.
     pub fn layers(self) -> &'static [&'static str] {
         match self {
-            Self::Elevation => &["height_m"],
+            Self::Elevation | Self::Overview => &["height_m"],
             Self::Surface => &["height_m", "variance_m2", "count", "last_update_ns"],
             Self::Detail => &["min_m", "max_m", "intensity", "last_source"],
         }

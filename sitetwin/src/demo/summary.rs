@@ -93,7 +93,7 @@ pub struct Summary {
     rows_written: u64,
     files: usize,
     bytes_on_wire: u64,
-    map_updates: [sitetwin_fusion_hub::GroupTraffic; 3],
+    map_updates: [sitetwin_fusion_hub::GroupTraffic; 4],
     site_cloud_bytes: u64,
     map_error: MapError,
     registration: serde_json::Value,
