@@ -35,6 +35,8 @@ pub struct AnalyticsConfig {
     pub notify: crate::notify::NotifyConfig,
     /// What the archive keeps of poses and registered clouds (`[trace]`).
     pub trace: crate::trace::TraceConfig,
+    /// Which analytics keys also go out as JSON (`[json_mirror]`).
+    pub json_mirror: JsonMirrorConfig,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
     /// directory).
     pub base_dir: PathBuf,
@@ -57,7 +59,28 @@ impl Default for AnalyticsConfig {
             columns: Default::default(),
             notify: Default::default(),
             trace: Default::default(),
+            json_mirror: Default::default(),
             base_dir: PathBuf::new(),
+        }
+    }
+}
+
+/// The JSON mirror of the analytics keys, for consumers without protobuf: each message put on
+/// `sitetwin/v1/<site>/analytics/<prefix>…` also goes out as proto3's canonical JSON (proto field names,
+/// 64-bit integers as strings) on `sitetwin/v1/<site>/json/analytics/<prefix>…`, and a `get` there answers
+/// the newest JSON of each key.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct JsonMirrorConfig {
+    /// Key prefixes under `analytics/` to mirror (default: `grading/`, `loading/`, `columns/`; not the
+    /// status grids, a raster; empty: no mirror; `""`: every analytics key).
+    pub prefixes: Vec<String>,
+}
+
+impl Default for JsonMirrorConfig {
+    fn default() -> Self {
+        Self {
+            prefixes: vec!["grading/".into(), "loading/".into(), "columns/".into()],
         }
     }
 }

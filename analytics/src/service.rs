@@ -145,12 +145,24 @@ impl Analytics {
     ) -> Result<AnalyticsReport, AnalyticsError> {
         self.config.validate()?;
         let site = self.config.site.clone();
-        // A client that joins late asks `analytics/**` for the newest value of each key.
-        self.bus = self
-            .bus
-            .clone()
-            .serving_latest(&keys::analytics_prefix(&site)?)
-            .await?;
+        // A client that joins late asks `analytics/**` (or its JSON mirror) for the newest value of each key.
+        let prefix = keys::analytics_prefix(&site)?;
+        let mirrored: Vec<String> = self
+            .config
+            .json_mirror
+            .prefixes
+            .iter()
+            .map(|p| format!("{prefix}{p}"))
+            .collect();
+        let mut bus = self.bus.clone().serving_latest(&prefix).await?;
+        if !mirrored.is_empty() {
+            let json_prefix = keys::json_mirror(&prefix).unwrap_or_default();
+            bus = bus
+                .serving_latest(&json_prefix)
+                .await?
+                .mirroring_json(mirrored);
+        }
+        self.bus = bus;
         let mut archive = Archive::open(&self.config.out_dir, &site)?;
         let mut grading = Grading::new(
             &site,

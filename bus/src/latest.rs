@@ -68,7 +68,7 @@ impl Bus {
                 }
             }
         });
-        self.latest = Some(latest);
+        self.latest.push(latest);
         Ok(self)
     }
 }

@@ -10,6 +10,7 @@
 //! Key strings come from `sitetwin_proto::keys`; this crate never builds one.
 
 mod config;
+mod json_mirror;
 mod latest;
 mod link;
 mod publish;

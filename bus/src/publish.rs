@@ -55,8 +55,10 @@ pub struct Bus {
     bytes_out: Arc<AtomicU64>,
     messages_out: Arc<AtomicU64>,
     link: LinkWatch,
-    /// Set by [`Bus::serving_latest`]: the newest payload per key under a prefix.
-    pub(crate) latest: Option<crate::latest::Latest>,
+    /// Set by [`Bus::serving_latest`]: the newest payload per key under each prefix served.
+    pub(crate) latest: Vec<crate::latest::Latest>,
+    /// Set by [`Bus::mirroring_json`].
+    pub(crate) json: Option<Arc<crate::json_mirror::JsonMirror>>,
 }
 
 /// Capacity of a subscriber's queue; when it is full Zenoh stops reading the link (back-pressure).
@@ -83,7 +85,8 @@ impl Bus {
             bytes_out: Arc::default(),
             messages_out: Arc::default(),
             link: LinkWatch::none(),
-            latest: None,
+            latest: Vec::new(),
+            json: None,
         }
     }
 
@@ -141,9 +144,10 @@ impl Bus {
     ) -> Result<usize, BusError> {
         let bytes = msg.encode();
         let len = bytes.len();
-        if let Some(latest) = &self.latest {
+        for latest in &self.latest {
             latest.record(key, &bytes);
         }
+        let mirrored = self.json.is_some().then(|| bytes.clone());
         let session = self.session.clone();
         let owned_key = key.to_string();
         off_worker(key, move || {
@@ -156,6 +160,9 @@ impl Bus {
         })
         .await?;
         self.count(len);
+        if let Some(bytes) = mirrored {
+            self.mirror(key, M::NAME, &bytes).await;
+        }
         Ok(len)
     }
 
@@ -192,7 +199,7 @@ impl Bus {
 
 /// Runs a (possibly blocking) Zenoh put on Tokio's blocking pool and waits for it asynchronously. The
 /// caller awaits each put before the next, so one task's puts keep their order.
-async fn off_worker(
+pub(crate) async fn off_worker(
     key: &str,
     put: impl FnOnce() -> zenoh::Result<()> + Send + 'static,
 ) -> Result<(), BusError> {
@@ -219,15 +226,21 @@ impl<M: WireMessage> TypedPublisher<M> {
     pub async fn put(&self, msg: &M) -> Result<usize, BusError> {
         let bytes = msg.encode();
         let len = bytes.len();
-        if let Some(latest) = &self.bus.latest {
+        for latest in &self.bus.latest {
             latest.record(self.inner.key_expr().as_str(), &bytes);
         }
+        let mirrored = self.bus.json.is_some().then(|| bytes.clone());
         let publisher = Arc::clone(&self.inner);
         off_worker(self.inner.key_expr().as_str(), move || {
             publisher.put(bytes).wait()
         })
         .await?;
         self.bus.count(len);
+        if let Some(bytes) = mirrored {
+            self.bus
+                .mirror(self.inner.key_expr().as_str(), M::NAME, &bytes)
+                .await;
+        }
         Ok(len)
     }
 

@@ -12,7 +12,7 @@ compares it with a region query of the hub's current map: every cell (`within_5m
 has not fused into since the update held (same `last_update_ns`: `unchanged_within_1mm`, the reconstruction
 within the 1 mm quantisation). It also holds the coarse overview (`hub/map/overview/<ix>_<iy>`: 0.5 m cells,
 each update the whole tile) and compares it with a region query at the overview's resolution
-(`overview_within_5mm`).
+(`overview_within_5mm`), and counts the analytics keys' JSON mirror (`json/analytics/**`, `json_messages`).
 
 Map tiles (hub.proto, schema 1.11). A tile (ix, iy) holds tile_cells x tile_cells cells, row-major (row = y).
 - A full tile (no `base_revision`, e.g. in a MapQueryReply) carries each layer as one zstd frame of
@@ -302,7 +302,8 @@ class Client:
         self.replica = MapReplica()
         self.pending = {}  # (ix, iy) -> (newest base_revision an update needed, grid spec)
         self.counts = dict(updates=0, base_queries=0, grading_samples=0, loading_messages=0,
-                           column_progress=0, map_bytes=0, overview_bytes=0, decode_errors=0)
+                           column_progress=0, map_bytes=0, overview_bytes=0, json_messages=0,
+                           decode_errors=0)
         self.overview = {}  # (ix, iy) -> (revision, cell_size_m, tile_cells, cells, heights)
         self.lock = threading.Lock()
         a = analytics_pb2
@@ -317,6 +318,7 @@ class Client:
             session.declare_subscriber(f"{root}/analytics/grading/**", self.on_analytics),
             session.declare_subscriber(f"{root}/analytics/loading/**", self.on_analytics),
             session.declare_subscriber(f"{root}/analytics/columns/*", self.on_analytics),
+            session.declare_subscriber(f"{root}/json/analytics/**", self.on_json),
         ]
 
     def count(self, name, n=1):
@@ -382,6 +384,17 @@ class Client:
                 compared += int(both.sum())
                 within += int((np.abs(theirs - heights)[both] <= 0.005).sum())
         return compared, within
+
+    def on_json(self, sample):
+        """The JSON mirror of an analytics key: plain JSON, no protobuf (64-bit integers as strings)."""
+        try:
+            m = json.loads(sample.payload.to_bytes())
+            if not isinstance(m, dict) or int(m.get("schema_major", 0)) != SCHEMA_MAJOR:
+                raise ValueError(f"not a sitetwin v{SCHEMA_MAJOR} message: {str(m)[:80]}")
+            int(m.get("stamp_ns", "0"))  # a string holding the exact integer
+            self.count("json_messages")
+        except (ValueError, TypeError) as e:
+            self.error(sample.key_expr, e)
 
     def on_analytics(self, sample):
         """An analytics sample: decode by key and print one line."""
@@ -556,7 +569,7 @@ def run(args, hub_pb2, analytics_pb2):
                 "unchanged_within_1mm": cmp["unchanged_within_1mm"] / cmp["unchanged"] if cmp["unchanged"] else 0.0,
                 "map_bytes": c["map_bytes"],
                 "overview_tiles": overview_tiles, "overview_cells": overview_cells,
-                "overview_bytes": c["overview_bytes"], "overview_compared": overview_compared,
+                "overview_bytes": c["overview_bytes"], "json_messages": c["json_messages"], "overview_compared": overview_compared,
                 "overview_within_5mm": overview_within / overview_compared if overview_compared else 0.0,
                 "decode_errors": c["decode_errors"]}
     finally:

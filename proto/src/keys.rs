@@ -118,6 +118,18 @@ pub fn hub_map_tile(site: &str, layer: &str, tile: TileKey) -> Result<String, Ke
     ))
 }
 
+/// The JSON mirror's key of `key` (`sitetwin/v1/<site>/<rest>` → `sitetwin/v1/<site>/json/<rest>`), where
+/// the message put on `key` goes again as canonical JSON (`crate::json`); `None` for a key outside
+/// `sitetwin/v1/<site>/` or already a mirror key.
+pub fn json_mirror(key: &str) -> Option<String> {
+    let rest = key.strip_prefix(ROOT)?.strip_prefix('/')?;
+    let (site, rest) = rest.split_once('/')?;
+    if check_name("site", site).is_err() || rest.is_empty() || rest.starts_with("json/") {
+        return None;
+    }
+    Some(format!("{ROOT}/{site}/json/{rest}"))
+}
+
 /// `sitetwin/v1/<site>/analytics/`: the prefix of every analytics key; analytics answers a `get` on
 /// `<prefix>**` (or any key under it) with the newest message of each matching key.
 pub fn analytics_prefix(site: &str) -> Result<String, KeyError> {

@@ -19,6 +19,7 @@
 pub mod codec;
 mod convert;
 mod error;
+pub mod json;
 pub mod keys;
 pub mod msg;
 

@@ -9,7 +9,8 @@ reconstruction, cell for cell), at least 1000 such cells; and at least --min-wit
 compared cells within 5 mm (the rest moved on in the hub while the updates are paced: `surface` refines a
 tile every 20 s, so on the grading demo 0.82–0.86 were within 5 mm, 0.93 when it was every 5 s); the coarse
 overview received (at least one tile) and at least --min-within of its coarse cells within 5 mm of a region
-query at its resolution (0.88 measured: it goes out every 5 s while the pad is graded).
+query at its resolution (0.88 measured: it goes out every 5 s while the pad is graded); and JSON
+mirror messages of the analytics keys received and parsed.
 Prints 'N passed, N failed' and exits non-zero on any failure.
 """
 import argparse
@@ -31,7 +32,8 @@ try:
 except (OSError, ValueError) as e:
     sys.exit(f"error: cannot read the live client's summary {args.summary}: {e}")
 missing = [k for k in ("tiles", "updates", "grading_samples", "compared_cells", "within_5mm", "unchanged_cells",
-                       "unchanged_within_1mm", "overview_tiles", "overview_compared", "overview_within_5mm")
+                       "unchanged_within_1mm", "overview_tiles", "overview_compared", "overview_within_5mm",
+                       "json_messages")
            if k not in s]
 if missing:
     sys.exit(f"error: {args.summary} lacks {', '.join(missing)}: not a subscribe.py summary")
@@ -45,6 +47,8 @@ check(f"at least {args.min_within:.0%} of compared cells within 5 mm",
       s["compared_cells"] > 0 and s["within_5mm"] >= args.min_within,
       f"within_5mm {s['within_5mm']:.4f} of {s['compared_cells']} compared cells"
       + (" (no cells compared: did the site stop before the final query?)" if not s["compared_cells"] else ""))
+check("the JSON mirror of the analytics keys received", s["json_messages"] > 0,
+      f"json_messages {s['json_messages']} (grading_samples {s['grading_samples']})")
 check("overview tiles received and compared", s["overview_tiles"] >= 1 and s["overview_compared"] > 0,
       f"overview_tiles {s['overview_tiles']}, overview_compared {s['overview_compared']}")
 check(f"at least {args.min_within:.0%} of the overview's coarse cells within 5 mm of the hub's",
