@@ -245,6 +245,85 @@ async fn subscribers_from_the_start_and_late_rebuild_the_hubs_map_within_the_qua
     Ok(())
 }
 
+/// A router on loopback, a hub with `map_updates` (publishing every 50 ms), an edge publisher of source
+/// `mast` the hub subscribes to, and a subscriber to `group`'s tiles declared before the hub starts.
+struct Site {
+    router: Bus,
+    buses: [Bus; 3],
+    edge: sitetwin_bus::TypedPublisher<CloudFrame>,
+    sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    metrics: std::sync::Arc<sitetwin_fusion_hub::HubMetrics>,
+    stop: tokio::sync::watch::Sender<bool>,
+    task: Option<
+        tokio::task::JoinHandle<
+            Result<sitetwin_fusion_hub::HubReport, sitetwin_fusion_hub::HubError>,
+        >,
+    >,
+}
+
+type TestResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+impl Site {
+    async fn start(port: u16, group: MapGroup, map_updates: MapUpdatesConfig) -> TestResult<Self> {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port(port));
+        let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
+        let client = ZenohConfig::client_of(&endpoint);
+        let (hub_bus, edge_bus, sub_bus) = (
+            Bus::open(&client).await?,
+            Bus::open(&client).await?,
+            Bus::open(&client).await?,
+        );
+        let sub = sub_bus
+            .subscribe(&keys::hub_map_group(SITE, group.name())?)
+            .await?;
+        let config = HubConfig {
+            site: SITE.into(),
+            wait_for_subscribers_s: 0.0,
+            publish_interval_ms: 50,
+            map_updates,
+            ..HubConfig::default()
+        };
+        let hub = FusionHub::new(config, hub_bus.clone());
+        let metrics = hub.metrics();
+        let (stop, stop_rx) = tokio::sync::watch::channel(false);
+        let task = tokio::spawn(hub.run(stop_rx));
+        let edge = edge_bus
+            .publisher::<CloudFrame>(keys::edge(SITE, "mast", EdgeTopic::Cloud)?, Qos::BULK)
+            .await?;
+        assert!(edge.wait_for_subscribers(TIMEOUT).await, "hub subscribed");
+        Ok(Self {
+            router,
+            buses: [hub_bus, edge_bus, sub_bus],
+            edge,
+            sub,
+            metrics,
+            stop,
+            task: Some(task),
+        })
+    }
+
+    /// Stops the hub; its report.
+    async fn stop_hub(&mut self) -> TestResult<sitetwin_fusion_hub::HubReport> {
+        self.stop.send(true)?;
+        let task = self.task.take().ok_or("the hub was stopped already")?;
+        Ok(task.await??)
+    }
+
+    /// Closes every session.
+    async fn close(self) -> TestResult<()> {
+        for bus in self.buses.iter().chain([&self.router]) {
+            bus.close().await?;
+        }
+        Ok(())
+    }
+
+    /// Stops the hub and closes every session.
+    async fn stop(mut self) -> TestResult<()> {
+        self.stop_hub().await?;
+        self.close().await
+    }
+}
+
 /// The updates waiting on `sub`.
 fn updates(
     sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
@@ -285,33 +364,17 @@ fn flat(seq: u64, stamp_ns: i64, z_m: f64) -> CloudFrame {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_waits_for_its_slot(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17459));
-    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
-    let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let sub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let sub = sub_bus
-        .subscribe(&keys::hub_map_group(SITE, MapGroup::Surface.name())?)
-        .await?;
-    let config = HubConfig {
-        site: SITE.into(),
-        wait_for_subscribers_s: 0.0,
-        publish_interval_ms: 50,
-        map_updates: MapUpdatesConfig {
+    let site = Site::start(
+        17459,
+        MapGroup::Surface,
+        MapUpdatesConfig {
             surface_interval_ms: 60_000,
             change_interval_ms: 500,
             ..MapUpdatesConfig::default()
         },
-        ..HubConfig::default()
-    };
-    let hub = FusionHub::new(config, hub_bus.clone());
-    let metrics = hub.metrics();
-    let (stop, stop_rx) = tokio::sync::watch::channel(false);
-    let task = tokio::spawn(hub.run(stop_rx));
-    let edge = edge_bus
-        .publisher::<CloudFrame>(keys::edge(SITE, "mast", EdgeTopic::Cloud)?, Qos::BULK)
-        .await?;
-    assert!(edge.wait_for_subscribers(TIMEOUT).await, "hub subscribed");
+    )
+    .await?;
+    let (edge, sub, metrics) = (&site.edge, &site.sub, &site.metrics);
     let t0 = 1_700_000_000_000_000_000i64;
     let s = 1_000_000_000i64;
     let mut seq = 0;
@@ -327,7 +390,7 @@ async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_wai
         assert!(wait_until(TIMEOUT, || metrics.frames("mast") == n).await);
         tokio::time::sleep(Duration::from_millis(300)).await;
     }
-    let first = updates(&sub);
+    let first = updates(sub);
     assert!(
         !first.is_empty(),
         "the first slot passed: the tile went out"
@@ -339,7 +402,7 @@ async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_wai
         assert!(wait_until(TIMEOUT, || metrics.frames("mast") == n).await);
     }
     tokio::time::sleep(Duration::from_millis(300)).await;
-    assert_eq!(updates(&sub).len(), 0, "refinement waits for the slot");
+    assert_eq!(updates(sub).len(), 0, "refinement waits for the slot");
     // The ground drops 0.3 m (digging) over a second: a terrain change, out within 0.5 s of capture time.
     for k in 0..5 {
         let (frame, n) = send(t0 + 65 * s + k * s / 4, 0.0);
@@ -352,7 +415,7 @@ async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_wai
     let mut dug = Vec::new();
     assert!(
         wait_until(TIMEOUT, || {
-            dug.extend(updates(&sub));
+            dug.extend(updates(sub));
             !dug.is_empty()
         })
         .await,
@@ -367,57 +430,36 @@ async fn a_terrain_change_goes_out_within_the_change_interval_and_refinement_wai
         "{lowered} of {} cells at the new ground",
         h.len()
     );
-    stop.send(true)?;
-    task.await??;
-    for bus in [&hub_bus, &edge_bus, &sub_bus, &router] {
-        bus.close().await?;
-    }
+    site.stop().await?;
     Ok(())
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_overview_holds_whole_coarse_tiles_equal_to_the_region_query_at_its_resolution(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17469));
-    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
-    let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let sub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let sub = sub_bus
-        .subscribe(&keys::hub_map_group(SITE, MapGroup::Overview.name())?)
-        .await?;
-    let config = HubConfig {
-        site: SITE.into(),
-        wait_for_subscribers_s: 0.0,
-        publish_interval_ms: 50,
-        map_updates: MapUpdatesConfig {
+    let mut site = Site::start(
+        17469,
+        MapGroup::Overview,
+        MapUpdatesConfig {
             overview_interval_ms: 200,
             ..MapUpdatesConfig::default()
         },
-        ..HubConfig::default()
-    };
-    let hub = FusionHub::new(config, hub_bus.clone());
-    let metrics = hub.metrics();
-    let (stop, stop_rx) = tokio::sync::watch::channel(false);
-    let task = tokio::spawn(hub.run(stop_rx));
-    let edge = edge_bus
-        .publisher::<CloudFrame>(keys::edge(SITE, "mast", EdgeTopic::Cloud)?, Qos::BULK)
-        .await?;
-    assert!(edge.wait_for_subscribers(TIMEOUT).await, "hub subscribed");
+    )
+    .await?;
+    let (edge, sub, metrics) = (&site.edge, &site.sub, &site.metrics);
     // The moving patch of the first test (x 0–7.4 m, y 0–3 m): one 32 m coarse tile, updated as it moves.
     let mut latest: std::collections::BTreeMap<TileKey, MapTile> = Default::default();
     for k in 0..FRAMES {
         edge.put(&frame(k)).await?;
         assert!(wait_until(TIMEOUT, || metrics.frames("mast") == k + 1).await);
         tokio::time::sleep(Duration::from_millis(100)).await;
-        for t in updates(&sub) {
+        for t in updates(sub) {
             latest.insert(t.key, t);
         }
     }
-    stop.send(true)?;
-    let report = task.await??;
+    let report = site.stop_hub().await?;
     tokio::time::sleep(Duration::from_millis(300)).await;
-    for t in updates(&sub) {
+    for t in updates(&site.sub) {
         latest.insert(t.key, t);
     }
     let keys: Vec<TileKey> = latest.keys().copied().collect();
@@ -457,8 +499,6 @@ async fn the_overview_holds_whole_coarse_tiles_equal_to_the_region_query_at_its_
     }
     // 7.4 m × 3 m of 0.5 m cells.
     assert!(compared >= 85, "{compared} coarse cells compared");
-    for bus in [&hub_bus, &edge_bus, &sub_bus, &router] {
-        bus.close().await?;
-    }
+    site.close().await?;
     Ok(())
 }
