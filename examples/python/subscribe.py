@@ -3,7 +3,7 @@
 
 Usage:
     subscribe.py --connect tcp/127.0.0.1:7447 --site demo --seconds 30 [--summary out.json]
-                 [--region minx,miny,maxx,maxy]
+                 [--region minx,miny,maxx,maxy] [--package auto|require|off]
 
 It generates the protobuf classes from proto/proto/sitetwin/v1/*.proto at run time (grpc_tools.protoc, into a
 temporary directory), joins the site's Zenoh network as a client, prints one line per analytics sample
@@ -13,6 +13,15 @@ has not fused into since the update held (same `last_update_ns`: `unchanged_with
 within the 1 mm quantisation). It also holds the coarse overview (`hub/map/overview/<ix>_<iy>`: 0.5 m cells,
 each update the whole tile) and compares it with a region query at the overview's resolution
 (`overview_within_5mm`), and counts the analytics keys' JSON mirror (`json/analytics/**`, `json_messages`).
+
+With this repository's Python package installed (`sitetwin_client`, python/: `--package auto` uses it when
+it imports, `require` insists), the client also runs on it: it decodes every edge cloud
+(`edge/*/cloud`, a codec no .proto describes) into numpy and moves it into the site frame (`cloud_frames`,
+`cloud_points`, and `cloud_on_map`: the share of points within 0.3 m of the map's height there), decodes
+each map update with the package as well as with the numpy code below (`package_mismatches`: updates
+the two read differently), and keeps a second copy of the map in a `sitetwin_client.LiveMap`, compared
+tile for tile with this client's own where both hold the same revision (`package_tiles_equal` of
+`package_tiles_compared`).
 
 Map tiles (hub.proto, schema 1.11). A tile (ix, iy) holds tile_cells x tile_cells cells, row-major (row = y).
 - A full tile (no `base_revision`, e.g. in a MapQueryReply) carries each layer as one zstd frame of
@@ -56,6 +65,7 @@ SURFACE_LAYERS = ["height_m", "variance_m2", "count", "last_update_ns"]
 FULL_DTYPES = {1: np.dtype("<f4"), 2: np.dtype("<u4"), 3: np.dtype("<i8")}
 UPDATE_DTYPES = {4: np.float32, 5: np.float32, 6: np.uint32, 7: np.int64, 8: np.int64,
                  9: np.float32, 10: np.int64, 11: np.uint32}
+ON_MAP_M = 0.3  # a cloud point "on the map": within this of the map's height at its cell
 CONNECT_TIMEOUT_S = 30.0
 QUERY_TIMEOUT_S = 10.0
 MAX_QUERY_CELLS = 2048  # per side of one comparison query (the hub answers at most 4096²)
@@ -297,13 +307,15 @@ def describe(kind, m):
 class Client:
     """Subscriptions, counters and the region queries of one session."""
 
-    def __init__(self, session, site, hub_pb2, analytics_pb2):
+    def __init__(self, session, site, hub_pb2, analytics_pb2, package=None):
         self.session, self.site, self.hub, self.an = session, site, hub_pb2, analytics_pb2
         self.replica = MapReplica()
         self.pending = {}  # (ix, iy) -> (newest base_revision an update needed, grid spec)
         self.counts = dict(updates=0, base_queries=0, grading_samples=0, loading_messages=0,
                            column_progress=0, map_bytes=0, overview_bytes=0, json_messages=0,
-                           decode_errors=0)
+                           decode_errors=0, cloud_frames=0, cloud_points=0, cloud_checked=0,
+                           cloud_on_map=0, package_decoded=0, package_mismatches=0)
+        self.cloud_sources = set()
         self.overview = {}  # (ix, iy) -> (revision, cell_size_m, tile_cells, cells, heights)
         self.lock = threading.Lock()
         a = analytics_pb2
@@ -320,6 +332,11 @@ class Client:
             session.declare_subscriber(f"{root}/analytics/columns/*", self.on_analytics),
             session.declare_subscriber(f"{root}/json/analytics/**", self.on_json),
         ]
+        self.package = package
+        if package is not None:
+            self.pkg_site = package.Site(session, site, on_error=self.error)
+            self.pkg_site.on_clouds(self.on_cloud)
+            self.pkg_map = self.pkg_site.live_map("surface")
 
     def count(self, name, n=1):
         with self.lock:
@@ -337,6 +354,8 @@ class Client:
             self.count("map_bytes", len(payload))
             if msg.HasField("base_revision"):
                 self.count("updates")
+            if self.package is not None:
+                self.check_package_decoding(msg, payload)
             if self.replica.apply(msg) == MapReplica.NEEDS_BASE:
                 with self.lock:
                     key = (msg.ix, msg.iy)
@@ -344,6 +363,71 @@ class Client:
                     self.pending[key] = (base, (msg.cell_size_m, msg.tile_cells))
         except Exception as e:  # a bad message must not stop the subscriber
             self.error(sample.key_expr, e)
+
+    def check_package_decoding(self, msg, payload):
+        """Decodes an update with the package too; counts a mismatch unless both read the same cells and
+        values (NaN equal to NaN)."""
+        theirs = self.package.decode_map_tile(payload)
+        same = (theirs.ix, theirs.iy, theirs.revision) == (msg.ix, msg.iy, msg.revision)
+        if msg.HasField("base_revision"):
+            cells = decode_cells(msg.cells, msg.tile_cells ** 2)
+            ours = decode_update_layers(msg.layers, cells.size)
+            same = same and theirs.base_revision == msg.base_revision and np.array_equal(theirs.cells, cells)
+        else:
+            ours = {l.name: decode_full_layer(l, msg.tile_cells ** 2) for l in msg.layers}
+        same = same and set(ours) == set(theirs.layers) and all(
+            np.array_equal(np.ravel(theirs.layers[name]), v, equal_nan=v.dtype.kind == "f")
+            for name, v in ours.items())
+        self.count("package_decoded")
+        if not same:
+            self.count("package_mismatches")
+            print(f"warning: the package reads update {msg.ix}_{msg.iy} r{msg.revision} differently",
+                  file=sys.stderr, flush=True)
+
+    def on_cloud(self, frame):
+        """An edge cloud decoded by the package: count it, and check its points against the map in the
+        site frame (where the map has a height)."""
+        with self.lock:
+            self.counts["cloud_frames"] += 1
+            self.counts["cloud_points"] += len(frame)
+            self.cloud_sources.add(frame.source)
+        if frame.site_from_sensor is None or self.replica.spec is None:
+            return
+        xyz = frame.xyz_site()
+        xyz = xyz[np.isfinite(xyz).all(axis=1)]
+        cell, n = self.replica.spec
+        ij = np.floor(xyz[:, :2] / cell).astype(np.int64)
+        keys, local = np.floor_divide(ij, n), np.mod(ij, n)
+        checked = on_map = 0
+        for key in {tuple(k) for k in keys[:: max(1, len(keys) // 2000)]}:  # the tiles a sample touches
+            heights = self.replica.layer(key, "height_m")
+            if heights is None:
+                continue
+            mine = (keys == key).all(axis=1)
+            h = heights[local[mine, 1] * n + local[mine, 0]]
+            seen = np.isfinite(h)
+            checked += int(seen.sum())
+            on_map += int((np.abs(xyz[mine, 2][seen] - h[seen]) <= ON_MAP_M).sum())
+        self.count("cloud_checked", checked)
+        self.count("cloud_on_map", on_map)
+
+    def compare_package_map(self):
+        """Compares the package's LiveMap with this client's map, tile by tile where both hold the same
+        revision: (tiles compared, of them equal in every layer)."""
+        self.pkg_map.sync()
+        compared = equal = 0
+        for key in self.pkg_map.keys():
+            with self.replica.lock:
+                held = self.replica.tiles.get(key)
+                revision, layers = (held[0], dict(held[1])) if held else (0, {})
+            theirs = self.pkg_map.tile(*key)
+            if theirs is None or theirs.revision != revision:
+                continue
+            compared += 1
+            equal += set(layers) == set(theirs.layers) and all(
+                np.array_equal(np.ravel(theirs.layers[name]), v, equal_nan=v.dtype.kind == "f")
+                for name, v in layers.items())
+        return compared, equal
 
     def on_overview(self, sample):
         """An overview tile (coarse cells, every observed one listed: base 0): replace what we hold."""
@@ -502,6 +586,21 @@ class Client:
         return out
 
 
+def load_package(mode):
+    """This repository's Python package (`sitetwin_client`) for mode auto (if it imports) or require."""
+    if mode == "off":
+        return None
+    try:
+        import sitetwin_client
+    except ImportError as e:
+        if mode == "require":
+            raise ClientError(f"--package require: {e}; build and install python/ (see its README.md)")
+        return None
+    if sitetwin_client.SCHEMA_MAJOR != SCHEMA_MAJOR:
+        raise ClientError(f"sitetwin_client reads schema {sitetwin_client.SCHEMA_MAJOR}, this client {SCHEMA_MAJOR}")
+    return sitetwin_client
+
+
 def open_session(endpoint):
     """A zenoh client session to endpoint, retried for up to CONNECT_TIMEOUT_S."""
     conf = zenoh.Config()
@@ -537,13 +636,15 @@ def run(args, hub_pb2, analytics_pb2):
     """Subscribes for args.seconds, then compares; returns the summary dict."""
     session = open_session(args.connect)
     try:
-        client = Client(session, args.site, hub_pb2, analytics_pb2)
+        client = Client(session, args.site, hub_pb2, analytics_pb2, load_package(args.package))
         print(f"connected to {args.connect}; listening to site {args.site} for {args.seconds:g} s",
               file=sys.stderr, flush=True)
         end = time.monotonic() + args.seconds
         try:
             while time.monotonic() < end:
                 client.fetch_bases(end)
+                if client.package is not None:
+                    client.pkg_map.sync()
                 time.sleep(0.2)
         except KeyboardInterrupt:
             print("interrupted: comparing what we have", file=sys.stderr)
@@ -556,6 +657,12 @@ def run(args, hub_pb2, analytics_pb2):
         else:
             cmp = client.compare(rect)
         overview_compared, overview_within = client.compare_overview()
+        package = {}
+        if client.package is not None:
+            tiles_compared, tiles_equal = client.compare_package_map()
+            package = {"package": client.package.__name__, "package_tiles": len(client.pkg_map),
+                       "package_tiles_compared": tiles_compared, "package_tiles_equal": tiles_equal,
+                       "package_errors": client.pkg_site.errors}
         with client.lock:
             c = dict(client.counts)
             overview_tiles = len(client.overview)
@@ -571,7 +678,13 @@ def run(args, hub_pb2, analytics_pb2):
                 "overview_tiles": overview_tiles, "overview_cells": overview_cells,
                 "overview_bytes": c["overview_bytes"], "json_messages": c["json_messages"], "overview_compared": overview_compared,
                 "overview_within_5mm": overview_within / overview_compared if overview_compared else 0.0,
-                "decode_errors": c["decode_errors"]}
+                "decode_errors": c["decode_errors"],
+                "cloud_frames": c["cloud_frames"], "cloud_points": c["cloud_points"],
+                "cloud_sources": sorted(client.cloud_sources),
+                "cloud_checked": c["cloud_checked"],
+                "cloud_on_map": c["cloud_on_map"] / c["cloud_checked"] if c["cloud_checked"] else 0.0,
+                "package_decoded": c["package_decoded"], "package_mismatches": c["package_mismatches"],
+                **package}
     finally:
         session.close()
 
@@ -584,6 +697,8 @@ def main():
     ap.add_argument("--summary", type=Path, help="write the summary as JSON here")
     ap.add_argument("--region", type=parse_region, help="minx,miny,maxx,maxy (m) to compare; "
                     "default: the bounding box of the tiles received")
+    ap.add_argument("--package", choices=["auto", "require", "off"], default="auto",
+                    help="run on this repository's sitetwin_client package too (auto: when it imports)")
     args = ap.parse_args()
     try:
         with tempfile.TemporaryDirectory(prefix="sitetwin-pb-") as tmp:
