@@ -1,6 +1,8 @@
 //! Command-line arguments and dispatch.
 
-use crate::{align, bench, demo, export, import, inspect, record, replay, report, services};
+use crate::{
+    align, bench, demo, export, import, inspect, live_foxglove, record, replay, report, services,
+};
 use clap::{Parser, Subcommand};
 
 /// sitetwin — a live, measured twin of a construction site.
@@ -48,6 +50,9 @@ pub enum Command {
     Export(export::ExportCommand),
     /// Render an archive's grading as PNG charts and maps with an index.html.
     Report(report::ReportArgs),
+    /// Serve a running site live to Foxglove on a WebSocket: the hub's clouds, the map's overview,
+    /// the poses (the demo's and replay's `--foxglove` does the same in process).
+    Foxglove(live_foxglove::FoxgloveArgs),
 }
 
 impl Command {
@@ -79,5 +84,6 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Sim(cmd) => record::run(cmd),
         Command::Export(cmd) => export::run(cmd),
         Command::Report(args) => report::run(&args),
+        Command::Foxglove(args) => live_foxglove::run(args).await,
     }
 }

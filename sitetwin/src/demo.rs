@@ -49,6 +49,10 @@ pub struct DemoArgs {
     /// start); port 0 picks a free port.
     #[arg(long, env = "SITETWIN_LISTEN", default_value = pipeline::DEFAULT_LISTEN)]
     pub listen: String,
+    /// Also serve the site live to Foxglove on a WebSocket at this address (e.g. 127.0.0.1:8765): the
+    /// hub's clouds, the map's overview and the poses (port 0 picks a free port, printed at start).
+    #[arg(long, value_name = "IP:PORT")]
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 /// `ekf`, `source` or `truth`.
@@ -135,6 +139,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         analytics,
         &args.out,
         &listen,
+        args.foxglove,
         plan.frames,
         args.json,
     )

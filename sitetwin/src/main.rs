@@ -9,11 +9,13 @@ mod demo;
 mod export;
 mod import;
 mod inspect;
+mod live_foxglove;
 mod pipeline;
 mod record;
 mod registration;
 mod replay;
 mod report;
+mod scene;
 mod services;
 mod wire;
 

@@ -7,6 +7,7 @@
 //! hub is stopped once it has fused every frame the edges sent, and analytics once the hub's
 //! final health has arrived.
 
+use crate::live_foxglove;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use sitetwin_analytics::{Analytics, AnalyticsConfig, AnalyticsReport};
@@ -98,7 +99,8 @@ async fn wait_for_service<T>(
 /// Runs one edge agent per config (their `site`, `zenoh` are set here), a hub (registering the
 /// sources `calibration` names from its spheres) and analytics (`analytics`'s designs and machines)
 /// archiving to `out` until every edge has finished its input, with the router on `listen` (from
-/// [`listen_endpoint`]) for outside clients. `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
+/// [`listen_endpoint`]) for outside clients, and a Foxglove WebSocket on `foxglove` if given.
+/// `expected_frames` sizes the progress bar (0: unknown); `quiet` hides it.
 #[allow(clippy::too_many_arguments)] // two call sites (demo, replay), every argument a distinct thing
 pub async fn run(
     site: &str,
@@ -107,6 +109,7 @@ pub async fn run(
     analytics: AnalyticsConfig,
     out: &Path,
     listen: &str,
+    foxglove: Option<std::net::SocketAddr>,
     expected_frames: u64,
     quiet: bool,
 ) -> anyhow::Result<Outcome> {
@@ -148,6 +151,16 @@ pub async fn run(
     let (_stop_edges, edge_rx) = watch::channel(false);
     let (end_inputs_tx, end_inputs) = watch::channel(false);
     let interrupt = tokio::spawn(end_inputs_on_ctrl_c(end_inputs_tx));
+
+    let (stop_foxglove, foxglove_rx) = watch::channel(false);
+    let foxglove = match foxglove {
+        Some(addr) => {
+            let bus = Bus::open(&client).await?;
+            let server = live_foxglove::start(&bus, site, addr).await?;
+            Some((bus, tokio::spawn(server.run(foxglove_rx))))
+        }
+        None => None,
+    };
 
     let analytics = Analytics::new(analytics_cfg, analytics_bus.clone());
     let analytics_metrics = analytics.metrics();
@@ -250,6 +263,12 @@ pub async fn run(
     .await?;
     let _ = stop_analytics.send(true);
     let analytics = analytics_task.await.context("analytics task")??;
+
+    if let Some((bus, task)) = foxglove {
+        let _ = stop_foxglove.send(true);
+        task.await.context("Foxglove task")??;
+        bus.close().await?;
+    }
 
     let edge_bytes: u64 = edge_buses.iter().map(|b| b.bytes_out()).sum();
     let bytes_on_wire = edge_bytes + hub_bus.bytes_out() + analytics_bus.bytes_out();

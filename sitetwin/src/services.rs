@@ -61,7 +61,7 @@ fn stop_on_signal() -> watch::Receiver<bool> {
     rx
 }
 
-async fn wait_for_signal() {
+pub(crate) async fn wait_for_signal() {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{signal, SignalKind};

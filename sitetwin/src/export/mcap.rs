@@ -13,11 +13,9 @@
 
 use super::grid::SurfaceGrid;
 use crate::archive::{check_root, parse_time, time_text};
+use crate::scene::{self, log_time, SITE_FRAME};
 use anyhow::{bail, Context as _};
-use foxglove::messages::{
-    packed_element_field::NumericType, FrameTransform, Grid, PackedElementField, PointCloud, Pose,
-    Quaternion, Timestamp, Vector2, Vector3,
-};
+use foxglove::messages::{FrameTransform, Grid, PointCloud};
 use foxglove::{Channel, Context};
 use sitetwin_analytics::archive::read::{self, FromBatch};
 use sitetwin_analytics::archive::TableRows;
@@ -27,9 +25,6 @@ use sitetwin_analytics::tables::{
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-/// The frame every archived position is in.
-const SITE_FRAME: &str = "site";
 
 /// Arguments of `sitetwin export mcap`.
 #[derive(Debug, clap::Args)]
@@ -118,123 +113,38 @@ impl Scene {
     }
 }
 
-/// `time_ns` as an MCAP log time (ns since the Unix epoch, unsigned).
-fn log_time(time_ns: i64) -> anyhow::Result<u64> {
-    u64::try_from(time_ns).with_context(|| {
-        format!(
-            "row time {} is before 1970: MCAP log times are unsigned",
-            time_text(time_ns)
-        )
-    })
-}
-
-fn stamp(time_ns: i64) -> anyhow::Result<Timestamp> {
-    let ns = log_time(time_ns)?;
-    let sec = u32::try_from(ns / 1_000_000_000)
-        .with_context(|| format!("row time {} is past 2106", time_text(time_ns)))?;
-    Ok(Timestamp::new(sec, (ns % 1_000_000_000) as u32))
-}
-
 /// A `machine_poses` row as the transform from the site frame to its source's frame.
 fn frame_transform(row: &PoseRow) -> anyhow::Result<FrameTransform> {
-    let [x, y, z] = row.xyz_m;
-    let [w, qx, qy, qz] = row.wxyz;
-    Ok(FrameTransform {
-        timestamp: Some(stamp(row.time_ns)?),
-        parent_frame_id: SITE_FRAME.into(),
-        child_frame_id: row.source.to_string(),
-        translation: Some(Vector3 { x, y, z }),
-        rotation: Some(Quaternion {
-            x: qx,
-            y: qy,
-            z: qz,
-            w,
-        }),
-    })
+    scene::frame_transform(&row.source, row.xyz_m, row.wxyz, row.time_ns)
 }
 
 /// One archived frame (rows of one time and source) as a packed `x y z intensity` Float32 cloud.
 fn point_cloud(rows: &[CloudPointRow], time_ns: i64) -> anyhow::Result<PointCloud> {
-    let field = |name: &str, offset: u32| PackedElementField {
-        name: name.into(),
-        offset,
-        r#type: NumericType::Float32 as i32,
-    };
-    let mut data = Vec::with_capacity(rows.len() * 16);
-    for row in rows {
-        for v in row
-            .xyz_m
-            .map(|v| v as f32)
-            .into_iter()
-            .chain([row.intensity])
-        {
-            data.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    Ok(PointCloud {
-        timestamp: Some(stamp(time_ns)?),
-        frame_id: SITE_FRAME.into(),
-        pose: Some(identity_pose([0.0; 3])),
-        point_stride: 16,
-        fields: vec![
-            field("x", 0),
-            field("y", 4),
-            field("z", 8),
-            field("intensity", 12),
-        ],
-        data: data.into(),
-    })
-}
-
-fn identity_pose([x, y, z]: [f64; 3]) -> Pose {
-    Pose {
-        position: Some(Vector3 { x, y, z }),
-        orientation: Some(Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        }),
-    }
+    let points = rows
+        .iter()
+        .map(|r| (r.xyz_m.map(|v| v as f32), r.intensity));
+    scene::point_cloud(points, time_ns)
 }
 
 /// A surface snapshot as a `foxglove.Grid`: the origin is the grid's south-west corner, row 0 the
 /// southern row (the Grid's rows run along +y; [`SurfaceGrid`] holds them north to south).
 fn grid_message(grid: &SurfaceGrid, time_ns: i64) -> anyhow::Result<Grid> {
-    let cols = u32::try_from(grid.cols).context("the snapshot is too wide for a Grid")?;
-    let row_stride = cols
-        .checked_mul(4)
-        .context("the snapshot is too wide for a Grid")?;
-    let mut data = Vec::with_capacity(grid.z_m.len() * 4);
-    for row in grid.z_m.chunks(grid.cols.max(1)).rev() {
-        for z in row {
-            data.extend_from_slice(&(*z as f32).to_le_bytes());
-        }
-    }
+    let south_first: Vec<f32> = grid
+        .z_m
+        .chunks(grid.cols.max(1))
+        .rev()
+        .flatten()
+        .map(|&z| z as f32)
+        .collect();
     let half = grid.cell_m / 2.0;
     let south_centre_m = grid.north_centre_m - (grid.rows.saturating_sub(1)) as f64 * grid.cell_m;
-    Ok(Grid {
-        timestamp: Some(stamp(time_ns)?),
-        frame_id: SITE_FRAME.into(),
-        pose: Some(identity_pose([
-            grid.west_centre_m - half,
-            south_centre_m - half,
-            0.0,
-        ])),
-        column_count: cols,
-        cell_size: Some(Vector2 {
-            x: grid.cell_m,
-            y: grid.cell_m,
-        }),
-        row_stride,
-        cell_stride: 4,
-        fields: vec![PackedElementField {
-            name: "elevation".into(),
-            offset: 0,
-            r#type: NumericType::Float32 as i32,
-        }],
-        data: data.into(),
-    })
+    scene::grid(
+        [grid.west_centre_m - half, south_centre_m - half],
+        grid.cell_m,
+        grid.cols,
+        &south_first,
+        time_ns,
+    )
 }
 
 /// The site to export: `site` when some scene table has it, else the only site the scene tables hold.

@@ -34,6 +34,10 @@ pub struct ReplayArgs {
     /// start); port 0 picks a free port.
     #[arg(long, env = "SITETWIN_LISTEN", default_value = pipeline::DEFAULT_LISTEN)]
     pub listen: String,
+    /// Also serve the site live to Foxglove on a WebSocket at this address (e.g. 127.0.0.1:8765): the
+    /// hub's clouds, the map's overview and the poses (port 0 picks a free port, printed at start).
+    #[arg(long, value_name = "IP:PORT")]
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 /// How many sources a replay of `args` runs (for sizing zenoh's receive pool before it starts); `None`
@@ -86,6 +90,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<()> {
         analytics,
         &args.out,
         &listen,
+        args.foxglove,
         0,
         args.json,
     )
