@@ -76,7 +76,9 @@ impl EdgeConfig {
             .validate()
             .map_err(|e| crate::EdgeError::Config(e.to_string()))?;
         if self.self_filter.enabled {
-            self.self_filter.model().map_err(crate::EdgeError::Config)?;
+            self.self_filter
+                .description(&self.input.joint_map)
+                .map_err(crate::EdgeError::Config)?;
         }
         self.input.validate().map_err(crate::EdgeError::Config)?;
         self.pose

@@ -1,6 +1,7 @@
 //! `[input]`: which data an edge agent reads — the simulator, a ROS 2 bag, live ROS 2 topics over
 //! rmw_zenoh or point-cloud files — and, for ROS 2, which topic plays which role.
 
+use crate::source::JointMap;
 use sitetwin_bus::ZenohConfig;
 use std::path::PathBuf;
 
@@ -38,6 +39,9 @@ pub struct InputConfig {
     pub gnss_topic: String,
     /// `sensor_msgs/msg/JointState` topic (`bag`, `ros2`; empty: none).
     pub joints_topic: String,
+    /// The `JointState` names of the swing, boom, arm and bucket joints (`bag`, `ros2`); default the
+    /// names themselves. A message without one of them is an error, counted.
+    pub joint_map: JointMap,
     /// The site frame's id in poses and `/tf` (`bag`, `ros2`).
     pub site_frame_id: String,
     /// The machine (or mast) body frame. The sensor mount is `/tf_static`'s base ← cloud frame;
@@ -89,6 +93,7 @@ impl Default for InputConfig {
             imu_topic: String::new(),
             gnss_topic: String::new(),
             joints_topic: String::new(),
+            joint_map: JointMap::default(),
             site_frame_id: "site".into(),
             base_frame_id: String::new(),
             arm_frame_id: String::new(),
@@ -147,6 +152,9 @@ impl InputConfig {
                 self.time_unit
             ));
         }
+        self.joint_map
+            .validate()
+            .map_err(|e| format!("input.{e}"))?;
         match self.kind {
             InputKind::Sim => Ok(()),
             InputKind::Bag | InputKind::Ros2 if self.points_topic.is_empty() => {

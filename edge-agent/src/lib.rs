@@ -35,5 +35,5 @@ pub use config::{CodecConfig, EdgeConfig, FilterConfig};
 pub use input::{FilesSitePose, InputConfig, InputKind};
 pub use pose::{PoseConfig, PoseError, PoseEstimator, PoseMetrics, PoseMode};
 pub use queue::{FullPolicy, QueueConfig};
-pub use selffilter::SelfFilterConfig;
+pub use selffilter::{DhMachine, SelfFilterConfig};
 pub use source::InputLoss;

@@ -3,7 +3,8 @@
 
 use crate::config::{EdgeConfig, FilterConfig};
 use crate::source::SourceFrame;
-use sitetwin_core::selffilter::{excavator_links, self_filter};
+use sitetwin_core::machine::MachineDescription;
+use sitetwin_core::selffilter::{self_filter, FilterShape};
 use sitetwin_core::voxel::voxel_thin;
 use sitetwin_core::PointCloud;
 use sitetwin_sim::{ExcavatorModel, JOINT_NAMES};
@@ -12,7 +13,7 @@ use sitetwin_sim::{ExcavatorModel, JOINT_NAMES};
 #[derive(Debug, Clone)]
 pub struct FrameFilter {
     filter: FilterConfig,
-    self_filter: Option<(ExcavatorModel, f64)>,
+    self_filter: Option<(MachineDescription, f64)>,
     /// The model that poses the bucket: the self-filter's, else an arm sensor's.
     chain: Option<ExcavatorModel>,
 }
@@ -28,6 +29,9 @@ pub struct Filtered {
     pub self_filtered: u64,
     /// Points thinned by the voxel grid.
     pub voxel_removed: u64,
+    /// The self-filter is on but the frame has no swing, boom, arm and bucket reading: its machine
+    /// points stayed in.
+    pub self_filter_unposed: bool,
 }
 
 impl FrameFilter {
@@ -36,15 +40,16 @@ impl FrameFilter {
         let self_filter = match config.self_filter.enabled {
             true => config
                 .self_filter
-                .model()
+                .description(&config.input.joint_map)
                 .ok()
                 .map(|m| (m, config.self_filter.padding_m)),
             false => None,
         };
-        let chain = self_filter
-            .as_ref()
-            .map(|(m, _)| m.clone())
-            .or_else(|| ExcavatorModel::preset(&config.input.arm_model));
+        let chain = match config.self_filter.enabled {
+            true => config.self_filter.model().ok(),
+            false => None,
+        }
+        .or_else(|| ExcavatorModel::preset(&config.input.arm_model));
         Self {
             filter: config.filter,
             self_filter,
@@ -77,7 +82,9 @@ impl FrameFilter {
             .collect();
         let range_removed = keep.iter().filter(|k| !**k).count() as u64;
         let mut self_filtered = 0;
-        if let Some(links) = self.links(frame) {
+        let links = self.links(frame);
+        let self_filter_unposed = self.self_filter.is_some() && links.is_none();
+        if let Some(links) = links {
             let result = self_filter(&frame.cloud, &frame.machine_from_sensor, &links.0, links.1);
             for (k, on_machine) in keep.iter_mut().zip(result.keep.iter().map(|k| !k)) {
                 if *k && on_machine {
@@ -111,18 +118,15 @@ impl FrameFilter {
             range_removed,
             self_filtered,
             voxel_removed,
+            self_filter_unposed,
         }
     }
 
-    /// The padded link shapes at the frame's joint angles, if the self-filter applies.
-    fn links(
-        &self,
-        frame: &SourceFrame,
-    ) -> Option<([sitetwin_core::selffilter::FilterShape; 3], f64)> {
-        let (model, padding_m) = self.self_filter.as_ref()?;
+    /// The machine's solids at the frame's joint angles, with the padding, if the self-filter applies.
+    fn links(&self, frame: &SourceFrame) -> Option<(Vec<FilterShape>, f64)> {
+        let (machine, padding_m) = self.self_filter.as_ref()?;
         let q = joint_angles(frame)?;
-        let links = excavator_links(&model.machine_from_links(q), &model.link_radius_m);
-        Some((links, *padding_m))
+        Some((machine.filter_shapes(&q).ok()?, *padding_m))
     }
 }
 
@@ -175,5 +179,28 @@ mod tests {
             (out.range_removed, out.self_filtered, out.voxel_removed),
             (2, 0, 1)
         );
+    }
+
+    #[test]
+    fn a_self_filtered_frame_without_joint_readings_is_flagged() {
+        let config = EdgeConfig {
+            self_filter: crate::SelfFilterConfig {
+                enabled: true,
+                ..crate::SelfFilterConfig::default()
+            },
+            ..EdgeConfig::default()
+        };
+        let filter = FrameFilter::new(&config);
+        let mut frame = SourceFrame {
+            cloud: PointCloud::from_xyz(vec![[5.0, 0.0, 0.0]]),
+            ..SourceFrame::default()
+        };
+        assert!(filter.apply(&frame).self_filter_unposed, "no joints");
+        frame.joints = JOINT_NAMES.iter().map(|n| (n.to_string(), 0.1)).collect();
+        assert!(!filter.apply(&frame).self_filter_unposed, "all four");
+        frame.joints.pop();
+        assert!(filter.apply(&frame).self_filter_unposed, "no bucket");
+        let off = FrameFilter::new(&EdgeConfig::default());
+        assert!(!off.apply(&SourceFrame::default()).self_filter_unposed);
     }
 }

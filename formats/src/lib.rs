@@ -55,6 +55,7 @@ mod scalar;
 pub mod schedule;
 #[cfg(test)]
 mod test_data;
+pub mod urdf;
 pub mod utc;
 mod write;
 pub mod xyz;

@@ -93,6 +93,21 @@ impl ExcavatorModel {
     }
 }
 
+impl ExcavatorModel {
+    /// The model as a machine description (`core::machine`): its DH chain, limits and link cylinders.
+    pub fn description(&self) -> sitetwin_core::machine::MachineDescription {
+        let limits: Vec<(f64, f64)> = self.limits_rad.to_vec();
+        sitetwin_core::machine::MachineDescription::from_dh(
+            &self.name,
+            &crate::JOINT_NAMES,
+            self.base_height_m,
+            &self.links,
+            &limits,
+            &self.link_radius_m,
+        )
+    }
+}
+
 impl Default for ExcavatorModel {
     fn default() -> Self {
         Self::pc138us()

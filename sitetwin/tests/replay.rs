@@ -254,3 +254,81 @@ fn replay_refuses_bad_input_with_a_clear_message() {
         "{stderr}"
     );
 }
+
+/// Replays `dir`'s grading recording with `site` as its site file; the summary.
+fn replay_grading(dir: &Path, site: &Path) -> serde_json::Value {
+    let path = |p: &Path| p.display().to_string();
+    let stem = site
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let (bag, out) = (
+        dir.join("grading.mcap"),
+        dir.join(format!("archive-{stem}")),
+    );
+    let done = sitetwin(&[
+        "replay",
+        &path(&bag),
+        "--site",
+        &path(site),
+        "--out",
+        &path(&out),
+        "--json",
+    ]);
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&done.stdout);
+    serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("JSON summary")
+}
+
+#[test]
+fn a_machine_that_is_no_preset_filters_by_the_site_file_s_dh_table() {
+    // The recording's excavator renamed to a model no preset has: the self-filter comes from the DH keys
+    // and link radii `sim record` writes, and removes exactly the points the preset removed. Without the
+    // radii the machine has no description: it gets no self-filter (warned) and nothing is removed.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().display().to_string();
+    let done = sitetwin(&[
+        "sim",
+        "record",
+        "--scenario",
+        "grading",
+        "--seed",
+        SEED,
+        "--duration-s",
+        "2",
+        "--out",
+        &out,
+    ]);
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let preset = replay_grading(dir.path(), &dir.path().join("site.toml"));
+    let text = std::fs::read_to_string(dir.path().join("site.toml")).expect("site.toml");
+    let model_line = text
+        .lines()
+        .find(|l| l.starts_with("model = "))
+        .expect("a model line")
+        .to_string();
+    let custom = dir.path().join("custom.toml");
+    std::fs::write(&custom, text.replace(&model_line, "model = \"ex_custom\"")).expect("write");
+    let dh = replay_grading(dir.path(), &custom);
+    let removed = |s: &serde_json::Value| s["self_filtered_points"].as_u64().unwrap_or(0);
+    assert!(removed(&preset) > 1000, "{preset}");
+    assert_eq!(removed(&dh), removed(&preset), "{dh}");
+    assert_eq!(dh["self_filter_unposed_frames"], 0, "{dh}");
+    let bare = dir.path().join("bare.toml");
+    let mut no_radii: toml::Value =
+        toml::from_str(&std::fs::read_to_string(&custom).expect("custom.toml")).expect("parses");
+    if let Some(m) = no_radii["machines"][0].as_table_mut() {
+        m.remove("link_radius_m");
+    }
+    let no_radii = toml::to_string(&no_radii).expect("serialises");
+    std::fs::write(&bare, no_radii).expect("write");
+    assert_eq!(removed(&replay_grading(dir.path(), &bare)), 0);
+}

@@ -7,7 +7,7 @@
 mod common;
 
 use sitetwin_core::Iso3;
-use sitetwin_edge_agent::source::{BagSource, InputStats, Source, SourceFrame};
+use sitetwin_edge_agent::source::{BagSource, InputStats, JointMap, Source, SourceFrame};
 use sitetwin_edge_agent::{InputConfig, InputKind};
 use std::path::Path;
 use std::process::Command;
@@ -43,7 +43,12 @@ fn same_or_both_nan(a: f32, b: f32) -> bool {
 }
 
 fn read(bag: &Path, topic: &str) -> (Vec<SourceFrame>, InputStats) {
+    read_mapped(bag, topic, JointMap::default())
+}
+
+fn read_mapped(bag: &Path, topic: &str, joint_map: JointMap) -> (Vec<SourceFrame>, InputStats) {
     let input = InputConfig {
+        joint_map,
         kind: InputKind::Bag,
         path: bag.to_path_buf(),
         points_topic: topic.into(),
@@ -314,4 +319,47 @@ fn a_rosbags_bag_cut_short_replays_every_frame_before_the_cut_and_reports_the_lo
     assert_eq!(summary["frames"], (300 - lost) as u64, "{summary}");
     assert_eq!(summary["input_loss"]["damaged_regions"], 2, "{summary}");
     assert_eq!(summary["input_loss"]["messages_counted"], true, "{summary}");
+}
+
+#[test]
+fn a_driver_s_joint_names_read_through_the_site_file_s_joint_map() {
+    // Regression: JointState names of a driver's own (ex1_boom_joint, ..., another order, one extra
+    // joint) gave no joint readings and no error, so the self-filter silently did nothing.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let expected = common::run_python_writer(
+        "write_rosbags_bag.py",
+        dir.path(),
+        &["10".into(), "--driver-joint-names".into()],
+        "expected.json",
+    );
+    let bag = dir.path().join("bag");
+    let topic = "/velo/points";
+
+    // Without a map: every JointState is an error, counted; no frame has joints.
+    let (frames, stats) = read(&bag, topic);
+    let errors = stats.decode_errors.load(Ordering::Relaxed);
+    assert!(errors >= 50, "{errors} JointState errors counted"); // 50 Hz over 1 s
+    assert!(frames.iter().all(|f| f.joints.is_empty()));
+
+    // With the map the site file carries, each frame has the four joints the driver wrote.
+    let site: toml::Value =
+        toml::from_str(&std::fs::read_to_string(dir.path().join("site.toml")).expect("site.toml"))
+            .expect("site.toml parses");
+    let map: JointMap = site["machines"][0]["joint_map"]
+        .clone()
+        .try_into()
+        .expect("joint_map");
+    assert_eq!(map.boom, "ex1_boom_joint");
+    let (frames, stats) = read_mapped(&bag, topic, map);
+    assert_eq!(stats.decode_errors.load(Ordering::Relaxed), 0);
+    let want = expected[topic].as_array().expect("frames");
+    assert_eq!(frames.len(), want.len());
+    for (got, want) in frames.iter().zip(want) {
+        let names: Vec<&str> = got.joints.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["swing", "boom", "arm", "bucket"]);
+        for (name, angle) in &got.joints {
+            let w = want["joints"][name].as_f64().expect("joint");
+            assert!((angle - w).abs() < 1e-9, "{name} {angle} vs {w}");
+        }
+    }
 }

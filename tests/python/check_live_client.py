@@ -1,6 +1,7 @@
 """Checks the summary JSON of examples/python/subscribe.py, the third-party live client of a running site.
 
-Usage: check_live_client.py SUMMARY.json [--min-tiles N] [--min-grading N] [--min-within F] [--package]
+Usage: check_live_client.py SUMMARY.json [--min-tiles N] [--min-grading N] [--min-within F]
+                            [--min-overview-within F] [--package]
 
 Checks: map updates were received (updates > 0), at least --min-tiles tiles rebuilt (default 1), at least
 --min-grading grading samples (default 1); of the cells the hub has not fused into since the update the
@@ -8,8 +9,9 @@ client holds (same last_update_ns), at least 99.9 % equal to the hub's within 1 
 reconstruction, cell for cell), at least 1000 such cells; and at least --min-within (default 0.6) of all
 compared cells within 5 mm (the rest moved on in the hub while the updates are paced: `surface` refines a
 tile every 20 s, so on the grading demo 0.82–0.86 were within 5 mm, 0.93 when it was every 5 s); the coarse
-overview received (at least one tile) and at least --min-within of its coarse cells within 5 mm of a region
-query at its resolution (0.88 measured: it goes out every 5 s while the pad is graded); and JSON
+overview received (at least one tile) and at least --min-overview-within (default 0.5) of its coarse cells
+within 5 mm of a region query at its resolution (0.65-0.90 measured: a coarse tile goes out every 5 s while
+the pad is graded, so the hub's coarse map moves on meanwhile); and JSON
 mirror messages of the analytics keys received and parsed.
 With --package the client must have run on this repository's package (sitetwin_client): edge clouds
 decoded (at least one frame, and at least 10 000 points that fall on mapped cells, of which 90 % within
@@ -29,6 +31,7 @@ ap.add_argument("summary")
 ap.add_argument("--min-tiles", type=int, default=1)
 ap.add_argument("--min-grading", type=int, default=1)
 ap.add_argument("--min-within", type=float, default=0.6)
+ap.add_argument("--min-overview-within", type=float, default=0.5)
 ap.add_argument("--package", action="store_true", help="require the run on the sitetwin_client package")
 args = ap.parse_args()
 
@@ -57,8 +60,8 @@ check("the JSON mirror of the analytics keys received", s["json_messages"] > 0,
       f"json_messages {s['json_messages']} (grading_samples {s['grading_samples']})")
 check("overview tiles received and compared", s["overview_tiles"] >= 1 and s["overview_compared"] > 0,
       f"overview_tiles {s['overview_tiles']}, overview_compared {s['overview_compared']}")
-check(f"at least {args.min_within:.0%} of the overview's coarse cells within 5 mm of the hub's",
-      s["overview_within_5mm"] >= args.min_within, f"overview_within_5mm {s['overview_within_5mm']:.4f}")
+check(f"at least {args.min_overview_within:.0%} of the overview's coarse cells within 5 mm of the hub's",
+      s["overview_within_5mm"] >= args.min_overview_within, f"overview_within_5mm {s['overview_within_5mm']:.4f}")
 check("the unchanged cells equal the hub's within the 1 mm quantisation (99.9 %, >= 1000 cells)",
       s["unchanged_cells"] >= 1000 and s["unchanged_within_1mm"] >= 0.999,
       f"{s['unchanged_within_1mm']:.4f} of {s['unchanged_cells']} unchanged cells")

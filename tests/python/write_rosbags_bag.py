@@ -1,9 +1,10 @@
 """Writes a ROS 2 bag with the third-party `rosbags` package, as a foreign machine would record it,
 plus the truth a reader must recover from it.
 
-    write_rosbags_bag.py OUT_DIR [FRAMES]
+    write_rosbags_bag.py OUT_DIR [FRAMES] [--driver-joint-names]
 
-FRAMES (default 10) frames per LiDAR, at 10 Hz.
+FRAMES (default 10) frames per LiDAR, at 10 Hz. --driver-joint-names names the joints as a real driver
+does (`ex1_swing_joint`, ..., with an extra `ex1_thumb_joint`) and writes the site file's `joint_map`.
 
 OUT_DIR/bag/ is a rosbag2 folder (metadata.yaml + MCAP). Two LiDARs with layouts our own recorder
 never writes:
@@ -12,7 +13,7 @@ never writes:
 - /ouster/points: float32 x y z, uint16 reflectivity (no `intensity`), uint32 `t` (ns), 24-byte
   records, little endian.
 Also /odom (nav_msgs/Odometry, site frame), /imu (big-endian CDR), /gnss/fix, /joint_states
-(names in a changing order) and /tf_static (base_link -> each LiDAR).
+(names in a changing order; expected.json keeps swing/boom/arm/bucket) and /tf_static (base_link -> each LiDAR).
 
 OUT_DIR/expected.json holds, per LiDAR topic and frame, the stamp, the points as float32 (NaN as
 null) and per-point times in seconds, the pose (site <- base_link) and the mount (base_link <-
@@ -117,7 +118,10 @@ def nullable(a):
     return [None if not math.isfinite(float(v)) else float(v) for v in np.asarray(a).ravel()]
 
 
-def main(out, frames=FRAMES):
+DRIVER_NAMES = {j: f"ex1_{j}_joint" for j in ("swing", "boom", "arm", "bucket")}
+
+
+def main(out, frames=FRAMES, driver_names=False):
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(7)
     expected = {"/velo/points": [], "/ouster/points": []}
@@ -157,7 +161,9 @@ def main(out, frames=FRAMES):
                 header=header(t_ns, "site"), child_frame_id="base_link",
                 pose=M["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov),
                 twist=M["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov)))
-            q = joints(t_s)
+            q = {DRIVER_NAMES.get(n, n): v for n, v in joints(t_s).items()} if driver_names else joints(t_s)
+            if driver_names:
+                q["ex1_thumb_joint"] = 0.7
             names = list(q) if (t_ns // 20_000_000) % 2 == 0 else list(reversed(q))
             put("/joint_states", t_ns, M["sensor_msgs/msg/JointState"](
                 header=header(t_ns, ""), name=names, position=np.array([q[n] for n in names]),
@@ -217,9 +223,11 @@ imu_topic = "/imu"
 gnss_topic = "/gnss/fix"
 pose_topic = "/odom"
 base_frame_id = "base_link"
-""")
+""" + ("joint_map = { " + ", ".join(f'{j} = "{n}"' for j, n in DRIVER_NAMES.items()) + " }\n"
+       if driver_names else ""))
     print(f"wrote {out / 'bag'} and expected.json")
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else FRAMES)
+    args = [a for a in sys.argv[1:] if a != "--driver-joint-names"]
+    main(Path(args[0]), int(args[1]) if len(args) > 1 else FRAMES, "--driver-joint-names" in sys.argv)

@@ -49,6 +49,10 @@ impl EdgeAgent {
                 ),
                 ("points_in".to_string(), count(&m.points_in)),
                 (
+                    "self_filter_unposed_frames".to_string(),
+                    count(&m.self_filter_unposed_frames),
+                ),
+                (
                     "voxel_removed_points".to_string(),
                     count(&m.voxel_removed_points),
                 ),

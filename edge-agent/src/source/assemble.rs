@@ -36,6 +36,14 @@ impl FrameAssembler {
         })
     }
 
+    /// Empty streams for this input's machine (its joints read through its `joint_map`).
+    pub fn streams(&self) -> MachineStreams {
+        MachineStreams {
+            joints: super::JointTrack::new(self.config.joint_map.clone()),
+            ..MachineStreams::default()
+        }
+    }
+
     /// The machine (or mast) body frame, without a leading slash.
     pub fn base_frame(&self) -> String {
         self.config.base_frame_id.trim_start_matches('/').to_owned()

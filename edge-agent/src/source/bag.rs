@@ -75,7 +75,7 @@ impl BagSource {
     /// Pass 1: the machine's streams.
     fn read_streams(&self, stats: &InputStats) -> Result<MachineStreams, SourceError> {
         let c = &self.config;
-        let mut streams = MachineStreams::default();
+        let mut streams = self.assembler.streams();
         let roles = [&c.pose_topic, &c.imu_topic, &c.gnss_topic, &c.joints_topic];
         let wanted = |topic: &str| {
             roles.iter().any(|r| !r.is_empty() && r.as_str() == topic) || TF_TOPICS.contains(&topic)

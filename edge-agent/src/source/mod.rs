@@ -11,6 +11,7 @@
 mod assemble;
 pub mod bag;
 pub mod files;
+mod joint_map;
 pub mod rmw_zenoh;
 mod ros2;
 pub mod sim;
@@ -19,6 +20,7 @@ mod track;
 
 pub use bag::BagSource;
 pub use files::FileSource;
+pub use joint_map::{JointMap, MissingJoints};
 pub use rmw_zenoh::Ros2LiveSource;
 pub use sim::{SimSource, SiteSource};
 pub use tf::TfTree;

@@ -86,13 +86,9 @@ impl MachineStreams {
     /// Adds a `JointState`.
     pub fn add_joints(&mut self, bytes: &[u8]) -> Result<(), MessageError> {
         let m: JointState = decode(bytes)?;
-        match self.joints.push(m.header.stamp_ns, &m.name, &m.position) {
-            true => Ok(()),
-            false => Err(MessageError::Invalid(format!(
-                "JointState {:?} lacks the joints of the first message",
-                m.name
-            ))),
-        }
+        self.joints
+            .push(m.header.stamp_ns, &m.name, &m.position)
+            .map_err(|e| MessageError::Invalid(e.to_string()))
     }
 
     /// Adds an `Imu` sample.

@@ -1,7 +1,9 @@
 //! Time series of poses and joint angles read from a bag or a live stream, sampled at a cloud's
 //! capture time.
 
+use super::joint_map::{JointMap, MissingJoints};
 use sitetwin_core::Iso3;
+use sitetwin_sim::JOINT_NAMES;
 
 /// How far past its first or last sample a track still answers (the nearest sample), ns.
 /// A pose topic at 10 Hz leaves up to 100 ms between samples; clouds at the very start or end
@@ -67,35 +69,34 @@ impl PoseTrack {
     }
 }
 
-/// Timestamped joint readings by name, sorted by time.
+/// Timestamped swing, boom, arm and bucket readings, sorted by time; each message's joints are found by
+/// the machine's [`JointMap`].
 #[derive(Debug, Clone, Default)]
 pub struct JointTrack {
-    names: Vec<String>,
+    map: JointMap,
     samples: Vec<(i64, Vec<f64>)>,
 }
 
 impl JointTrack {
-    /// Adds a `JointState`; the first message fixes the joint names, later ones are matched by
-    /// name (any order). Returns false, adding nothing, when a known joint is missing.
-    pub fn push(&mut self, stamp_ns: i64, names: &[String], positions_rad: &[f64]) -> bool {
-        if self.names.is_empty() {
-            self.names = names.iter().take(positions_rad.len()).cloned().collect();
+    /// An empty track reading messages through `map`.
+    pub fn new(map: JointMap) -> Self {
+        Self {
+            map,
+            samples: Vec::new(),
         }
-        let values: Option<Vec<f64>> = self
-            .names
-            .iter()
-            .map(|n| {
-                let k = names.iter().position(|m| m == n)?;
-                positions_rad.get(k).copied()
-            })
-            .collect();
-        match values {
-            Some(v) if !v.is_empty() => {
-                self.samples.push((stamp_ns, v));
-                true
-            }
-            _ => false,
-        }
+    }
+
+    /// Adds a `JointState` (joints matched by the map's names, in any order, others ignored); a
+    /// message that lacks a mapped joint adds nothing and is the error.
+    pub fn push(
+        &mut self,
+        stamp_ns: i64,
+        names: &[String],
+        positions_rad: &[f64],
+    ) -> Result<(), MissingJoints> {
+        let q = self.map.pick(names, positions_rad)?;
+        self.samples.push((stamp_ns, q.to_vec()));
+        Ok(())
     }
 
     /// Sorts the samples (call once after the last push).
@@ -131,7 +132,9 @@ impl JointTrack {
             (None, Some((t1, q1))) if t1 - stamp_ns <= MAX_HOLD_NS => Some(q1.clone()),
             _ => None,
         };
-        values.map_or_else(Vec::new, |v| self.names.iter().cloned().zip(v).collect())
+        values.map_or_else(Vec::new, |v| {
+            JOINT_NAMES.iter().map(|n| n.to_string()).zip(v).collect()
+        })
     }
 }
 
@@ -169,15 +172,14 @@ mod tests {
     #[test]
     fn joints_interpolate_by_name() {
         let mut track = JointTrack::default();
-        let names = ["boom".to_string(), "arm".to_string()];
-        assert!(track.push(0, &names, &[0.0, 1.0]));
-        let swapped = [names[1].clone(), names[0].clone()];
-        assert!(track.push(100, &swapped, &[3.0, 2.0]));
-        assert!(!track.push(200, &names[..1], &[5.0]));
+        let names: Vec<String> = JOINT_NAMES.iter().map(|n| n.to_string()).collect();
+        assert!(track.push(0, &names, &[0.0, 1.0, 2.0, 3.0]).is_ok());
+        let reversed: Vec<String> = names.iter().rev().cloned().collect();
+        assert!(track.push(100, &reversed, &[5.0, 4.0, 3.0, 2.0]).is_ok());
+        assert!(track.push(200, &names[..1], &[5.0]).is_err());
         track.finish();
-        assert_eq!(
-            track.at(50),
-            vec![("boom".to_string(), 1.0), ("arm".to_string(), 2.0)]
-        );
+        let at: Vec<f64> = track.at(50).into_iter().map(|(_, q)| q).collect();
+        assert_eq!(at, [1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(track.at(50)[0].0, "swing");
     }
 }

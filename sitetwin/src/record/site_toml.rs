@@ -116,6 +116,10 @@ pub struct Machine {
     pub dh_d_m: Vec<f64>,
     /// DH joint-angle offsets, rad.
     pub dh_theta_offset_rad: Vec<f64>,
+    /// The cylinder round each link, m (the self-filter's solids for a machine that is no preset).
+    pub link_radius_m: Vec<f64>,
+    /// `[lower, upper]` per joint, rad.
+    pub limits_rad: Vec<[f64; 2]>,
     /// `sensor_msgs/JointState` topic.
     pub joint_states_topic: String,
     /// `sensor_msgs/Imu` topic.
@@ -274,6 +278,8 @@ impl SiteToml {
                 dh_alpha_rad: links.iter().map(|l| l.alpha_rad).collect(),
                 dh_d_m: links.iter().map(|l| l.d_m).collect(),
                 dh_theta_offset_rad: links.iter().map(|l| l.theta_offset_rad).collect(),
+                link_radius_m: e.model.link_radius_m.to_vec(),
+                limits_rad: e.model.limits_rad.iter().map(|(a, b)| [*a, *b]).collect(),
                 joint_states_topic: t.joint_states,
                 imu_topic: t.imu,
                 gnss_topic: t.gnss,

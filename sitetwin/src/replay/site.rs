@@ -5,7 +5,10 @@
 use crate::record::site_toml::{Pit, Sphere, Trucks};
 use serde::Deserialize;
 use sitetwin_core::registration::targets::SurveyedSphere;
-use sitetwin_edge_agent::{InputConfig, InputKind, PoseConfig, PoseMode, SelfFilterConfig};
+use sitetwin_edge_agent::source::JointMap;
+use sitetwin_edge_agent::{
+    DhMachine, InputConfig, InputKind, PoseConfig, PoseMode, SelfFilterConfig,
+};
 use sitetwin_fusion_hub::calibration::CalibrationConfig;
 
 /// What one source of the site file becomes in its edge agent.
@@ -52,6 +55,9 @@ pub struct ReplaySite {
     /// How grading and the as-built surface are measured (`[grading]`, e.g. `surface_interval_s`: a
     /// project of days scanned hourly wants one surface a day, not one a minute of capture time).
     pub grading: Option<sitetwin_analytics::grading::config::GradingConfig>,
+    /// The folder of the site file (its relative paths start here); set by [`ReplaySite::read`].
+    #[serde(skip)]
+    pub dir: std::path::PathBuf,
 }
 
 /// One LiDAR.
@@ -92,6 +98,68 @@ pub struct ReplayMachine {
     pub pose_topic: String,
     /// The body frame.
     pub base_frame_id: String,
+    /// The `JointState` names of its swing, boom, arm and bucket joints (default: those names).
+    pub joint_map: JointMap,
+    /// A URDF of the machine (relative to the site file): its chain and `<collision>` solids, for the
+    /// self-filter. Takes precedence over `model` and the DH keys.
+    pub urdf: String,
+    /// The DH chain (`sim record` writes it; used when `model` is no preset): the swing base's height…
+    pub base_height_m: f64,
+    /// … `a_i`, m …
+    pub dh_a_m: Vec<f64>,
+    /// … `α_i`, rad …
+    pub dh_alpha_rad: Vec<f64>,
+    /// … `d_i`, m …
+    pub dh_d_m: Vec<f64>,
+    /// … joint offsets, rad …
+    pub dh_theta_offset_rad: Vec<f64>,
+    /// … the cylinder radius round each link, m …
+    pub link_radius_m: Vec<f64>,
+    /// … and `[lower, upper]` per joint, rad.
+    pub limits_rad: Vec<[f64; 2]>,
+}
+
+impl ReplayMachine {
+    /// The self-filter of this machine's cab sensors: its URDF, else its preset, else its DH table with
+    /// link radii; `None` (no self-filter, warned) when it has none of them.
+    fn self_filter(&self, dir: &Path) -> Option<SelfFilterConfig> {
+        let on = SelfFilterConfig {
+            enabled: true,
+            machine: self.id.clone(),
+            ..SelfFilterConfig::default()
+        };
+        if !self.urdf.is_empty() {
+            return Some(SelfFilterConfig {
+                urdf: dir.join(&self.urdf),
+                ..on
+            });
+        }
+        if sitetwin_sim::ExcavatorModel::preset(&self.model).is_some() {
+            return Some(SelfFilterConfig {
+                machine: self.model.clone(),
+                ..on
+            });
+        }
+        if !self.dh_a_m.is_empty() && !self.link_radius_m.is_empty() {
+            return Some(SelfFilterConfig {
+                dh: Some(DhMachine {
+                    base_height_m: self.base_height_m,
+                    dh_a_m: self.dh_a_m.clone(),
+                    dh_alpha_rad: self.dh_alpha_rad.clone(),
+                    dh_d_m: self.dh_d_m.clone(),
+                    dh_theta_offset_rad: self.dh_theta_offset_rad.clone(),
+                    link_radius_m: self.link_radius_m.clone(),
+                    limits_rad: self.limits_rad.clone(),
+                }),
+                ..on
+            });
+        }
+        tracing::warn!(
+            machine = %self.id,
+            "no urdf, preset model or DH table with link_radius_m: its cab sensors get no self-filter"
+        );
+        None
+    }
 }
 
 impl ReplaySite {
@@ -152,8 +220,9 @@ impl ReplaySite {
     pub fn read(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
-        let site: ReplaySite =
+        let mut site: ReplaySite =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        site.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         anyhow::ensure!(
             !site.sources.is_empty(),
             "{} lists no [[sources]]",
@@ -197,17 +266,14 @@ impl ReplaySite {
                     input.imu_topic.clone_from(&m.imu_topic);
                     input.gnss_topic.clone_from(&m.gnss_topic);
                     input.joints_topic.clone_from(&m.joint_states_topic);
+                    input.joint_map.clone_from(&m.joint_map);
                     input.base_frame_id.clone_from(&m.base_frame_id);
                     if s.kind == "arm" {
                         input.arm_frame_id.clone_from(&s.parent_frame_id);
                         input.arm_model.clone_from(&m.model);
                     }
-                    if s.kind == "cab" && sitetwin_sim::ExcavatorModel::preset(&m.model).is_some() {
-                        self_filter = SelfFilterConfig {
-                            enabled: true,
-                            machine: m.model.clone(),
-                            ..SelfFilterConfig::default()
-                        };
+                    if s.kind == "cab" {
+                        self_filter = m.self_filter(&self.dir).unwrap_or_default();
                     }
                 }
                 let mut pose = PoseConfig {

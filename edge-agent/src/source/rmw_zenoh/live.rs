@@ -32,10 +32,10 @@ impl LiveAssembler {
     /// An assembler holding clouds at most `latency`.
     pub fn new(assembler: FrameAssembler, site_frame: &str, latency: Duration) -> Self {
         Self {
+            streams: assembler.streams(),
             assembler,
             site_frame: site_frame.to_owned(),
             latency,
-            streams: MachineStreams::default(),
             pending: VecDeque::new(),
             since_ns: i64::MIN,
             last_seq: HashMap::new(),
