@@ -37,6 +37,7 @@ pub mod grading;
 pub mod grid;
 pub mod kinematics;
 pub mod loading;
+pub mod localisation;
 pub mod machine;
 pub mod raycast;
 pub mod registration;

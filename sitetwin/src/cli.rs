@@ -1,7 +1,8 @@
 //! Command-line arguments and dispatch.
 
 use crate::{
-    align, bench, demo, export, import, inspect, live_foxglove, record, replay, report, services,
+    align, bench, calibrate, demo, export, import, inspect, live_foxglove, record, replay, report,
+    services,
 };
 use clap::{Parser, Subcommand};
 
@@ -50,6 +51,9 @@ pub enum Command {
     Export(export::ExportCommand),
     /// Render an archive's grading as PNG charts and maps with an index.html.
     Report(report::ReportArgs),
+    /// Solve a site calibration (localisation) from control points known in WGS 84 and in the site grid;
+    /// print every point's residual and write it as `[site_calibration]`.
+    CalibrateSite(calibrate::CalibrateArgs),
     /// Serve a running site live to Foxglove on a WebSocket: the hub's clouds, the map's overview,
     /// the poses (the demo's and replay's `--foxglove` does the same in process).
     Foxglove(live_foxglove::FoxgloveArgs),
@@ -85,5 +89,6 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Export(cmd) => export::run(cmd),
         Command::Report(args) => report::run(&args),
         Command::Foxglove(args) => live_foxglove::run(args).await,
+        Command::CalibrateSite(args) => calibrate::run(&args),
     }
 }

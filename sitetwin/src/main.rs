@@ -3,6 +3,7 @@
 mod align;
 mod archive;
 mod bench;
+mod calibrate;
 mod cli;
 mod config;
 mod demo;
