@@ -29,6 +29,7 @@
 
 pub mod cloud;
 pub mod columns;
+pub mod crs;
 pub mod deskew;
 pub mod ekf;
 pub mod elevation;

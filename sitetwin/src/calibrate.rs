@@ -4,10 +4,13 @@
 //!
 //! The CSV has a header and one point a line: `id,lat_deg,lon_deg,height_m,easting_m,northing_m,grid_height_m`
 //! (WGS 84 latitude, longitude and ellipsoidal height as GNSS measured them; the grid's easting, northing
-//! and orthometric height as surveyed). The measured positions are taken into the local east-north plane at
-//! `--origin` (default: the points' mean position).
+//! and orthometric height as surveyed). The measured positions are projected into `--epsg`'s grid when
+//! given (then a calibration to a site grid in that CRS is a shift with scale 1 and no rotation, and its
+//! residuals are the survey's), else into the local east-north plane at `--origin` (default: the points'
+//! mean position), which the calibration's scale and rotation then carry to the grid.
 
 use anyhow::{bail, Context as _};
+use sitetwin_core::crs::ProjectedCrs;
 use sitetwin_core::geodesy::{site_from_geodetic, Geodetic};
 use sitetwin_core::localisation::{calibrate, ControlPoint, SiteCalibration};
 use std::path::PathBuf;
@@ -19,8 +22,11 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub points: PathBuf,
     /// The measurement plane's origin, `lat_deg,lon_deg,height_m` (default: the points' mean).
-    #[arg(long, value_parser = parse_origin)]
+    #[arg(long, value_parser = parse_origin, conflicts_with = "epsg")]
     pub origin: Option<Geodetic>,
+    /// Project the measured positions into this CRS's grid (e.g. 6677, JGD2011 zone IX) instead.
+    #[arg(long)]
+    pub epsg: Option<u32>,
     /// Refuse a calibration with a point farther than this from its grid position, m.
     #[arg(long, default_value_t = 0.03)]
     pub max_horizontal_m: f64,
@@ -42,8 +48,12 @@ pub struct CalibrationFile {
 /// `[site_calibration]`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CalibrationTable {
-    /// The measurement plane's origin (WGS 84): measured positions are east-north at it.
-    pub origin: Geodetic,
+    /// The measurement plane: the grid of this EPSG code …
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub epsg: Option<u32>,
+    /// … or east-north at this origin (WGS 84).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub origin: Option<Geodetic>,
     /// The similarity and vertical offset.
     #[serde(flatten)]
     pub calibration: SiteCalibration,
@@ -123,17 +133,24 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         lon_deg: rows.iter().map(|r| r.1.lon_deg).sum::<f64>() / n,
         height_m: 0.0,
     });
+    let crs = args.epsg.map(ProjectedCrs::from_epsg).transpose()?;
     let points: Vec<ControlPoint> = rows
         .iter()
         .map(|(id, g, grid)| {
-            let enu = site_from_geodetic(&origin, g);
-            ControlPoint {
+            let [x, y] = match &crs {
+                Some(crs) => crs.grid_from_geodetic(g.lat_deg, g.lon_deg)?,
+                None => {
+                    let enu = site_from_geodetic(&origin, g);
+                    [enu.x, enu.y]
+                }
+            };
+            Ok(ControlPoint {
                 id: id.clone(),
-                measured_m: [enu.x, enu.y, g.height_m],
+                measured_m: [x, y, g.height_m],
                 grid_m: *grid,
-            }
+            })
         })
-        .collect();
+        .collect::<anyhow::Result<_>>()?;
     let (calibration, residuals) =
         calibrate(&points, args.max_horizontal_m, args.max_vertical_m)
             .with_context(|| format!("calibrating from {}", args.points.display()))?;
@@ -159,7 +176,8 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     if let Some(out) = &args.out {
         let file = CalibrationFile {
             site_calibration: CalibrationTable {
-                origin,
+                epsg: args.epsg,
+                origin: crs.is_none().then_some(origin),
                 calibration,
             },
         };

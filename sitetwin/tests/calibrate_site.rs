@@ -65,7 +65,7 @@ struct File {
 
 #[derive(serde::Deserialize)]
 struct Table {
-    origin: Geodetic,
+    origin: Option<Geodetic>,
     scale: f64,
     rotation_rad: f64,
     translation_m: [f64; 2],
@@ -114,7 +114,7 @@ fn a_calibration_from_control_points_places_a_check_point_within_5_mm() {
     assert!((cal.vertical_offset_m - TRUTH.vertical_offset_m).abs() < 1e-3);
     // A check point outside the control set, through the file's own origin.
     let (g, want) = point([120.0, -60.0], 44.4);
-    let enu = site_from_geodetic(&t.origin, &g);
+    let enu = site_from_geodetic(&t.origin.expect("an ENU origin"), &g);
     let got = cal.apply([enu.x, enu.y, g.height_m]);
     let off = (got[0] - want[0]).hypot(got[1] - want[1]);
     assert!(
@@ -145,5 +145,75 @@ fn a_mistyped_point_or_a_bad_line_is_refused_with_its_name() {
     assert!(
         !run.status.success() && stderr.contains("line 2"),
         "{stderr}"
+    );
+}
+
+#[test]
+fn in_the_site_s_own_crs_the_calibration_is_a_shift_with_no_scale() {
+    // The site grid is JGD2011 zone IX (EPSG:6677) moved to a local false origin, heights orthometric:
+    // projected into that CRS the measured points need no scale or rotation; in a tangent plane they need
+    // the zone's scale factor (0.9999 at its origin; the site is 1.5 km from its central meridian).
+    let zone9 = sitetwin_core::crs::ProjectedCrs::from_epsg(6677).expect("zone IX");
+    let site = Geodetic {
+        lat_deg: 36.01,
+        lon_deg: 139.85,
+        height_m: 0.0,
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("points.csv");
+    let mut text = String::from("id,lat_deg,lon_deg,height_m,easting_m,northing_m,grid_height_m\n");
+    for (k, (xy, h)) in CONTROL.iter().enumerate() {
+        let g = geodetic_from_site(&site, &nalgebra::Vector3::new(xy[0], xy[1], 0.0));
+        let [e, n] = zone9
+            .grid_from_geodetic(g.lat_deg, g.lon_deg)
+            .expect("projects");
+        text += &format!(
+            "CP{},{:.10},{:.10},{h:.4},{:.4},{:.4},{:.4}\n",
+            k + 1,
+            g.lat_deg,
+            g.lon_deg,
+            e - 1_000.0,
+            n - 2_000.0,
+            h - 36.71
+        );
+    }
+    std::fs::write(&csv, text).expect("write");
+    let scale_of = |extra: &[&str]| {
+        let out = dir.path().join(format!("cal{}.toml", extra.len()));
+        let mut args = vec!["calibrate-site", "--points", csv.to_str().expect("utf-8")];
+        let out_s = out.display().to_string();
+        args.extend(["--out", &out_s]);
+        args.extend(extra);
+        let run = sitetwin(&args);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let file: File =
+            toml::from_str(&std::fs::read_to_string(&out).expect("written")).expect("parses");
+        (
+            file.site_calibration.scale,
+            file.site_calibration.rotation_rad,
+            file.site_calibration.translation_m,
+        )
+    };
+    let (scale, rotation, shift) = scale_of(&["--epsg", "6677"]);
+    assert!(
+        (scale - 1.0).abs() < 1e-7 && rotation.abs() < 1e-7,
+        "{scale} {rotation}"
+    );
+    assert!(
+        (shift[0] + 1_000.0).abs() < 1e-3 && (shift[1] + 2_000.0).abs() < 1e-3,
+        "{shift:?}"
+    );
+    // The tangent plane at height 0 holds the points raised to their ~42 m of height, 6.7 ppm farther
+    // apart than on the ellipsoid the grid is projected from: the scale is k0 / (1 + h / R).
+    let (scale, _, _) = scale_of(&[]);
+    let mean_h = CONTROL.iter().map(|(_, h)| h).sum::<f64>() / CONTROL.len() as f64;
+    let want = 0.9999 / (1.0 + mean_h / 6_371_000.0);
+    assert!(
+        (scale - want).abs() < 2e-6,
+        "tangent plane to grid: scale {scale}, expected {want}"
     );
 }
