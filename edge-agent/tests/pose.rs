@@ -48,6 +48,54 @@ fn the_loop_is_tracked_to_centimetres_and_a_fraction_of_a_degree() {
 }
 
 #[test]
+fn the_loop_is_tracked_as_well_in_a_projected_site_frame() {
+    // The site frame a JGD2011 zone IX grid (EPSG:6677) shifted to a round origin near the loop, heights
+    // orthometric: the simulator makes its fixes through the grid, the EKF takes them back through it.
+    let zone9 = sitetwin_core::crs::ProjectedCrs::from_epsg(6677).expect("zone IX");
+    let o = sitetwin_sim::DEFAULT_SITE_ORIGIN;
+    let [e, n] = zone9
+        .grid_from_geodetic(o.lat_deg, o.lon_deg)
+        .expect("projects");
+    let site_crs = sitetwin_core::crs::SiteCrs {
+        epsg: 6677,
+        origin_easting_m: (e / 100.0).round() * 100.0,
+        origin_northing_m: (n / 100.0).round() * 100.0,
+        origin_height_m: 3.0,
+        geoid_separation_m: 36.71,
+    };
+    let sim = Scenario::new(ScenarioConfig {
+        site_crs: Some(site_crs),
+        ..loop_scenario(42, 60.0, 0.5).config().clone()
+    });
+    let pose = PoseConfig {
+        site_crs: Some(site_crs),
+        ..PoseConfig::default()
+    };
+    let (est, early, late) = run_loop(sim, pose, |_| true, 10.0, 30.0);
+    eprintln!("loop in EPSG:6677: 10–30 s {early}\n  30–60 s {late}");
+    for e in [&early, &late] {
+        assert!(
+            e.rms_m() < 0.75 * FIX_SIGMA_3D_M && e.max_m < 1.5 * FIX_SIGMA_3D_M,
+            "{e:?}"
+        );
+    }
+    assert!(
+        early.max_yaw_deg < 1.0 && late.max_yaw_deg < 0.5,
+        "{early:?} {late:?}"
+    );
+    assert_eq!(est.metrics().dropped_inputs, 0);
+    // A site_crs that is no grid is refused when the estimator starts.
+    let geographic = PoseConfig {
+        site_crs: Some(sitetwin_core::crs::SiteCrs {
+            epsg: 4326,
+            ..site_crs
+        }),
+        ..PoseConfig::default()
+    };
+    assert!(PoseEstimator::new(geographic).is_err_and(|e| e.to_string().contains("EPSG:4326")));
+}
+
+#[test]
 fn the_grading_excavator_drives_in_then_holds_its_pose_standing() {
     let (est, driving, standing) = run_site(
         grading_config(5, 60.0),

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
-use sitetwin_core::geodesy::{geodetic_from_site, Geodetic};
+use sitetwin_core::geodesy::Geodetic;
 
 /// The site frame's documented origin: ENU at this point (near Tokyo Station by default).
 pub const DEFAULT_SITE_ORIGIN: Geodetic = Geodetic {
@@ -66,7 +66,7 @@ impl GnssModel {
     /// A fix of the true antenna position `site_m` (site ENU frame at `origin`).
     pub fn measure<R: Rng>(
         &self,
-        origin: &Geodetic,
+        frame: &sitetwin_core::crs::SiteFrame,
         site_m: &Vector3<f64>,
         stamp_ns: i64,
         rng: &mut R,
@@ -86,7 +86,14 @@ impl GnssModel {
         }
         GnssFix {
             stamp_ns,
-            position: geodetic_from_site(origin, &(site_m + error)),
+            // Outside the projection's domain there is no fix: NaN, which a receiver's consumer drops.
+            position: frame
+                .geodetic_from_site(&(site_m + error))
+                .unwrap_or(Geodetic {
+                    lat_deg: f64::NAN,
+                    lon_deg: f64::NAN,
+                    height_m: f64::NAN,
+                }),
             sigma_m: [self.sigma_horizontal_m, self.sigma_vertical_m],
             is_outlier,
             heading_rad: None,
@@ -125,7 +132,8 @@ mod tests {
         let (mut sx, mut sz, mut clean, mut outliers) = (0.0, 0.0, 0usize, 0usize);
         let n = 20_000;
         for i in 0..n {
-            let fix = model.measure(&DEFAULT_SITE_ORIGIN, &truth, i, &mut rng);
+            let frame = sitetwin_core::crs::SiteFrame::Enu(DEFAULT_SITE_ORIGIN);
+            let fix = model.measure(&frame, &truth, i, &mut rng);
             let e = site_from_geodetic(&DEFAULT_SITE_ORIGIN, &fix.position) - truth;
             if fix.is_outlier {
                 outliers += 1;

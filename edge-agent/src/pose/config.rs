@@ -27,6 +27,9 @@ pub struct PoseConfig {
     pub mode: PoseMode,
     /// The site frame's ENU origin on WGS84, through which GNSS fixes (NavSatFix) become site positions.
     pub site_origin: Geodetic,
+    /// The site frame as a projected grid shifted by an origin (`[site_crs]` of the site file): fixes are
+    /// projected into it instead (`site_origin` then unused).
+    pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
     /// The GNSS antenna's phase centre in the machine frame, m (the simulator's cab-roof antenna).
     pub machine_from_antenna_m: [f64; 3],
     /// IMU noise densities; the IMU frame is the machine frame.
@@ -78,6 +81,7 @@ impl Default for PoseConfig {
         Self {
             mode: PoseMode::Ekf,
             site_origin: sitetwin_sim::DEFAULT_SITE_ORIGIN,
+            site_crs: None,
             machine_from_antenna_m: sitetwin_sim::Scenario::MACHINE_FROM_ANTENNA_M,
             imu: ImuNoise::default(),
             gnss_gate_chi2: 16.27,

@@ -8,9 +8,10 @@
 //! its residual taken against the trajectory at its time).
 
 use nalgebra::Vector3;
+use sitetwin_core::crs::SiteFrame;
 use sitetwin_core::deskew::{deskew_to_reference, DeskewError, PoseTrack, TrackError};
 use sitetwin_core::ekf::{Ekf, ImuReading, NavState, CHI2_999};
-use sitetwin_core::geodesy::{site_from_geodetic, Geodetic};
+use sitetwin_core::geodesy::Geodetic;
 use sitetwin_core::{Iso3, PointCloud};
 use std::collections::VecDeque;
 
@@ -45,6 +46,9 @@ pub enum PoseError {
         /// Allowed range.
         range: &'static str,
     },
+    /// `[pose] site_crs` names no usable grid.
+    #[error("pose.site_crs: {0}")]
+    SiteCrs(#[from] sitetwin_core::crs::CrsError),
 }
 
 /// Counters of what the estimator did.
@@ -119,6 +123,7 @@ struct Running {
 #[derive(Debug, Clone)]
 pub struct PoseEstimator {
     config: PoseConfig,
+    site_frame: SiteFrame,
     lever_m: Vector3<f64>,
     running: Option<Running>,
     pending: VecDeque<Pending>,
@@ -148,6 +153,7 @@ impl PoseEstimator {
         // 200 Hz IMU over the track length, with room.
         let capacity = (config.track_length_s * 250.0).ceil() as usize;
         Ok(Self {
+            site_frame: SiteFrame::new(config.site_crs.as_ref(), config.site_origin)?,
             lever_m: Vector3::from(config.machine_from_antenna_m),
             track: PoseTrack::new(capacity),
             motion_track: PoseTrack::new(capacity),
@@ -199,7 +205,10 @@ impl PoseEstimator {
 
     /// A GNSS fix (NavSatFix) with its stated 1σ horizontal and vertical accuracy, m.
     pub fn ingest_gnss(&mut self, stamp_ns: i64, position: &Geodetic, sigma_m: [f64; 2]) {
-        let site_m = site_from_geodetic(&self.config.site_origin, position);
+        let site_m = self
+            .site_frame
+            .site_from_geodetic(position)
+            .unwrap_or_else(|_| Vector3::repeat(f64::NAN));
         let sigma_m = Vector3::new(sigma_m[0], sigma_m[0], sigma_m[1]);
         let finite = site_m.iter().all(|v| v.is_finite())
             && sigma_m.iter().all(|s| s.is_finite() && *s > 0.0);

@@ -39,6 +39,9 @@ pub struct ScenarioConfig {
     pub survey_noise_m: f64,
     /// Where the site frame's ENU origin is on WGS84 (documented for NavSatFix conversion).
     pub site_origin: sitetwin_core::geodesy::Geodetic,
+    /// The site frame as a projected grid shifted by an origin (`[site_crs]`); None: ENU at
+    /// `site_origin`. The simulated GNSS fixes come from the site frame through it.
+    pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
     /// The machine's GNSS receiver.
     pub gnss: GnssModel,
     /// The machine's IMU (in the machine frame).
@@ -67,6 +70,7 @@ impl Default for ScenarioConfig {
             spheres: Vec::new(),
             survey_noise_m: 0.002,
             site_origin: DEFAULT_SITE_ORIGIN,
+            site_crs: None,
             gnss: GnssModel::default(),
             imu: ImuModel::default(),
             joint_noise_rad: 0.001,
@@ -122,8 +126,15 @@ pub enum SimError {
 }
 
 impl ScenarioConfig {
+    /// The site frame the GNSS fixes are made in (`site_crs`, else ENU at `site_origin`).
+    pub fn site_frame(&self) -> Result<sitetwin_core::crs::SiteFrame, SimError> {
+        sitetwin_core::crs::SiteFrame::new(self.site_crs.as_ref(), self.site_origin)
+            .map_err(|e| SimError::Invalid(format!("sim.site_crs: {e}")))
+    }
+
     /// Checks ranges: sphere radii 0.15–0.5 m, positive rates, durations and resolutions.
     pub fn validate(&self) -> Result<(), SimError> {
+        self.site_frame()?;
         let check = |field: String, value: f64, ok: bool, range| {
             if ok {
                 Ok(())

@@ -57,6 +57,7 @@ pub struct Scenario {
     nominal_from_true: Iso3,
     imu_rng: ChaCha8Rng,
     imu_bias: ImuBias,
+    site_frame: sitetwin_core::crs::SiteFrame,
     index: u64,
 }
 
@@ -74,6 +75,11 @@ impl Scenario {
             imu_bias: config
                 .imu
                 .draw_bias(&mut ChaCha8Rng::seed_from_u64(config.seed ^ 0xb1a5)),
+            // A site_crs that does not build is refused by `validate`; unvalidated, the fixes fall back
+            // to ENU at site_origin.
+            site_frame: config
+                .site_frame()
+                .unwrap_or(sitetwin_core::crs::SiteFrame::Enu(config.site_origin)),
             config,
             index: 0,
         }
@@ -234,7 +240,7 @@ impl Scenario {
             let antenna = site_from_machine * nalgebra::Point3::from(Self::MACHINE_FROM_ANTENNA_M);
             let stamp_ns = SIM_EPOCH_NS + (t_s * 1e9).round() as i64;
             self.config.gnss.measure(
-                &self.config.site_origin,
+                &self.site_frame,
                 &antenna.coords,
                 stamp_ns,
                 &mut self.gnss_rng,

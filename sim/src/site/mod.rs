@@ -338,7 +338,7 @@ impl SiteSim {
                 measured_rad,
             });
         }
-        let origin = self.world.config().site_origin;
+        let origin = sitetwin_core::crs::SiteFrame::Enu(self.world.config().site_origin);
         let gnss = due(e.config.gnss.rate_hz)
             .into_iter()
             .map(|ts| {

@@ -38,6 +38,10 @@ pub struct ReplaySite {
     pub machines: Vec<ReplayMachine>,
     /// The site frame's WGS 84 origin, for GNSS fixes.
     pub site_origin: Option<sitetwin_core::geodesy::Geodetic>,
+    /// The site frame as a projected grid shifted by an origin (`[site_crs]`: `epsg`,
+    /// `origin_easting_m`, `origin_northing_m`, `origin_height_m`, `geoid_separation_m`); the GNSS fixes
+    /// are projected into it instead of ENU at `site_origin`.
+    pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
     /// False when the clouds' per-point times carry no motion smear (the simulator's): no de-skew.
     pub motion_skewed: Option<bool>,
     /// Calibration spheres as surveyed: the hub registers the masts from them.
@@ -286,6 +290,7 @@ impl ReplaySite {
                 if let Some(origin) = self.site_origin {
                     pose.site_origin = origin;
                 }
+                pose.site_crs = self.site_crs;
                 if self.motion_skewed == Some(false) {
                     pose.deskew_knot_ms = 0.0;
                 }
