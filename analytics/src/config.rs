@@ -37,6 +37,9 @@ pub struct AnalyticsConfig {
     pub trace: crate::trace::TraceConfig,
     /// Which analytics keys also go out as JSON (`[json_mirror]`).
     pub json_mirror: JsonMirrorConfig,
+    /// The site frame as a projected grid shifted by an origin (`[site_crs]`, as in the site file): a
+    /// design file that declares its CRS is placed through it. None: the site frame is ENU at its origin.
+    pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
     /// directory).
     pub base_dir: PathBuf,
@@ -60,6 +63,7 @@ impl Default for AnalyticsConfig {
             notify: Default::default(),
             trace: Default::default(),
             json_mirror: Default::default(),
+            site_crs: None,
             base_dir: PathBuf::new(),
         }
     }

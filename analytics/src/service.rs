@@ -170,6 +170,7 @@ impl Analytics {
             &self.config.designs,
             self.config.machines.clone(),
             &self.config.base_dir,
+            self.config.site_crs.as_ref(),
         )?;
         let mut loading = Loading::new(
             &site,

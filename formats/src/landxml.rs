@@ -24,7 +24,7 @@
 mod read;
 mod tin;
 
-pub use read::read_landxml;
+pub use read::{landxml_epsg, read_landxml};
 pub use tin::TinGrid;
 
 use std::fmt::Write as _;

@@ -2,8 +2,9 @@
 //! design points from XYZ/CSV text or LAS/LAZ.
 
 use super::config::DesignConfig;
+use sitetwin_core::crs::{ProjectedCrs, SiteCrs};
 use sitetwin_core::grading::{DesignPoint, DesignPoints, DesignSurface};
-use sitetwin_formats::landxml::{read_landxml, TinGrid, TinSurface};
+use sitetwin_formats::landxml::{landxml_epsg, read_landxml, TinGrid, TinSurface};
 use std::path::{Path, PathBuf};
 
 /// Why a design could not be loaded.
@@ -48,8 +49,48 @@ impl DesignSurface for Tin<'_> {
     }
 }
 
-/// The design points of `design`, its file relative to `base_dir`.
-pub fn load_design(design: &DesignConfig, base_dir: &Path) -> Result<DesignPoints, DesignError> {
+/// Moves a LandXML surface declared in EPSG `code` into the site frame of `site_crs`: the site's own grid
+/// shifted by its origin, another grid reprojected through WGS 84 first; a CRS on a site without one is
+/// refused (it cannot be placed).
+fn place_in_site(
+    surface: &mut TinSurface,
+    code: u32,
+    site_crs: Option<&SiteCrs>,
+) -> Result<(), String> {
+    let Some(site) = site_crs else {
+        return Err(format!(
+            "the file is in EPSG:{code} but the site has no [site_crs]: give the site's CRS and origin, or \
+             the design in site coordinates (without a CoordinateSystem)"
+        ));
+    };
+    let reproject = if code == site.epsg {
+        None
+    } else {
+        let from = ProjectedCrs::from_epsg(code).map_err(|e| e.to_string())?;
+        let to = ProjectedCrs::from_epsg(site.epsg).map_err(|e| e.to_string())?;
+        Some((from, to))
+    };
+    for p in &mut surface.points_m {
+        if let Some((from, to)) = &reproject {
+            let [lat, lon] = from
+                .geodetic_from_grid(p[0], p[1])
+                .map_err(|e| e.to_string())?;
+            [p[0], p[1]] = to.grid_from_geodetic(lat, lon).map_err(|e| e.to_string())?;
+        }
+        p[0] -= site.origin_easting_m;
+        p[1] -= site.origin_northing_m;
+        p[2] -= site.origin_height_m;
+    }
+    Ok(())
+}
+
+/// The design points of `design`, its file relative to `base_dir`, in the site frame of `site_crs`
+/// (a LandXML `CoordinateSystem` is placed through it).
+pub fn load_design(
+    design: &DesignConfig,
+    base_dir: &Path,
+    site_crs: Option<&SiteCrs>,
+) -> Result<DesignPoints, DesignError> {
     let id = design.id.clone();
     let config = |reason: String| DesignError::Config {
         id: id.clone(),
@@ -84,6 +125,9 @@ pub fn load_design(design: &DesignConfig, base_dir: &Path) -> Result<DesignPoint
             let text = read_text(&path, &id)?;
             let surfaces = read_landxml(&text).map_err(|e| malformed(e.to_string()))?;
             let mut surface = pick_surface(surfaces, &design.surface).map_err(config)?;
+            if let Some(code) = landxml_epsg(&text).map_err(|e| malformed(e.to_string()))? {
+                place_in_site(&mut surface, code, site_crs).map_err(malformed)?;
+            }
             for p in &mut surface.points_m {
                 p[0] -= ox;
                 p[1] -= oy;

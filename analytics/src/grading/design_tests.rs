@@ -55,12 +55,12 @@ fn a_sloped_landxml_tin_is_sampled_at_cell_centres_in_the_site_frame(
         ..config("pad.xml")
     };
     // 2 m × 1 m at 10 cm: 20 × 10 cell centres.
-    check_points(&load_design(&design, dir.path())?, 200, 1e-9);
+    check_points(&load_design(&design, dir.path(), None)?, 200, 1e-9);
     let missing = DesignConfig {
         surface: "as_built".into(),
         ..config("pad.xml")
     };
-    let err = load_design(&missing, dir.path())
+    let err = load_design(&missing, dir.path(), None)
         .err()
         .map(|e| e.to_string());
     assert!(
@@ -87,7 +87,11 @@ fn xyz_and_las_design_points_load_as_given_and_a_boundary_keeps_those_inside(
         .map(|p| format!("{:.3} {:.3} {:.6}\n", p[0], p[1], p[2]))
         .collect();
     std::fs::write(dir.path().join("pad.xyz"), text)?;
-    check_points(&load_design(&config("pad.xyz"), dir.path())?, 200, 1e-6);
+    check_points(
+        &load_design(&config("pad.xyz"), dir.path(), None)?,
+        200,
+        1e-6,
+    );
 
     let header = las::Builder::from((1, 4)).into_header()?;
     let mut writer = las::Writer::from_path(dir.path().join("pad.las"), header)?;
@@ -102,7 +106,7 @@ fn xyz_and_las_design_points_load_as_given_and_a_boundary_keeps_those_inside(
     writer.close()?;
     // LAS stores millimetres (the default scale 0.001).
     check_points(
-        &load_design(&config("pad.las"), dir.path())?,
+        &load_design(&config("pad.las"), dir.path(), None)?,
         200,
         0.0005 + 1e-6,
     );
@@ -112,7 +116,7 @@ fn xyz_and_las_design_points_load_as_given_and_a_boundary_keeps_those_inside(
         boundary: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
         ..config("pad.xyz")
     };
-    let points = load_design(&half, dir.path())?;
+    let points = load_design(&half, dir.path(), None)?;
     assert_eq!(points.len(), 100);
     assert!(points.points().iter().all(|p| p.x_m < 1.0));
     Ok(())
@@ -123,7 +127,7 @@ fn a_malformed_or_missing_design_is_a_typed_error_naming_the_file(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let dir = tempfile::tempdir()?;
     std::fs::write(dir.path().join("bad.xyz"), "1 2 3\n4 five 6\n")?;
-    match load_design(&config("bad.xyz"), dir.path()) {
+    match load_design(&config("bad.xyz"), dir.path(), None) {
         Err(DesignError::Malformed { path, reason, .. }) => {
             assert!(
                 path.ends_with("bad.xyz") && reason.contains('2'),
@@ -133,12 +137,94 @@ fn a_malformed_or_missing_design_is_a_typed_error_naming_the_file(
         other => panic!("{other:?}"),
     }
     assert!(matches!(
-        load_design(&config("absent.xml"), dir.path()),
+        load_design(&config("absent.xml"), dir.path(), None),
         Err(DesignError::Io { .. })
     ));
     assert!(matches!(
-        load_design(&config("pad.dwg"), dir.path()),
+        load_design(&config("pad.dwg"), dir.path(), None),
         Err(DesignError::Config { .. })
     ));
+    Ok(())
+}
+
+/// A LandXML pad over E 8000–8002, N 35000–35001 of JGD2011 zone IX, declared with its CoordinateSystem.
+fn grid_pad(dir: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
+    let z = |e: f64, n: f64| 20.0 + 0.02 * (e - 8000.0) - 0.01 * (n - 35000.0);
+    let corners = [
+        [8000.0, 35000.0],
+        [8002.0, 35000.0],
+        [8002.0, 35001.0],
+        [8000.0, 35001.0],
+    ];
+    let surface = TinSurface {
+        name: "finished".into(),
+        points_m: corners.iter().map(|&[e, n]| [e, n, z(e, n)]).collect(),
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+    };
+    let xml = write_landxml(&[surface], 0)?;
+    let at = xml.find("<Surfaces").ok_or("no <Surfaces>")?;
+    let xml = format!("{}<CoordinateSystem name=\"JGD2011 / Japan Plane Rectangular CS IX\" epsgCode=\"6677\"/>\n{}", &xml[..at], &xml[at..]);
+    std::fs::write(dir.join("grid.xml"), xml)?;
+    Ok(())
+}
+
+#[test]
+fn a_design_in_the_site_s_grid_is_placed_by_the_site_origin(
+) -> Result<(), Box<dyn std::error::Error>> {
+    let dir = tempfile::tempdir()?;
+    grid_pad(dir.path())?;
+    let design = DesignConfig {
+        id: "pad".into(),
+        file: "grid.xml".into(),
+        ..DesignConfig::default()
+    };
+    let site = sitetwin_core::crs::SiteCrs {
+        epsg: 6677,
+        origin_easting_m: 8000.0,
+        origin_northing_m: 35000.0,
+        origin_height_m: 5.0,
+        geoid_separation_m: 36.7,
+    };
+    let points = load_design(&design, dir.path(), Some(&site))?;
+    assert_eq!(points.len(), 200);
+    for p in points.points() {
+        assert!(
+            (0.0..=2.0).contains(&p.x_m) && (0.0..=1.0).contains(&p.y_m),
+            "{p:?}"
+        );
+        let want = 20.0 + 0.02 * p.x_m - 0.01 * p.y_m - 5.0;
+        assert!((p.z_m - want).abs() < 1e-9, "{p:?}: {want}");
+    }
+    // A site in UTM 54N: the pad is reprojected through WGS 84 before the origin shift.
+    let zone9 = sitetwin_core::crs::ProjectedCrs::from_epsg(6677)?;
+    let utm = sitetwin_core::crs::ProjectedCrs::from_epsg(32654)?;
+    let [lat, lon] = zone9.geodetic_from_grid(8000.0, 35000.0)?;
+    let [ue, un] = utm.grid_from_geodetic(lat, lon)?;
+    let utm_site = sitetwin_core::crs::SiteCrs {
+        epsg: 32654,
+        origin_easting_m: ue.round(),
+        origin_northing_m: un.round(),
+        ..site
+    };
+    let points = load_design(&design, dir.path(), Some(&utm_site))?;
+    let (dx, dy) = (ue - ue.round(), un - un.round());
+    assert!(!points.is_empty());
+    for p in points.points() {
+        // Zone IX and UTM 54N differ by ~1° of convergence: within the rotated 2 × 1 m footprint.
+        assert!(
+            (p.x_m - dx).abs() < 2.2 && (p.y_m - dy).abs() < 2.2,
+            "{p:?} near ({dx}, {dy})"
+        );
+    }
+    // On a site without a CRS the file cannot be placed: refused, naming both.
+    match load_design(&design, dir.path(), None) {
+        Err(DesignError::Malformed { reason, .. }) => {
+            assert!(
+                reason.contains("EPSG:6677") && reason.contains("[site_crs]"),
+                "{reason}"
+            )
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
     Ok(())
 }

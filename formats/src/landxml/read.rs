@@ -243,6 +243,42 @@ fn finish_element(pending: &mut Pending, element: Inside, line: usize) -> Result
     Ok(())
 }
 
+/// The EPSG code a LandXML document's `<CoordinateSystem epsgCode="…">` declares, if any (LandXML 1.2).
+///
+/// # Errors
+/// [`LandXmlError::Xml`] for malformed XML or an `epsgCode` that is not a positive integer.
+pub fn landxml_epsg(xml: &str) -> Result<Option<u32>, LandXmlError> {
+    let mut reader = Reader::from_str(xml);
+    let line_at = |pos: u64| {
+        let upto = xml.as_bytes().get(..pos as usize).unwrap_or(xml.as_bytes());
+        1 + upto.iter().filter(|&&b| b == b'\n').count()
+    };
+    loop {
+        let event = reader.read_event().map_err(|e| LandXmlError::Xml {
+            line: line_at(reader.error_position()),
+            reason: e.to_string(),
+        })?;
+        match event {
+            Event::Start(e) | Event::Empty(e) if e.local_name().as_ref() == "CoordinateSystem" => {
+                let line = line_at(reader.buffer_position());
+                let Some(text) = attr(&e, "epsgCode", line)? else {
+                    return Ok(None);
+                };
+                let text = text.trim();
+                return text
+                    .parse::<u32>()
+                    .map(Some)
+                    .map_err(|_| LandXmlError::Xml {
+                        line,
+                        reason: format!("CoordinateSystem epsgCode {text:?} is not an EPSG code"),
+                    });
+            }
+            Event::Eof => return Ok(None),
+            _ => {}
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -330,5 +366,23 @@ mod tests {
         ));
         let empty = "<LandXML><Units><Metric linearUnit=\"meter\"/></Units></LandXML>";
         assert_eq!(read_landxml(empty), Err(LandXmlError::NoSurface));
+    }
+
+    #[test]
+    fn the_declared_crs_is_read_and_a_bad_code_refused() {
+        let doc = |cs: &str| {
+            format!("<LandXML>{cs}<Units><Metric linearUnit=\"meter\"/></Units></LandXML>")
+        };
+        assert_eq!(
+            landxml_epsg(&doc("<CoordinateSystem epsgCode=\"6677\"/>")),
+            Ok(Some(6677))
+        );
+        assert_eq!(
+            landxml_epsg(&doc("<CoordinateSystem name=\"local\"/>")),
+            Ok(None)
+        );
+        assert_eq!(landxml_epsg(&doc("")), Ok(None));
+        assert!(landxml_epsg(&doc("<CoordinateSystem epsgCode=\"JGD\"/>"))
+            .is_err_and(|e| e.to_string().contains("JGD")));
     }
 }

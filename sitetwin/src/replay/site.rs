@@ -215,6 +215,7 @@ impl ReplaySite {
             notify: self.notify.clone().unwrap_or_default(),
             grading: self.grading.clone().unwrap_or_default(),
             machines,
+            site_crs: self.site_crs,
             base_dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             ..AnalyticsConfig::default()
         })
