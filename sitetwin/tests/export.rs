@@ -170,6 +170,58 @@ fn geotiff_matches_the_parquet_rows_in_rasterio() -> TestResult {
 }
 
 #[test]
+fn a_site_with_a_crs_exports_its_geotiff_in_that_epsg_grid() -> TestResult {
+    // The site file's [site_crs]: JGD2011 zone IX, the site frame at E -7 900, N -35 300, H 3.0. rasterio
+    // must read EPSG:6677, the raster at the cells' grid positions and the heights orthometric.
+    let dir = tempfile::tempdir()?;
+    let root = dir.path().join("archive");
+    write_archive(&root)?;
+    let site = dir.path().join("site.toml");
+    std::fs::write(
+        &site,
+        "scenario = \"x\"\n[site_crs]\nepsg = 6677\norigin_easting_m = -7900.0\norigin_northing_m = -35300.0\n\
+         origin_height_m = 3.0\ngeoid_separation_m = 36.71\n",
+    )?;
+    let file = dir.path().join("surface.tif");
+    let site_arg = site.display().to_string();
+    succeed(export(
+        &root,
+        &["--site", "north", "--site-file", &site_arg],
+        "geotiff",
+        &file,
+    ));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_geotiff.py");
+    let out = std::process::Command::new(common::venv_python())
+        .arg(&script)
+        .arg(&file)
+        .arg(&root)
+        .arg("north")
+        .args(["--epsg", "6677", "--origin=-7900,-35300,3.0"])
+        .output()?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("ok   the CRS is EPSG:6677"), "{stdout}");
+    // A geographic CRS is no grid to export in.
+    std::fs::write(
+        &site,
+        "[site_crs]\nepsg = 4326\norigin_easting_m = 0.0\norigin_northing_m = 0.0\n",
+    )?;
+    let refused = export(
+        &root,
+        &["--site", "north", "--site-file", &site_arg],
+        "geotiff",
+        &file,
+    );
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("EPSG:4326"));
+    Ok(())
+}
+
+#[test]
 fn missing_tables_sites_snapshots_and_bad_arguments_are_clear_errors() -> TestResult {
     let dir = tempfile::tempdir()?;
     let root = dir.path().join("archive");

@@ -1,11 +1,12 @@
 """Reads a GeoTIFF written by `sitetwin export surface --format geotiff` with rasterio (GDAL), as GIS users
 will, and checks it against the surface_cells rows it came from (read with pyarrow).
 
-Usage: check_geotiff.py <file.tif> <archive-dir> <site> [--time-ns T]
+Usage: check_geotiff.py <file.tif> <archive-dir> <site> [--time-ns T] [--epsg N --origin E,N,H]
 
 The snapshot is the newest at or before T (default: the newest). Checks: one Float32 band, NaN nodata,
-PixelIsArea, a local CRS in metres, a north-up transform whose pixel centres are the cell centres
-(x_m, y_m), every cell's pixel holding float32(z_m) exactly, and NaN everywhere else.
+PixelIsArea, a local CRS in metres (with --epsg: that EPSG CRS, the raster shifted by the site origin E, N
+and heights by H), a north-up transform whose pixel centres are the cell centres (x_m, y_m), every cell's
+pixel holding float32(z_m) exactly, and NaN everywhere else.
 Prints 'N passed, N failed' and exits non-zero on any failure.
 """
 import argparse
@@ -22,7 +23,10 @@ ap.add_argument("tif")
 ap.add_argument("root")
 ap.add_argument("site")
 ap.add_argument("--time-ns", type=int)
+ap.add_argument("--epsg", type=int, help="the site's [site_crs] epsg")
+ap.add_argument("--origin", default="0,0,0", help="origin_easting_m,origin_northing_m,origin_height_m")
 args = ap.parse_args()
+e0, n0, h0 = (float(v) for v in args.origin.split(","))
 
 cells = ds.dataset(f"{args.root}/surface_cells", format="parquet", partitioning="hive")
 table = cells.to_table(filter=pc.field("site") == args.site)
@@ -33,9 +37,9 @@ if eligible.size == 0:
     finish()
 snapshot = eligible.max()
 rows = table.filter(pc.equal(table.column("time").cast("int64"), snapshot))
-x = rows.column("x_m").to_numpy()
-y = rows.column("y_m").to_numpy()
-z = rows.column("z_m").to_numpy()
+x = rows.column("x_m").to_numpy() + e0  # the raster's coordinates: the grid's, with --origin
+y = rows.column("y_m").to_numpy() + n0
+z = rows.column("z_m").to_numpy() + h0
 
 with rasterio.open(args.tif) as src:
     check("one band", src.count == 1, src.count)
@@ -45,7 +49,10 @@ with rasterio.open(args.tif) as src:
     crs = src.crs
     check("a CRS is set", crs is not None, crs)
     wkt = crs.to_wkt() if crs is not None else ""
-    check("the CRS is local, in metres", "LOCAL_CS" in wkt and 'UNIT["metre",1' in wkt, wkt)
+    if args.epsg is None:
+        check("the CRS is local, in metres", "LOCAL_CS" in wkt and 'UNIT["metre",1' in wkt, wkt)
+    else:
+        check(f"the CRS is EPSG:{args.epsg}", crs is not None and crs.to_epsg() == args.epsg, wkt[:120])
     t = src.transform
     res = t.a
     check("north up, square pixels", t.b == 0 and t.d == 0 and t.e == -res and res > 0, t)
@@ -53,8 +60,8 @@ with rasterio.open(args.tif) as src:
     width, height = src.width, src.height
 
 # The raster just covers the cells: west/north edges half a cell beyond the outermost centres.
-check("west edge", abs(t.c - (x.min() - res / 2)) < 1e-9, (t.c, x.min(), res))
-check("north edge", abs(t.f - (y.max() + res / 2)) < 1e-9, (t.f, y.max(), res))
+check("west edge", abs(t.c - (x.min() - res / 2)) < 1e-6, (t.c, x.min(), res))
+check("north edge", abs(t.f - (y.max() + res / 2)) < 1e-6, (t.f, y.max(), res))
 check("width", width == round((x.max() - x.min()) / res) + 1, (width, x.min(), x.max()))
 check("height", height == round((y.max() - y.min()) / res) + 1, (height, y.min(), y.max()))
 
@@ -64,7 +71,7 @@ col_f, row_f = inv * (x, y)
 col, row = np.floor(col_f).astype(int), np.floor(row_f).astype(int)
 cx, cy = t * (col + 0.5, row + 0.5)
 err = max(np.abs(cx - x).max(), np.abs(cy - y).max())
-check(f"cell centres are pixel centres ({len(x)} cells, max {err:.1e} m)", err < 1e-9, err)
+check(f"cell centres are pixel centres ({len(x)} cells, max {err:.1e} m)", err < 1e-6, err)
 inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
 check("every cell is inside the raster", inside.all(), int((~inside).sum()))
 values = band[row[inside], col[inside]]

@@ -6,8 +6,9 @@
 //! - ModelTiepointTag (33922): raster `(0, 0)` — the upper-left corner of the upper-left pixel — at
 //!   `(west edge, north edge, 0)`;
 //! - GeoKeyDirectoryTag (34735) with GeoAsciiParamsTag (34737): a projected model, raster type
-//!   PixelIsArea, a user-defined projected CRS and projection (the site's local east–north frame, which
-//!   no EPSG code names) in metres;
+//!   PixelIsArea, and either the site's EPSG code (a site with `[site_crs]`: the raster in the grid
+//!   itself, shifted back by the site origin, heights orthometric) or a user-defined projected CRS and
+//!   projection (the site's local east–north frame, which no EPSG code names) in metres;
 //! - GDAL_NODATA (42113): `nan`.
 
 use super::grid::SurfaceGrid;
@@ -38,43 +39,74 @@ mod geokey {
 /// The citation of the site frame, in GeoAsciiParamsTag.
 const SITE_FRAME: &str = "sitetwin site frame (local east, north, up; metres)";
 
-/// The GeoKeyDirectoryTag values and the GeoAsciiParamsTag text they point into.
-fn geo_keys() -> (Vec<u16>, String) {
+/// The GeoKeyDirectoryTag values and the GeoAsciiParamsTag text they point into: the grid of `epsg`,
+/// or the site's local frame.
+fn geo_keys(epsg: Option<u16>) -> (Vec<u16>, String) {
     use geokey::*;
-    let ascii = format!("{SITE_FRAME}|{SITE_FRAME}|");
-    let len = (SITE_FRAME.len() + 1) as u16;
-    let keys: [[u16; 4]; 7] = [
-        [MODEL_TYPE, IN_KEY, 1, MODEL_TYPE_PROJECTED],
-        [RASTER_TYPE, IN_KEY, 1, RASTER_PIXEL_IS_AREA],
-        [CITATION, ASCII_PARAMS, len, 0],
-        [PROJECTED_CS_TYPE, IN_KEY, 1, USER_DEFINED],
-        [PCS_CITATION, ASCII_PARAMS, len, len],
-        [PROJECTION, IN_KEY, 1, USER_DEFINED],
-        [PROJ_LINEAR_UNITS, IN_KEY, 1, LINEAR_METER],
-    ];
+    let keys: Vec<[u16; 4]>;
+    let ascii;
+    match epsg {
+        Some(code) => {
+            let citation = format!("EPSG:{code} (sitetwin site grid)");
+            let len = (citation.len() + 1) as u16;
+            ascii = format!("{citation}|");
+            keys = vec![
+                [MODEL_TYPE, IN_KEY, 1, MODEL_TYPE_PROJECTED],
+                [RASTER_TYPE, IN_KEY, 1, RASTER_PIXEL_IS_AREA],
+                [CITATION, ASCII_PARAMS, len, 0],
+                [PROJECTED_CS_TYPE, IN_KEY, 1, code],
+            ];
+        }
+        None => {
+            let len = (SITE_FRAME.len() + 1) as u16;
+            ascii = format!("{SITE_FRAME}|{SITE_FRAME}|");
+            keys = vec![
+                [MODEL_TYPE, IN_KEY, 1, MODEL_TYPE_PROJECTED],
+                [RASTER_TYPE, IN_KEY, 1, RASTER_PIXEL_IS_AREA],
+                [CITATION, ASCII_PARAMS, len, 0],
+                [PROJECTED_CS_TYPE, IN_KEY, 1, USER_DEFINED],
+                [PCS_CITATION, ASCII_PARAMS, len, len],
+                [PROJECTION, IN_KEY, 1, USER_DEFINED],
+                [PROJ_LINEAR_UNITS, IN_KEY, 1, LINEAR_METER],
+            ];
+        }
+    }
     // Header: directory version 1, key revision 1.0, number of keys.
     let mut dir = vec![1, 1, 0, keys.len() as u16];
     dir.extend(keys.iter().flatten());
     (dir, ascii)
 }
 
-/// The GeoTIFF file of `grid`, deflate-compressed.
-pub fn geotiff_bytes(grid: &SurfaceGrid) -> anyhow::Result<Vec<u8>> {
+/// The GeoTIFF file of `grid` (site frame), deflate-compressed: in `site_crs`'s grid when given.
+pub fn geotiff_bytes(
+    grid: &SurfaceGrid,
+    site_crs: Option<&sitetwin_core::crs::SiteCrs>,
+) -> anyhow::Result<Vec<u8>> {
+    let epsg = site_crs
+        .map(|c| {
+            u16::try_from(c.epsg).with_context(|| {
+                format!("EPSG:{} does not fit a GeoTIFF key (at most 65535)", c.epsg)
+            })
+        })
+        .transpose()?;
+    let [e0, n0, h0] = site_crs.map_or([0.0; 3], |c| {
+        [c.origin_easting_m, c.origin_northing_m, c.origin_height_m]
+    });
     let (width, height) = (
         u32::try_from(grid.cols).context("raster width")?,
         u32::try_from(grid.rows).context("raster height")?,
     );
-    let pixels: Vec<f32> = grid.z_m.iter().map(|&z| z as f32).collect();
+    let pixels: Vec<f32> = grid.z_m.iter().map(|&z| (z + h0) as f32).collect();
     let half = grid.cell_m / 2.0;
     let tiepoint = [
         0.0,
         0.0,
         0.0,
-        grid.west_centre_m - half,
-        grid.north_centre_m + half,
+        grid.west_centre_m - half + e0,
+        grid.north_centre_m + half + n0,
         0.0,
     ];
-    let (keys, ascii) = geo_keys();
+    let (keys, ascii) = geo_keys(epsg);
     let mut out = Cursor::new(Vec::new());
     let mut tiff = TiffEncoder::new(&mut out)
         .context("TIFF header")?
@@ -104,7 +136,7 @@ mod tests {
     fn tags_and_pixels_read_back_with_the_tiff_decoder() -> anyhow::Result<()> {
         let cells = [[0.25, 1.75, 10.0], [0.75, 1.75, 11.0], [0.25, 0.25, 12.0]];
         let grid = SurfaceGrid::from_cells(&cells)?;
-        let bytes = geotiff_bytes(&grid)?;
+        let bytes = geotiff_bytes(&grid, None)?;
         let mut d = Decoder::new(Cursor::new(bytes))?;
         assert_eq!(d.dimensions()?, (2, 4));
         let scale = d.get_tag_f64_vec(Tag::ModelPixelScaleTag)?;

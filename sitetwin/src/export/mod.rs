@@ -64,6 +64,30 @@ pub struct SurfaceArgs {
     /// Output file.
     #[arg(long)]
     pub out: PathBuf,
+    /// The site file: with a `[site_crs]`, the GeoTIFF is georeferenced in that EPSG grid (the site
+    /// frame shifted back by the origin, heights orthometric) instead of the local site frame.
+    #[arg(long)]
+    pub site_file: Option<PathBuf>,
+}
+
+/// What `export surface` reads of a site file.
+#[derive(Debug, Default, serde::Deserialize)]
+struct SiteFileCrs {
+    site_crs: Option<sitetwin_core::crs::SiteCrs>,
+}
+
+/// The `[site_crs]` of `--site-file`, if any.
+fn site_crs(path: Option<&Path>) -> anyhow::Result<Option<sitetwin_core::crs::SiteCrs>> {
+    let Some(path) = path else { return Ok(None) };
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let file: SiteFileCrs =
+        toml::from_str(&text).with_context(|| format!("{}: [site_crs]", path.display()))?;
+    if let Some(crs) = &file.site_crs {
+        sitetwin_core::crs::ProjectedCrs::from_epsg(crs.epsg)
+            .with_context(|| format!("{}: [site_crs]", path.display()))?;
+    }
+    Ok(file.site_crs)
 }
 
 /// Runs one export subcommand.
@@ -121,7 +145,9 @@ fn surface(args: &SurfaceArgs) -> anyhow::Result<()> {
     let grid = grid::SurfaceGrid::from_cells(&finite)
         .with_context(|| format!("the {when} snapshot of site {site}"))?;
     let bytes = match args.format {
-        SurfaceFormat::Geotiff => geotiff::geotiff_bytes(&grid)?,
+        SurfaceFormat::Geotiff => {
+            geotiff::geotiff_bytes(&grid, site_crs(args.site_file.as_deref())?.as_ref())?
+        }
         SurfaceFormat::Landxml => {
             let surface = text::tin(&grid, &format!("as-built {site} {when}"));
             let written_s = time_ns.div_euclid(1_000_000_000);
