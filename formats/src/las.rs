@@ -74,6 +74,7 @@ fn read_las_inner<R: Read + Seek + Send + Sync>(mut read: R) -> Result<LoadedClo
     let min = header.bounds().min;
     let origin = [min.x, min.y, min.z].map(|m| if m.is_finite() { m.floor() } else { 0.0 });
     let (crs, units) = crs::crs_and_units(&header);
+    let epsg = crs::epsg_of(&header);
     let mut sink = Sink::new(&header, origin);
     let at = Place {
         data_start,
@@ -104,6 +105,7 @@ fn read_las_inner<R: Read + Seek + Send + Sync>(mut read: R) -> Result<LoadedClo
         },
         format,
         crs,
+        epsg,
         source_point_count: declared,
         origin,
         units,

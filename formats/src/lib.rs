@@ -102,6 +102,9 @@ pub struct LoadedCloud {
     /// The coordinate reference system as the file names it: WKT text for LAS/LAZ with a WKT
     /// VLR, a short GeoTIFF-key summary when only GeoTIFF keys exist; `None` for PCD/PLY.
     pub crs: Option<String>,
+    /// The EPSG code of the CRS, where the file names one (a GeoTIFF ProjectedCSTypeGeoKey, or the
+    /// outermost `AUTHORITY["EPSG", …]` of the WKT).
+    pub epsg: Option<u32>,
     /// The number of points the file's header declares.
     pub source_point_count: usize,
     /// World position of the cloud's local zero: `world = origin + xyz`. Zero for PCD/PLY.
@@ -122,6 +125,7 @@ impl LoadedCloud {
             cloud: PointCloud { xyz, intensity },
             format,
             crs: None,
+            epsg: None,
             source_point_count: declared,
             origin: [0.0; 3],
             units: None,

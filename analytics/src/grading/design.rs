@@ -49,11 +49,11 @@ impl DesignSurface for Tin<'_> {
     }
 }
 
-/// Moves a LandXML surface declared in EPSG `code` into the site frame of `site_crs`: the site's own grid
-/// shifted by its origin, another grid reprojected through WGS 84 first; a CRS on a site without one is
-/// refused (it cannot be placed).
+/// Moves design points declared in EPSG `code` (a LandXML `CoordinateSystem`, a LAS CRS) into the site
+/// frame of `site_crs`: the site's own grid shifted by its origin, another grid reprojected through
+/// WGS 84 first; a CRS on a site without one is refused (it cannot be placed).
 fn place_in_site(
-    surface: &mut TinSurface,
+    points_m: &mut [[f64; 3]],
     code: u32,
     site_crs: Option<&SiteCrs>,
 ) -> Result<(), String> {
@@ -70,7 +70,7 @@ fn place_in_site(
         let to = ProjectedCrs::from_epsg(site.epsg).map_err(|e| e.to_string())?;
         Some((from, to))
     };
-    for p in &mut surface.points_m {
+    for p in points_m {
         if let Some((from, to)) = &reproject {
             let [lat, lon] = from
                 .geodetic_from_grid(p[0], p[1])
@@ -126,7 +126,7 @@ pub fn load_design(
             let surfaces = read_landxml(&text).map_err(|e| malformed(e.to_string()))?;
             let mut surface = pick_surface(surfaces, &design.surface).map_err(config)?;
             if let Some(code) = landxml_epsg(&text).map_err(|e| malformed(e.to_string()))? {
-                place_in_site(&mut surface, code, site_crs).map_err(malformed)?;
+                place_in_site(&mut surface.points_m, code, site_crs).map_err(malformed)?;
             }
             for p in &mut surface.points_m {
                 p[0] -= ox;
@@ -147,14 +147,22 @@ pub fn load_design(
             let loaded =
                 sitetwin_formats::read_cloud(&path).map_err(|e| malformed(e.to_string()))?;
             let o = loaded.origin;
-            let xyz = loaded.cloud.xyz.iter().map(|p| {
-                [
-                    o[0] + f64::from(p[0]),
-                    o[1] + f64::from(p[1]),
-                    o[2] + f64::from(p[2]),
-                ]
-            });
-            gridded(xyz, [ox, oy], design.cell_m, boundary)
+            let mut xyz: Vec<[f64; 3]> = loaded
+                .cloud
+                .xyz
+                .iter()
+                .map(|p| {
+                    [
+                        o[0] + f64::from(p[0]),
+                        o[1] + f64::from(p[1]),
+                        o[2] + f64::from(p[2]),
+                    ]
+                })
+                .collect();
+            if let Some(code) = loaded.epsg {
+                place_in_site(&mut xyz, code, site_crs).map_err(malformed)?;
+            }
+            gridded(xyz.into_iter(), [ox, oy], design.cell_m, boundary)
         }
         other => {
             return Err(config(format!(

@@ -228,3 +228,57 @@ fn a_design_in_the_site_s_grid_is_placed_by_the_site_origin(
     }
     Ok(())
 }
+
+#[test]
+fn a_las_design_with_a_wkt_crs_is_placed_or_refused_like_landxml(
+) -> Result<(), Box<dyn std::error::Error>> {
+    // Design points on a 10 cm grid over E 8000–8002, N 35000–35001 of zone IX, the CRS as a WKT VLR.
+    let dir = tempfile::tempdir()?;
+    let mut builder = las::Builder::from((1, 4));
+    let wkt = r#"PROJCS["JGD2011 / Japan Plane Rectangular CS IX",GEOGCS["JGD2011",AUTHORITY["EPSG","6668"]],UNIT["metre",1,AUTHORITY["EPSG","9001"]],AUTHORITY["EPSG","6677"]]"#;
+    builder.vlrs.push(las::Vlr {
+        user_id: "LASF_Projection".into(),
+        record_id: 2112,
+        description: "OGC WKT".into(),
+        data: wkt.as_bytes().to_vec(),
+    });
+    let mut writer = las::Writer::from_path(dir.path().join("grid.las"), builder.into_header()?)?;
+    for i in 0..=20 {
+        for j in 0..=10 {
+            let (e, n) = (8000.0 + f64::from(i) * 0.1, 35000.0 + f64::from(j) * 0.1);
+            writer.write_point(las::Point {
+                x: e,
+                y: n,
+                z: 20.0,
+                ..las::Point::default()
+            })?;
+        }
+    }
+    writer.close()?;
+    let design = DesignConfig {
+        id: "pad".into(),
+        file: "grid.las".into(),
+        ..DesignConfig::default()
+    };
+    let site = sitetwin_core::crs::SiteCrs {
+        epsg: 6677,
+        origin_easting_m: 8000.0,
+        origin_northing_m: 35000.0,
+        origin_height_m: 5.0,
+        geoid_separation_m: 36.7,
+    };
+    let points = load_design(&design, dir.path(), Some(&site))?;
+    assert!(!points.is_empty());
+    for p in points.points() {
+        assert!(
+            (-0.1..=2.1).contains(&p.x_m) && (-0.1..=1.1).contains(&p.y_m),
+            "{p:?}"
+        );
+        assert!((p.z_m - 15.0).abs() < 1e-3, "{p:?}");
+    }
+    assert!(matches!(
+        load_design(&design, dir.path(), None),
+        Err(DesignError::Malformed { reason, .. }) if reason.contains("EPSG:6677")
+    ));
+    Ok(())
+}

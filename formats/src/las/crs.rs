@@ -22,6 +22,41 @@ pub(super) fn crs_and_units(header: &::las::Header) -> (Option<String>, Option<S
     (crs, units)
 }
 
+/// The EPSG code `header`'s VLRs name: a GeoTIFF ProjectedCSTypeGeoKey (3072, not user-defined), else the
+/// last `AUTHORITY["EPSG","…"]` of the WKT (in WKT 1 the outermost CRS's own comes last).
+pub(super) fn epsg_of(header: &::las::Header) -> Option<u32> {
+    let keyed = header
+        .all_vlrs()
+        .find(|v| v.user_id == "LASF_Projection" && v.record_id == 34735)
+        .and_then(|v| {
+            geo_keys(&v.data)
+                .into_iter()
+                .find(|k| k.0 == 3072 && k.1 != 32767)
+        })
+        .map(|k| u32::from(k.1));
+    keyed.or_else(|| {
+        let wkt = header
+            .all_vlrs()
+            .find(|v| v.user_id == "LASF_Projection" && v.record_id == 2112)?;
+        wkt_epsg(&String::from_utf8_lossy(&wkt.data))
+    })
+}
+
+/// The last `AUTHORITY["EPSG","…"]` (or WKT 2's `ID["EPSG",…]`) code in `wkt`.
+fn wkt_epsg(wkt: &str) -> Option<u32> {
+    let at = wkt
+        .rfind("AUTHORITY[\"EPSG\"")
+        .or_else(|| wkt.rfind("ID[\"EPSG\""))?;
+    let rest = &wkt[at..];
+    let digits: String = rest
+        .split(',')
+        .nth(1)?
+        .chars()
+        .filter(char::is_ascii_digit)
+        .collect();
+    digits.parse().ok()
+}
+
 /// GeoTIFF GeoKeyDirectory entries `(key id, value)` stored inline (TIFF tag location 0).
 fn geo_keys(data: &[u8]) -> Vec<(u16, u16)> {
     let words: Vec<u16> = data
