@@ -185,17 +185,22 @@ mod tests {
     use super::*;
     use crate::source::SiteSource;
 
-    #[test]
-    fn a_cab_frame_loses_its_arm_and_a_mast_frame_passes() {
+    /// Frame 250 of the grading excavator's cab LiDAR (seed 5): the arm is in view.
+    fn cab_frame() -> SourceFrame {
         let sim = sitetwin_sim::ScenarioConfig {
             seed: 5,
             duration_s: 30.0,
             ..Default::default()
         };
         let mut cab = SiteSource::new("grading", "excavator1", &sim).expect("source");
-        let frame = std::iter::from_fn(|| cab.next_frame())
+        std::iter::from_fn(|| cab.next_frame())
             .nth(250)
-            .expect("frame 250");
+            .expect("frame 250")
+    }
+
+    #[test]
+    fn a_cab_frame_loses_its_arm_and_a_mast_frame_passes() {
+        let frame = cab_frame();
         let machine = SelfFilterConfig::default()
             .description(&JointMap::default())
             .expect("pc138us");
@@ -203,6 +208,10 @@ mod tests {
         assert!(removed > 100, "the arm is in view: {removed}");
         assert_eq!(cloud.len() as u64 + removed, frame.cloud.len() as u64);
         assert_eq!(cloud.intensity.as_ref().map(Vec::len), Some(cloud.len()));
+        let sim = sitetwin_sim::ScenarioConfig {
+            seed: 5,
+            ..Default::default()
+        };
         let mut mast = SiteSource::new("loading", "mast_pit1", &sim).expect("source");
         let frame = mast.next_frame().expect("frame");
         assert_eq!(
@@ -221,15 +230,7 @@ mod tests {
 
     #[test]
     fn the_preset_written_as_a_dh_table_filters_the_same_points() {
-        let sim = sitetwin_sim::ScenarioConfig {
-            seed: 5,
-            duration_s: 30.0,
-            ..Default::default()
-        };
-        let mut cab = SiteSource::new("grading", "excavator1", &sim).expect("source");
-        let frame = std::iter::from_fn(|| cab.next_frame())
-            .nth(250)
-            .expect("frame 250");
+        let frame = cab_frame();
         let preset = ExcavatorModel::pc138us();
         let dh = SelfFilterConfig {
             machine: "ex1".into(),

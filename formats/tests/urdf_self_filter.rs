@@ -169,6 +169,22 @@ fn figures(machine: &MachineDescription, q: [f64; 4], seed: u64) -> (f64, f64) {
     (share(true, false), share(false, true))
 }
 
+/// At every pose of [`POSES`]: ≥ 99.5 % of the arm points removed and ≥ 99 % of the ground kept.
+fn holds_the_goals(machine: &MachineDescription, label: &str) {
+    for (k, q) in POSES.into_iter().enumerate() {
+        let (removed, kept) = figures(machine, q, 7 + k as u64);
+        eprintln!("{label} pose {k}: {removed:.4} of arm points removed, {kept:.4} of ground kept");
+        assert!(
+            removed >= 0.995,
+            "{label} pose {k}: {removed:.4} of the arm removed"
+        );
+        assert!(
+            kept >= 0.99,
+            "{label} pose {k}: {kept:.4} of the ground kept"
+        );
+    }
+}
+
 /// Poses with the bucket low over the ground (digging, and curled in front of the tracks) and high.
 const POSES: [[f64; 4]; 3] = [
     [0.4, -0.25, -1.2, -1.0],
@@ -181,18 +197,7 @@ fn a_third_party_urdf_filters_its_arm_and_keeps_the_ground() {
     let machine = parse_urdf(&urdf(""), &NAMES).expect("the URDF reads");
     assert_eq!(machine.joints.len(), 4);
     assert_eq!(machine.solids.len(), 5, "body, cab, boom, arm, bucket");
-    for (k, q) in POSES.into_iter().enumerate() {
-        let (removed, kept) = figures(&machine, q, 7 + k as u64);
-        eprintln!(
-            "URDF pose {k}: {:.4} of arm points removed, {:.4} of ground kept",
-            removed, kept
-        );
-        assert!(
-            removed >= 0.995,
-            "pose {k}: {removed:.4} of the arm removed"
-        );
-        assert!(kept >= 0.99, "pose {k}: {kept:.4} of the ground kept");
-    }
+    holds_the_goals(&machine, "URDF");
     // The figures come from the pose: the same points with the filter swung 1 rad away keep the arm.
     let mut rng = Rng(7);
     let (points, labels) = labelled_cloud(POSES[0], &mut rng);
@@ -231,18 +236,7 @@ fn the_equivalent_dh_table_filters_as_well() {
     ];
     let machine =
         MachineDescription::from_dh("ex1", &NAMES, 1.4, &dh, &[], &[0.0, 0.4, 0.21, 0.73]);
-    for (k, q) in POSES.into_iter().enumerate() {
-        let (removed, kept) = figures(&machine, q, 7 + k as u64);
-        eprintln!(
-            "DH pose {k}: {:.4} of arm points removed, {:.4} of ground kept",
-            removed, kept
-        );
-        assert!(
-            removed >= 0.995,
-            "pose {k}: {removed:.4} of the arm removed"
-        );
-        assert!(kept >= 0.99, "pose {k}: {kept:.4} of the ground kept");
-    }
+    holds_the_goals(&machine, "DH");
 }
 
 #[test]

@@ -80,8 +80,13 @@ struct Received {
 }
 
 impl Received {
+    /// Clouds of at least 100 points (a registered frame can come out empty, and goes out as such).
+    fn full_clouds(&self) -> impl DoubleEndedIterator<Item = &PointCloud> {
+        self.clouds.iter().filter(|c| c.data.len() >= 16 * 100)
+    }
+
     fn enough(&self) -> bool {
-        self.clouds.len() >= 3 && self.grids.len() >= 2 && self.transforms.len() >= 5
+        self.full_clouds().count() >= 3 && self.grids.len() >= 2 && self.transforms.len() >= 5
     }
 }
 
@@ -235,12 +240,15 @@ fn foxglove_sees_the_running_demo_clouds_on_its_map() -> TestResult {
 
     // The newest clouds' points lie on the grid: its origin is the south-west corner, row 0 south.
     let (mut on, mut seen) = (0usize, 0usize);
-    for cloud in got.clouds.iter().rev().take(2) {
+    for cloud in &got.clouds {
+        assert_eq!((cloud.frame_id.as_str(), cloud.point_stride), ("site", 16));
+        assert_eq!(cloud.data.len() % 16, 0);
+    }
+    for cloud in got.full_clouds().rev().take(2) {
         assert_eq!((cloud.frame_id.as_str(), cloud.point_stride), ("site", 16));
         let names: Vec<&str> = cloud.fields.iter().map(|f| f.name.as_str()).collect();
         assert_eq!(names, ["x", "y", "z", "intensity"]);
         let v = f32s(&cloud.data);
-        assert!(v.len() >= 4 * 100, "{} points", v.len() / 4);
         for p in v.chunks_exact(4) {
             assert!(p[..3].iter().all(|c| c.is_finite()), "{p:?}");
             let col = ((f64::from(p[0]) - origin.x) / cell.x).floor();

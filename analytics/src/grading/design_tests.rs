@@ -147,6 +147,17 @@ fn a_malformed_or_missing_design_is_a_typed_error_naming_the_file(
     Ok(())
 }
 
+/// A site in JGD2011 zone IX with its origin at E 8000, N 35000, H 5.
+fn zone9_site() -> sitetwin_core::crs::SiteCrs {
+    sitetwin_core::crs::SiteCrs {
+        epsg: 6677,
+        origin_easting_m: 8000.0,
+        origin_northing_m: 35000.0,
+        origin_height_m: 5.0,
+        geoid_separation_m: 36.7,
+    }
+}
+
 /// A LandXML pad over E 8000–8002, N 35000–35001 of JGD2011 zone IX, declared with its CoordinateSystem.
 fn grid_pad(dir: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
     let z = |e: f64, n: f64| 20.0 + 0.02 * (e - 8000.0) - 0.01 * (n - 35000.0);
@@ -178,13 +189,7 @@ fn a_design_in_the_site_s_grid_is_placed_by_the_site_origin(
         file: "grid.xml".into(),
         ..DesignConfig::default()
     };
-    let site = sitetwin_core::crs::SiteCrs {
-        epsg: 6677,
-        origin_easting_m: 8000.0,
-        origin_northing_m: 35000.0,
-        origin_height_m: 5.0,
-        geoid_separation_m: 36.7,
-    };
+    let site = zone9_site();
     let points = load_design(&design, dir.path(), Some(&site))?;
     assert_eq!(points.len(), 200);
     for p in points.points() {
@@ -260,13 +265,7 @@ fn a_las_design_with_a_wkt_crs_is_placed_or_refused_like_landxml(
         file: "grid.las".into(),
         ..DesignConfig::default()
     };
-    let site = sitetwin_core::crs::SiteCrs {
-        epsg: 6677,
-        origin_easting_m: 8000.0,
-        origin_northing_m: 35000.0,
-        origin_height_m: 5.0,
-        geoid_separation_m: 36.7,
-    };
+    let site = zone9_site();
     let points = load_design(&design, dir.path(), Some(&site))?;
     assert!(!points.is_empty());
     for p in points.points() {
