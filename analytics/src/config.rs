@@ -40,6 +40,9 @@ pub struct AnalyticsConfig {
     /// The site frame as a projected grid shifted by an origin (`[site_crs]`, as in the site file): a
     /// design file that declares its CRS is placed through it. None: the site frame is ENU at its origin.
     pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
+    /// The site calibration (`[site_calibration]`, as in the site file): a design in another grid than
+    /// the site's is carried through it.
+    pub site_calibration: Option<sitetwin_core::localisation::SiteCalibrationTable>,
     /// Directory design files are relative to (the config or site file's directory; empty: the working
     /// directory).
     pub base_dir: PathBuf,
@@ -64,6 +67,7 @@ impl Default for AnalyticsConfig {
             trace: Default::default(),
             json_mirror: Default::default(),
             site_crs: None,
+            site_calibration: None,
             base_dir: PathBuf::new(),
         }
     }

@@ -170,7 +170,10 @@ impl Analytics {
             &self.config.designs,
             self.config.machines.clone(),
             &self.config.base_dir,
-            self.config.site_crs.as_ref(),
+            &sitetwin_core::crs::SiteFrameTables {
+                site_crs: self.config.site_crs,
+                site_calibration: self.config.site_calibration,
+            },
         )?;
         let mut loading = Loading::new(
             &site,

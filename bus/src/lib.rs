@@ -17,7 +17,7 @@ mod publish;
 mod query;
 mod rx_pool;
 
-pub use config::{Mode, ZenohConfig};
+pub use config::{Mode, ZenohConfig, DEFAULT_ROUTER};
 pub use link::{LinkWatch, POLL as LINK_POLL};
 pub use publish::{Bus, Qos, TypedPublisher};
 pub use query::{Reply, QUERY_QUEUE};

@@ -36,6 +36,7 @@ pub mod elevation;
 pub mod geodesy;
 pub mod grading;
 pub mod grid;
+pub mod hull;
 pub mod kinematics;
 pub mod loading;
 pub mod localisation;

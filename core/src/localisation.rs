@@ -49,6 +49,71 @@ impl SiteCalibration {
     }
 }
 
+impl SiteCalibration {
+    /// The measured position of a grid position (the inverse of [`SiteCalibration::apply`]).
+    pub fn invert(&self, grid_m: [f64; 3]) -> [f64; 3] {
+        let (s, c) = self.rotation_rad.sin_cos();
+        let (x, y) = (
+            (grid_m[0] - self.translation_m[0]) / self.scale,
+            (grid_m[1] - self.translation_m[1]) / self.scale,
+        );
+        [
+            c * x + s * y,
+            -s * x + c * y,
+            grid_m[2] - self.vertical_offset_m,
+        ]
+    }
+}
+
+/// `[site_calibration]` of a site file, as `sitetwin calibrate-site` writes it: the calibration and the
+/// plane its measured positions are in — the grid of `epsg`, or east-north at `origin` (exactly one).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiteCalibrationTable {
+    /// The measurement plane: the grid of this EPSG code …
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsg: Option<u32>,
+    /// Horizontal scale.
+    pub scale: f64,
+    /// Rotation from the measurement plane to the grid, rad (counter-clockwise).
+    pub rotation_rad: f64,
+    /// Horizontal translation, m.
+    pub translation_m: [f64; 2],
+    /// Grid height minus measured (ellipsoidal) height, m.
+    pub vertical_offset_m: f64,
+    /// … or east-north at this origin (WGS 84).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<crate::geodesy::Geodetic>,
+}
+
+impl SiteCalibrationTable {
+    /// The table of `calibration` in the plane of `epsg` or `origin`.
+    pub fn new(
+        calibration: SiteCalibration,
+        epsg: Option<u32>,
+        origin: Option<crate::geodesy::Geodetic>,
+    ) -> Self {
+        Self {
+            epsg,
+            scale: calibration.scale,
+            rotation_rad: calibration.rotation_rad,
+            translation_m: calibration.translation_m,
+            vertical_offset_m: calibration.vertical_offset_m,
+            origin,
+        }
+    }
+
+    /// The similarity and vertical offset.
+    pub fn calibration(&self) -> SiteCalibration {
+        SiteCalibration {
+            scale: self.scale,
+            rotation_rad: self.rotation_rad,
+            translation_m: self.translation_m,
+            vertical_offset_m: self.vertical_offset_m,
+        }
+    }
+}
+
 /// A control point's misfit after the calibration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Residual {

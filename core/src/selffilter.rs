@@ -11,7 +11,7 @@ use crate::{Iso3, PointCloud};
 use nalgebra::{Point3, Vector3};
 
 /// A solid whose points are removed, machine frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum FilterShape {
     /// A cylinder around the segment `a_m → b_m`.
     Cylinder {
@@ -28,6 +28,15 @@ pub enum FilterShape {
         machine_from_box: Iso3,
         /// Half extents, m.
         half_m: Vector3<f64>,
+    },
+    /// A convex hull (a collision mesh's), its face planes in its own frame.
+    Hull {
+        /// Pose of the hull's frame in the machine frame.
+        machine_from_hull: Iso3,
+        /// Outward face planes, hull frame (`core::hull`).
+        planes: std::sync::Arc<[crate::hull::Plane]>,
+        /// A sphere holding the hull, hull frame: centre and radius, m.
+        bound_m: (Point3<f64>, f64),
     },
 }
 
@@ -46,6 +55,11 @@ impl FilterShape {
                 Point3::from(machine_from_box.translation.vector),
                 half_m.norm(),
             ),
+            FilterShape::Hull {
+                machine_from_hull,
+                bound_m,
+                ..
+            } => (machine_from_hull * bound_m.0, bound_m.1),
         };
         (c, (r + padding_m).powi(2))
     }
@@ -73,6 +87,15 @@ impl FilterShape {
                 let q = machine_from_box.inverse_transform_point(p);
                 (0..3).all(|k| q[k].abs() <= half_m[k] + padding_m)
             }
+            FilterShape::Hull {
+                machine_from_hull,
+                planes,
+                ..
+            } => crate::hull::hull_contains(
+                planes,
+                &machine_from_hull.inverse_transform_point(p),
+                padding_m,
+            ),
         }
     }
 }

@@ -51,8 +51,11 @@ pub struct InputConfig {
     /// For a sensor on an excavator's arm: the arm's frame (`/tf_static` holds arm ← sensor) …
     pub arm_frame_id: String,
     /// … and the excavator model preset whose forward kinematics of the joint readings gives
-    /// machine ← arm (`pc138us`, `zx200`).
+    /// machine ← arm (`pc138us`, `zx200`) …
     pub arm_model: String,
+    /// … or the machine's URDF (its movable joints the `joint_map`'s names; the arm's frame is the
+    /// third movable joint's link). Takes precedence over `arm_model`.
+    pub arm_urdf: std::path::PathBuf,
     /// Per-point time field name; empty looks for `t`, `time`, `timestamp`, `offset_time`,
     /// `time_offset`, `ts` in that order.
     pub time_field: String,
@@ -98,6 +101,7 @@ impl Default for InputConfig {
             base_frame_id: String::new(),
             arm_frame_id: String::new(),
             arm_model: String::new(),
+            arm_urdf: std::path::PathBuf::new(),
             time_field: String::new(),
             time_unit: "auto".into(),
             intensity_field: String::new(),
@@ -181,7 +185,8 @@ impl InputConfig {
                 ))
             }
             _ if !self.arm_model.is_empty()
-                && sitetwin_sim::ExcavatorModel::preset(&self.arm_model).is_none() =>
+                && self.arm_urdf.as_os_str().is_empty()
+                && sitetwin_core::machine::ExcavatorModel::preset(&self.arm_model).is_none() =>
             {
                 Err(format!(
                     "input.arm_model {:?} is not a known excavator model",

@@ -4,18 +4,18 @@
 use crate::config::{EdgeConfig, FilterConfig};
 use crate::source::SourceFrame;
 use sitetwin_core::machine::MachineDescription;
+use sitetwin_core::machine::{ExcavatorModel, JOINT_NAMES};
 use sitetwin_core::selffilter::{self_filter, FilterShape};
 use sitetwin_core::voxel::voxel_thin;
 use sitetwin_core::PointCloud;
-use sitetwin_sim::{ExcavatorModel, JOINT_NAMES};
 
 /// The filters of one agent.
 #[derive(Debug, Clone)]
 pub struct FrameFilter {
     filter: FilterConfig,
     self_filter: Option<(MachineDescription, f64)>,
-    /// The model that poses the bucket: the self-filter's, else an arm sensor's.
-    chain: Option<ExcavatorModel>,
+    /// The machine that poses the bucket: the self-filter's, else an arm sensor's preset.
+    chain: Option<MachineDescription>,
 }
 
 /// A frame's points after filtering, with what each filter removed.
@@ -45,11 +45,10 @@ impl FrameFilter {
                 .map(|m| (m, config.self_filter.padding_m)),
             false => None,
         };
-        let chain = match config.self_filter.enabled {
-            true => config.self_filter.model().ok(),
-            false => None,
-        }
-        .or_else(|| ExcavatorModel::preset(&config.input.arm_model));
+        let chain = self_filter
+            .as_ref()
+            .map(|(m, _)| m.clone())
+            .or_else(|| ExcavatorModel::preset(&config.input.arm_model).map(|m| m.description()));
         Self {
             filter: config.filter,
             self_filter,
@@ -58,11 +57,12 @@ impl FrameFilter {
     }
 
     /// The bucket's cutting edge in the machine frame at the frame's joint readings (\[Molaei\] eq 7), when
-    /// the machine's model is known and all four joints were read.
+    /// the machine's description states one (a DH chain's end, a URDF's `…tip` link) and all four joints
+    /// were read.
     pub fn bucket_tip_machine_m(&self, frame: &SourceFrame) -> Option<[f64; 3]> {
-        let model = self.chain.as_ref()?;
+        let machine = self.chain.as_ref()?;
         let q = joint_angles(frame)?;
-        let tip = model.machine_from_links(q)[3].translation.vector;
+        let tip = machine.machine_from_tip_m(&q).ok()??;
         Some([tip.x, tip.y, tip.z])
     }
 

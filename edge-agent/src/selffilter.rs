@@ -5,9 +5,9 @@
 use crate::source::{JointMap, SourceFrame};
 use sitetwin_core::kinematics::DhLink;
 use sitetwin_core::machine::MachineDescription;
+use sitetwin_core::machine::{ExcavatorModel, JOINT_NAMES};
 use sitetwin_core::selffilter::self_filter;
 use sitetwin_core::PointCloud;
-use sitetwin_sim::{ExcavatorModel, JOINT_NAMES};
 use std::path::PathBuf;
 
 /// Self-filter settings (`[self_filter]` of the edge config).

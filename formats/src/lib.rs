@@ -48,6 +48,7 @@ pub mod ifc;
 pub mod landxml;
 pub mod las;
 mod lzf;
+pub mod mesh;
 pub mod pcd;
 pub mod ply;
 pub mod ros2;

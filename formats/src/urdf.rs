@@ -3,9 +3,13 @@
 //! [`MachineDescription`], what `robot_body_filter` and MoveIt read from the same file.
 //!
 //! Fixed joints fold into the next movable joint's origin (and carry the solids of the links they hold:
-//! a cab, a counterweight). A chain that branches into two movable joints, a joint other than revolute,
-//! continuous or fixed, a mesh collision, or movable joints that are not the ones named (in the site
-//! file's joint order) are errors naming the joint or link.
+//! a cab, a counterweight). A fixed link whose name ends in `tip` (`bucket_tip`, `ex1_bucket_tip`) on a
+//! moving link is the bucket's cutting edge, for bucket-tip attribution and reach. A `<mesh>` collision
+//! (STL or OBJ, `package://` or relative paths, its `scale`) becomes the convex hull of its vertices.
+//!
+//! A chain that branches into two movable joints, a joint other than revolute, continuous or fixed, a
+//! mesh that does not read or spans no volume, or movable joints that are not the ones named (in the
+//! site file's joint order) are errors naming the joint or link.
 
 use nalgebra::{Translation3, Unit, UnitQuaternion, Vector3};
 use sitetwin_core::machine::{Geometry, Joint, MachineDescription, Solid};
@@ -36,15 +40,15 @@ pub enum UrdfError {
         /// Its type.
         kind: String,
     },
-    /// A collision solid of a kind not read.
-    #[error(
-        "link {link:?} has a mesh collision ({file}): give it a box, cylinder, capsule or sphere"
-    )]
+    /// A collision mesh that cannot be read or spans no volume.
+    #[error("link {link:?}: collision mesh {file}: {reason}")]
     Mesh {
         /// Link name.
         link: String,
-        /// The mesh file.
+        /// The mesh file as the URDF names it.
         file: String,
+        /// Why.
+        reason: String,
     },
     /// The chain's movable joints are not the configured ones.
     #[error("{0}")]
@@ -64,7 +68,7 @@ fn iso(pose: &urdf_rs::Pose) -> Iso3 {
     )
 }
 
-fn geometry(link: &str, g: &urdf_rs::Geometry) -> Result<Geometry, UrdfError> {
+fn geometry(link: &str, g: &urdf_rs::Geometry, base_dir: &Path) -> Result<Geometry, UrdfError> {
     Ok(match g {
         urdf_rs::Geometry::Box { size } => Geometry::Box { size_m: size.0 },
         urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
@@ -76,11 +80,20 @@ fn geometry(link: &str, g: &urdf_rs::Geometry) -> Result<Geometry, UrdfError> {
             length_m: *length,
         },
         urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius_m: *radius },
-        urdf_rs::Geometry::Mesh { filename, .. } => {
-            return Err(UrdfError::Mesh {
+        urdf_rs::Geometry::Mesh { filename, scale } => {
+            let error = |reason: String| UrdfError::Mesh {
                 link: link.to_string(),
                 file: filename.clone(),
-            })
+                reason,
+            };
+            let path = crate::mesh::resolve_mesh(filename, base_dir).map_err(error)?;
+            let [sx, sy, sz] = scale.as_ref().map_or([1.0; 3], |s| s.0);
+            let vertices: Vec<nalgebra::Point3<f64>> = crate::mesh::mesh_vertices(&path)
+                .map_err(error)?
+                .into_iter()
+                .map(|p| nalgebra::Point3::new(p.x * sx, p.y * sy, p.z * sz))
+                .collect();
+            Geometry::hull(&vertices).map_err(|e| error(e.to_string()))?
         }
     })
 }
@@ -92,7 +105,8 @@ pub fn read_urdf(path: &Path, joint_names: &[&str]) -> Result<MachineDescription
         path: path.display().to_string(),
         reason: e.to_string(),
     })?;
-    parse_urdf(&text, joint_names).map_err(|e| match e {
+    let base_dir = path.parent().unwrap_or(Path::new("."));
+    parse_urdf_in(&text, joint_names, base_dir).map_err(|e| match e {
         UrdfError::Read { reason, .. } => UrdfError::Read {
             path: path.display().to_string(),
             reason,
@@ -101,8 +115,18 @@ pub fn read_urdf(path: &Path, joint_names: &[&str]) -> Result<MachineDescription
     })
 }
 
-/// A URDF document as a description (see [`read_urdf`]).
+/// A URDF document as a description (see [`read_urdf`]); mesh paths are relative to the working
+/// directory.
 pub fn parse_urdf(text: &str, joint_names: &[&str]) -> Result<MachineDescription, UrdfError> {
+    parse_urdf_in(text, joint_names, Path::new("."))
+}
+
+/// A URDF document as a description, its relative mesh paths under `base_dir`.
+pub fn parse_urdf_in(
+    text: &str,
+    joint_names: &[&str],
+    base_dir: &Path,
+) -> Result<MachineDescription, UrdfError> {
     let robot: Robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Read {
         path: "URDF".into(),
         reason: e.to_string(),
@@ -150,6 +174,8 @@ pub fn parse_urdf(text: &str, joint_names: &[&str]) -> Result<MachineDescription
 
     let mut joints: Vec<Joint> = Vec::new();
     let mut solids: Vec<Solid> = Vec::new();
+    // The bucket's cutting edge: the origin of a fixed link named `…tip`, the outermost one found.
+    let mut tip: Option<(usize, nalgebra::Point3<f64>)> = None;
     // (link, its frame in the current moving link's frame)
     let mut link = *root;
     let mut in_moving = Iso3::identity();
@@ -161,14 +187,22 @@ pub fn parse_urdf(text: &str, joint_names: &[&str]) -> Result<MachineDescription
                 solids.push(Solid {
                     link: joints.len().checked_sub(1),
                     link_from_solid: at * iso(&c.origin),
-                    geometry: geometry(name, &c.geometry)?,
+                    geometry: geometry(name, &c.geometry, base_dir)?,
                 });
             }
             for j in children.get(name).into_iter().flatten() {
                 if matches!(j.joint_type, JointType::Fixed)
                     && !moves_below(&j.child.link, &children, 0)
                 {
-                    stack.push((j.child.link.as_str(), at * iso(&j.origin)));
+                    let child_at = at * iso(&j.origin);
+                    if let (Some(k), true) =
+                        (joints.len().checked_sub(1), j.child.link.ends_with("tip"))
+                    {
+                        if tip.is_none_or(|(t, _)| t <= k) {
+                            tip = Some((k, nalgebra::Point3::from(child_at.translation.vector)));
+                        }
+                    }
+                    stack.push((j.child.link.as_str(), child_at));
                 }
             }
         }
@@ -241,6 +275,7 @@ pub fn parse_urdf(text: &str, joint_names: &[&str]) -> Result<MachineDescription
         name: robot.name.clone(),
         joints,
         solids,
+        tip,
     };
     description
         .validate()

@@ -276,3 +276,120 @@ fn urdfs_the_filter_cannot_use_are_refused_naming_the_part() {
     );
     assert!(parse_urdf("<robot", &NAMES).is_err());
 }
+
+#[test]
+fn the_urdf_s_tip_link_is_the_bucket_edge_and_gives_the_reach() {
+    let machine = parse_urdf(&urdf(""), &NAMES).expect("reads");
+    for q in [[0.3, 0.4, -1.3, -0.5], [-1.0, -0.2, -2.0, 0.6]] {
+        let tip = machine
+            .machine_from_tip_m(&q)
+            .expect("four angles")
+            .expect("the bucket_tip link");
+        let [psi, boom, arm, bucket] = q;
+        let p0 = (0.3, 0.35);
+        let p1 = (p0.0 + BOOM_M * boom.cos(), p0.1 + BOOM_M * boom.sin());
+        let p2 = (
+            p1.0 + ARM_M * (boom + arm).cos(),
+            p1.1 + ARM_M * (boom + arm).sin(),
+        );
+        let want = on_link(psi, p2, boom + arm + bucket, 0.9, 0.0, 0.0);
+        let d = (tip.coords - nalgebra::Vector3::from(want)).norm();
+        assert!(d < 1e-9, "tip {tip} vs {want:?}");
+    }
+    // Farthest dig: boom, arm and bucket down to the ground (1.75 m below the boom pivot) within
+    // limits, under the flat chain's 0.3 + 5.2 + 2.7 + 0.9 m; nearest 0.3 + 30 % of the boom.
+    let [near, far] = machine.reach_m().expect("digs");
+    assert!(far > 7.5 && far < 9.1, "far {far}");
+    assert!((near - (0.3 + 0.3 * BOOM_M)).abs() < 1e-9, "near {near}");
+    let mut no_tip = urdf("").replace(
+        r#"<joint name="tip" type="fixed"><parent link="bucket_link"/><child link="bucket_tip"/><origin xyz="0.9 0 0"/></joint>"#,
+        "",
+    );
+    no_tip = no_tip.replace(r#"<link name="bucket_tip"/>"#, "");
+    let machine = parse_urdf(&no_tip, &NAMES).expect("reads");
+    assert_eq!(machine.tip, None);
+}
+
+/// The corners of a box of `size` centred at `centre`, as STL triangles (two a face).
+fn box_triangles(size: [f64; 3], centre: [f64; 3]) -> Vec<stl_io::Triangle> {
+    let corner = |k: usize| {
+        let s = |axis: usize| if k >> axis & 1 == 1 { 0.5 } else { -0.5 };
+        stl_io::Vector::new([0, 1, 2].map(|a| (centre[a] + s(a) * size[a]) as f32))
+    };
+    // Faces of the unit cube by corner index (bit 0 x, bit 1 y, bit 2 z).
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .map(|t| stl_io::Triangle {
+            normal: stl_io::Vector::new([0.0, 0.0, 0.0]),
+            vertices: t.map(corner),
+        })
+        .collect()
+}
+
+#[test]
+fn collision_meshes_become_their_hulls_and_filter_as_the_primitives_do() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let meshes = dir.path().join("ex1_description/meshes");
+    std::fs::create_dir_all(&meshes).expect("dirs");
+    // The boom as a binary STL in millimetres (scaled back by the URDF), the bucket as an OBJ whose
+    // corners are bevelled: more vertices, the same hull within a few cm.
+    let mut stl = std::fs::File::create(meshes.join("boom.stl")).expect("stl");
+    stl_io::write_stl(
+        &mut stl,
+        box_triangles([5200.0, 600.0, 500.0], [2600.0, 0.0, 0.0]).iter(),
+    )
+    .expect("write stl");
+    let mut obj = String::from("# bucket\n");
+    for k in 0..8 {
+        let s = |axis: usize| if k >> axis & 1 == 1 { 1.0 } else { -1.0 };
+        let (x, y, z) = (0.5 + 0.3 * s(0), 0.6 * s(1), 0.4 * s(2));
+        obj += &format!("v {x} {y} {z}\nv {} {y} {z}\n", x - 0.02 * s(0));
+    }
+    obj += "f 1 2 3\n";
+    std::fs::write(meshes.join("bucket.obj"), obj).expect("obj");
+    let text = urdf("")
+        .replace(
+            r#"<origin xyz="2.6 0 0"/><geometry><box size="5.2 0.6 0.5"/></geometry>"#,
+            r#"<geometry><mesh filename="package://ex1_description/meshes/boom.stl" scale="0.001 0.001 0.001"/></geometry>"#,
+        )
+        .replace(
+            r#"<origin xyz="0.5 0 0"/><geometry><box size="0.6 1.2 0.8"/></geometry>"#,
+            r#"<geometry><mesh filename="../meshes/bucket.obj"/></geometry>"#,
+        );
+    assert!(text.matches("<mesh").count() == 2, "both replaced");
+    let urdf_dir = dir.path().join("ex1_description/urdf");
+    std::fs::create_dir_all(&urdf_dir).expect("dirs");
+    std::fs::write(urdf_dir.join("ex1.urdf"), &text).expect("urdf");
+    let machine =
+        sitetwin_formats::urdf::read_urdf(&urdf_dir.join("ex1.urdf"), &NAMES).expect("reads");
+    assert!(
+        machine
+            .solids
+            .iter()
+            .filter(|s| matches!(s.geometry, sitetwin_core::machine::Geometry::Hull { .. }))
+            .count()
+            == 2
+    );
+    holds_the_goals(&machine, "meshes");
+    // A mesh that spans no volume is refused by name.
+    std::fs::write(
+        meshes.join("bucket.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n",
+    )
+    .expect("obj");
+    let e =
+        sitetwin_formats::urdf::read_urdf(&urdf_dir.join("ex1.urdf"), &NAMES).expect_err("flat");
+    assert!(
+        e.to_string().contains("bucket_link") && e.to_string().contains("no volume"),
+        "{e}"
+    );
+}

@@ -18,7 +18,6 @@ mod earthwork;
 mod gnss;
 mod imu;
 mod lidar;
-mod machine;
 mod scenario;
 mod scene;
 pub mod site;
@@ -30,11 +29,12 @@ pub use columns::{column_field, Column, ColumnFieldConfig, ColumnShape, Pour};
 pub use gnss::{GnssFix, GnssModel, DEFAULT_SITE_ORIGIN};
 pub use imu::{ImuBias, ImuModel, ImuSample, GRAVITY_M_S2};
 pub use lidar::{direction_of, LidarModel, ScanPattern, TimedScan, LIDAR_FRAME_ID};
-pub use machine::ExcavatorModel;
-pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, JOINT_NAMES, SIM_EPOCH_NS};
+pub use scenario::{Scenario, ScenarioConfig, SimError, SimFrame, SIM_EPOCH_NS};
 pub use scene::{
     box_in, upright, CalibrationSphere, Hit, Material, Object, Part, Scene, SceneView, Shape,
     SphereConfig, POLE_RADIUS_M,
 };
+pub use sitetwin_core::machine::ExcavatorModel;
+pub use sitetwin_core::machine::JOINT_NAMES;
 pub use terrain::{Terrain, TerrainConfig};
 pub use truck::{DumpOutcome, TruckSchedule, Vessel, VesselConfig};

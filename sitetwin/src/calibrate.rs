@@ -10,9 +10,9 @@
 //! mean position), which the calibration's scale and rotation then carry to the grid.
 
 use anyhow::{bail, Context as _};
-use sitetwin_core::crs::ProjectedCrs;
-use sitetwin_core::geodesy::{site_from_geodetic, Geodetic};
-use sitetwin_core::localisation::{calibrate, ControlPoint, SiteCalibration};
+use sitetwin_core::crs::{MeasurementPlane, ProjectedCrs};
+use sitetwin_core::geodesy::Geodetic;
+use sitetwin_core::localisation::{calibrate, ControlPoint, Residual, SiteCalibrationTable};
 use std::path::PathBuf;
 
 /// Arguments of `sitetwin calibrate-site`.
@@ -42,21 +42,7 @@ pub struct CalibrateArgs {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CalibrationFile {
     /// The calibration and the plane it applies in.
-    pub site_calibration: CalibrationTable,
-}
-
-/// `[site_calibration]`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct CalibrationTable {
-    /// The measurement plane: the grid of this EPSG code …
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub epsg: Option<u32>,
-    /// … or east-north at this origin (WGS 84).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub origin: Option<Geodetic>,
-    /// The similarity and vertical offset.
-    #[serde(flatten)]
-    pub calibration: SiteCalibration,
+    pub site_calibration: SiteCalibrationTable,
 }
 
 fn parse_origin(text: &str) -> Result<Geodetic, String> {
@@ -78,7 +64,7 @@ fn parse_origin(text: &str) -> Result<Geodetic, String> {
 }
 
 /// One CSV row: the point's id, its WGS 84 position and its grid position.
-type Row = (String, Geodetic, [f64; 3]);
+pub type Row = (String, Geodetic, [f64; 3]);
 
 fn read_points(args: &CalibrateArgs) -> anyhow::Result<Vec<Row>> {
     let text = std::fs::read_to_string(&args.points)
@@ -124,6 +110,36 @@ fn read_points(args: &CalibrateArgs) -> anyhow::Result<Vec<Row>> {
     Ok(rows)
 }
 
+/// The calibration of control points `rows` (id, GNSS position, grid position) measured in the grid of
+/// `epsg`, else in east-north at `origin`, and every point's residual; refused past the bounds.
+pub fn solve(
+    rows: &[Row],
+    epsg: Option<u32>,
+    origin: Geodetic,
+    max_horizontal_m: f64,
+    max_vertical_m: f64,
+) -> anyhow::Result<(SiteCalibrationTable, Vec<Residual>)> {
+    let plane = match epsg {
+        Some(code) => MeasurementPlane::Grid(std::sync::Arc::new(ProjectedCrs::from_epsg(code)?)),
+        None => MeasurementPlane::Enu(origin),
+    };
+    let points: Vec<ControlPoint> = rows
+        .iter()
+        .map(|(id, g, grid)| {
+            Ok(ControlPoint {
+                id: id.clone(),
+                measured_m: plane.measured_from_geodetic(g)?,
+                grid_m: *grid,
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let (calibration, residuals) = calibrate(&points, max_horizontal_m, max_vertical_m)?;
+    Ok((
+        SiteCalibrationTable::new(calibration, epsg, epsg.is_none().then_some(origin)),
+        residuals,
+    ))
+}
+
 /// `calibrate-site`.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let rows = read_points(args)?;
@@ -133,31 +149,19 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         lon_deg: rows.iter().map(|r| r.1.lon_deg).sum::<f64>() / n,
         height_m: 0.0,
     });
-    let crs = args.epsg.map(ProjectedCrs::from_epsg).transpose()?;
-    let points: Vec<ControlPoint> = rows
-        .iter()
-        .map(|(id, g, grid)| {
-            let [x, y] = match &crs {
-                Some(crs) => crs.grid_from_geodetic(g.lat_deg, g.lon_deg)?,
-                None => {
-                    let enu = site_from_geodetic(&origin, g);
-                    [enu.x, enu.y]
-                }
-            };
-            Ok(ControlPoint {
-                id: id.clone(),
-                measured_m: [x, y, g.height_m],
-                grid_m: *grid,
-            })
-        })
-        .collect::<anyhow::Result<_>>()?;
-    let (calibration, residuals) =
-        calibrate(&points, args.max_horizontal_m, args.max_vertical_m)
-            .with_context(|| format!("calibrating from {}", args.points.display()))?;
+    let (table, residuals) = solve(
+        &rows,
+        args.epsg,
+        origin,
+        args.max_horizontal_m,
+        args.max_vertical_m,
+    )
+    .with_context(|| format!("calibrating from {}", args.points.display()))?;
+    let calibration = table.calibration();
     println!(
         "site calibration from {} control points: scale {:.6} ({:+.0} ppm), rotation {:.6}°, \
          vertical offset {:+.3} m",
-        points.len(),
+        rows.len(),
         calibration.scale,
         (calibration.scale - 1.0) * 1e6,
         calibration.rotation_rad.to_degrees(),
@@ -175,16 +179,12 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     }
     if let Some(out) = &args.out {
         let file = CalibrationFile {
-            site_calibration: CalibrationTable {
-                epsg: args.epsg,
-                origin: crs.is_none().then_some(origin),
-                calibration,
-            },
+            site_calibration: table,
         };
         let text = format!(
             "# Written by sitetwin calibrate-site from {} ({} points, worst horizontal residual {:.4} m).\n{}",
             args.points.display(),
-            points.len(),
+            rows.len(),
             residuals.iter().map(|r| r.horizontal_m).fold(0.0, f64::max),
             toml::to_string(&file)?
         );

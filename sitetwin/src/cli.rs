@@ -1,8 +1,8 @@
 //! Command-line arguments and dispatch.
 
 use crate::{
-    align, bench, calibrate, demo, export, import, inspect, live_foxglove, record, replay, report,
-    services,
+    align, bench, calibrate, certs, demo, export, import, inspect, live_foxglove, record, replay,
+    report, services,
 };
 use clap::{Parser, Subcommand};
 
@@ -54,6 +54,9 @@ pub enum Command {
     /// Solve a site calibration (localisation) from control points known in WGS 84 and in the site grid;
     /// print every point's residual and write it as `[site_calibration]`.
     CalibrateSite(calibrate::CalibrateArgs),
+    /// Generate a test CA and device certificates for the `site` and `hardened` security profiles
+    /// (deploy/security/): ca.pem, router.pem and one certificate per device common name.
+    Certs(certs::CertsArgs),
     /// Serve a running site live to Foxglove on a WebSocket: the hub's clouds, the map's overview,
     /// the poses (the demo's and replay's `--foxglove` does the same in process).
     Foxglove(live_foxglove::FoxgloveArgs),
@@ -90,5 +93,6 @@ pub async fn run(command: Command) -> anyhow::Result<()> {
         Command::Report(args) => report::run(&args),
         Command::Foxglove(args) => live_foxglove::run(args).await,
         Command::CalibrateSite(args) => calibrate::run(&args),
+        Command::Certs(args) => certs::run(&args),
     }
 }

@@ -70,9 +70,29 @@ mod tests {
     }
 
     #[test]
-    fn router_json5_is_a_valid_zenoh_config() {
-        let cfg = zenoh::Config::from_file(deploy("router.json5"));
-        assert!(cfg.is_ok(), "{:?}", cfg.err());
+    fn every_security_profile_file_is_a_valid_zenoh_config_of_its_mode() -> anyhow::Result<()> {
+        let mut seen = 0;
+        for profile in ["dev", "site", "hardened"] {
+            for entry in std::fs::read_dir(deploy("security").join(profile))? {
+                let path = entry?.path();
+                if path.extension().and_then(|e| e.to_str()) != Some("json5") {
+                    continue;
+                }
+                let cfg = zenoh::Config::from_file(&path)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let mode = cfg.get_json("mode").map_err(|e| anyhow::anyhow!("{e}"))?;
+                let router = path.file_name().is_some_and(|n| n == "router.json5");
+                let want = if router { "\"router\"" } else { "\"client\"" };
+                assert_eq!(mode, want, "{}", path.display());
+                seen += 1;
+            }
+        }
+        assert_eq!(
+            seen,
+            1 + 5 + 6,
+            "router and client files of dev, site, hardened"
+        );
+        Ok(())
     }
 
     #[test]

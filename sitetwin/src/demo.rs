@@ -42,6 +42,11 @@ pub struct DemoArgs {
     /// `truth` (the simulator's true pose).
     #[arg(long, default_value = "ekf", value_parser = parse_pose_mode)]
     pub pose: PoseMode,
+    /// The site frame a named scenario runs in: a TOML file with `[site_crs]` and the true
+    /// `[site_calibration]` of the simulated GNSS (other tables are ignored). The services get the
+    /// `[site_crs]` and a calibration solved from the site's simulated control points, not the truth.
+    #[arg(long, requires = "scenario")]
+    pub site_frame: Option<PathBuf>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -99,6 +104,8 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             sim: plan.sim.clone(),
             pose: PoseConfig {
                 mode: args.pose,
+                site_crs: plan.services_frame.site_crs,
+                site_calibration: plan.services_frame.site_calibration,
                 ..PoseConfig::default()
             },
             queue: QueueConfig {

@@ -1,12 +1,13 @@
 //! `sitetwin edge | hub | analytics | router`: each service as its own process.
 
-use crate::config;
+use crate::{config, ops};
 use anyhow::Context;
 use sitetwin_analytics::{Analytics, AnalyticsConfig};
 use sitetwin_bus::{Bus, Mode, ZenohConfig};
 use sitetwin_edge_agent::{EdgeAgent, EdgeConfig};
 use sitetwin_fusion_hub::{FusionHub, HubConfig};
 use std::path::PathBuf;
+use std::sync::Arc;
 use tokio::sync::watch;
 
 /// Arguments shared by the services.
@@ -18,6 +19,10 @@ pub struct ServiceArgs {
     /// Zenoh endpoint to connect to, replacing the config's list (repeatable), e.g. tcp/127.0.0.1:7447.
     #[arg(long)]
     pub connect: Vec<String>,
+    /// Serve Prometheus metrics on http://IP:PORT/metrics and liveness on /health (port 0 picks one,
+    /// printed at start); off by default.
+    #[arg(long, env = "SITETWIN_METRICS_LISTEN", value_name = "IP:PORT")]
+    pub metrics_listen: Option<std::net::SocketAddr>,
 }
 
 impl ServiceArgs {
@@ -42,10 +47,11 @@ pub struct AnalyticsArgs {
 /// Arguments of `sitetwin router`.
 #[derive(Debug, clap::Args)]
 pub struct RouterArgs {
-    /// Endpoint to listen on (repeatable).
-    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    /// Endpoint to listen on (repeatable; default the config's endpoints, else tcp/127.0.0.1:7447).
+    #[arg(long)]
     pub listen: Vec<String>,
-    /// A zenohd-style JSON5 config (TLS, ACLs); --listen overrides its endpoints.
+    /// A zenohd-style JSON5 config (a security profile of deploy/security/: TLS, authentication, access
+    /// control); --listen overrides its endpoints.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }
@@ -90,9 +96,17 @@ pub async fn edge(args: ServiceArgs) -> anyhow::Result<()> {
     cfg.validate()?;
     let bus = Bus::open(&cfg.zenoh).await?;
     let source = cfg.source.clone();
-    let report = EdgeAgent::new(cfg, bus.clone())
-        .run(stop_on_signal())
+    let agent = EdgeAgent::new(cfg, bus.clone());
+    if let Some(addr) = args.metrics_listen {
+        let (m, source) = (agent.metrics(), source.clone());
+        ops::serve(
+            addr,
+            "edge",
+            Arc::new(move || ops::edge_families(&source, &m)),
+        )
         .await?;
+    }
+    let report = agent.run(stop_on_signal()).await?;
     bus.close().await?;
     println!(
         "edge {source}: {} frames, {} points, {} bytes on the wire in {:.1} s",
@@ -107,9 +121,12 @@ pub async fn hub(args: ServiceArgs) -> anyhow::Result<()> {
     args.apply(&mut cfg.zenoh);
     cfg.validate()?;
     let bus = Bus::open(&cfg.zenoh).await?;
-    let report = FusionHub::new(cfg, bus.clone())
-        .run(stop_on_signal())
-        .await?;
+    let hub = FusionHub::new(cfg, bus.clone());
+    if let Some(addr) = args.metrics_listen {
+        let m = hub.metrics();
+        ops::serve(addr, "hub", Arc::new(move || ops::hub_families(&m))).await?;
+    }
+    let report = hub.run(stop_on_signal()).await?;
     bus.close().await?;
     println!(
         "hub: {} frames, {} points fused, {} decode errors, {} cells observed, {} tiles published",
@@ -132,9 +149,17 @@ pub async fn analytics(args: AnalyticsArgs) -> anyhow::Result<()> {
     cfg.validate()?;
     let bus = Bus::open(&cfg.zenoh).await?;
     let out = cfg.out_dir.clone();
-    let report = Analytics::new(cfg, bus.clone())
-        .run(stop_on_signal())
+    let analytics = Analytics::new(cfg, bus.clone());
+    if let Some(addr) = args.common.metrics_listen {
+        let m = analytics.metrics();
+        ops::serve(
+            addr,
+            "analytics",
+            Arc::new(move || ops::analytics_families(&m)),
+        )
         .await?;
+    }
+    let report = analytics.run(stop_on_signal()).await?;
     bus.close().await?;
     println!(
         "analytics: {} tiles received, {} rows written under {}",
@@ -147,19 +172,25 @@ pub async fn analytics(args: AnalyticsArgs) -> anyhow::Result<()> {
 
 /// `sitetwin router`.
 pub async fn router(args: RouterArgs) -> anyhow::Result<()> {
+    let listen = match (&args.config, args.listen.is_empty()) {
+        (None, true) => vec![sitetwin_bus::DEFAULT_ROUTER.to_string()],
+        _ => args.listen.clone(),
+    };
     let cfg = ZenohConfig {
         mode: Mode::Router,
         connect: Vec::new(),
-        listen: args.listen.clone(),
+        listen,
         multicast_scouting: false,
-        config_file: args.config,
+        config_file: args.config.clone(),
     };
-    let session = cfg.open().await.context("starting the router")?;
-    println!(
-        "router {} listening on {}",
-        session.zid(),
-        args.listen.join(", ")
-    );
+    let zenoh = cfg.to_zenoh().context("the router's config")?;
+    let endpoints = zenoh
+        .get_json("listen/endpoints")
+        .unwrap_or_else(|_| "?".into());
+    let session = zenoh::open(zenoh)
+        .await
+        .map_err(|e| anyhow::anyhow!("starting the router: {e}"))?;
+    println!("router {} listening on {endpoints}", session.zid());
     wait_for_signal().await;
     session
         .close()

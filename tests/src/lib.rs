@@ -43,9 +43,7 @@ pub fn sitetwin_bin() -> anyhow::Result<PathBuf> {
 ///
 /// When the file is missing, with a message naming the file and the folder.
 pub fn real_data(file: &str) -> anyhow::Result<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/real")
-        .join(file);
+    let path = manifest_dir().join("../tests/data/real").join(file);
     if !path.exists() {
         bail!(
             "real test file {} is missing: it ships in tests/data/real (see its README)",
@@ -71,9 +69,15 @@ pub struct Service {
 impl Service {
     /// Starts `sitetwin <args>`.
     pub fn start(name: &str, dir: &Path, args: &[&str]) -> anyhow::Result<Self> {
+        Self::start_in(name, dir, Path::new("."), args)
+    }
+
+    /// Starts `sitetwin <args>` in the working directory `cwd` (where a config's relative paths point).
+    pub fn start_in(name: &str, dir: &Path, cwd: &Path, args: &[&str]) -> anyhow::Result<Self> {
         let log = dir.join(format!("{name}.log"));
         let out = File::create(&log)?;
         let child = Command::new(sitetwin_bin()?)
+            .current_dir(cwd)
             .args(args)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())
@@ -216,4 +220,12 @@ pub fn column<'a, A: 'static>(batch: &'a RecordBatch, name: &str) -> anyhow::Res
                     .map(|f| f.data_type().clone())
             )
         })
+}
+
+/// The package's folder: Cargo's `CARGO_MANIFEST_DIR` of the running test (every workspace member sits one
+/// level under the root), else the one this crate was compiled in. A target directory shared by checkouts
+/// at other paths keeps a library compiled in another checkout, whose compile-time path may be gone.
+fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
 }

@@ -2,7 +2,7 @@
 //! design points from XYZ/CSV text or LAS/LAZ.
 
 use super::config::DesignConfig;
-use sitetwin_core::crs::{ProjectedCrs, SiteCrs};
+use sitetwin_core::crs::{ProjectedCrs, SiteCrs, SiteFrameTables};
 use sitetwin_core::grading::{DesignPoint, DesignPoints, DesignSurface};
 use sitetwin_formats::landxml::{landxml_epsg, read_landxml, TinGrid, TinSurface};
 use std::path::{Path, PathBuf};
@@ -50,35 +50,50 @@ impl DesignSurface for Tin<'_> {
 }
 
 /// Moves design points declared in EPSG `code` (a LandXML `CoordinateSystem`, a LAS CRS) into the site
-/// frame of `site_crs`: the site's own grid shifted by its origin, another grid reprojected through
-/// WGS 84 first; a CRS on a site without one is refused (it cannot be placed).
+/// frame of `frame`: the site's own grid (`[site_crs] epsg`) shifted by its origin, another grid
+/// reprojected through WGS 84 first (and through `[site_calibration]` when the site has one); a CRS on a
+/// site without `[site_crs]` is refused (it cannot be placed).
 fn place_in_site(
     points_m: &mut [[f64; 3]],
     code: u32,
-    site_crs: Option<&SiteCrs>,
+    frame: &SiteFrameTables,
 ) -> Result<(), String> {
-    let Some(site) = site_crs else {
+    let Some(site) = frame.site_crs.as_ref() else {
         return Err(format!(
             "the file is in EPSG:{code} but the site has no [site_crs]: give the site's CRS and origin, or \
              the design in site coordinates (without a CoordinateSystem)"
         ));
     };
-    let reproject = if code == site.epsg {
-        None
-    } else {
-        let from = ProjectedCrs::from_epsg(code).map_err(|e| e.to_string())?;
-        let to = ProjectedCrs::from_epsg(site.epsg).map_err(|e| e.to_string())?;
-        Some((from, to))
-    };
-    for p in points_m {
-        if let Some((from, to)) = &reproject {
-            let [lat, lon] = from
-                .geodetic_from_grid(p[0], p[1])
-                .map_err(|e| e.to_string())?;
-            [p[0], p[1]] = to.grid_from_geodetic(lat, lon).map_err(|e| e.to_string())?;
+    if code == site.epsg {
+        for p in points_m {
+            p[0] -= site.origin_easting_m;
+            p[1] -= site.origin_northing_m;
+            p[2] -= site.origin_height_m;
         }
-        p[0] -= site.origin_easting_m;
-        p[1] -= site.origin_northing_m;
+        return Ok(());
+    }
+    let from = ProjectedCrs::from_epsg(code).map_err(|e| e.to_string())?;
+    // Horizontally through WGS 84 into the site frame; heights stay the design's (orthometric).
+    let site_frame = frame
+        .frame(sitetwin_core::geodesy::Geodetic {
+            lat_deg: 0.0,
+            lon_deg: 0.0,
+            height_m: 0.0,
+        })
+        .map_err(|e| e.to_string())?;
+    for p in points_m {
+        let [lat_deg, lon_deg] = from
+            .geodetic_from_grid(p[0], p[1])
+            .map_err(|e| e.to_string())?;
+        let at = site_frame
+            .site_from_geodetic(&sitetwin_core::geodesy::Geodetic {
+                lat_deg,
+                lon_deg,
+                height_m: 0.0,
+            })
+            .map_err(|e| e.to_string())?;
+        p[0] = at.x;
+        p[1] = at.y;
         p[2] -= site.origin_height_m;
     }
     Ok(())
@@ -90,6 +105,20 @@ pub fn load_design(
     design: &DesignConfig,
     base_dir: &Path,
     site_crs: Option<&SiteCrs>,
+) -> Result<DesignPoints, DesignError> {
+    let frame = SiteFrameTables {
+        site_crs: site_crs.copied(),
+        site_calibration: None,
+    };
+    load_design_in(design, base_dir, &frame)
+}
+
+/// The design points of `design`, its file relative to `base_dir`, in the site frame `frame` gives
+/// (`[site_crs]`, `[site_calibration]`).
+pub fn load_design_in(
+    design: &DesignConfig,
+    base_dir: &Path,
+    frame: &SiteFrameTables,
 ) -> Result<DesignPoints, DesignError> {
     let id = design.id.clone();
     let config = |reason: String| DesignError::Config {
@@ -126,7 +155,7 @@ pub fn load_design(
             let surfaces = read_landxml(&text).map_err(|e| malformed(e.to_string()))?;
             let mut surface = pick_surface(surfaces, &design.surface).map_err(config)?;
             if let Some(code) = landxml_epsg(&text).map_err(|e| malformed(e.to_string()))? {
-                place_in_site(&mut surface.points_m, code, site_crs).map_err(malformed)?;
+                place_in_site(&mut surface.points_m, code, frame).map_err(malformed)?;
             }
             for p in &mut surface.points_m {
                 p[0] -= ox;
@@ -160,7 +189,7 @@ pub fn load_design(
                 })
                 .collect();
             if let Some(code) = loaded.epsg {
-                place_in_site(&mut xyz, code, site_crs).map_err(malformed)?;
+                place_in_site(&mut xyz, code, frame).map_err(malformed)?;
             }
             gridded(xyz.into_iter(), [ox, oy], design.cell_m, boundary)
         }

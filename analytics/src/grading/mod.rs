@@ -70,7 +70,7 @@ impl Grading {
         designs: &[DesignConfig],
         machines: Vec<MachineSources>,
         base_dir: &Path,
-        site_crs: Option<&sitetwin_core::crs::SiteCrs>,
+        frame: &sitetwin_core::crs::SiteFrameTables,
     ) -> Result<Self, design::DesignError> {
         let rule = GradingRule {
             tolerance_m: 0.0,
@@ -82,7 +82,7 @@ impl Grading {
         let designs = designs
             .iter()
             .map(|d| {
-                let points = design::load_design(d, base_dir, site_crs)?;
+                let points = design::load_design_in(d, base_dir, frame)?;
                 tracing::info!(design = %d.id, points = points.len(), area_m2 = points.design_area_m2(), "design loaded");
                 let rule = GradingRule {
                     tolerance_m: d.tolerance_m,

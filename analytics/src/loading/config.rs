@@ -42,7 +42,8 @@ pub struct Pit {
     /// The excavator that digs it (a `[[machines]]` id).
     pub machine: String,
     /// The machine's reach around its swing centre, `[nearest, farthest]` m (from its kinematics:
-    /// `sitetwin` fills it from the machine's `dh_a_m`; absent: no reach limit).
+    /// `sim record` writes it from the machine's `dh_a_m`; absent, `sitetwin replay` takes it from the
+    /// machine's description — URDF, preset or DH table — and without one there is no reach limit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reach_m: Option<[f64; 2]>,
 }

@@ -30,6 +30,9 @@ pub struct PoseConfig {
     /// The site frame as a projected grid shifted by an origin (`[site_crs]` of the site file): fixes are
     /// projected into it instead (`site_origin` then unused).
     pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
+    /// A site calibration (`[site_calibration]` of the site file, as `sitetwin calibrate-site` writes
+    /// it): fixes are carried onto the site grid by it, then shifted by `site_crs`'s origin if given.
+    pub site_calibration: Option<sitetwin_core::localisation::SiteCalibrationTable>,
     /// The GNSS antenna's phase centre in the machine frame, m (the simulator's cab-roof antenna).
     pub machine_from_antenna_m: [f64; 3],
     /// IMU noise densities; the IMU frame is the machine frame.
@@ -82,6 +85,7 @@ impl Default for PoseConfig {
             mode: PoseMode::Ekf,
             site_origin: sitetwin_sim::DEFAULT_SITE_ORIGIN,
             site_crs: None,
+            site_calibration: None,
             machine_from_antenna_m: sitetwin_sim::Scenario::MACHINE_FROM_ANTENNA_M,
             imu: ImuNoise::default(),
             gnss_gate_chi2: 16.27,

@@ -46,8 +46,8 @@ pub enum PoseError {
         /// Allowed range.
         range: &'static str,
     },
-    /// `[pose] site_crs` names no usable grid.
-    #[error("pose.site_crs: {0}")]
+    /// `[pose] site_crs` or `site_calibration` names no usable grid or plane.
+    #[error("pose.site_crs / site_calibration: {0}")]
     SiteCrs(#[from] sitetwin_core::crs::CrsError),
 }
 
@@ -124,6 +124,9 @@ struct Running {
 pub struct PoseEstimator {
     config: PoseConfig,
     site_frame: SiteFrame,
+    /// Local east-north-up to the site frame at its origin, rad: a heading from east plus this is a
+    /// site yaw (a grid's meridian convergence and a calibration's rotation; 0 for ENU).
+    site_yaw_from_enu_rad: f64,
     lever_m: Vector3<f64>,
     running: Option<Running>,
     pending: VecDeque<Pending>,
@@ -152,8 +155,14 @@ impl PoseEstimator {
         config.validate()?;
         // 200 Hz IMU over the track length, with room.
         let capacity = (config.track_length_s * 250.0).ceil() as usize;
+        let site_frame = SiteFrame::new(
+            config.site_crs.as_ref(),
+            config.site_calibration.as_ref(),
+            config.site_origin,
+        )?;
         Ok(Self {
-            site_frame: SiteFrame::new(config.site_crs.as_ref(), config.site_origin)?,
+            site_yaw_from_enu_rad: site_frame.site_yaw_from_enu_yaw_rad(&Vector3::zeros())?,
+            site_frame,
             lever_m: Vector3::from(config.machine_from_antenna_m),
             track: PoseTrack::new(capacity),
             motion_track: PoseTrack::new(capacity),
@@ -229,8 +238,10 @@ impl PoseEstimator {
         }
     }
 
-    /// A heading of the machine's x axis, rad from east counter-clockwise, with its 1σ (dual-antenna GNSS).
+    /// A heading of the machine's x axis, rad from (local) east counter-clockwise, with its 1σ
+    /// (dual-antenna GNSS); turned into the site frame here.
     pub fn ingest_heading(&mut self, stamp_ns: i64, yaw_rad: f64, sigma_rad: f64) {
+        let yaw_rad = yaw_rad + self.site_yaw_from_enu_rad;
         if !(yaw_rad.is_finite() && sigma_rad.is_finite() && sigma_rad > 0.0) {
             self.metrics.dropped_inputs += 1;
             return;

@@ -5,6 +5,7 @@
 use super::ros2::MachineStreams;
 use super::{SourceError, SourceFrame};
 use crate::input::InputConfig;
+use sitetwin_core::machine::MachineDescription;
 use sitetwin_core::{Iso3, PointCloud};
 use sitetwin_formats::ros2::{PointCloud2, PointOptions};
 
@@ -12,7 +13,7 @@ use sitetwin_formats::ros2::{PointCloud2, PointOptions};
 #[derive(Debug, Clone)]
 pub struct FrameAssembler {
     config: InputConfig,
-    arm: Option<sitetwin_sim::ExcavatorModel>,
+    arm: Option<MachineDescription>,
     options: PointOptions,
 }
 
@@ -20,15 +21,30 @@ impl FrameAssembler {
     /// The assembler of `config`.
     ///
     /// # Errors
-    /// [`SourceError::Config`] for an unknown excavator model.
+    /// [`SourceError::Config`] for an unknown excavator model or a URDF that does not read.
     pub fn new(config: &InputConfig) -> Result<Self, SourceError> {
-        let arm =
+        let arm = if !config.arm_urdf.as_os_str().is_empty() {
+            let names = config.joint_map.names();
+            Some(
+                sitetwin_formats::urdf::read_urdf(&config.arm_urdf, &names).map_err(|e| {
+                    SourceError::Config(format!(
+                        "input.arm_urdf {}: {e}",
+                        config.arm_urdf.display()
+                    ))
+                })?,
+            )
+        } else {
             match config.arm_model.as_str() {
                 "" => None,
-                name => Some(sitetwin_sim::ExcavatorModel::preset(name).ok_or_else(|| {
-                    SourceError::Config(format!("unknown excavator model {name:?}"))
-                })?),
-            };
+                name => Some(
+                    sitetwin_core::machine::ExcavatorModel::preset(name)
+                        .ok_or_else(|| {
+                            SourceError::Config(format!("unknown excavator model {name:?}"))
+                        })?
+                        .description(),
+                ),
+            }
+        };
         Ok(Self {
             config: config.clone(),
             arm,
@@ -58,11 +74,12 @@ impl FrameAssembler {
     ) -> Option<Iso3> {
         let base = self.base_frame();
         match &self.arm {
-            Some(model) => {
+            Some(machine) => {
                 let arm_from_sensor = streams.tf.lookup(&self.config.arm_frame_id, frame_id)?;
                 let q: Vec<f64> = joints.iter().map(|(_, a)| *a).collect();
-                let q: [f64; 4] = q.try_into().ok()?;
-                Some(model.machine_from_arm(q) * arm_from_sensor)
+                // The arm's link frame: the third movable joint's (a DH chain's boom tip).
+                let machine_from_arm = *machine.machine_from_links(&q).ok()?.get(2)?;
+                Some(machine_from_arm * arm_from_sensor)
             }
             None if base.is_empty() || base == frame_id => Some(Iso3::identity()),
             None => streams.tf.lookup(&base, frame_id),

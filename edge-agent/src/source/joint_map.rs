@@ -2,7 +2,7 @@
 //! driver says `ex1_boom_joint` or `boom_joint`, in any order, with joints of its own besides.
 
 use serde::{Deserialize, Serialize};
-use sitetwin_sim::JOINT_NAMES;
+use sitetwin_core::machine::JOINT_NAMES;
 
 /// The `JointState` name of each joint the kinematics use (`[input] joint_map`; in a site file
 /// `[[machines]] joint_map = { swing = "…", boom = "…", arm = "…", bucket = "…" }`). Default: the names

@@ -91,7 +91,11 @@ impl SiteSource {
             source_name: source.to_string(),
             reason: e.to_string(),
         };
-        let site = SiteSim::named(scenario, sim.seed, Some(sim.duration_s))
+        let frame = sitetwin_core::crs::SiteFrameTables {
+            site_crs: sim.site_crs,
+            site_calibration: sim.site_calibration,
+        };
+        let site = SiteSim::named_in(scenario, sim.seed, Some(sim.duration_s), &frame)
             .and_then(|s| s.only(&[source]))
             .map_err(error)?;
         let frame_id = site

@@ -2,8 +2,8 @@
 //! capture time.
 
 use super::joint_map::{JointMap, MissingJoints};
+use sitetwin_core::machine::JOINT_NAMES;
 use sitetwin_core::Iso3;
-use sitetwin_sim::JOINT_NAMES;
 
 /// How far past its first or last sample a track still answers (the nearest sample), ns.
 /// A pose topic at 10 Hz leaves up to 100 ms between samples; clouds at the very start or end

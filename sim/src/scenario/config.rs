@@ -3,12 +3,12 @@
 use crate::gnss::{GnssModel, DEFAULT_SITE_ORIGIN};
 use crate::imu::ImuModel;
 use crate::lidar::LidarModel;
-use crate::machine::ExcavatorModel;
 use crate::scene::SphereConfig;
 use crate::terrain::TerrainConfig;
 use nalgebra::{Translation3, UnitQuaternion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use sitetwin_core::machine::ExcavatorModel;
 use sitetwin_core::Iso3;
 
 /// What to simulate. Defaults: 60 s, 10 Hz frames of 24 000 rays (a Horizon's 240 000 points/s).
@@ -42,6 +42,8 @@ pub struct ScenarioConfig {
     /// The site frame as a projected grid shifted by an origin (`[site_crs]`); None: ENU at
     /// `site_origin`. The simulated GNSS fixes come from the site frame through it.
     pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
+    /// The true `[site_calibration]` of a named site scenario's frame (the loop ignores it).
+    pub site_calibration: Option<sitetwin_core::localisation::SiteCalibrationTable>,
     /// The machine's GNSS receiver.
     pub gnss: GnssModel,
     /// The machine's IMU (in the machine frame).
@@ -71,6 +73,7 @@ impl Default for ScenarioConfig {
             survey_noise_m: 0.002,
             site_origin: DEFAULT_SITE_ORIGIN,
             site_crs: None,
+            site_calibration: None,
             gnss: GnssModel::default(),
             imu: ImuModel::default(),
             joint_noise_rad: 0.001,
@@ -128,7 +131,7 @@ pub enum SimError {
 impl ScenarioConfig {
     /// The site frame the GNSS fixes are made in (`site_crs`, else ENU at `site_origin`).
     pub fn site_frame(&self) -> Result<sitetwin_core::crs::SiteFrame, SimError> {
-        sitetwin_core::crs::SiteFrame::new(self.site_crs.as_ref(), self.site_origin)
+        sitetwin_core::crs::SiteFrame::new(self.site_crs.as_ref(), None, self.site_origin)
             .map_err(|e| SimError::Invalid(format!("sim.site_crs: {e}")))
     }
 

@@ -18,9 +18,6 @@ pub use config::{ScenarioConfig, SimError};
 /// Simulated time zero: 2026-01-01T00:00:00Z, ns since the Unix epoch.
 pub const SIM_EPOCH_NS: i64 = 1_767_225_600_000_000_000;
 
-/// Joint names of an excavator, as OPERA's ZX200 publishes them.
-pub const JOINT_NAMES: [&str; 4] = ["swing", "boom", "arm", "bucket"];
-
 /// One simulated LiDAR frame with the machine state at its capture time (all ground truth).
 #[derive(Debug, Clone)]
 pub struct SimFrame {
@@ -32,7 +29,7 @@ pub struct SimFrame {
     pub site_from_machine: Iso3,
     /// True LiDAR extrinsic.
     pub machine_from_sensor: Iso3,
-    /// True joint angles in [`JOINT_NAMES`] order, rad.
+    /// True joint angles in [`crate::JOINT_NAMES`] order, rad.
     pub joints_rad: [f64; 4],
     /// Joint angles as the sensors read them (truth plus noise), rad.
     pub joints_measured_rad: [f64; 4],

@@ -5,11 +5,11 @@ use crate::columns::ColumnFieldConfig;
 use crate::gnss::{GnssModel, DEFAULT_SITE_ORIGIN};
 use crate::imu::ImuModel;
 use crate::lidar::LidarModel;
-use crate::machine::ExcavatorModel;
 use crate::scene::SphereConfig;
 use crate::terrain::TerrainConfig;
 use crate::truck::VesselConfig;
 use crate::SimError;
+use sitetwin_core::machine::ExcavatorModel;
 
 /// A whole simulated site.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -27,6 +27,12 @@ pub struct SiteConfig {
     pub mound: Option<MoundConfig>,
     /// Where the site frame's ENU origin is on WGS84.
     pub site_origin: sitetwin_core::geodesy::Geodetic,
+    /// The site frame as a projected grid shifted by an origin (`[site_crs]`); None: ENU at
+    /// `site_origin`, or the calibration's grid.
+    pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
+    /// The true relation of GNSS positions to the site grid (`[site_calibration]`'s form): the simulated
+    /// fixes come from the site frame through it, and the control points show it to a calibration.
+    pub site_calibration: Option<sitetwin_core::localisation::SiteCalibrationTable>,
     /// Length of one project day in simulated seconds (86 400 = real time; less compresses the column
     /// schedule into a shorter run).
     pub seconds_per_day: f64,
@@ -57,6 +63,8 @@ impl Default for SiteConfig {
             terrain: TerrainConfig::default(),
             mound: None,
             site_origin: DEFAULT_SITE_ORIGIN,
+            site_crs: None,
+            site_calibration: None,
             seconds_per_day: 86_400.0,
             spheres: Vec::new(),
             survey_noise_m: 0.002,
@@ -321,9 +329,21 @@ impl Default for WorkersConfig {
 }
 
 impl SiteConfig {
+    /// The site frame the GNSS fixes are made in: `site_calibration` (then shifted by `site_crs`'s
+    /// origin), else `site_crs`'s grid, else ENU at `site_origin`.
+    pub fn site_frame(&self) -> Result<sitetwin_core::crs::SiteFrame, SimError> {
+        sitetwin_core::crs::SiteFrame::new(
+            self.site_crs.as_ref(),
+            self.site_calibration.as_ref(),
+            self.site_origin,
+        )
+        .map_err(|e| SimError::Invalid(format!("site_crs / site_calibration: {e}")))
+    }
+
     /// Checks ranges and references: positive duration and rates, sphere radii 0.15–0.5 m, unique source
     /// names, tasks naming existing designs.
     pub fn validate(&self) -> Result<(), SimError> {
+        self.site_frame()?;
         let out = |field: String, value: f64, range: &'static str| SimError::OutOfRange {
             field,
             value,

@@ -6,6 +6,7 @@
 //! world as the full one: each edge agent can simulate its own machine and still agree with the others.
 
 mod config;
+mod control;
 mod excavator;
 mod operator;
 mod presets;
@@ -19,6 +20,7 @@ pub use config::{
     ExcavatorConfig, GradingDesignConfig, LoadPattern, MastConfig, MoundConfig, SiteConfig,
     TaskConfig, TruckFleetConfig, WorkersConfig,
 };
+pub use control::{ControlPointObservation, CONTROL_GNSS_SIGMA_M};
 pub use excavator::pose_on_ground;
 pub use presets::{preset, SCENARIO_NAMES};
 pub use render::{truck_from_vessel, vessel_rim_in_truck};
@@ -95,6 +97,8 @@ pub struct SiteSim {
     next_index: Vec<u64>,
     rngs: Vec<ChaCha8Rng>,
     machines: Vec<MachineStreams>,
+    /// The frame the GNSS fixes are made in.
+    site_frame: sitetwin_core::crs::SiteFrame,
 }
 
 /// Time `t_s` after the scenario start as ns since the Unix epoch.
@@ -128,6 +132,7 @@ impl SiteSim {
             })
             .collect();
         Ok(Self {
+            site_frame: config.site_frame()?,
             enabled: vec![true; sensors.len()],
             next_index: vec![0; sensors.len()],
             world: World::new(config),
@@ -139,6 +144,21 @@ impl SiteSim {
 
     /// A named scenario ([`SCENARIO_NAMES`]) with `seed` and, if given, another duration.
     pub fn named(name: &str, seed: u64, duration_s: Option<f64>) -> Result<Self, SimError> {
+        Self::named_in(
+            name,
+            seed,
+            duration_s,
+            &sitetwin_core::crs::SiteFrameTables::default(),
+        )
+    }
+
+    /// A named scenario whose site frame is `frame`'s (`[site_crs]`, the true `[site_calibration]`).
+    pub fn named_in(
+        name: &str,
+        seed: u64,
+        duration_s: Option<f64>,
+        frame: &sitetwin_core::crs::SiteFrameTables,
+    ) -> Result<Self, SimError> {
         let mut config = preset(name, seed).ok_or_else(|| {
             SimError::Invalid(format!(
                 "unknown scenario {name:?}; known: {SCENARIO_NAMES:?}"
@@ -147,6 +167,8 @@ impl SiteSim {
         if let Some(d) = duration_s {
             config.duration_s = d;
         }
+        config.site_crs = frame.site_crs;
+        config.site_calibration = frame.site_calibration;
         Self::new(config)
     }
 
@@ -338,20 +360,25 @@ impl SiteSim {
                 measured_rad,
             });
         }
-        let origin = sitetwin_core::crs::SiteFrame::Enu(self.world.config().site_origin);
+        let origin = &self.site_frame;
         let gnss = due(e.config.gnss.rate_hz)
             .into_iter()
             .map(|ts| {
                 let antenna = e.site_from_machine(ts)
                     * nalgebra::Point3::from(crate::Scenario::MACHINE_FROM_ANTENNA_M);
                 let mut fix = e.config.gnss.measure(
-                    &origin,
+                    origin,
                     &antenna.coords,
                     stamp_ns(ts),
                     &mut streams.gnss_rng,
                 );
+                // A dual antenna measures its heading from local east: the site yaw less the
+                // site frame's turn from ENU there (a grid's convergence, a calibration's rotation).
                 let x_axis = e.site_from_machine(ts).rotation * nalgebra::Vector3::x();
-                let yaw_rad = x_axis.y.atan2(x_axis.x);
+                let yaw_rad = x_axis.y.atan2(x_axis.x)
+                    - origin
+                        .site_yaw_from_enu_yaw_rad(&antenna.coords)
+                        .unwrap_or(0.0);
                 e.config
                     .gnss
                     .measure_heading(&mut fix, yaw_rad, &mut streams.gnss_rng);

@@ -17,10 +17,10 @@ use super::config::{
 };
 use crate::columns::ColumnFieldConfig;
 use crate::lidar::LidarModel;
-use crate::machine::ExcavatorModel;
 use crate::scene::SphereConfig;
 use crate::terrain::TerrainConfig;
 use crate::truck::VesselConfig;
+use sitetwin_core::machine::ExcavatorModel;
 
 /// The names [`preset`] knows.
 pub const SCENARIO_NAMES: [&str; 4] = ["grading", "loading", "columns", "site"];

@@ -3,10 +3,10 @@
 //! scaffolding, workers and mast poles.
 
 use crate::columns::{Column, ColumnShape};
-use crate::machine::ExcavatorModel;
 use crate::scene::{box_in, upright, Material, Object, Part, Shape};
 use crate::truck::{Vessel, VesselConfig};
 use nalgebra::{Point3, UnitQuaternion};
+use sitetwin_core::machine::ExcavatorModel;
 use sitetwin_core::Iso3;
 
 /// Tracks, the house (turning with the swing) and the three link cylinders.

@@ -4,6 +4,7 @@
 use super::DemoArgs;
 use sitetwin_analytics::grading::config::{DesignConfig, MachineSources};
 use sitetwin_analytics::AnalyticsConfig;
+use sitetwin_core::crs::SiteFrameTables;
 use sitetwin_core::registration::targets::SurveyedSphere;
 use sitetwin_core::Iso3;
 use sitetwin_edge_agent::SelfFilterConfig;
@@ -41,6 +42,12 @@ pub struct Plan {
     pub mast_truth: Vec<(String, Iso3)>,
     /// Which sources ride on which excavator, for attributing grading.
     pub machines: Vec<MachineSources>,
+    /// The simulated site's true frame (`--site-frame`).
+    pub frame: SiteFrameTables,
+    /// The frame the services get: `[site_crs]` and the calibration from the control points.
+    pub services_frame: SiteFrameTables,
+    /// The control points' residuals after that calibration.
+    pub calibration_residuals: Vec<sitetwin_core::localisation::Residual>,
 }
 
 impl Plan {
@@ -83,6 +90,9 @@ impl Plan {
                     calibration: CalibrationConfig::default(),
                     mast_truth: Vec::new(),
                     machines: Vec::new(),
+                    frame: SiteFrameTables::default(),
+                    services_frame: SiteFrameTables::default(),
+                    calibration_residuals: Vec::new(),
                 })
             }
             Some(name) => {
@@ -95,10 +105,19 @@ impl Plan {
                 if let Some(d) = duration_s {
                     config.duration_s = d;
                 }
+                let frame = match &args.site_frame {
+                    Some(path) => crate::site_frame::read_site_frame(path)?,
+                    None => SiteFrameTables::default(),
+                };
+                config.site_crs = frame.site_crs;
+                config.site_calibration = frame.site_calibration;
                 config.validate()?;
                 let duration_s = config.duration_s;
                 let sensors = sensors_of(&config);
-                let (calibration, mast_truth) = sphere_registration(&SiteSim::new(config.clone())?);
+                let site = SiteSim::new(config.clone())?;
+                let (calibration, mast_truth) = sphere_registration(&site);
+                let (services_frame, calibration_residuals) =
+                    crate::site_frame::surveyed(site.world(), &frame)?;
                 Ok(Self {
                     scenario: Some(name.clone()),
                     duration_s,
@@ -106,8 +125,13 @@ impl Plan {
                     sim: ScenarioConfig {
                         seed: args.seed,
                         duration_s,
+                        site_crs: frame.site_crs,
+                        site_calibration: frame.site_calibration,
                         ..ScenarioConfig::default()
                     },
+                    frame,
+                    services_frame,
+                    calibration_residuals,
                     sources: sensors.iter().map(|s| s.source.clone()).collect(),
                     self_filters: sensors
                         .iter()
@@ -148,7 +172,7 @@ impl Plan {
         let Some(name) = &self.scenario else {
             return Ok(AnalyticsConfig::default());
         };
-        let site = SiteSim::named(name, self.sim.seed, Some(self.duration_s))?;
+        let site = SiteSim::named_in(name, self.sim.seed, Some(self.duration_s), &self.frame)?;
         let written = crate::record::designs::write_designs(out, site.world())?;
         let files = &written.designs;
         let designs = site
@@ -180,6 +204,8 @@ impl Plan {
             columns: site_toml.columns.unwrap_or_default(),
             grading,
             base_dir: out.to_path_buf(),
+            site_crs: self.services_frame.site_crs,
+            site_calibration: self.services_frame.site_calibration,
             ..AnalyticsConfig::default()
         })
     }
@@ -192,7 +218,8 @@ impl Plan {
                 world: None,
             }),
             Some(name) => {
-                let mut site = SiteSim::named(name, self.sim.seed, Some(self.duration_s))?;
+                let mut site =
+                    SiteSim::named_in(name, self.sim.seed, Some(self.duration_s), &self.frame)?;
                 site.world_mut().advance_to(self.duration_s);
                 let world = site.world().clone();
                 Ok(Truth {

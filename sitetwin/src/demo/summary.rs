@@ -75,6 +75,19 @@ pub fn sum_edges(reports: &[EdgeReport]) -> EdgeReport {
     }
 }
 
+/// The frame the services ran in: the site's EPSG grid, and the calibration's control points.
+fn site_frame_json(plan: &Plan) -> serde_json::Value {
+    let f = &plan.services_frame;
+    let r = &plan.calibration_residuals;
+    serde_json::json!({
+        "epsg": f.site_crs.map(|c| c.epsg),
+        "calibrated": f.site_calibration.is_some(),
+        "control_points": r.len(),
+        "worst_horizontal_m": r.iter().map(|r| r.horizontal_m).fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v)))),
+        "worst_vertical_m": r.iter().map(|r| r.vertical_m.abs()).fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v)))),
+    })
+}
+
 /// Everything the demo prints at the end.
 pub struct Summary {
     scenario: String,
@@ -102,6 +115,7 @@ pub struct Summary {
     grading: Vec<super::grading::GradingAccuracy>,
     loading: Vec<super::loading::LoadAccuracy>,
     columns: Option<super::columns::ColumnsReport>,
+    site_frame: serde_json::Value,
 }
 
 impl Summary {
@@ -170,6 +184,7 @@ impl Summary {
                 lines
             },
             columns: None,
+            site_frame: site_frame_json(plan),
         }
     }
 
@@ -216,6 +231,7 @@ impl Summary {
             "grading": self.grading,
             "loading": self.loading,
             "columns": self.columns,
+            "site_frame": self.site_frame,
             "out": self.out,
         })
         .to_string()

@@ -43,13 +43,27 @@ pub struct ScenarioArgs {
     /// Simulated duration, s (default: the scenario's own); frames end there.
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// The site frame the simulated GNSS works in: a TOML file with `[site_crs]` and the true
+    /// `[site_calibration]` (other tables are ignored). `sim record` then writes the site's control
+    /// points (`control_points.csv`) and a site file with the calibration solved from them.
+    #[arg(long)]
+    pub site_frame: Option<PathBuf>,
 }
 
 impl ScenarioArgs {
     /// The named scenario, or an error listing the known names.
     fn open(&self) -> anyhow::Result<SiteSim> {
-        SiteSim::named(&self.scenario, self.seed, self.duration_s)
+        SiteSim::named_in(&self.scenario, self.seed, self.duration_s, &self.frame()?)
             .with_context(|| format!("scenario {:?}", self.scenario))
+    }
+
+    /// The `--site-frame` tables (none: ENU at the site origin).
+    fn frame(&self) -> anyhow::Result<sitetwin_core::crs::SiteFrameTables> {
+        self.site_frame
+            .as_deref()
+            .map(crate::site_frame::read_site_frame)
+            .transpose()
+            .map(Option::unwrap_or_default)
     }
 }
 

@@ -120,6 +120,14 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let files = write_designs(out, sim.world())?;
+    // The surveyor's calibration, from the control points as the world stands at the start.
+    let (frame, _) = crate::site_frame::surveyed(sim.world(), &args.run.frame()?)?;
+    if frame.site_calibration.is_some() {
+        let points = sim.world().control_points().unwrap_or_default();
+        let path = out.join("control_points.csv");
+        std::fs::write(&path, crate::site_frame::control_points_csv(&points))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     let sensors = sim.sensors().to_vec();
     let mut truth = TruthSampler::new(sim.world_mut(), &sensors);
 
@@ -158,7 +166,9 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     std::fs::rename(&tmp_path, &bag_path)
         .with_context(|| format!("renaming {} to {}", tmp_path.display(), bag_path.display()))?;
     let rows = write_truth(out, &truth.rows)?;
-    let site = SiteToml::new(&sim, &bag_name, &files, &truth.rows.spheres);
+    let mut site = SiteToml::new(&sim, &bag_name, &files, &truth.rows.spheres);
+    site.site_crs = frame.site_crs;
+    site.site_calibration = frame.site_calibration;
     let toml_path = out.join("site.toml");
     let text = toml::to_string_pretty(&site).context("serialising site.toml")?;
     std::fs::write(&toml_path, text).with_context(|| format!("writing {}", toml_path.display()))?;

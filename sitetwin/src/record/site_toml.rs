@@ -31,6 +31,12 @@ pub struct SiteToml {
     pub motion_skewed: bool,
     /// The WGS 84 point of the site frame's ENU origin.
     pub site_origin: SiteOrigin,
+    /// The site's projected grid and origin in it (`sim record --site-frame`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
+    /// The calibration solved from `control_points.csv` (`sim record --site-frame` with a true one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site_calibration: Option<sitetwin_core::localisation::SiteCalibrationTable>,
     /// LiDAR sources.
     pub sources: Vec<Source>,
     /// Excavators.
@@ -318,6 +324,8 @@ impl SiteToml {
                 lon_deg: o.lon_deg,
                 height_m: o.height_m,
             },
+            site_crs: None,
+            site_calibration: None,
             sources: sources.collect(),
             machines: machines.collect(),
             spheres: spheres.collect(),

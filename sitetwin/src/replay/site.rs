@@ -42,6 +42,10 @@ pub struct ReplaySite {
     /// `origin_easting_m`, `origin_northing_m`, `origin_height_m`, `geoid_separation_m`); the GNSS fixes
     /// are projected into it instead of ENU at `site_origin`.
     pub site_crs: Option<sitetwin_core::crs::SiteCrs>,
+    /// A site calibration from control points (`[site_calibration]`, as `sitetwin calibrate-site`
+    /// writes it): GNSS fixes are carried onto the site grid through it (then shifted by `site_crs`'s
+    /// origin).
+    pub site_calibration: Option<sitetwin_core::localisation::SiteCalibrationTable>,
     /// False when the clouds' per-point times carry no motion smear (the simulator's): no de-skew.
     pub motion_skewed: Option<bool>,
     /// Calibration spheres as surveyed: the hub registers the masts from them.
@@ -59,6 +63,9 @@ pub struct ReplaySite {
     /// How grading and the as-built surface are measured (`[grading]`, e.g. `surface_interval_s`: a
     /// project of days scanned hourly wants one surface a day, not one a minute of capture time).
     pub grading: Option<sitetwin_analytics::grading::config::GradingConfig>,
+    /// What the archive keeps of poses and registered clouds (`[trace]`: `pose_interval_s`,
+    /// `cloud_interval_s`, `cloud_max_points`; the analytics defaults when absent).
+    pub trace: Option<sitetwin_analytics::trace::TraceConfig>,
     /// The folder of the site file (its relative paths start here); set by [`ReplaySite::read`].
     #[serde(skip)]
     pub dir: std::path::PathBuf,
@@ -138,7 +145,7 @@ impl ReplayMachine {
                 ..on
             });
         }
-        if sitetwin_sim::ExcavatorModel::preset(&self.model).is_some() {
+        if sitetwin_core::machine::ExcavatorModel::preset(&self.model).is_some() {
             return Some(SelfFilterConfig {
                 machine: self.model.clone(),
                 ..on
@@ -207,15 +214,28 @@ impl ReplaySite {
                 }),
             }
         }
+        let mut pit = self.pit.clone();
+        // Without a stated reach, the digging machine's own: from its URDF, preset or DH table.
+        if let Some(p) = pit.as_mut().filter(|p| p.reach_m.is_none()) {
+            if let Some(m) = self.machines.iter().find(|m| m.id == p.machine) {
+                p.reach_m = m
+                    .self_filter(&self.dir)
+                    .and_then(|f| f.description(&m.joint_map).ok())
+                    .and_then(|d| d.reach_m());
+                tracing::info!(machine = %m.id, reach_m = ?p.reach_m, "pit reach from the machine's description");
+            }
+        }
         Ok(AnalyticsConfig {
             designs: self.designs.clone(),
             trucks: self.trucks.clone(),
-            pit: self.pit.clone(),
+            pit,
             columns: self.columns.clone().unwrap_or_default(),
             notify: self.notify.clone().unwrap_or_default(),
             grading: self.grading.clone().unwrap_or_default(),
             machines,
             site_crs: self.site_crs,
+            site_calibration: self.site_calibration,
+            trace: self.trace.clone().unwrap_or_default(),
             base_dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             ..AnalyticsConfig::default()
         })
@@ -276,6 +296,9 @@ impl ReplaySite {
                     if s.kind == "arm" {
                         input.arm_frame_id.clone_from(&s.parent_frame_id);
                         input.arm_model.clone_from(&m.model);
+                        if !m.urdf.is_empty() {
+                            input.arm_urdf = self.dir.join(&m.urdf);
+                        }
                     }
                     if s.kind == "cab" {
                         self_filter = m.self_filter(&self.dir).unwrap_or_default();
@@ -292,6 +315,7 @@ impl ReplaySite {
                     pose.site_origin = origin;
                 }
                 pose.site_crs = self.site_crs;
+                pose.site_calibration = self.site_calibration;
                 if self.motion_skewed == Some(false) {
                     pose.deskew_knot_ms = 0.0;
                 }

@@ -2,4 +2,5 @@
 
 mod hub_crash;
 mod multiprocess;
+mod security;
 mod store_forward;

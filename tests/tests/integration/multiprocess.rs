@@ -84,12 +84,32 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
     let cfg = |name: &str| d.join(name).display().to_string();
 
     let _router = Service::start("router", d, &["router", "--listen", &endpoint])?;
+    let (hub_ops, analytics_ops) = (
+        format!("127.0.0.1:{}", free_port()?),
+        format!("127.0.0.1:{}", free_port()?),
+    );
     let mut analytics = Service::start(
         "analytics",
         d,
-        &["analytics", "--config", &cfg("analytics.toml")],
+        &[
+            "analytics",
+            "--config",
+            &cfg("analytics.toml"),
+            "--metrics-listen",
+            &analytics_ops,
+        ],
     )?;
-    let mut hub = Service::start("hub", d, &["hub", "--config", &cfg("hub.toml")])?;
+    let mut hub = Service::start(
+        "hub",
+        d,
+        &[
+            "hub",
+            "--config",
+            &cfg("hub.toml"),
+            "--metrics-listen",
+            &hub_ops,
+        ],
+    )?;
     let mut edge = Service::start("edge", d, &["edge", "--config", &cfg("edge.toml")])?;
 
     edge.wait_success(Duration::from_secs(180))?;
@@ -106,6 +126,24 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
             (find(&rows, "hub", SOURCE)?.frames == sent).then_some(())
         },
     )?;
+    // The hub's /metrics says the same as its archived health; /health says it runs.
+    let sent = find(&pipeline_rows(&stats)?, "edge", SOURCE)
+        .map(|r| r.frames)
+        .unwrap_or_default();
+    let metrics = http_get(&hub_ops, "/metrics")?;
+    assert!(
+        metrics.contains(&format!(
+            "sitetwin_hub_frames_total{{source=\"{SOURCE}\"}} {sent}\n"
+        )),
+        "{metrics}"
+    );
+    assert!(metrics.contains("# TYPE sitetwin_hub_decode_errors_total counter"));
+    assert!(http_get(&hub_ops, "/health")?.contains("\"state\":\"running\""));
+    let analytics_metrics = http_get(&analytics_ops, "/metrics")?;
+    assert!(
+        !analytics_metrics.contains("sitetwin_analytics_tiles_received_total 0\n"),
+        "analytics counted no tiles: {analytics_metrics}"
+    );
     hub.terminate()?;
     hub.wait_success(Duration::from_secs(30))?;
     wait_for(
@@ -178,4 +216,16 @@ fn four_processes_over_tcp_archive_every_frame() -> anyhow::Result<()> {
     // 5 cm cells: 30 frames of a Horizon-class scan cover well over 20 m² of ground.
     assert!(area > 20.0, "observed area {area} m²");
     Ok(())
+}
+
+/// `GET <path>` of the service at `addr` (HTTP/1.1), the whole answer.
+fn http_get(addr: &str, path: &str) -> anyhow::Result<String> {
+    use std::io::{Read, Write};
+    let mut stream = std::net::TcpStream::connect(addr)?;
+    stream.set_read_timeout(Some(Duration::from_secs(10)))?;
+    write!(stream, "GET {path} HTTP/1.1\r\nhost: {addr}\r\n\r\n")?;
+    let mut text = String::new();
+    stream.read_to_string(&mut text)?;
+    anyhow::ensure!(text.starts_with("HTTP/1.1 200"), "GET {path}: {text}");
+    Ok(text)
 }

@@ -1,8 +1,14 @@
-//! Excavator models: the DH chain of \[Molaei\] Table 1 with lengths, joint limits and link radii.
+//! Excavator models: the DH chain of \[Molaei\] Table 1 with lengths, joint limits and link radii, and the
+//! named presets (`pc138us`, `zx200`) — machine data the simulator, the self-filter and the analyses
+//! share ([`ExcavatorModel::description`] is the chain as a [`super::MachineDescription`]).
 
-use sitetwin_core::kinematics::{forward_kinematics, DhLink};
-use sitetwin_core::Iso3;
+use crate::kinematics::{forward_kinematics, DhLink};
+use crate::Iso3;
 use std::f64::consts::{FRAC_PI_2, PI};
+
+/// The joints of an excavator's chain in chain order, as OPERA's ZX200 publishes them (a `JointState`'s
+/// names unless a joint map says otherwise).
+pub const JOINT_NAMES: [&str; 4] = ["swing", "boom", "arm", "bucket"];
 
 /// An excavator's kinematic chain: swing, boom, arm, bucket (4 links, `d_i = 0`, `a_i = l_1..l_4`,
 /// `α_1 = 90°`, other twists 0). In a config file a `[sim.machine]` table must give every field (no silent
@@ -14,9 +20,9 @@ pub struct ExcavatorModel {
     pub name: String,
     /// Height of the swing base (chain origin) above the machine frame (ground under the swing centre), m.
     pub base_height_m: f64,
-    /// DH links in [`crate::JOINT_NAMES`] order.
+    /// DH links in [`JOINT_NAMES`] order.
     pub links: [DhLink; 4],
-    /// Joint limits `(min, max)`, rad, in [`crate::JOINT_NAMES`] order.
+    /// Joint limits `(min, max)`, rad, in [`JOINT_NAMES`] order.
     pub limits_rad: [(f64, f64); 4],
     /// Radius of the cylinder that renders and pads each link, m.
     pub link_radius_m: [f64; 4],
@@ -95,11 +101,11 @@ impl ExcavatorModel {
 
 impl ExcavatorModel {
     /// The model as a machine description (`core::machine`): its DH chain, limits and link cylinders.
-    pub fn description(&self) -> sitetwin_core::machine::MachineDescription {
+    pub fn description(&self) -> super::MachineDescription {
         let limits: Vec<(f64, f64)> = self.limits_rad.to_vec();
-        sitetwin_core::machine::MachineDescription::from_dh(
+        super::MachineDescription::from_dh(
             &self.name,
-            &crate::JOINT_NAMES,
+            &JOINT_NAMES,
             self.base_height_m,
             &self.links,
             &limits,
@@ -130,6 +136,20 @@ mod tests {
             );
         }
         assert_eq!(ExcavatorModel::preset("d11"), None);
+    }
+
+    #[test]
+    fn the_description_s_third_link_frame_is_the_arm_s_root() {
+        for model in [ExcavatorModel::pc138us(), ExcavatorModel::zx200()] {
+            let q = [0.4, 0.3, -1.4, -0.2];
+            let links = model.description().machine_from_links(&q).expect("four");
+            let d = links[2].inverse() * model.machine_from_arm(q);
+            assert!(
+                d.translation.vector.norm() < 1e-12 && d.rotation.angle() < 1e-12,
+                "{}",
+                model.name
+            );
+        }
     }
 
     #[test]

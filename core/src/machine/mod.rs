@@ -7,6 +7,10 @@
 //! (\[Molaei\] eq 6) is the special case `parent_from_joint_i = C_{i−1} · Rot_z(offset_i)`, axis z, with
 //! `C_i = Trans_z(d_i) · Trans_x(a_i) · Rot_x(α_i)` and `C_{−1}` the base height ([`MachineDescription::from_dh`]).
 
+mod excavator;
+mod reach;
+pub use excavator::{ExcavatorModel, JOINT_NAMES};
+
 use crate::kinematics::DhLink;
 use crate::selffilter::FilterShape;
 use crate::Iso3;
@@ -26,7 +30,7 @@ pub struct Joint {
 }
 
 /// A solid's form, in its own frame (URDF's conventions: cylinders and capsules along z, centred).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Geometry {
     /// A cylinder.
     Cylinder {
@@ -52,6 +56,30 @@ pub enum Geometry {
         /// Radius, m.
         radius_m: f64,
     },
+    /// The convex hull of a collision mesh (scaled), as its outward face planes and a holding sphere.
+    Hull {
+        /// Face planes, solid frame (`core::hull`).
+        planes: std::sync::Arc<[crate::hull::Plane]>,
+        /// Centre and radius of a sphere holding the hull, solid frame, m.
+        bound_m: (Point3<f64>, f64),
+    },
+}
+
+impl Geometry {
+    /// The hull of `vertices_m` (a mesh's, in the solid frame).
+    pub fn hull(vertices_m: &[Point3<f64>]) -> Result<Self, crate::hull::HullError> {
+        let planes = crate::hull::convex_hull(vertices_m)?;
+        let n = vertices_m.len().max(1) as f64;
+        let centre = Point3::from(vertices_m.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
+        let radius = vertices_m
+            .iter()
+            .map(|p| (p - centre).norm())
+            .fold(0.0, f64::max);
+        Ok(Self::Hull {
+            planes: planes.into(),
+            bound_m: (centre, radius),
+        })
+    }
 }
 
 /// A solid on the machine: on the link joint `link` moves (None: the machine body, fixed).
@@ -74,6 +102,9 @@ pub struct MachineDescription {
     pub joints: Vec<Joint>,
     /// Collision solids.
     pub solids: Vec<Solid>,
+    /// The bucket's cutting edge: a point in the frame of the link joint `.0` moves (a DH chain's last
+    /// link end; a URDF's fixed `…tip` link). None: not stated (no bucket-tip attribution or reach).
+    pub tip: Option<(usize, Point3<f64>)>,
 }
 
 /// What a description refuses.
@@ -153,10 +184,14 @@ impl MachineDescription {
             }
             previous = constant(link);
         }
+        let tip = links
+            .last()
+            .map(|l| (links.len() - 1, Point3::new(l.a_m, 0.0, l.d_m)));
         Self {
             name: name.to_string(),
             joints,
             solids,
+            tip,
         }
     }
 
@@ -204,6 +239,14 @@ impl MachineDescription {
                     )
                 };
                 match s.geometry {
+                    Geometry::Hull {
+                        ref planes,
+                        bound_m,
+                    } => FilterShape::Hull {
+                        machine_from_hull: machine_from_solid,
+                        planes: std::sync::Arc::clone(planes),
+                        bound_m,
+                    },
                     Geometry::Cylinder { radius_m, length_m } => {
                         let (a_m, b_m) = axis(length_m / 2.0);
                         FilterShape::Cylinder { a_m, b_m, radius_m }
@@ -244,6 +287,7 @@ impl MachineDescription {
                     ("z size", size_m[2]),
                 ],
                 Geometry::Sphere { radius_m } => vec![("radius", radius_m)],
+                Geometry::Hull { bound_m, .. } => vec![("hull's radius", bound_m.1)],
             };
             for (what, v) in sizes {
                 if !(v.is_finite() && (v > 0.0 || (what == "length" && v == 0.0))) {
@@ -396,6 +440,7 @@ mod tests {
                     geometry: Geometry::Sphere { radius_m: 0.3 },
                 },
             ],
+            tip: None,
         };
         assert_eq!(d.validate(), Ok(()));
         let shapes = d.filter_shapes(&[FRAC_PI_2]).expect("one angle");

@@ -113,96 +113,8 @@ impl ProjectedCrs {
     }
 }
 
-/// `[site_crs]`: the site frame as a projected grid shifted by an origin — x the grid's easting minus
-/// `origin_easting_m`, y its northing minus `origin_northing_m`, z the orthometric height (ellipsoidal
-/// minus `geoid_separation_m`) minus `origin_height_m` — so designs, surveys and exports use the
-/// coordinates surveyors use (shifted by a round origin).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SiteCrs {
-    /// The grid's EPSG code (e.g. 6677, JGD2011 zone IX; 32654, UTM 54N).
-    pub epsg: u32,
-    /// The site origin's easting in the grid, m.
-    pub origin_easting_m: f64,
-    /// The site origin's northing in the grid, m.
-    pub origin_northing_m: f64,
-    /// The site origin's orthometric height, m.
-    #[serde(default)]
-    pub origin_height_m: f64,
-    /// Ellipsoidal minus orthometric height over the site (the geoid's height above the ellipsoid), m.
-    #[serde(default)]
-    pub geoid_separation_m: f64,
-}
-
-/// How WGS 84 positions become site-frame positions: east-north-up at an origin (no `[site_crs]`), or a
-/// projected grid shifted by an origin.
-#[derive(Debug, Clone)]
-pub enum SiteFrame {
-    /// ENU at this WGS 84 origin.
-    Enu(crate::geodesy::Geodetic),
-    /// The grid of `crs` as `spec` shifts it.
-    Grid {
-        /// The projection.
-        crs: std::sync::Arc<ProjectedCrs>,
-        /// Its origin and heights.
-        spec: SiteCrs,
-    },
-}
-
-impl SiteFrame {
-    /// The site frame of `site_crs`, or ENU at `enu_origin` without one.
-    pub fn new(
-        site_crs: Option<&SiteCrs>,
-        enu_origin: crate::geodesy::Geodetic,
-    ) -> Result<Self, CrsError> {
-        Ok(match site_crs {
-            None => Self::Enu(enu_origin),
-            Some(spec) => Self::Grid {
-                crs: std::sync::Arc::new(ProjectedCrs::from_epsg(spec.epsg)?),
-                spec: *spec,
-            },
-        })
-    }
-
-    /// A WGS 84 position in the site frame, m.
-    pub fn site_from_geodetic(
-        &self,
-        g: &crate::geodesy::Geodetic,
-    ) -> Result<nalgebra::Vector3<f64>, CrsError> {
-        match self {
-            Self::Enu(origin) => Ok(crate::geodesy::site_from_geodetic(origin, g)),
-            Self::Grid { crs, spec } => {
-                let [e, n] = crs.grid_from_geodetic(g.lat_deg, g.lon_deg)?;
-                Ok(nalgebra::Vector3::new(
-                    e - spec.origin_easting_m,
-                    n - spec.origin_northing_m,
-                    g.height_m - spec.geoid_separation_m - spec.origin_height_m,
-                ))
-            }
-        }
-    }
-
-    /// A site-frame position on WGS 84.
-    pub fn geodetic_from_site(
-        &self,
-        site_m: &nalgebra::Vector3<f64>,
-    ) -> Result<crate::geodesy::Geodetic, CrsError> {
-        match self {
-            Self::Enu(origin) => Ok(crate::geodesy::geodetic_from_site(origin, site_m)),
-            Self::Grid { crs, spec } => {
-                let [lat_deg, lon_deg] = crs.geodetic_from_grid(
-                    site_m.x + spec.origin_easting_m,
-                    site_m.y + spec.origin_northing_m,
-                )?;
-                Ok(crate::geodesy::Geodetic {
-                    lat_deg,
-                    lon_deg,
-                    height_m: site_m.z + spec.origin_height_m + spec.geoid_separation_m,
-                })
-            }
-        }
-    }
-}
+mod site_frame;
+pub use site_frame::{MeasurementPlane, SiteCrs, SiteFrame, SiteFrameTables};
 
 #[cfg(test)]
 mod tests {
@@ -272,41 +184,5 @@ mod tests {
             .grid_from_geodetic(east.lat_deg, east.lon_deg)
             .expect("projects");
         assert!((e - 99.99).abs() < 2e-4, "easting {e}");
-    }
-
-    #[test]
-    fn a_site_frame_in_a_grid_is_the_grid_shifted_by_its_origin() {
-        let spec = SiteCrs {
-            epsg: 6677,
-            origin_easting_m: -8_000.0,
-            origin_northing_m: -35_000.0,
-            origin_height_m: 3.5,
-            geoid_separation_m: 36.7,
-        };
-        let frame = SiteFrame::new(
-            Some(&spec),
-            crate::geodesy::Geodetic {
-                lat_deg: 0.0,
-                lon_deg: 0.0,
-                height_m: 0.0,
-            },
-        )
-        .expect("zone IX");
-        let g = crate::geodesy::Geodetic {
-            lat_deg: 35.6812,
-            lon_deg: 139.7671,
-            height_m: 45.0,
-        };
-        let p = frame.site_from_geodetic(&g).expect("projects");
-        let zone9 = ProjectedCrs::from_epsg(6677).expect("zone IX");
-        let [e, n] = zone9
-            .grid_from_geodetic(g.lat_deg, g.lon_deg)
-            .expect("projects");
-        assert!((p.x - (e + 8_000.0)).abs() < 1e-9 && (p.y - (n + 35_000.0)).abs() < 1e-9);
-        assert!((p.z - (45.0 - 36.7 - 3.5)).abs() < 1e-12);
-        let back = frame.geodetic_from_site(&p).expect("inverts");
-        assert!((back.lat_deg - g.lat_deg).abs() < 1e-10 && (back.height_m - 45.0).abs() < 1e-9);
-        let bad = SiteCrs { epsg: 4326, ..spec };
-        assert!(SiteFrame::new(Some(&bad), g).is_err());
     }
 }
