@@ -34,6 +34,8 @@ pub struct HubConfig {
     pub site_cloud: SiteCloudConfig,
     /// Map snapshots (`[snapshot]`; default: off, no `dir`).
     pub snapshot: SnapshotConfig,
+    /// What a received frame must meet to be fused (`[admission]`).
+    pub admission: AdmissionConfig,
     /// Zenoh connection.
     pub zenoh: ZenohConfig,
 }
@@ -51,7 +53,29 @@ impl Default for HubConfig {
             refine: RefineConfig::default(),
             site_cloud: SiteCloudConfig::default(),
             snapshot: SnapshotConfig::default(),
+            admission: AdmissionConfig::default(),
             zenoh: ZenohConfig::default(),
+        }
+    }
+}
+
+/// What a received frame must meet to be fused; a frame that fails is counted per source (`oversized`,
+/// `future_stamps`, `version_mismatches`), logged and dropped unacknowledged — the hub keeps running.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdmissionConfig {
+    /// Largest encoded frame accepted, bytes (default 64 MiB; the codec's frames are a few MB).
+    pub max_frame_bytes: u64,
+    /// A frame stamped more than this ahead of the hub's clock is refused, s (default 3600: a clock set
+    /// wrong, not jitter). Old stamps are accepted: recordings replay from the past.
+    pub max_future_s: f64,
+}
+
+impl Default for AdmissionConfig {
+    fn default() -> Self {
+        Self {
+            max_frame_bytes: 64 << 20,
+            max_future_s: 3600.0,
         }
     }
 }
@@ -111,6 +135,13 @@ impl HubConfig {
         }
         self.site_cloud.validate()?;
         self.snapshot.validate().map_err(crate::HubError::Config)?;
+        let a = self.admission;
+        if a.max_frame_bytes == 0 || !(a.max_future_s.is_finite() && a.max_future_s >= 0.0) {
+            return Err(crate::HubError::Config(format!(
+                "admission needs max_frame_bytes > 0 and max_future_s >= 0, got {} and {}",
+                a.max_frame_bytes, a.max_future_s
+            )));
+        }
         self.refine.validate().map_err(crate::HubError::Config)?;
         self.fusion
             .validate()

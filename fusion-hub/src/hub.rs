@@ -322,14 +322,33 @@ impl FusionHub {
     /// Decodes an encoded frame, drops it if it is a duplicate, and fuses every frame of its source that is
     /// now in order. Returns the source to acknowledge.
     fn receive(&mut self, source: String, bytes: &[u8]) -> Option<String> {
+        let admission = self.config.admission;
+        if bytes.len() as u64 > admission.max_frame_bytes {
+            self.metrics.update(&source, |c| c.oversized += 1);
+            tracing::warn!(%source, bytes = bytes.len(), max = admission.max_frame_bytes, "frame over [admission] max_frame_bytes refused");
+            return None;
+        }
         let frame = match CloudFrame::decode(bytes) {
             Ok(frame) => frame,
             Err(reason) => {
-                self.metrics.update(&source, |c| c.decode_errors += 1);
+                let version = matches!(
+                    reason,
+                    sitetwin_proto::ProtoError::UnsupportedVersion { .. }
+                );
+                self.metrics.update(&source, |c| {
+                    c.decode_errors += 1;
+                    c.version_mismatches += u64::from(version);
+                });
                 tracing::warn!(%source, "cannot decode cloud frame: {reason}");
                 return None;
             }
         };
+        let ahead_s = (frame.stamp_ns - sitetwin_bus::unix_now_ns()) as f64 / 1e9;
+        if ahead_s > admission.max_future_s {
+            self.metrics.update(&source, |c| c.future_stamps += 1);
+            tracing::warn!(%source, seq = frame.seq, ahead_s, "frame stamped past [admission] max_future_s refused");
+            return None;
+        }
         let (seq, floor, stream_id) = (frame.seq, frame.oldest_queued_seq, frame.stream_id);
         let stream = self
             .order
@@ -420,6 +439,16 @@ impl FusionHub {
                 return;
             }
         };
+        let non_finite = points
+            .xyz
+            .iter()
+            .filter(|p| !p.iter().all(|v| v.is_finite()))
+            .count() as u64;
+        if non_finite > 0 {
+            self.metrics
+                .update(source, |c| c.non_finite_points += non_finite);
+            tracing::debug!(%source, seq = frame.seq, non_finite, "points not finite: left out of the map");
+        }
         let Some(nominal) = frame.site_from_sensor else {
             self.metrics.update(source, |c| c.unregistered += 1);
             tracing::debug!(%source, seq = frame.seq, "frame without site pose; not fused");

@@ -37,7 +37,7 @@ pub mod site_cloud;
 pub mod snapshot;
 mod stats;
 
-pub use config::{HubConfig, MapUpdatesConfig};
+pub use config::{AdmissionConfig, HubConfig, MapUpdatesConfig};
 pub use hub::{FusionHub, GroupTraffic, HubError, HubReport};
 pub use site_cloud::SiteCloudConfig;
 pub use stats::{HubMetrics, SourceCounters};

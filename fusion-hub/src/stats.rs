@@ -16,6 +16,14 @@ pub struct SourceCounters {
     pub bytes: u64,
     /// Messages that failed to decode.
     pub decode_errors: u64,
+    /// Frames larger than `[admission] max_frame_bytes` (refused before decoding).
+    pub oversized: u64,
+    /// Frames stamped more than `[admission] max_future_s` ahead of the hub's clock (refused).
+    pub future_stamps: u64,
+    /// Frames of a schema major version this build does not read (refused; also in `decode_errors`).
+    pub version_mismatches: u64,
+    /// Points that were not finite (NaN, ±∞), left out of the map.
+    pub non_finite_points: u64,
     /// Frames without a site pose (not fused until registered).
     pub unregistered: u64,
     /// Frames held now while their source is registered from spheres (fused once it is).

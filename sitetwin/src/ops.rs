@@ -195,7 +195,7 @@ pub fn edge_families(source: &str, m: &EdgeMetrics) -> Vec<Family> {
 pub fn hub_families(m: &HubMetrics) -> Vec<Family> {
     let snapshot = m.snapshot();
     type Get = fn(&sitetwin_fusion_hub::SourceCounters) -> f64;
-    let specs: [(&str, &'static str, Kind, Get); 9] = [
+    let specs: [(&str, &'static str, Kind, Get); 13] = [
         (
             "sitetwin_hub_frames_total",
             "Frames fused.",
@@ -237,6 +237,30 @@ pub fn hub_families(m: &HubMetrics) -> Vec<Family> {
             "Frames without a site pose.",
             Kind::Counter,
             |c| c.unregistered as f64,
+        ),
+        (
+            "sitetwin_hub_oversized_frames_total",
+            "Frames over [admission] max_frame_bytes, refused.",
+            Kind::Counter,
+            |c| c.oversized as f64,
+        ),
+        (
+            "sitetwin_hub_future_stamps_total",
+            "Frames stamped past [admission] max_future_s, refused.",
+            Kind::Counter,
+            |c| c.future_stamps as f64,
+        ),
+        (
+            "sitetwin_hub_version_mismatches_total",
+            "Frames of a schema major version this build does not read, refused.",
+            Kind::Counter,
+            |c| c.version_mismatches as f64,
+        ),
+        (
+            "sitetwin_hub_non_finite_points_total",
+            "Points not finite, left out of the map.",
+            Kind::Counter,
+            |c| c.non_finite_points as f64,
         ),
         (
             "sitetwin_hub_held_frames",
