@@ -14,22 +14,64 @@ use sitetwin_proto::msg::CloudFrame;
 use sitetwin_proto::WireMessage;
 use std::time::Duration;
 
+type TestResult = Result<(), Box<dyn std::error::Error>>;
+
+/// A router, a hub of site `t` with `admission` (its own session) and an edge's session, on a free port.
+struct Site {
+    buses: [Bus; 3],
+    metrics: std::sync::Arc<sitetwin_fusion_hub::HubMetrics>,
+    stop: tokio::sync::watch::Sender<bool>,
+    task: tokio::task::JoinHandle<
+        Result<sitetwin_fusion_hub::HubReport, sitetwin_fusion_hub::HubError>,
+    >,
+}
+
+impl Site {
+    async fn start(
+        port_hint: u16,
+        admission: sitetwin_fusion_hub::AdmissionConfig,
+    ) -> Result<Self, Box<dyn std::error::Error>> {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port(port_hint));
+        let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
+        let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+        let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
+        let config = HubConfig {
+            site: "t".into(),
+            wait_for_subscribers_s: 0.0,
+            admission,
+            ..HubConfig::default()
+        };
+        let hub = FusionHub::new(config, hub_bus.clone());
+        let metrics = hub.metrics();
+        let (stop, stop_rx) = tokio::sync::watch::channel(false);
+        let task = tokio::spawn(hub.run(stop_rx));
+        Ok(Self {
+            buses: [edge_bus, hub_bus, router],
+            metrics,
+            stop,
+            task,
+        })
+    }
+
+    fn edge(&self) -> &Bus {
+        &self.buses[0]
+    }
+
+    /// Stops the hub and closes every session; the hub's report.
+    async fn stop(self) -> Result<sitetwin_fusion_hub::HubReport, Box<dyn std::error::Error>> {
+        let _ = self.stop.send(true);
+        let report = self.task.await??;
+        for bus in self.buses {
+            bus.close().await?;
+        }
+        Ok(report)
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn corrupt_frames_are_counted_and_the_hub_keeps_fusing(
-) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17447));
-    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
-    let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let config = HubConfig {
-        site: "t".into(),
-        wait_for_subscribers_s: 0.0,
-        ..HubConfig::default()
-    };
-    let hub = FusionHub::new(config, hub_bus.clone());
-    let metrics = hub.metrics();
-    let (stop, stop_rx) = tokio::sync::watch::channel(false);
-    let task = tokio::spawn(hub.run(stop_rx));
+async fn corrupt_frames_are_counted_and_the_hub_keeps_fusing() -> TestResult {
+    let site = Site::start(17447, Default::default()).await?;
+    let (edge_bus, metrics) = (site.edge(), &site.metrics);
 
     let bad_key = keys::edge("t", "bad", EdgeTopic::Cloud)?;
     let good = edge_bus
@@ -88,17 +130,13 @@ async fn corrupt_frames_are_counted_and_the_hub_keeps_fusing(
         Some(2),
         "both corrupt messages counted"
     );
-    let _ = stop.send(true);
-    let report = task.await??;
+    let report = site.stop().await?;
     assert_eq!(
         (report.frames, report.points, report.decode_errors),
         (1, 2, 2)
     );
     // The valid points landed where site_from_sensor puts them: z = 3 − 2 = 1 m.
     assert_eq!(report.map.height_at(5.0, 5.0), Some(1.0));
-    for bus in [edge_bus, hub_bus, router] {
-        bus.close().await?;
-    }
     Ok(())
 }
 
@@ -123,24 +161,13 @@ fn frame_of(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn oversized_future_foreign_version_and_non_finite_input_is_counted_and_good_frames_fused(
-) -> Result<(), Box<dyn std::error::Error>> {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port(17547));
-    let router = Bus::open(&ZenohConfig::router_on(&endpoint)).await?;
-    let hub_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let edge_bus = Bus::open(&ZenohConfig::client_of(&endpoint)).await?;
-    let config = HubConfig {
-        site: "t".into(),
-        wait_for_subscribers_s: 0.0,
-        admission: sitetwin_fusion_hub::AdmissionConfig {
-            max_frame_bytes: 2048,
-            max_future_s: 60.0,
-        },
-        ..HubConfig::default()
+) -> TestResult {
+    let admission = sitetwin_fusion_hub::AdmissionConfig {
+        max_frame_bytes: 2048,
+        max_future_s: 60.0,
     };
-    let hub = FusionHub::new(config, hub_bus.clone());
-    let metrics = hub.metrics();
-    let (stop, stop_rx) = tokio::sync::watch::channel(false);
-    let task = tokio::spawn(hub.run(stop_rx));
+    let site = Site::start(17547, admission).await?;
+    let (edge_bus, metrics) = (site.edge(), &site.metrics);
     let put = |source: &'static str, bytes: Vec<u8>| {
         let session = edge_bus.session().clone();
         async move {
@@ -224,11 +251,7 @@ async fn oversized_future_foreign_version_and_non_finite_input_is_counted_and_go
     let good_counters = of("good");
     assert_eq!(good_counters.decode_errors, 0);
     assert_eq!(good_counters.non_finite_points, 2);
-    let _ = stop.send(true);
-    let report = task.await??;
+    let report = site.stop().await?;
     assert_eq!(report.map.height_at(5.0, 5.0), Some(1.0));
-    for bus in [edge_bus, hub_bus, router] {
-        bus.close().await?;
-    }
     Ok(())
 }
