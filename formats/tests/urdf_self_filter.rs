@@ -94,16 +94,22 @@ fn on_link(psi: f64, pivot: (f64, f64), theta: f64, u: f64, v: f64, w: f64) -> [
     ]
 }
 
-/// Points on the surfaces of the boom box, the arm cylinder and the bucket box at joint angles `q`, and
-/// ground points on a 12 m disc; labels true for the machine's links.
-fn labelled_cloud(q: [f64; 4], rng: &mut Rng) -> (Vec<[f64; 3]>, Vec<bool>) {
-    let [psi, boom, arm, bucket] = q;
+/// The boom, arm and bucket pivots `(r, z)` in the swing plane (z above the swing pivot), by hand.
+fn pivots(boom: f64, arm: f64) -> [(f64, f64); 3] {
     let p0 = (0.3, 0.35);
     let p1 = (p0.0 + BOOM_M * boom.cos(), p0.1 + BOOM_M * boom.sin());
     let p2 = (
         p1.0 + ARM_M * (boom + arm).cos(),
         p1.1 + ARM_M * (boom + arm).sin(),
     );
+    [p0, p1, p2]
+}
+
+/// Points on the surfaces of the boom box, the arm cylinder and the bucket box at joint angles `q`, and
+/// ground points on a 12 m disc; labels true for the machine's links.
+fn labelled_cloud(q: [f64; 4], rng: &mut Rng) -> (Vec<[f64; 3]>, Vec<bool>) {
+    let [psi, boom, arm, bucket] = q;
+    let [p0, p1, p2] = pivots(boom, arm);
     let mut points = Vec::new();
     let mut labels = Vec::new();
     let noise = |rng: &mut Rng, p: [f64; 3]| p.map(|c| c + rng.range(-0.02, 0.02));
@@ -286,12 +292,7 @@ fn the_urdf_s_tip_link_is_the_bucket_edge_and_gives_the_reach() {
             .expect("four angles")
             .expect("the bucket_tip link");
         let [psi, boom, arm, bucket] = q;
-        let p0 = (0.3, 0.35);
-        let p1 = (p0.0 + BOOM_M * boom.cos(), p0.1 + BOOM_M * boom.sin());
-        let p2 = (
-            p1.0 + ARM_M * (boom + arm).cos(),
-            p1.1 + ARM_M * (boom + arm).sin(),
-        );
+        let [_, _, p2] = pivots(boom, arm);
         let want = on_link(psi, p2, boom + arm + bucket, 0.9, 0.0, 0.0);
         let d = (tip.coords - nalgebra::Vector3::from(want)).norm();
         assert!(d < 1e-9, "tip {tip} vs {want:?}");

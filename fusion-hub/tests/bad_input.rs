@@ -57,6 +57,24 @@ impl Site {
         &self.buses[0]
     }
 
+    /// The edge's publisher of source `good`'s clouds, once the hub subscribes to it.
+    async fn good_publisher(
+        &self,
+    ) -> Result<sitetwin_bus::TypedPublisher<CloudFrame>, Box<dyn std::error::Error>> {
+        let good = self
+            .edge()
+            .publisher::<CloudFrame>(
+                keys::edge("t", "good", EdgeTopic::Cloud)?,
+                sitetwin_bus::Qos::BULK,
+            )
+            .await?;
+        assert!(
+            good.wait_for_subscribers(Duration::from_secs(20)).await,
+            "hub subscribed"
+        );
+        Ok(good)
+    }
+
     /// Stops the hub and closes every session; the hub's report.
     async fn stop(self) -> Result<sitetwin_fusion_hub::HubReport, Box<dyn std::error::Error>> {
         let _ = self.stop.send(true);
@@ -74,16 +92,7 @@ async fn corrupt_frames_are_counted_and_the_hub_keeps_fusing() -> TestResult {
     let (edge_bus, metrics) = (site.edge(), &site.metrics);
 
     let bad_key = keys::edge("t", "bad", EdgeTopic::Cloud)?;
-    let good = edge_bus
-        .publisher::<CloudFrame>(
-            keys::edge("t", "good", EdgeTopic::Cloud)?,
-            sitetwin_bus::Qos::BULK,
-        )
-        .await?;
-    assert!(
-        good.wait_for_subscribers(Duration::from_secs(20)).await,
-        "hub subscribed"
-    );
+    let good = site.good_publisher().await?;
 
     // Garbage, a frame with a truncated payload, then a valid frame 2 m under the sensor.
     edge_bus
@@ -175,16 +184,7 @@ async fn oversized_future_foreign_version_and_non_finite_input_is_counted_and_go
             session.put(&key, bytes).await.map_err(|e| e.to_string())
         }
     };
-    let good = edge_bus
-        .publisher::<CloudFrame>(
-            keys::edge("t", "good", EdgeTopic::Cloud)?,
-            sitetwin_bus::Qos::BULK,
-        )
-        .await?;
-    assert!(
-        good.wait_for_subscribers(Duration::from_secs(20)).await,
-        "hub subscribed"
-    );
+    let good = site.good_publisher().await?;
 
     let now = sitetwin_bus::unix_now_ns();
     let small = PointCloud::from_xyz(vec![[0.0, 0.0, -2.0], [0.2, 0.0, -2.0]]);
