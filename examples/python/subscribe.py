@@ -352,10 +352,12 @@ class Client:
         try:
             msg = self.hub.MapTile.FromString(payload)
             self.count("map_bytes", len(payload))
-            if msg.HasField("base_revision"):
-                self.count("updates")
+            # The package's decode is counted before the update: the summary, read from another thread
+            # while updates still arrive, never shows an update the package has not read yet.
             if self.package is not None:
                 self.check_package_decoding(msg, payload)
+            if msg.HasField("base_revision"):
+                self.count("updates")
             if self.replica.apply(msg) == MapReplica.NEEDS_BASE:
                 with self.lock:
                     key = (msg.ix, msg.iy)
